@@ -1,0 +1,41 @@
+/* Chained form of the four-joint manipulator: coordinates (Eq. 4), their inverse (Eq. 10),
+ * and the corrected input transform (Eq. 5 as re-derived in NOTES.md). */
+#ifndef NH_CHAINED_H
+#define NH_CHAINED_H
+
+#include "kinematics.h"
+
+/* Eq. 4: z1 = phi, z2 = k^3 (c1 s2 s3 - c2^2 c3), z3 = -k^2 c2 s3, z4 = k c3, z5 = th4. */
+void nh_to_chained(double k, const double q[NH_STATES], double z[NH_CHAIN]);
+
+/* How far a point of z is inside Eq. 10's domain. */
+typedef struct {
+    double min_sin;   /* min of sin th1..th3 on the branch th in (0, pi) */
+    double min_slack; /* min of 1 - |acos argument| over the three acos of Eq. 10 */
+} DomainMargin;
+
+/* Eq. 10 on the branch th1..th3 in (0, pi). Arguments outside [-1, 1] are clamped so the
+ * angles stay finite; the returned margin is then negative, which is how callers tell. */
+DomainMargin nh_from_chained(double k, const double z[NH_CHAIN], double q[NH_STATES]);
+
+/* v1 = u1, v2 = k^4 c2 (c1^2 s3 + 3 c1 s2 c3 + c2^2 s3) u1 - k^3 s1 s2 s3 u2. */
+void nh_motor_to_chained_inputs(double k, const double q[NH_STATES], double u1, double u2,
+                                double *v1, double *v2);
+
+/* The same law solved for the motor speeds; needs s1 s2 s3 != 0 (the caller's domain check). */
+void nh_chained_to_motor_inputs(double k, const double q[NH_STATES], double v1, double v2,
+                                double *u1, double *u2);
+
+/* Motor speeds straight from a point of z and (v1, v2), with no trigonometric calls:
+ * on the branch (0, pi) every cosine is an acos argument of Eq. 10 and sin = sqrt(1 - cos^2).
+ * Returns the same margin as nh_from_chained; the speeds are zero where it is <= 0. */
+DomainMargin nh_chained_motor_inputs(double k, const double z[NH_CHAIN], double v1, double v2,
+                                     double *u1, double *u2);
+
+/* Only the margin of a point of z (the planner's domain check along a path). */
+DomainMargin nh_chained_margin(double k, const double z[NH_CHAIN]);
+
+/* The single number the FMU reports: min(min_sin, min_slack). */
+double nh_margin_value(DomainMargin margin);
+
+#endif

@@ -1,0 +1,138 @@
+#include <float.h>
+#include <math.h>
+
+#include "linalg.h"
+
+#define NH_PI 3.14159265358979323846
+
+int nh_pinv_solve(const double *A, int m, int n, const double *b, double *x, double rcond) {
+    double W[NH_LINALG_MAX][NH_LINALG_MAX]; /* W[i][j]: row i of column j, orthogonalised */
+    double V[NH_LINALG_MAX][NH_LINALG_MAX];
+    for (int i = 0; i < m; i++)
+        for (int j = 0; j < n; j++) W[i][j] = A[i * n + j];
+    for (int i = 0; i < n; i++)
+        for (int j = 0; j < n; j++) V[i][j] = (i == j) ? 1.0 : 0.0;
+
+    /* Hestenes: rotate column pairs until all are mutually orthogonal; then W = U S. */
+    for (int sweep = 0; sweep < 60; sweep++) {
+        int rotated = 0;
+        for (int p = 0; p < n - 1; p++) {
+            for (int q = p + 1; q < n; q++) {
+                double alpha = 0.0, beta = 0.0, gamma = 0.0;
+                for (int i = 0; i < m; i++) {
+                    alpha += W[i][p] * W[i][p];
+                    beta += W[i][q] * W[i][q];
+                    gamma += W[i][p] * W[i][q];
+                }
+                if (gamma == 0.0 || fabs(gamma) <= DBL_EPSILON * sqrt(alpha * beta)) continue;
+                rotated = 1;
+                double zeta = (beta - alpha) / (2.0 * gamma);
+                double t = copysign(1.0, zeta) / (fabs(zeta) + sqrt(1.0 + zeta * zeta));
+                double c = 1.0 / sqrt(1.0 + t * t), s = c * t;
+                for (int i = 0; i < m; i++) {
+                    double wp = W[i][p], wq = W[i][q];
+                    W[i][p] = c * wp - s * wq;
+                    W[i][q] = s * wp + c * wq;
+                }
+                for (int i = 0; i < n; i++) {
+                    double vp = V[i][p], vq = V[i][q];
+                    V[i][p] = c * vp - s * vq;
+                    V[i][q] = s * vp + c * vq;
+                }
+            }
+        }
+        if (!rotated) break;
+    }
+
+    double sigma2[NH_LINALG_MAX], largest = 0.0;
+    for (int j = 0; j < n; j++) {
+        sigma2[j] = 0.0;
+        for (int i = 0; i < m; i++) sigma2[j] += W[i][j] * W[i][j];
+        if (sigma2[j] > largest) largest = sigma2[j];
+    }
+    for (int j = 0; j < n; j++) x[j] = 0.0;
+    int rank = 0;
+    for (int j = 0; j < n; j++) {
+        if (largest == 0.0 || sigma2[j] <= rcond * rcond * largest) continue;
+        rank++;
+        double projection = 0.0; /* (U_j . b) / sigma_j = (W_j . b) / sigma_j^2 */
+        for (int i = 0; i < m; i++) projection += W[i][j] * b[i];
+        projection /= sigma2[j];
+        for (int i = 0; i < n; i++) x[i] += V[i][j] * projection;
+    }
+    return rank;
+}
+
+static double cubic_value(const double a[4], double x) {
+    return ((a[3] * x + a[2]) * x + a[1]) * x + a[0];
+}
+
+static double cubic_slope(const double a[4], double x) {
+    return (3.0 * a[3] * x + 2.0 * a[2]) * x + a[1];
+}
+
+static int quadratic_roots(double a2, double a1, double a0, double roots[2]) {
+    if (a2 == 0.0) {
+        if (a1 == 0.0) return 0;
+        roots[0] = -a0 / a1;
+        return 1;
+    }
+    double disc = a1 * a1 - 4.0 * a2 * a0;
+    if (disc < 0.0) return 0;
+    /* The stable form: no cancellation between -a1 and the square root. */
+    double q = -0.5 * (a1 + copysign(sqrt(disc), a1));
+    if (q == 0.0) {
+        roots[0] = 0.0;
+        return 1;
+    }
+    roots[0] = q / a2;
+    roots[1] = a0 / q;
+    return 2;
+}
+
+int nh_real_roots_cubic(double a3, double a2, double a1, double a0, double roots[3]) {
+    const double a[4] = {a0, a1, a2, a3};
+    double scale = fmax(fmax(fabs(a0), fabs(a1)), fmax(fabs(a2), fabs(a3)));
+    int count;
+    if (scale == 0.0 || !isfinite(scale)) return 0;
+    if (fabs(a3) <= 1e-14 * scale) {
+        count = quadratic_roots(a2, a1, a0, roots);
+    } else {
+        double b = a2 / a3, c = a1 / a3, d = a0 / a3;
+        double p = c - b * b / 3.0;
+        double q = 2.0 * b * b * b / 27.0 - b * c / 3.0 + d;
+        double disc = 0.25 * q * q + p * p * p / 27.0;
+        if (disc > 0.0) {
+            double r = sqrt(disc);
+            roots[0] = cbrt(-0.5 * q + r) + cbrt(-0.5 * q - r) - b / 3.0;
+            count = 1;
+        } else if (p == 0.0) {
+            roots[0] = -b / 3.0;
+            count = 1;
+        } else {
+            double m = 2.0 * sqrt(-p / 3.0);
+            double argument = 3.0 * q / (p * m);
+            argument = argument > 1.0 ? 1.0 : (argument < -1.0 ? -1.0 : argument);
+            double angle = acos(argument) / 3.0;
+            for (int i = 0; i < 3; i++) {
+                roots[i] = m * cos(angle - 2.0 * NH_PI * i / 3.0) - b / 3.0;
+            }
+            count = 3;
+        }
+    }
+    for (int i = 0; i < count; i++) {
+        for (int step = 0; step < 3; step++) {
+            double slope = cubic_slope(a, roots[i]);
+            if (slope == 0.0) break;
+            roots[i] -= cubic_value(a, roots[i]) / slope;
+        }
+    }
+    for (int i = 1; i < count; i++) { /* insertion sort of at most three */
+        for (int j = i; j > 0 && roots[j - 1] > roots[j]; j--) {
+            double t = roots[j];
+            roots[j] = roots[j - 1];
+            roots[j - 1] = t;
+        }
+    }
+    return count;
+}

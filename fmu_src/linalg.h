@@ -1,0 +1,15 @@
+/* Small dense linear algebra for the planner: minimum-norm least squares (pseudo-inverse). */
+#ifndef NH_LINALG_H
+#define NH_LINALG_H
+
+#define NH_LINALG_MAX 8
+
+/* x = pinv(A) b for a row-major m x n matrix A (m, n <= NH_LINALG_MAX), through a one-sided
+ * Jacobi SVD; singular values below rcond * (largest) count as zero. Returns the rank used. */
+int nh_pinv_solve(const double *A, int m, int n, const double *b, double *x, double rcond);
+
+/* Real roots of a3 x^3 + a2 x^2 + a1 x + a0 (degenerating to lower degree when a3 or more
+ * leading coefficients vanish), polished by Newton steps; sorted ascending. Returns the
+ * count (0..3); an all-zero polynomial has none. */
+int nh_real_roots_cubic(double a3, double a2, double a1, double a0, double roots[3]);
+#endif

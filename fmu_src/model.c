@@ -1,0 +1,208 @@
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "integrator.h"
+#include "model.h"
+
+#define NH_PI 3.14159265358979323846
+
+void nh_model_reset(ModelData *m) {
+    memset(m, 0, sizeof *m);
+    for (int vr = 0; vr < VR_COUNT; vr++) {
+        const VariableInfo *info = &nh_variables[vr];
+        if (info->type == NH_REAL) m->real[vr] = info->start;
+        if (info->type == NH_INTEGER) m->integer[vr] = (int)info->start;
+        if (info->type == NH_BOOLEAN) m->boolean[vr] = info->start != 0.0;
+    }
+}
+
+static bool is_joint_angle(ValueReference vr, ValueReference first) {
+    /* Joints 1..N-1 enter Eq. 10 through acos and sines: they must lie in (0, pi). */
+    return vr >= first && vr < first + (NH_JOINTS - 1);
+}
+
+ModelStatus nh_model_check_real(ValueReference vr, double value, char *message, size_t size) {
+    const char *name = nh_variables[vr].name;
+    const char *expected = NULL;
+    if (!isfinite(value)) {
+        expected = "a finite number";
+    } else if ((vr == VR_K || vr == VR_T || vr == VR_NEWTON_TOLERANCE ||
+                vr == VR_INTEGRATOR_STEP) && !(value > 0.0)) {
+        expected = "a number > 0";
+    } else if ((is_joint_angle(vr, VR_THETA1_START) || is_joint_angle(vr, VR_THETA1_GOAL)) &&
+               !(value > 0.0 && value < NH_PI)) {
+        expected = "an angle in (0, pi) rad, i.e. (0, 180) deg: Eq. 10 is defined there only";
+    }
+    if (!expected) return NH_OK;
+    snprintf(message, size, "invalid value: %s = %.17g (expected %s)", name, value, expected);
+    return NH_ERROR;
+}
+
+ModelStatus nh_model_check_integer(ValueReference vr, int value, char *message, size_t size) {
+    const char *name = nh_variables[vr].name;
+    const char *expected = NULL;
+    if (vr == VR_NEWTON_MAX_ITERATIONS && (value < 1 || value > 1000000)) {
+        expected = "1 .. 1000000";
+    } else if (vr == VR_DOMAIN_CHECK_POINTS && (value < 2 || value > 10000000)) {
+        expected = "2 .. 10000000";
+    } else if (vr == VR_PLANNER_METHOD && value != PLANNER_METHOD_NEWTON &&
+               value != PLANNER_METHOD_EXACT) {
+        expected = "1 (newton) or 2 (exact)";
+    } else if (vr == VR_INPUT_MODE && value != INPUT_MODE_PLANNED && value != INPUT_MODE_EXTERNAL) {
+        expected = "1 (planned) or 2 (external)";
+    }
+    if (!expected) return NH_OK;
+    snprintf(message, size, "invalid value: %s = %d (expected %s)", name, value, expected);
+    return NH_ERROR;
+}
+
+/* Motor speeds at time t: the plan's commands, or the external inputs. */
+static void motor_speeds(const ModelData *m, double t, double *u1, double *u2) {
+    if (m->integer[VR_INPUT_MODE] == INPUT_MODE_EXTERNAL) {
+        *u1 = m->real[VR_U1_EXTERNAL];
+        *u2 = m->real[VR_U2_EXTERNAL];
+        return;
+    }
+    *u1 = 0.0;
+    *u2 = 0.0;
+    double tau = t - m->start_time;
+    if (!m->plan_usable || tau < 0.0 || tau > m->plan.T) return;
+    double z[NH_CHAIN], v1, v2;
+    nh_plan_evaluate(&m->plan, tau, z, &v1, &v2);
+    nh_chained_motor_inputs(m->plan.k, z, v1, v2, u1, u2);
+}
+
+static void plant_derivative(void *context, double t, const double *q, double *dq) {
+    const ModelData *m = context;
+    double u1, u2;
+    motor_speeds(m, t, &u1, &u2);
+    nh_plant_derivative(m->real[VR_K], q, u1, u2, dq);
+}
+
+void nh_model_update_outputs(ModelData *m) {
+    double z[NH_CHAIN], q_plan[NH_STATES], v1, v2, u1 = 0.0, u2 = 0.0;
+    double tau = m->time - m->start_time;
+    nh_plan_evaluate(&m->plan, tau, z, &v1, &v2);
+    nh_from_chained(m->plan.k, z, q_plan);
+    if (m->plan_usable && tau >= 0.0 && tau <= m->plan.T) {
+        nh_chained_motor_inputs(m->plan.k, z, v1, v2, &u1, &u2);
+    }
+    m->real[VR_PHI] = m->q[0];
+    for (int j = 0; j < NH_JOINTS; j++) {
+        m->real[VR_THETA1 + j] = m->q[j + 1];
+        m->real[VR_THETA1_PLAN + j] = q_plan[j + 1];
+    }
+    for (int c = 0; c < NH_CHAIN; c++) m->real[VR_Z1 + c] = z[c];
+    m->real[VR_U1_COMMAND] = u1;
+    m->real[VR_U2_COMMAND] = u2;
+    m->real[VR_CONTROLLABILITY_DET] = nh_controllability_det(m->real[VR_K], m->q);
+}
+
+static ModelStatus check_all(const ModelData *m, char *message, size_t size) {
+    for (int vr = 0; vr < VR_COUNT; vr++) {
+        const VariableInfo *info = &nh_variables[vr];
+        if (info->causality == NH_OUTPUT) continue;
+        ModelStatus status = NH_OK;
+        if (info->type == NH_REAL) status = nh_model_check_real(vr, m->real[vr], message, size);
+        if (info->type == NH_INTEGER) status = nh_model_check_integer(vr, m->integer[vr], message, size);
+        if (status != NH_OK) return status;
+    }
+    return NH_OK;
+}
+
+ModelStatus nh_model_initialize(ModelData *m, double start_time, char *message, size_t size) {
+    ModelStatus status = check_all(m, message, size);
+    if (status != NH_OK) return status;
+    double k = m->real[VR_K], q_goal[NH_STATES];
+    PlanRequest request = {
+        .k = k,
+        .T = m->real[VR_T],
+        .tolerance = m->real[VR_NEWTON_TOLERANCE],
+        .max_iterations = m->integer[VR_NEWTON_MAX_ITERATIONS],
+        .method = m->integer[VR_PLANNER_METHOD],
+        .domain_points = m->integer[VR_DOMAIN_CHECK_POINTS],
+    };
+    m->q[0] = m->real[VR_PHI_START];
+    q_goal[0] = m->real[VR_PHI_START]; /* unused: the planner leaves phi free */
+    for (int j = 0; j < NH_JOINTS; j++) {
+        m->q[j + 1] = m->real[VR_THETA1_START + j];
+        q_goal[j + 1] = m->real[VR_THETA1_GOAL + j];
+    }
+    for (int i = 0; i < NH_COEFFICIENTS; i++) request.b_initial[i] = m->real[VR_B1_INITIAL + i];
+    nh_to_chained(k, m->q, request.z_start);
+    nh_to_chained(k, q_goal, request.z_goal);
+    nh_plan(&request, &m->plan);
+
+    const Plan *plan = &m->plan;
+    for (int i = 0; i < NH_COEFFICIENTS; i++) m->real[VR_B1 + i] = plan->b[i];
+    m->real[VR_PLAN_S] = plan->s;
+    m->real[VR_PLAN_RESIDUAL] = plan->residual;
+    m->real[VR_DOMAIN_MARGIN] = nh_margin_value(plan->margin);
+    m->integer[VR_PLAN_ITERATIONS] = plan->iterations;
+    m->integer[VR_PLAN_ROOT_COUNT] = plan->root_count;
+    m->boolean[VR_PLAN_CONVERGED] = plan->converged;
+    m->boolean[VR_PLAN_FEASIBLE] = plan->feasible;
+    m->plan_usable = plan->converged && plan->feasible;
+    m->start_time = start_time;
+    m->time = start_time;
+    nh_model_update_outputs(m);
+
+    const char *consequence = m->integer[VR_INPUT_MODE] == INPUT_MODE_PLANNED
+                                  ? "; the plant holds still (commands are zero)" : "";
+    if (!plan->converged) {
+        snprintf(message, size, "plan did not converge: residual %.3g after %d iterations "
+                 "(tolerance %.3g)%s", plan->residual, plan->iterations, request.tolerance,
+                 consequence);
+        return NH_WARNING;
+    }
+    if (!plan->feasible) {
+        snprintf(message, size, "plan infeasible: the path leaves Eq. 10's domain (margin %.3g: "
+                 "min sin %.3g, min acos slack %.3g)%s", nh_margin_value(plan->margin),
+                 plan->margin.min_sin, plan->margin.min_slack, consequence);
+        return NH_WARNING;
+    }
+    snprintf(message, size, "planned: b = [%.10g, %.10g, %.10g, %.10g], %d iterations, "
+             "residual %.3g, margin %.4g", plan->b[0], plan->b[1], plan->b[2], plan->b[3],
+             plan->iterations, plan->residual, nh_margin_value(plan->margin));
+    return NH_OK;
+}
+
+static void integrate(ModelData *m, double from, double duration) {
+    nh_rk4_advance(plant_derivative, m, NH_STATES, from, duration,
+                   m->real[VR_INTEGRATOR_STEP], m->q);
+}
+
+ModelStatus nh_model_step(ModelData *m, double h, char *message, size_t size) {
+    if (!(h > 0.0) || !isfinite(h)) {
+        snprintf(message, size, "invalid communication step size %.17g (expected > 0)", h);
+        return NH_ERROR;
+    }
+    if (h / m->real[VR_INTEGRATOR_STEP] > NH_MAX_SUBSTEPS_PER_CALL) {
+        snprintf(message, size, "communication step %.17g s needs more than %.0f internal steps "
+                 "of integrator_step = %.17g s", h, NH_MAX_SUBSTEPS_PER_CALL,
+                 m->real[VR_INTEGRATOR_STEP]);
+        return NH_ERROR;
+    }
+    double t = m->time, end = m->time + h;
+    /* The planned commands stop at the horizon: never let an RK4 step straddle it. */
+    double horizon = m->start_time + m->plan.T;
+    bool planned = m->integer[VR_INPUT_MODE] == INPUT_MODE_PLANNED;
+    if (planned && t < horizon && end > horizon) {
+        integrate(m, t, horizon - t);
+        integrate(m, horizon, end - horizon);
+    } else {
+        integrate(m, t, h);
+    }
+    m->time = end;
+    nh_model_update_outputs(m);
+    for (int i = 0; i < NH_STATES; i++) {
+        if (!isfinite(m->q[i])) {
+            snprintf(message, size, "plant state became non-finite at t = %.17g (inputs "
+                     "u1_external = %.17g, u2_external = %.17g)", m->time, m->real[VR_U1_EXTERNAL],
+                     m->real[VR_U2_EXTERNAL]);
+            return NH_ERROR;
+        }
+    }
+    return NH_OK;
+}

@@ -1,0 +1,46 @@
+/* The model behind every FMI wrapper: variables, validation, planning at initialization and
+ * the plant integrated over a communication step. Knows nothing of FMI types. */
+#ifndef NH_MODEL_H
+#define NH_MODEL_H
+
+#include <stdbool.h>
+#include <stddef.h>
+
+#include "planner.h"
+
+/* A communication step may take at most this many internal steps (guards against a tiny
+ * integrator_step turning one call into hours). */
+#define NH_MAX_SUBSTEPS_PER_CALL 10000000.0
+
+typedef enum { NH_OK = 0, NH_WARNING, NH_ERROR } ModelStatus;
+
+typedef struct {
+    /* Values indexed by value reference; nh_variables[vr].type says which array is live. */
+    double real[VR_COUNT];
+    int integer[VR_COUNT];
+    bool boolean[VR_COUNT];
+    double time;       /* current simulation time */
+    double start_time; /* plan time 0 */
+    double q[NH_STATES];
+    Plan plan;
+    bool plan_usable; /* converged and feasible: planned mode may drive the plant */
+} ModelData;
+
+/* All values back to their start values from variables.toml. */
+void nh_model_reset(ModelData *m);
+
+/* Validate one value before it is stored; on failure the message names it and the range. */
+ModelStatus nh_model_check_real(ValueReference vr, double value, char *message, size_t size);
+ModelStatus nh_model_check_integer(ValueReference vr, int value, char *message, size_t size);
+
+/* Validate every parameter, plan, and put the plant at the start configuration. NH_WARNING
+ * when the plan did not converge or leaves the domain (the plant then holds still). */
+ModelStatus nh_model_initialize(ModelData *m, double start_time, char *message, size_t size);
+
+/* Advance the plant from m->time over h (> 0) and refresh the outputs. */
+ModelStatus nh_model_step(ModelData *m, double h, char *message, size_t size);
+
+/* Recompute every output from the plant state and the plan at m->time. */
+void nh_model_update_outputs(ModelData *m);
+
+#endif

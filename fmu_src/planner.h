@@ -1,0 +1,60 @@
+/* The paper's planner in chained form: v1 = b1, v2 = b2 + b3 t + b4 t^2 (Eq. 6), steered to
+ * the goal by Newton's method on Eq. 7-9 or by the closed form (a cubic in s = b1 T). */
+#ifndef NH_PLANNER_H
+#define NH_PLANNER_H
+
+#include <stdbool.h>
+
+#include "chained.h"
+
+/* z_c(t) is a polynomial in t; z2 has degree NH_COEFFICIENTS - 1 and each later coordinate
+ * one more (z_{c+1}' = z_c v1), so the last has this many coefficients: */
+#define NH_POLY_LEN (NH_COEFFICIENTS + NH_CHAIN - 2)
+
+typedef struct {
+    double k;
+    double T;
+    double z_start[NH_CHAIN];
+    double z_goal[NH_CHAIN]; /* z1 of the goal is unused: the planner leaves phi free */
+    double b_initial[NH_COEFFICIENTS];
+    double tolerance;
+    int max_iterations;
+    int method;        /* PLANNER_METHOD_NEWTON or PLANNER_METHOD_EXACT */
+    int domain_points; /* samples of the path for the domain check, >= 2 */
+} PlanRequest;
+
+typedef struct {
+    double k;
+    double T;
+    double b[NH_COEFFICIENTS];
+    double s;        /* b1 T */
+    double residual; /* |z(T) - z_goal| over z2..z_{N+1} */
+    int iterations;
+    int root_count;
+    bool converged;
+    bool feasible;
+    DomainMargin margin;
+    double poly[NH_CHAIN][NH_POLY_LEN]; /* z_c(t) = sum_p poly[c][p] t^p */
+} Plan;
+
+/* Plan from the request. Never fails: the outcome is in converged, feasible and margin. */
+void nh_plan(const PlanRequest *request, Plan *plan);
+
+/* Fill plan->poly, residual, margin and feasible for coefficients already in plan->b. */
+void nh_plan_from_coefficients(const PlanRequest *request, Plan *plan);
+
+/* The plan at time t (clamped to [0, T]) in chained coordinates, with its inputs v1, v2
+ * (zero outside [0, T]: the plan is over). */
+void nh_plan_evaluate(const Plan *plan, double t, double z[NH_CHAIN], double *v1, double *v2);
+
+/* Eq. 8: the state reached at T from z_start under coefficients b; the Jacobian
+ * d z_c(T) / d b_i (c = 2..N+1, row-major NH_JOINTS x NH_COEFFICIENTS) when jacobian != NULL. */
+void nh_chain_end(const double z_start[NH_CHAIN], const double b[NH_COEFFICIENTS], double T,
+                  double z_end[NH_CHAIN], double *jacobian);
+
+/* Coefficients of the closed form's cubic in s = b1 T:
+ * s^3 (z2i + z2f) + 12 s^2 (z3i - z3f) + 60 s (z4i + z4f) + 120 (z5i - z5f). */
+void nh_closed_form_cubic(const double z_start[NH_CHAIN], const double z_goal[NH_CHAIN],
+                          double cubic[4]);
+
+#endif
