@@ -301,18 +301,23 @@ def platform_folder() -> str:
     raise BuildError(f"unsupported platform {sys.platform}")
 
 
+def source_digest(flags: list[str] | None = None) -> bytes:
+    """A hash of everything that goes into a build: equal digests mean identical FMUs."""
+    digest = hashlib.sha256()
+    for name in ["variables.toml", "build_fmu.py", *C_SOURCES, *C_HEADERS]:
+        digest.update((SOURCE_DIR / name).read_bytes())
+    digest.update(" ".join([*(flags or []), VERSION]).encode())
+    return digest.digest()
+
+
 def build_fmu(destination: Path, extra_cflags: list[str] | None = None,
               extra_ldflags: list[str] | None = None) -> Path:
     """Build the FMI 2.0 CS FMU (binary and sources) at `destination` and return its path."""
     extra_cflags = list(extra_cflags or [])
     extra_ldflags = list(extra_ldflags or [])
     spec = load_spec()
-    digest = hashlib.sha256()
-    for name in ["variables.toml", *C_SOURCES, *C_HEADERS]:
-        digest.update((SOURCE_DIR / name).read_bytes())
-    digest.update(" ".join(extra_cflags + extra_ldflags + [VERSION]).encode())
     # A GUID per distinct build: importers such as libcosim cache unpacked FMUs by GUID.
-    guid = "{" + str(uuid.UUID(bytes=digest.digest()[:16], version=4)) + "}"
+    guid = "{" + str(uuid.UUID(bytes=source_digest(extra_cflags + extra_ldflags)[:16], version=4)) + "}"
     compiler = find_compiler()
     with tempfile.TemporaryDirectory(prefix="nhstudy-fmu-") as work:
         root = Path(work) / "fmu"
@@ -339,6 +344,21 @@ def build_fmu(destination: Path, extra_cflags: list[str] | None = None,
             for path in sorted(root.rglob("*")):
                 if path.is_file():
                     archive.write(path, path.relative_to(root).as_posix())
+    return destination
+
+
+def loop_library_name() -> str:
+    return "cosim_loop" + (".dylib" if sys.platform == "darwin" else ".so")
+
+
+def build_loop_library(source: Path, destination: Path) -> Path:
+    """Compile the runner's native stepping loop (nhstudy/native/cosim_loop.c)."""
+    destination.parent.mkdir(parents=True, exist_ok=True)
+    command = [*find_compiler(), "-std=c99", "-O2", "-fPIC", "-shared", *WARNINGS, str(source),
+               "-o", str(destination)]
+    result = subprocess.run(command, capture_output=True, text=True)
+    if result.returncode != 0:
+        raise BuildError(f"compiling the stepping loop failed ({' '.join(command)}):\n{result.stderr}")
     return destination
 
 

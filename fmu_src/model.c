@@ -15,6 +15,7 @@ void nh_model_reset(ModelData *m) {
         if (info->type == NH_INTEGER) m->integer[vr] = (int)info->start;
         if (info->type == NH_BOOLEAN) m->boolean[vr] = info->start != 0.0;
     }
+    nh_model_clear_cache(m);
 }
 
 static bool is_joint_angle(ValueReference vr, ValueReference first) {
@@ -57,13 +58,12 @@ ModelStatus nh_model_check_integer(ValueReference vr, int value, char *message, 
     return NH_ERROR;
 }
 
-/* Motor speeds at time t: the plan's commands, or the external inputs. */
-static void motor_speeds(const ModelData *m, double t, double *u1, double *u2) {
-    if (m->integer[VR_INPUT_MODE] == INPUT_MODE_EXTERNAL) {
-        *u1 = m->real[VR_U1_EXTERNAL];
-        *u2 = m->real[VR_U2_EXTERNAL];
-        return;
-    }
+void nh_model_clear_cache(ModelData *m) {
+    m->cached_time[0] = m->cached_time[1] = NAN;
+    m->cache_next = 0;
+}
+
+static void planned_speeds(const ModelData *m, double t, double *u1, double *u2) {
     *u1 = 0.0;
     *u2 = 0.0;
     double tau = t - m->start_time;
@@ -73,21 +73,40 @@ static void motor_speeds(const ModelData *m, double t, double *u1, double *u2) {
     nh_chained_motor_inputs(m->plan.k, z, v1, v2, u1, u2);
 }
 
+/* Motor speeds at time t: the plan's commands, or the external inputs. */
+static void motor_speeds(ModelData *m, double t, double *u1, double *u2) {
+    if (m->integer[VR_INPUT_MODE] == INPUT_MODE_EXTERNAL) {
+        *u1 = m->real[VR_U1_EXTERNAL];
+        *u2 = m->real[VR_U2_EXTERNAL];
+        return;
+    }
+    for (int i = 0; i < 2; i++) {
+        if (m->cached_time[i] == t) {
+            *u1 = m->cached_u1[i];
+            *u2 = m->cached_u2[i];
+            return;
+        }
+    }
+    planned_speeds(m, t, u1, u2);
+    int slot = m->cache_next;
+    m->cached_time[slot] = t;
+    m->cached_u1[slot] = *u1;
+    m->cached_u2[slot] = *u2;
+    m->cache_next = 1 - slot;
+}
+
 static void plant_derivative(void *context, double t, const double *q, double *dq) {
-    const ModelData *m = context;
+    ModelData *m = context;
     double u1, u2;
     motor_speeds(m, t, &u1, &u2);
     nh_plant_derivative(m->real[VR_K], q, u1, u2, dq);
 }
 
 void nh_model_update_outputs(ModelData *m) {
-    double z[NH_CHAIN], q_plan[NH_STATES], v1, v2, u1 = 0.0, u2 = 0.0;
-    double tau = m->time - m->start_time;
-    nh_plan_evaluate(&m->plan, tau, z, &v1, &v2);
+    double z[NH_CHAIN], q_plan[NH_STATES], v1, v2, u1, u2;
+    nh_plan_evaluate(&m->plan, m->time - m->start_time, z, &v1, &v2);
     nh_from_chained(m->plan.k, z, q_plan);
-    if (m->plan_usable && tau >= 0.0 && tau <= m->plan.T) {
-        nh_chained_motor_inputs(m->plan.k, z, v1, v2, &u1, &u2);
-    }
+    planned_speeds(m, m->time, &u1, &u2);
     m->real[VR_PHI] = m->q[0];
     for (int j = 0; j < NH_JOINTS; j++) {
         m->real[VR_THETA1 + j] = m->q[j + 1];
@@ -139,6 +158,8 @@ ModelStatus nh_model_initialize(ModelData *m, double start_time, char *message, 
     m->real[VR_PLAN_S] = plan->s;
     m->real[VR_PLAN_RESIDUAL] = plan->residual;
     m->real[VR_DOMAIN_MARGIN] = nh_margin_value(plan->margin);
+    m->real[VR_U1_MAX_ABS] = plan->max_abs_u[0];
+    m->real[VR_U2_MAX_ABS] = plan->max_abs_u[1];
     m->integer[VR_PLAN_ITERATIONS] = plan->iterations;
     m->integer[VR_PLAN_ROOT_COUNT] = plan->root_count;
     m->boolean[VR_PLAN_CONVERGED] = plan->converged;
@@ -146,6 +167,7 @@ ModelStatus nh_model_initialize(ModelData *m, double start_time, char *message, 
     m->plan_usable = plan->converged && plan->feasible;
     m->start_time = start_time;
     m->time = start_time;
+    nh_model_clear_cache(m);
     nh_model_update_outputs(m);
 
     const char *consequence = m->integer[VR_INPUT_MODE] == INPUT_MODE_PLANNED

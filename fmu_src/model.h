@@ -24,6 +24,10 @@ typedef struct {
     double q[NH_STATES];
     Plan plan;
     bool plan_usable; /* converged and feasible: planned mode may drive the plant */
+    /* The planned speeds depend on time only, and RK4 asks twice for each midpoint and for
+     * each step's end as the next one's start: remember the last two evaluations. */
+    double cached_time[2], cached_u1[2], cached_u2[2];
+    int cache_next;
 } ModelData;
 
 /* All values back to their start values from variables.toml. */
@@ -39,6 +43,9 @@ ModelStatus nh_model_initialize(ModelData *m, double start_time, char *message, 
 
 /* Advance the plant from m->time over h (> 0) and refresh the outputs. */
 ModelStatus nh_model_step(ModelData *m, double h, char *message, size_t size);
+
+/* Forget remembered planned speeds (after the plan or the start time changed). */
+void nh_model_clear_cache(ModelData *m);
 
 /* Recompute every output from the plant state and the plan at m->time. */
 void nh_model_update_outputs(ModelData *m);

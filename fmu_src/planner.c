@@ -84,17 +84,21 @@ void nh_plan_evaluate(const Plan *plan, double t, double z[NH_CHAIN], double *v1
     *v2 = slope;
 }
 
-static DomainMargin path_margin(const Plan *plan, int points) {
+/* One pass along the sampled path: the worst domain margin and the largest motor speeds. */
+static void scan_path(Plan *plan, int points) {
     DomainMargin worst = {1.0, 1.0};
-    double z[NH_CHAIN], v1, v2;
+    double z[NH_CHAIN], v1, v2, u1, u2;
+    plan->max_abs_u[0] = plan->max_abs_u[1] = 0.0;
     for (int i = 0; i < points; i++) {
         double t = plan->T * (double)i / (double)(points - 1);
         nh_plan_evaluate(plan, t, z, &v1, &v2);
-        DomainMargin here = nh_chained_margin(plan->k, z);
+        DomainMargin here = nh_chained_motor_inputs(plan->k, z, v1, v2, &u1, &u2);
         if (here.min_sin < worst.min_sin) worst.min_sin = here.min_sin;
         if (here.min_slack < worst.min_slack) worst.min_slack = here.min_slack;
+        if (fabs(u1) > plan->max_abs_u[0]) plan->max_abs_u[0] = fabs(u1);
+        if (fabs(u2) > plan->max_abs_u[1]) plan->max_abs_u[1] = fabs(u2);
     }
-    return worst;
+    plan->margin = worst;
 }
 
 void nh_plan_from_coefficients(const PlanRequest *request, Plan *plan) {
@@ -105,7 +109,7 @@ void nh_plan_from_coefficients(const PlanRequest *request, Plan *plan) {
     chain_polynomials(request->z_start, plan->b, plan->poly, NULL);
     for (int c = 0; c < NH_CHAIN; c++) z_end[c] = horner(plan->poly[c], NH_POLY_LEN, request->T);
     plan->residual = end_error(z_end, request->z_goal, F);
-    plan->margin = path_margin(plan, request->domain_points);
+    scan_path(plan, request->domain_points);
     plan->feasible = plan->converged && nh_margin_value(plan->margin) > 0.0;
 }
 

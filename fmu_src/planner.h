@@ -34,6 +34,7 @@ typedef struct {
     bool converged;
     bool feasible;
     DomainMargin margin;
+    double max_abs_u[2]; /* largest |u1|, |u2| over the sampled path (inside the domain) */
     double poly[NH_CHAIN][NH_POLY_LEN]; /* z_c(t) = sum_p poly[c][p] t^p */
 } Plan;
 

@@ -1,0 +1,126 @@
+"""One planning case (inputs, in SI units like the FMU) and what running it produced."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from nhstudy.errors import UsageError
+
+JOINTS = 4
+PAPER_K = 0.5844  # NOTES.md: the value the paper's printed boundary values imply
+METHODS = ("newton", "exact")
+
+
+def _angles(name: str, values: Any) -> tuple[float, ...]:
+    angles = tuple(float(v) for v in values)
+    if len(angles) != JOINTS:
+        raise UsageError(f"{name} = {list(values)} has {len(angles)} angles (expected {JOINTS})")
+    return angles
+
+
+@dataclass(frozen=True)
+class Case:
+    """A start/goal pair and the planner settings; angles in rad, times in s.
+
+    The defaults are the paper's Experiment 1 settings apart from the angles.
+    """
+
+    theta_start: tuple[float, ...]
+    theta_goal: tuple[float, ...]
+    k: float = PAPER_K
+    T: float = 20.0
+    method: str = "newton"
+    b_initial: tuple[float, ...] = (0.1, 0.1, 0.1, 0.1)
+    tolerance: float = 1e-6
+    max_iterations: int = 50
+    phi_start: float = 0.0
+    integrator_step: float = 0.02
+    domain_check_points: int = 1001
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "theta_start", _angles("theta_start", self.theta_start))
+        object.__setattr__(self, "theta_goal", _angles("theta_goal", self.theta_goal))
+        object.__setattr__(self, "b_initial", tuple(float(b) for b in self.b_initial))
+        if self.method not in METHODS:
+            raise UsageError(f"method = {self.method!r} (expected one of {', '.join(METHODS)})")
+        if len(self.b_initial) != 4:
+            raise UsageError(f"b_initial = {list(self.b_initial)} (expected 4 numbers)")
+
+    @classmethod
+    def from_degrees(cls, start_deg: Any, goal_deg: Any, **settings: Any) -> Case:
+        """Build a case from joint angles in degrees, as the paper and the CLI give them."""
+        return cls(theta_start=tuple(math.radians(a) for a in start_deg),
+                   theta_goal=tuple(math.radians(a) for a in goal_deg), **settings)
+
+
+@dataclass(frozen=True)
+class PlanOutcome:
+    """What the FMU's planner reported at initialization."""
+
+    method: str
+    converged: bool
+    feasible: bool
+    iterations: int
+    residual: float
+    b: tuple[float, float, float, float]
+    s: float
+    root_count: int
+    domain_margin: float
+    max_abs_u: tuple[float, float]
+
+
+@dataclass
+class CaseResult:
+    """A case, its plan, and the sampled outputs of the FMU (plant and plan) over time."""
+
+    case: Case
+    plan: PlanOutcome
+    columns: list[str]
+    samples: np.ndarray  # one row per communication point: time, then `columns[1:]`
+    messages: list[str] = field(default_factory=list)
+
+    @cached_property
+    def trajectory(self) -> pd.DataFrame:
+        """Outputs over time in SI units (rad, rad/s), one row per communication point."""
+        return pd.DataFrame(self.samples, columns=self.columns)
+
+    def column(self, name: str) -> np.ndarray:
+        return self.samples[:, self.columns.index(name)]
+
+    @property
+    def theta_final(self) -> np.ndarray:
+        """Joint angles of the integrated plant at the last sample (rad)."""
+        last = self.samples[-1]
+        return np.array([last[self.columns.index(f"theta{j}")] for j in range(1, JOINTS + 1)])
+
+    @property
+    def error(self) -> np.ndarray:
+        """Final joint error of the integrated plant against the goal (rad)."""
+        return self.theta_final - np.asarray(self.case.theta_goal)
+
+    def summary(self) -> dict[str, Any]:
+        """A JSON-ready summary; angles in degrees as at the CLI."""
+        return {
+            "method": self.plan.method,
+            "converged": self.plan.converged,
+            "feasible": self.plan.feasible,
+            "iterations": self.plan.iterations,
+            "residual": self.plan.residual,
+            "b": list(self.plan.b),
+            "s": self.plan.s,
+            "root_count": self.plan.root_count,
+            "domain_margin": self.plan.domain_margin,
+            "k": self.case.k,
+            "T": self.case.T,
+            "theta_start_deg": [math.degrees(a) for a in self.case.theta_start],
+            "theta_goal_deg": [math.degrees(a) for a in self.case.theta_goal],
+            "theta_final_deg": [math.degrees(a) for a in self.theta_final],
+            "error_deg": [math.degrees(e) for e in self.error],
+            "max_abs_u": list(self.plan.max_abs_u),
+        }

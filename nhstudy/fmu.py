@@ -1,0 +1,101 @@
+"""Where the FMU is: the one packed into the installed package, or one built from a checkout."""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import shutil
+import sys
+from functools import cache
+from pathlib import Path
+from types import ModuleType
+
+from fmpy import read_model_description
+from fmpy.model_description import ModelDescription
+
+from nhstudy.errors import UsageError
+
+PACKAGED_FMU = Path(__file__).resolve().parent / "resources" / "nhstudy.fmu"
+SOURCE_DIR = Path(__file__).resolve().parent.parent / "fmu_src"
+
+
+def _builder() -> ModuleType:
+    """fmu_src/build_fmu.py of a source checkout (it is not part of the installed package)."""
+    name = "nhstudy_build_fmu"
+    if name in sys.modules:
+        return sys.modules[name]
+    spec = importlib.util.spec_from_file_location(name, SOURCE_DIR / "build_fmu.py")
+    assert spec and spec.loader
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def build_from_source(destination: Path, cflags: list[str] | None = None,
+                      ldflags: list[str] | None = None) -> Path:
+    """Compile fmu_src/ into an FMU (e.g. with sanitizer flags); needs a source checkout."""
+    if not (SOURCE_DIR / "build_fmu.py").is_file():
+        raise UsageError(f"no FMU sources at {SOURCE_DIR}: building needs a source checkout")
+    return _builder().build_fmu(Path(destination), cflags, ldflags)
+
+
+@cache
+def fmu_path() -> Path:
+    """The FMU to run: $NHSTUDY_FMU, else the packaged one, else one built from the checkout.
+
+    The last case keeps `pytest` in an editable or plain checkout working without an install.
+    """
+    override = os.environ.get("NHSTUDY_FMU")
+    if override:
+        path = Path(override)
+        if not path.is_file():
+            raise UsageError(f"NHSTUDY_FMU={override} is not a file")
+        return path
+    if PACKAGED_FMU.is_file():
+        return PACKAGED_FMU
+    if (SOURCE_DIR / "build_fmu.py").is_file():
+        builder = _builder()
+        target = _cache_dir() / f"nhstudy-{builder.source_digest().hex()[:16]}.fmu"
+        if not target.is_file():
+            builder.build_fmu(target)
+        return target
+    raise UsageError("the nhstudy FMU is missing: reinstall with 'pip install nhstudy'")
+
+
+@cache
+def loop_library_path() -> Path:
+    """The runner's native stepping loop: packaged, else compiled from the checkout once."""
+    import hashlib
+
+    source = Path(__file__).resolve().parent / "native" / "cosim_loop.c"
+    packaged = PACKAGED_FMU.parent / ("cosim_loop" + (".dylib" if sys.platform == "darwin" else ".so"))
+    if packaged.is_file():
+        return packaged
+    if not (SOURCE_DIR / "build_fmu.py").is_file() or not source.is_file():
+        raise UsageError("the nhstudy stepping loop library is missing: reinstall nhstudy")
+    builder = _builder()
+    digest = hashlib.sha256(source.read_bytes()).hexdigest()[:16]
+    target = _cache_dir() / f"cosim_loop-{digest}-{builder.loop_library_name()}"
+    if not target.is_file():
+        builder.build_loop_library(source, target)
+    return target
+
+
+def _cache_dir() -> Path:
+    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "nhstudy"
+
+
+@cache
+def model_description(path: Path | None = None) -> ModelDescription:
+    """The FMU's modelDescription.xml, parsed once per process."""
+    return read_model_description(str(path or fmu_path()))
+
+
+def export_fmu(out_dir: Path) -> Path:
+    """Copy the FMU (binary and sources) into out_dir for use in other tools."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    target = out_dir / "nhstudy.fmu"
+    shutil.copyfile(fmu_path(), target)
+    return target

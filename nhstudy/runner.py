@@ -1,0 +1,232 @@
+"""Run cases through the FMU with fmpy: load and instantiate once, reset per case.
+
+The stepping loop calls the FMI functions through ctypes with preallocated buffers; fmpy's
+per-call list conversions would otherwise cost more than the model itself.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import shutil
+import tempfile
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from fmpy import extract
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+    fmi2Component,
+    fmi2Real,
+    fmi2ValueReference,
+)
+
+from nhstudy.case import METHODS, Case, CaseResult, PlanOutcome
+from nhstudy.errors import FMUError
+from nhstudy.fmu import fmu_path, loop_library_path, model_description
+
+FMI2_ERROR = 3
+_STATUS = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
+_libc_calloc = ctypes.CDLL(None).calloc
+_libc_calloc.restype = ctypes.c_void_p
+_libc_calloc.argtypes = [ctypes.c_size_t, ctypes.c_size_t]
+_libc_free = ctypes.CDLL(None).free
+_libc_free.argtypes = [ctypes.c_void_p]
+
+
+class Manipulator:
+    """One FMU instance that runs many cases; use as a context manager or call close()."""
+
+    def __init__(self, path: Path | str | None = None, instance_name: str = "nhstudy") -> None:
+        self.path = Path(path) if path else fmu_path()
+        self.description = model_description(self.path)
+        self._unzip_dir = tempfile.mkdtemp(prefix="nhstudy-fmu-")
+        extract(str(self.path), self._unzip_dir)
+        variables = self.description.modelVariables
+        self.vr = {v.name: v.valueReference for v in variables}
+        self._enums = {
+            t.name: {item.name: int(item.value) for item in t.items}
+            for t in self.description.typeDefinitions
+        }
+        self.output_names = [v.name for v in variables
+                             if v.causality == "output" and v.type == "Real" and v.variability == "continuous"]
+        self.messages: list[str] = []
+
+        def log(_env: Any, _name: Any, status: int, _category: Any, message: bytes) -> None:
+            self.messages.append(f"{_STATUS[status] if 0 <= status < 6 else status}: "
+                                 f"{message.decode('utf-8', 'replace')}")
+
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(log)
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(_libc_calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(_libc_free)
+        self._fmu = FMU2Slave(guid=self.description.guid, unzipDirectory=self._unzip_dir,
+                              modelIdentifier=self.description.coSimulation.modelIdentifier,
+                              instanceName=instance_name)
+        self._fmu.instantiate(callbacks=self._callbacks, loggingOn=False)
+        self._fresh = True
+        dll = self._fmu.dll
+        self._do_step = dll.fmi2DoStep
+        self._do_step.argtypes = [fmi2Component, fmi2Real, fmi2Real, ctypes.c_int]
+        self._do_step.restype = ctypes.c_int
+        self._get_real = dll.fmi2GetReal
+        self._get_real.argtypes = [fmi2Component, ctypes.POINTER(fmi2ValueReference), ctypes.c_size_t,
+                                   ctypes.c_void_p]
+        self._get_real.restype = ctypes.c_int
+        self._output_vrs = (fmi2ValueReference * len(self.output_names))(
+            *[self.vr[name] for name in self.output_names])
+        self._loop = _native_loop()
+        self._loop_functions = (ctypes.cast(self._do_step, ctypes.c_void_p),
+                                ctypes.cast(self._get_real, ctypes.c_void_p))
+
+    # -- FMI calls with errors turned into exceptions that carry the FMU's message -------------
+
+    def _check(self, status: int, call: str) -> None:
+        if status >= FMI2_ERROR:
+            errors = [m for m in self.messages if m.startswith(("Error", "Fatal"))]
+            self._fresh = False
+            raise FMUError(errors[-1].split(": ", 1)[1] if errors else f"{call} returned {_STATUS[status]}")
+
+    def _call(self, name: str, *args: Any) -> int:
+        function = getattr(self._fmu, name)
+        try:
+            status = function(self._fmu.component, *args)
+        except Exception as error:  # fmpy raises on error statuses; the log has the reason
+            status = getattr(error, "status", FMI2_ERROR)
+        self._check(status, name)
+        return status
+
+    def _set(self, values: dict[str, float | int]) -> None:
+        """One fmi2SetReal and one fmi2SetInteger for all values: per-call overhead dominates."""
+        reals = [(self.vr[n], v) for n, v in values.items() if isinstance(v, float)]
+        integers = [(self.vr[n], v) for n, v in values.items() if not isinstance(v, float)]
+        for setter, ctype, pairs in (("fmi2SetReal", fmi2Real, reals),
+                                     ("fmi2SetInteger", ctypes.c_int, integers)):
+            if pairs:
+                self._call(setter, (fmi2ValueReference * len(pairs))(*[vr for vr, _ in pairs]),
+                           len(pairs), (ctype * len(pairs))(*[v for _, v in pairs]))
+
+    def _get(self, kind: str, names: list[str]) -> list[Any]:
+        vrs = [self.vr[name] for name in names]
+        getter = {"real": self._fmu.getReal, "integer": self._fmu.getInteger,
+                  "boolean": self._fmu.getBoolean}[kind]
+        return list(getter(vrs))
+
+    def parameters(self, case: Case) -> dict[str, float | int]:
+        """The FMU parameter values for a case (names as in modelDescription.xml)."""
+        values: dict[str, float | int] = {
+            "k": float(case.k), "T": float(case.T), "phi_start": float(case.phi_start),
+            "newton_tolerance": float(case.tolerance), "integrator_step": float(case.integrator_step),
+            "newton_max_iterations": int(case.max_iterations),
+            "domain_check_points": int(case.domain_check_points),
+            "planner_method": self._enums["PlannerMethod"][case.method],
+            "input_mode": self._enums["InputMode"]["planned"],
+        }
+        for j in range(4):
+            values[f"theta{j + 1}_start"] = float(case.theta_start[j])
+            values[f"theta{j + 1}_goal"] = float(case.theta_goal[j])
+            values[f"b{j + 1}_initial"] = float(case.b_initial[j])
+        return values
+
+    def run(self, case: Case, output_interval: float = 0.1, stop_time: float | None = None,
+            native: bool = True) -> CaseResult:
+        """Plan and simulate one case: the plant integrated by the FMU from 0 to stop_time (default T).
+
+        native=False steps from Python instead of the native loop (same calls, same results).
+        """
+        stop = case.T if stop_time is None else stop_time
+        if not (output_interval > 0 and math.isfinite(output_interval)):
+            raise FMUError(f"output_interval = {output_interval} (expected a number > 0)")
+        self.messages.clear()
+        if not self._fresh:
+            self._call("fmi2Reset")
+        self._fresh = False
+        self._set(self.parameters(case))
+        self._call("fmi2SetupExperiment", 0, 0.0, 0.0, 1, float(stop))
+        self._call("fmi2EnterInitializationMode")
+        self._call("fmi2ExitInitializationMode")
+        plan = self._read_plan(case.method)
+
+        steps = max(1, math.ceil(stop / output_interval - 1e-9))
+        samples = np.empty((steps + 1, len(self.output_names) + 1))
+        samples[:, 0] = np.minimum(np.arange(steps + 1) * output_interval, stop)
+        (self._step_native if native else self._step_python)(samples)
+        self._call("fmi2Terminate")
+        return CaseResult(case=case, plan=plan, columns=["time", *self.output_names], samples=samples,
+                          messages=list(self.messages))
+
+    def _step_native(self, samples: np.ndarray) -> None:
+        """Step through samples[:, 0], filling the other columns, in the native loop."""
+        completed = ctypes.c_size_t(0)
+        points, stride = samples.shape
+        times = np.ascontiguousarray(samples[:, 0])
+        status = self._loop(self._loop_functions[0], self._loop_functions[1], self._fmu.component,
+                            times.ctypes.data, points, self._output_vrs, stride - 1, samples.ctypes.data,
+                            stride, 1, ctypes.byref(completed))
+        self._check(status, "fmi2DoStep")
+
+    def _step_python(self, samples: np.ndarray) -> None:
+        """The same loop as _step_native, one ctypes call per FMI call."""
+        times = samples[:, 0].tolist()
+        width = samples.shape[1] - 1
+        component, vrs = self._fmu.component, self._output_vrs
+        row = samples.shape[1] * 8
+        address = samples.ctypes.data + 8
+        self._check(self._get_real(component, vrs, width, address), "fmi2GetReal")
+        for i in range(len(times) - 1):
+            address += row
+            self._check(self._do_step(component, times[i], times[i + 1] - times[i], 1), "fmi2DoStep")
+            self._check(self._get_real(component, vrs, width, address), "fmi2GetReal")
+
+    def _read_plan(self, method: str) -> PlanOutcome:
+        reals = self._get("real", ["b1", "b2", "b3", "b4", "plan_s", "plan_residual", "domain_margin",
+                                   "u1_max_abs", "u2_max_abs"])
+        iterations, roots = self._get("integer", ["plan_iterations", "plan_root_count"])
+        converged, feasible = self._get("boolean", ["plan_converged", "plan_feasible"])
+        return PlanOutcome(method=method, converged=bool(converged), feasible=bool(feasible),
+                           iterations=int(iterations), residual=reals[5], b=tuple(reals[:4]), s=reals[4],
+                           root_count=int(roots), domain_margin=reals[6], max_abs_u=(reals[7], reals[8]))
+
+    def close(self) -> None:
+        if self._fmu is not None:
+            self._fmu.freeInstance()
+            self._fmu = None
+            shutil.rmtree(self._unzip_dir, ignore_errors=True)
+
+    def __enter__(self) -> Manipulator:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:
+            pass
+
+
+@cache
+def _native_loop() -> Any:
+    library = ctypes.CDLL(str(loop_library_path()))
+    loop = library.nh_cosim_loop
+    loop.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t,
+                     ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_size_t,
+                     ctypes.POINTER(ctypes.c_size_t)]
+    loop.restype = ctypes.c_int
+    return loop
+
+
+def plan_case(case: Case, output_interval: float = 0.1) -> CaseResult:
+    """Plan and simulate one case with a fresh FMU instance (for one-off use; batch: Manipulator)."""
+    with Manipulator() as manipulator:
+        return manipulator.run(case, output_interval=output_interval)
+
+
+__all__ = ["METHODS", "Manipulator", "plan_case"]
