@@ -1,0 +1,182 @@
+"""The `nhstudy` command line: a thin layer over the importable API. Angles here are degrees."""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+import click
+
+from nhstudy.case import JOINTS, METHODS, PAPER_K, Case
+from nhstudy.errors import FMUError, UsageError
+from nhstudy.fmu import export_fmu, fmu_path, model_description
+from nhstudy.report import trajectory_in_degrees
+
+
+class OneLineErrors(click.Group):
+    """Every error, click's own included, is one line on stderr and exit code 2: no traceback."""
+
+    def main(self, args: Any = None, prog_name: str | None = None, **extra: Any) -> Any:
+        try:
+            result = super().main(args, prog_name, standalone_mode=False, **extra)
+        except click.exceptions.Exit as done:
+            sys.exit(done.exit_code)
+        except click.ClickException as error:
+            hint = ""
+            if isinstance(error, click.UsageError) and error.ctx is not None:
+                hint = f" (see '{error.ctx.command_path} --help')"
+            click.echo(f"Error: {error.format_message()}{hint}", err=True)
+            sys.exit(error.exit_code)
+        except (UsageError, FMUError) as error:
+            click.echo(f"Error: {error}", err=True)
+            sys.exit(2)
+        except click.Abort:
+            click.echo("Aborted!", err=True)
+            sys.exit(1)
+        sys.exit(result if isinstance(result, int) else 0)
+
+
+def parse_angles(ctx: click.Context, param: click.Parameter, value: str | None) -> tuple[float, ...] | None:
+    """'5,5,5,5' -> four angles in degrees; joints 1..3 must lie in (0, 180) deg (Eq. 10's branch)."""
+    if value is None:
+        return None
+    try:
+        angles = tuple(float(part) for part in value.split(","))
+    except ValueError:
+        raise click.BadParameter(f"{value!r} is not {JOINTS} comma-separated numbers (degrees)") from None
+    if len(angles) != JOINTS:
+        raise click.BadParameter(f"{value!r} has {len(angles)} angles (expected {JOINTS}, in degrees)")
+    for joint, angle in enumerate(angles[: JOINTS - 1], start=1):
+        if not 0.0 < angle < 180.0:
+            raise click.BadParameter(f"joint {joint} = {angle:g} deg is outside (0, 180) deg, where the "
+                                     "chained transform is invertible")
+    if not math.isfinite(angles[-1]):
+        raise click.BadParameter(f"joint {JOINTS} = {angles[-1]} deg is not finite")
+    return angles
+
+
+def parse_numbers(ctx: click.Context, param: click.Parameter, value: str) -> tuple[float, ...]:
+    try:
+        numbers = tuple(float(part) for part in value.split(","))
+    except ValueError:
+        raise click.BadParameter(f"{value!r} is not 4 comma-separated numbers") from None
+    if len(numbers) != 4:
+        raise click.BadParameter(f"{value!r} has {len(numbers)} numbers (expected 4)")
+    return numbers
+
+
+@click.group(cls=OneLineErrors, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="nhstudy")
+def main() -> None:
+    """Plan and study the two-motor, four-joint nonholonomic manipulator through its FMU.
+
+    Angles on this command line are in degrees, as in the paper; the FMU itself works in SI
+    units (rad, rad/s, s).
+    """
+
+
+@main.command()
+@click.option("--start", required=True, callback=parse_angles, metavar="DEG,DEG,DEG,DEG",
+              help="Start joint angles th1..th4 in degrees; th1..th3 in (0, 180).")
+@click.option("--goal", required=True, callback=parse_angles, metavar="DEG,DEG,DEG,DEG",
+              help="Goal joint angles th1..th4 in degrees; th1..th3 in (0, 180).")
+@click.option("--k", "k", type=float, default=PAPER_K, show_default=True,
+              help="Friction ratio r/R (> 0).")
+@click.option("--T", "T", type=float, default=20.0, show_default=True, help="Horizon in seconds (> 0).")
+@click.option("--method", type=click.Choice(METHODS), default="newton", show_default=True,
+              help="newton: the paper's iteration from --b0; exact: every real root of the closed form.")
+@click.option("--b0", callback=parse_numbers, default="0.1,0.1,0.1,0.1", show_default=True,
+              metavar="B1,B2,B3,B4", help="Newton starting guess b(0).")
+@click.option("--tolerance", type=float, default=1e-6, show_default=True,
+              help="Newton stops when the end error e in z2..z5 is below this.")
+@click.option("--max-iterations", type=int, default=50, show_default=True, help="Newton iteration limit.")
+@click.option("--interval", type=float, default=0.1, show_default=True,
+              help="Output (communication) interval in seconds.")
+@click.option("--csv", "csv_path", type=click.Path(dir_okay=False, path_type=Path),
+              help="Write the trajectory here (angles in degrees, speeds in deg/s).")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of the table.")
+def plan(start: tuple[float, ...], goal: tuple[float, ...], k: float, T: float, method: str,
+         b0: tuple[float, ...], tolerance: float, max_iterations: int, interval: float,
+         csv_path: Path | None, as_json: bool) -> None:
+    """Plan a motion from --start to --goal and integrate the plant (Eq. 2) under it."""
+    from nhstudy.runner import plan_case
+
+    case = Case.from_degrees(start, goal, k=k, T=T, method=method, b_initial=b0, tolerance=tolerance,
+                             max_iterations=max_iterations)
+    result = plan_case(case, output_interval=interval)
+    if csv_path is not None:
+        trajectory_in_degrees(result.trajectory).to_csv(csv_path, index=False)
+    summary = result.summary()
+    if as_json:
+        click.echo(json.dumps(summary))
+        return
+    click.echo(format_plan(summary))
+    for message in result.messages:
+        if message.startswith("Warning"):
+            click.echo(message, err=True)
+    if csv_path is not None:
+        click.echo(f"trajectory: {csv_path}")
+
+
+def format_plan(summary: dict[str, Any]) -> str:
+    """The human-readable table `nhstudy plan` prints."""
+    verdict = "feasible" if summary["feasible"] else ("converged, infeasible" if summary["converged"]
+                                                       else "did not converge")
+    b = "  ".join(f"{value:.7g}" for value in summary["b"])
+    lines = [
+        f"method      {summary['method']} ({verdict})",
+        f"iterations  {summary['iterations']}" + (f"   real roots {summary['root_count']}"
+                                                  if summary["method"] == "exact" else ""),
+        f"residual    {summary['residual']:.3g}   domain margin {summary['domain_margin']:.4g}",
+        f"b           {b}   (s = b1*T = {summary['s']:.5f})",
+        f"max |u|     u1 {summary['max_abs_u'][0]:.5g} rad/s   u2 {summary['max_abs_u'][1]:.5g} rad/s",
+        "",
+        "joint   start [deg]   goal [deg]   final [deg]   error [deg]",
+    ]
+    for j in range(JOINTS):
+        lines.append(f"{j + 1:>5}   {summary['theta_start_deg'][j]:>11.6g}   {summary['theta_goal_deg'][j]:>10.6g}"
+                     f"   {summary['theta_final_deg'][j]:>11.8f}   {summary['error_deg'][j]:>11.3e}")
+    return "\n".join(lines)
+
+
+@main.group()
+def fmu() -> None:
+    """The packaged FMU (FMI 2.0 Co-Simulation, built from C at install)."""
+
+
+@fmu.command("build")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), required=True,
+              help="Directory to write nhstudy.fmu into (created if missing).")
+def fmu_build(out_dir: Path) -> None:
+    """Write the FMU (binary and C sources) for use in other tools; prints its path."""
+    click.echo(export_fmu(out_dir))
+
+
+@fmu.command("info")
+def fmu_info() -> None:
+    """Describe the packaged FMU: identity, experiment and variables (start values in display units)."""
+    path = fmu_path()
+    md = model_description(path)
+    units = {unit.name: unit for unit in md.unitDefinitions}
+    click.echo(f"path        {path}")
+    click.echo(f"FMI         {md.fmiVersion} Co-Simulation, model identifier {md.coSimulation.modelIdentifier}")
+    click.echo(f"GUID        {md.guid}")
+    click.echo(f"generated   {md.generationTool}")
+    experiment = md.defaultExperiment
+    click.echo(f"experiment  {experiment.startTime} .. {experiment.stopTime} s, step {experiment.stepSize} s")
+    click.echo("")
+    click.echo(f"{'name':<22} {'causality':<10} {'type':<11} {'start':>12} {'unit':<6} description")
+    for variable in md.modelVariables:
+        start, unit = variable.start, variable.unit or ""
+        if start is not None and variable.displayUnit and unit in units:
+            factor = next((d.factor for d in units[unit].displayUnits if d.name == variable.displayUnit), 1.0)
+            start, unit = f"{float(start) * factor:.6g}", variable.displayUnit
+        click.echo(f"{variable.name:<22} {variable.causality:<10} {variable.type:<11} "
+                   f"{'' if start is None else str(start):>12} {unit:<6} {variable.description}")
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

@@ -1,0 +1,35 @@
+"""Shared fixtures: one FMU instance for the session, and the paper's experiments."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from nhstudy import Case, Manipulator
+from nhstudy.fmu import fmu_path
+
+
+@pytest.fixture(scope="session")
+def fmu_file():
+    return fmu_path()
+
+
+@pytest.fixture(scope="session")
+def manipulator():
+    with Manipulator() as instance:
+        yield instance
+
+
+def experiment(number: int, **settings) -> Case:
+    """The paper's Experiment 1 (5 -> 15 deg) or 2 (20 -> 10 deg), T = 20 s, k = 0.5844."""
+    start, goal = {1: (5.0, 15.0), 2: (20.0, 10.0)}[number]
+    return Case.from_degrees([start] * 4, [goal] * 4, **settings)
+
+
+def max_error_deg(result) -> float:
+    return float(np.max(np.abs(np.degrees(result.error))))
+
+
+RAD = math.pi / 180.0
