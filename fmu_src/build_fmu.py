@@ -97,20 +97,18 @@ def load_spec(path: Path = SOURCE_DIR / "variables.toml") -> Spec:
     variables: list[Variable] = []
     for entry in data["variable"]:
         entry = dict(entry)
-        for flag, count, key in (("joints", JOINTS, "j"), ("chain", CHAIN, "c"),
-                                 ("coefficients", COEFFICIENTS, "i")):
-            if entry.pop(flag, False):
-                indices = range(1, count + 1)
-                break
-        else:
-            indices, key = [None], ""
+        templates = [(count, key) for flag, count, key in (("joints", JOINTS, "j"), ("chain", CHAIN, "c"),
+                                                            ("coefficients", COEFFICIENTS, "i"))
+                     if entry.pop(flag, False)]
+        indices, placeholder = (range(1, templates[0][0] + 1), "{" + templates[0][1] + "}") if templates \
+            else ([None], "")
         if "start_deg" in entry:
             entry["start"] = math.radians(entry.pop("start_deg"))
         for offset, index in enumerate(indices):
             fields = dict(entry)
             if index is not None:
-                fields["name"] = fields["name"].replace("{%s}" % key, str(index))
-                fields["description"] = fields["description"].replace("{%s}" % key, str(index))
+                fields["name"] = fields["name"].replace(placeholder, str(index))
+                fields["description"] = fields["description"].replace(placeholder, str(index))
                 fields["vr"] = entry["vr"] + offset
             variables.append(Variable(**fields))
     seen: dict[int, str] = {}
@@ -215,7 +213,8 @@ def render_model_description(spec: Spec, guid: str, sources: list[str]) -> str:
         out.append("    </Unit>")
     out += ["  </UnitDefinitions>", "  <TypeDefinitions>"]
     for enumeration in spec.enumerations:
-        out.append(f'    <SimpleType name="{enumeration["name"]}" description={quoteattr(enumeration["description"])}>')
+        description = quoteattr(enumeration["description"])
+        out.append(f'    <SimpleType name="{enumeration["name"]}" description={description}>')
         out.append("      <Enumeration>")
         for item in enumeration["items"]:
             out.append(f'        <Item name="{item["name"]}" value="{item["value"]}" '
@@ -225,7 +224,7 @@ def render_model_description(spec: Spec, guid: str, sources: list[str]) -> str:
         "  </TypeDefinitions>",
         "  <LogCategories>",
         '    <Category name="logStatusError" description="Errors: invalid values, calls out of sequence"/>',
-        '    <Category name="logStatusWarning" description="Warnings: plans that did not converge or leave the domain"/>',
+        '    <Category name="logStatusWarning" description="Warnings: plans that fail or leave the domain"/>',
         '    <Category name="logPlanner" description="Planner progress (iterations, residuals, roots)"/>',
         "  </LogCategories>",
         '  <DefaultExperiment startTime="0.0" stopTime="20.0" stepSize="0.1"/>',

@@ -6,6 +6,7 @@ per-call list conversions would otherwise cost more than the model itself.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import math
 import shutil
@@ -206,10 +207,8 @@ class Manipulator:
         self.close()
 
     def __del__(self) -> None:
-        try:
+        with contextlib.suppress(Exception):  # interpreter shutdown may have torn down ctypes
             self.close()
-        except Exception:
-            pass
 
 
 @cache

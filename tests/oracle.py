@@ -51,7 +51,7 @@ def u2_corrected(k, theta, u1, v2):
 
 def u2_as_printed(k, theta, u1, v2):
     """The paper's printed Eq. 5: 3 c1 s2 s3 + s3 c2^2 + s3 c2^2 in place of the correct bracket."""
-    c1, c2, c3 = np.cos(theta[:3])
+    c1, c2, _ = np.cos(theta[:3])
     s1, s2, s3 = np.sin(theta[:3])
     return (k**4 * c2 * (3 * c1 * s2 * s3 + s3 * c2**2 + s3 * c2**2) * u1 - v2) / (k**3 * s1 * s2 * s3)
 

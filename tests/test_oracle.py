@@ -23,7 +23,8 @@ def test_fmu_commands_match_oracle(manipulator):
     result = manipulator.run(case)
     times = result.column("time")[:-1]
     expected = np.array([commands(case.k, result.plan.b, np.array(case.theta_start), t)[1] for t in times])
-    np.testing.assert_allclose(result.column("u2_command")[:-1], expected, rtol=1e-7, atol=1e-13)  # Eq. 10 near 5 deg is ill-conditioned (~1e7)
+    # u2 through Eq. 10 near 5 deg is ill-conditioned (about 1e7): round-off alone reaches 4e-9.
+    np.testing.assert_allclose(result.column("u2_command")[:-1], expected, rtol=1e-7, atol=1e-13)
 
 
 def test_oracle_can_tell_a_wrong_plant(manipulator):

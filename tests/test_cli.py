@@ -1,0 +1,93 @@
+"""The command line: degrees in, readable table or JSON out, one-line errors with exit code 2."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pandas as pd
+import pytest
+from click.testing import CliRunner
+
+from nhstudy.cli import main
+
+JSON_KEYS = {"method", "converged", "iterations", "residual", "b", "feasible", "domain_margin",
+             "theta_final_deg", "error_deg", "max_abs_u"}
+
+
+def run_cli(*args: str):
+    """Run through main() as the console script does, so exit codes and stderr are real."""
+    return CliRunner().invoke(main, list(args))
+
+
+def test_plan_json_experiment_1():
+    result = run_cli("plan", "--start", "5,5,5,5", "--goal", "15,15,15,15", "--json")
+    assert result.exit_code == 0, result.output
+    data = json.loads(result.stdout)
+    assert set(data) >= JSON_KEYS
+    assert data["method"] == "newton" and data["converged"] and data["feasible"]
+    assert data["iterations"] == 9
+    assert len(data["b"]) == 4 and data["b"][0] == pytest.approx(0.01518351, rel=1e-3)
+    assert all(abs(value - 15.0) < 1e-5 for value in data["theta_final_deg"])
+    assert max(abs(e) for e in data["error_deg"]) < 1e-5
+    assert data["max_abs_u"][0] == pytest.approx(data["b"][0])
+
+
+def test_plan_table_and_csv_in_degrees(tmp_path):
+    csv = tmp_path / "traj.csv"
+    result = run_cli("plan", "--start", "20,20,20,20", "--goal", "10,10,10,10", "--method", "exact",
+                     "--csv", str(csv))
+    assert result.exit_code == 0, result.output
+    assert "method      exact (feasible)" in result.stdout
+    assert "real roots 3" in result.stdout
+    table = pd.read_csv(csv)
+    assert {"time_s", "theta1_deg", "theta1_plan_deg", "u2_command_deg_s", "z2"} <= set(table.columns)
+    assert table["theta1_deg"].iloc[0] == pytest.approx(20.0)
+    assert table["theta2_deg"].iloc[-1] == pytest.approx(10.0, abs=1e-6)
+    assert len(table) == 201
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["--start", "5,5,5", "--goal", "15,15,15,15"], "has 3 angles (expected 4, in degrees)"),
+    (["--start", "5,5,x,5", "--goal", "15,15,15,15"], "is not 4 comma-separated numbers"),
+    (["--start", "5,5,5,5", "--goal", "15,180,15,15"], "joint 2 = 180 deg is outside (0, 180) deg"),
+    (["--start", "0,5,5,5", "--goal", "15,15,15,15"], "joint 1 = 0 deg is outside (0, 180) deg"),
+    (["--start", "5,5,5,5", "--goal", "15,15,15,15", "--k", "-1"], "k = -1 (expected a number > 0)"),
+    (["--start", "5,5,5,5", "--goal", "15,15,15,15", "--T", "0"], "T = 0 (expected a number > 0)"),
+    (["--start", "5,5,5,5", "--goal", "15,15,15,15", "--k", "abc"], "'abc' is not a valid float"),
+    (["--start", "5,5,5,5", "--goal", "15,15,15,15", "--method", "magic"], "'magic' is not one of"),
+    (["--start", "5,5,5,5", "--goal", "15,15,15,15", "--max-iterations", "0"],
+     "newton_max_iterations = 0 (expected 1 .. 1000000)"),
+])
+def test_bad_input_is_one_line_and_exit_2(args, message):
+    result = run_cli("plan", *args)
+    assert result.exit_code == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith("Error: ") and message in lines[0]
+    assert "Traceback" not in result.output
+
+
+def test_help_says_degrees():
+    result = run_cli("plan", "--help")
+    assert result.exit_code == 0
+    assert "degrees" in result.stdout
+    assert "degrees" in run_cli("--help").stdout
+
+
+def test_fmu_info_lists_variables_in_display_units():
+    result = run_cli("fmu", "info")
+    assert result.exit_code == 0
+    assert "2.0 Co-Simulation" in result.stdout
+    line = next(line for line in result.stdout.splitlines() if line.startswith("theta1_goal "))
+    assert " 15 " in line and "deg" in line
+
+
+def test_fmu_build_writes_a_loadable_fmu(tmp_path):
+    from fmpy import read_model_description
+
+    result = run_cli("fmu", "build", "--out", str(tmp_path / "out"))
+    assert result.exit_code == 0
+    path = result.stdout.strip()
+    assert read_model_description(path).coSimulation.modelIdentifier == "nhstudy"
+    assert math.isclose(float(read_model_description(path).defaultExperiment.stopTime), 20.0)

@@ -1,0 +1,223 @@
+"""The FMU as an FMI citizen: validation, other importers, independence of instances, errors."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import zipfile
+
+import numpy as np
+import pandas as pd
+import pytest
+from conftest import experiment
+from fmpy import read_model_description, simulate_fmu
+from fmpy.fmi2 import FMU2Slave
+from fmpy.validation import validate_fmu
+
+from nhstudy import Case, FMUError, Manipulator
+
+
+def test_validate_fmu_reports_no_problems(fmu_file):
+    assert validate_fmu(str(fmu_file)) == []
+
+
+def test_fmu_carries_binary_and_sources(fmu_file):
+    names = zipfile.ZipFile(fmu_file).namelist()
+    assert "modelDescription.xml" in names
+    assert any(name.startswith("binaries/") and name.endswith((".so", ".dylib", ".dll")) for name in names)
+    for source in ("sources/model.c", "sources/planner.c", "sources/fmi2_cs.c", "sources/variables.h"):
+        assert source in names
+
+
+def test_model_description_units_and_defaults(fmu_file):
+    md = read_model_description(str(fmu_file))
+    variables = {v.name: v for v in md.modelVariables}
+    assert float(md.defaultExperiment.stopTime) == pytest.approx(20.0)
+    assert variables["theta1_start"].unit == "rad" and variables["theta1_start"].displayUnit == "deg"
+    assert float(variables["theta1_start"].start) == pytest.approx(math.radians(5.0))
+    assert float(variables["theta4_goal"].start) == pytest.approx(math.radians(15.0))
+    assert float(variables["k"].start) == pytest.approx(0.5844)
+    assert variables["u1_command"].unit == "rad/s"
+    assert all(v.description for v in md.modelVariables)
+    declared = {unknown.variable.name for unknown in md.outputs}
+    assert declared == {v.name for v in md.modelVariables if v.causality == "output"}
+    assert {"theta1", "z5", "u2_command", "b4", "plan_feasible"} <= declared
+
+
+def test_fmpy_simulate_cli_runs_exported_fmu(tmp_path):
+    out = tmp_path / "fmu"
+    printed = subprocess.run([sys.executable, "-m", "nhstudy.cli", "fmu", "build", "--out", str(out)],
+                             capture_output=True, text=True, check=True).stdout.strip()
+    assert printed.endswith("nhstudy.fmu")
+    csv = tmp_path / "result.csv"
+    subprocess.run([sys.executable, "-m", "fmpy.cli", "simulate", printed, "--output-file", str(csv),
+                    "--output-variables", "theta1", "theta4"], check=True, capture_output=True, text=True)
+    data = pd.read_csv(csv)
+    assert data["time"].iloc[-1] == pytest.approx(20.0)
+    assert math.degrees(data["theta4"].iloc[-1]) == pytest.approx(15.0, abs=1e-5)
+
+
+def test_simulate_fmu_default_experiment_is_experiment_1(fmu_file):
+    result = simulate_fmu(str(fmu_file), output=["theta1", "theta2", "theta3", "theta4", "plan_iterations"])
+    final = np.degrees([result[f"theta{j}"][-1] for j in range(1, 5)])
+    assert np.max(np.abs(final - 15.0)) < 1e-5
+    assert result["plan_iterations"][-1] == 9
+
+
+def test_instances_are_independent(manipulator):
+    """Two instances stepped case by case in one process give what each gives alone."""
+    a, b = experiment(1), experiment(2)
+    alone_a = manipulator.run(a).samples
+    alone_b = manipulator.run(b).samples
+    with Manipulator(instance_name="second") as other:
+        for _ in range(2):
+            np.testing.assert_array_equal(manipulator.run(a).samples, alone_a)
+            np.testing.assert_array_equal(other.run(b).samples, alone_b)
+
+
+def test_reset_gives_identical_reruns(manipulator):
+    first = manipulator.run(experiment(1)).samples
+    manipulator.run(experiment(2, method="exact", T=7.0))
+    np.testing.assert_array_equal(manipulator.run(experiment(1)).samples, first)
+
+
+def test_python_and_native_stepping_loops_agree(manipulator):
+    case = experiment(2)
+    np.testing.assert_array_equal(manipulator.run(case).samples, manipulator.run(case, native=False).samples)
+
+
+@pytest.mark.parametrize(("settings", "fragment"), [
+    ({"k": -1.0}, "k = -1 (expected a number > 0)"),
+    ({"k": 0.0}, "k = 0 (expected a number > 0)"),
+    ({"T": 0.0}, "T = 0 (expected a number > 0)"),
+    ({"T": float("nan")}, "T = nan (expected a finite number)"),
+    ({"tolerance": -1e-6}, "newton_tolerance = -9.9999999999999995e-07 (expected a number > 0)"),
+    ({"integrator_step": float("inf")}, "integrator_step = inf (expected a finite number)"),
+    ({"max_iterations": 0}, "newton_max_iterations = 0 (expected 1 .. 1000000)"),
+    ({"domain_check_points": 1}, "domain_check_points = 1 (expected 2 .. 10000000)"),
+    ({"theta_start": (0.0, 0.1, 0.1, 0.1)}, "theta1_start = 0 (expected an angle in (0, pi) rad"),
+    ({"theta_goal": (0.1, 0.1, math.pi, 0.1)}, "theta3_goal = 3.1415926535897931 (expected an angle in (0, pi)"),
+    ({"theta_goal": (0.1, 0.1, 0.1, float("nan"))}, "theta4_goal = nan (expected a finite number)"),
+])
+def test_bad_parameters_give_fmi_error_with_message(manipulator, settings, fragment):
+    base = {"theta_start": (0.1, 0.1, 0.1, 0.1), "theta_goal": (0.2, 0.2, 0.2, 0.2)}
+    case = Case(**{**base, **settings})
+    with pytest.raises(FMUError, match=None) as raised:
+        manipulator.run(case)
+    assert fragment in str(raised.value)
+    assert any(fragment in message and message.startswith("Error") for message in manipulator.messages)
+    # The instance is still usable: the next good case runs.
+    assert manipulator.run(experiment(1)).plan.iterations == 9
+
+
+class RawFMU:
+    """The FMU through fmpy's plain FMU2Slave, collecting log lines, for call-sequence tests."""
+
+    def __init__(self, fmu_file, tmp_path):
+        from fmpy import extract
+        from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+
+        self.md = read_model_description(str(fmu_file))
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.log: list[tuple[int, str]] = []
+        unzip = extract(str(fmu_file), str(tmp_path / "unzip"))
+        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=unzip,
+                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName="raw")
+        callbacks = fmi2CallbackFunctions()
+        callbacks.logger = fmi2CallbackLoggerTYPE(
+            lambda env, name, status, category, message: self.log.append((status, message.decode())))
+        self._callbacks = callbacks
+        self.fmu.instantiate(callbacks=callbacks)
+
+    def status(self, function, *args) -> int:
+        try:
+            return getattr(self.fmu, function)(*args) or 0
+        except Exception as error:
+            return error.status
+
+    def close(self):
+        self.fmu.freeInstance()
+
+
+@pytest.fixture
+def raw(fmu_file, tmp_path):
+    instance = RawFMU(fmu_file, tmp_path)
+    yield instance
+    instance.close()
+
+
+def test_call_sequence_is_checked(raw):
+    assert raw.status("doStep", 0.0, 0.1) == 3
+    assert "fmi2DoStep: not allowed in state 'instantiated'" in raw.log[-1][1]
+    assert raw.status("setReal", [raw.vr["theta1"]], [0.5]) == 3
+    assert "'theta1' is an output and cannot be set" in raw.log[-1][1]
+    assert raw.status("reset") == 0
+    raw.fmu.setupExperiment(startTime=0.0, stopTime=1.0)
+    raw.fmu.enterInitializationMode()
+    raw.fmu.exitInitializationMode()
+    assert raw.status("setReal", [raw.vr["k"]], [0.4]) == 3
+    assert "parameter 'k' is fixed after initialization" in raw.log[-1][1]
+    assert raw.status("reset") == 0
+    raw.fmu.setupExperiment(startTime=0.0, stopTime=1.0)
+    raw.fmu.enterInitializationMode()
+    raw.fmu.exitInitializationMode()
+    assert raw.status("doStep", 0.5, 0.1) == 3
+    assert "currentCommunicationPoint = 0.5 but the FMU is at t = 0" in raw.log[-1][1]
+    raw.fmu.reset()
+    raw.fmu.setupExperiment(startTime=0.0, stopTime=1.0)
+    raw.fmu.enterInitializationMode()
+    raw.fmu.exitInitializationMode()
+    assert raw.status("doStep", 0.0, 2.0) == 3
+    assert "goes past stopTime = 1" in raw.log[-1][1]
+
+
+def test_unknown_and_mistyped_references(raw):
+    raw.fmu.setupExperiment(startTime=0.0)
+    raw.fmu.enterInitializationMode()
+    assert raw.status("getReal", [999]) == 3
+    assert "unknown value reference 999" in raw.log[-1][1]
+    raw.fmu.reset()
+    raw.fmu.enterInitializationMode()
+    assert raw.status("getReal", [raw.vr["planner_method"]]) == 3
+    assert "value reference 20 is Integer 'planner_method', not Real" in raw.log[-1][1]
+    raw.fmu.reset()
+    assert raw.status("setInteger", [raw.vr["planner_method"]], [9]) == 3
+    assert "planner_method = 9 (expected 1 (newton) or 2 (exact))" in raw.log[-1][1]
+
+
+def test_infeasible_plan_is_flagged_and_finite(raw):
+    """A pair where the paper's Newton leaves Eq. 10's domain: a flag and a margin, never NaN."""
+    start, goal = np.radians([30, 150, 30, 10]), np.radians([150, 30, 150, 170])
+    names = [f"theta{j}_start" for j in range(1, 5)] + [f"theta{j}_goal" for j in range(1, 5)]
+    raw.fmu.setReal([raw.vr[n] for n in names], [*start, *goal])
+    raw.fmu.setupExperiment(startTime=0.0, stopTime=20.0)
+    raw.fmu.enterInitializationMode()
+    assert raw.status("exitInitializationMode") == 1  # fmi2Warning
+    assert raw.log[-1][0] == 1 and "plan infeasible" in raw.log[-1][1]
+    feasible, = raw.fmu.getBoolean([raw.vr["plan_feasible"]])
+    margin, = raw.fmu.getReal([raw.vr["domain_margin"]])
+    assert not feasible and margin < 0
+    outputs = [v.valueReference for v in raw.md.modelVariables if v.causality == "output" and v.type == "Real"]
+    for i in range(200):
+        raw.fmu.doStep(i * 0.1, 0.1)
+        assert np.all(np.isfinite(raw.fmu.getReal(outputs)))
+    final = raw.fmu.getReal([raw.vr[f"theta{j}"] for j in range(1, 5)])
+    np.testing.assert_array_equal(final, start)  # commands are zero: the plant held still
+
+
+def test_external_inputs_drive_the_plant(raw):
+    """External mode integrates Eq. 2 under the inputs; checked against the closed form."""
+    raw.fmu.setInteger([raw.vr["input_mode"]], [2])
+    raw.fmu.setupExperiment(startTime=0.0, stopTime=2.0)
+    raw.fmu.enterInitializationMode()
+    raw.fmu.exitInitializationMode()
+    u1, u2 = 0.0, 0.3  # only joint 1 moves, linearly
+    raw.fmu.setReal([raw.vr["u1_external"], raw.vr["u2_external"]], [u1, u2])
+    for i in range(20):
+        raw.fmu.doStep(i * 0.1, 0.1)
+    theta1, theta2 = raw.fmu.getReal([raw.vr["theta1"], raw.vr["theta2"]])
+    assert theta1 == pytest.approx(math.radians(5.0) + 0.6, abs=1e-13)
+    assert theta2 == pytest.approx(math.radians(5.0), abs=1e-15)
+    command, = raw.fmu.getReal([raw.vr["u1_command"]])
+    assert command != 0.0  # the plan's command is still an output in external mode
