@@ -28,7 +28,7 @@ from fmpy.fmi2 import (
     fmi2ValueReference,
 )
 
-from nhstudy.case import METHODS, Case, CaseResult, PlanOutcome
+from nhstudy.case import JOINTS, METHODS, Case, CaseResult, PlanOutcome
 from nhstudy.errors import FMUError
 from nhstudy.fmu import fmu_path, loop_library_path, model_description
 
@@ -51,10 +51,6 @@ class Manipulator:
         extract(str(self.path), self._unzip_dir)
         variables = self.description.modelVariables
         self.vr = {v.name: v.valueReference for v in variables}
-        self._enums = {
-            t.name: {item.name: int(item.value) for item in t.items}
-            for t in self.description.typeDefinitions
-        }
         self.output_names = [v.name for v in variables
                              if v.causality == "output" and v.type == "Real" and v.variability == "continuous"]
         self.messages: list[str] = []
@@ -121,15 +117,20 @@ class Manipulator:
 
     def parameters(self, case: Case) -> dict[str, float | int]:
         """The FMU parameter values for a case (names as in modelDescription.xml)."""
+        return self.parameters_for(case)
+
+    @staticmethod
+    def parameters_for(case: Case) -> dict[str, float | int]:
+        """The FMU parameter values for a case, enumerations by their modelDescription values."""
         values: dict[str, float | int] = {
             "k": float(case.k), "T": float(case.T), "phi_start": float(case.phi_start),
             "newton_tolerance": float(case.tolerance), "integrator_step": float(case.integrator_step),
             "newton_max_iterations": int(case.max_iterations),
             "domain_check_points": int(case.domain_check_points),
-            "planner_method": self._enums["PlannerMethod"][case.method],
-            "input_mode": self._enums["InputMode"]["planned"],
+            "planner_method": _enumeration("PlannerMethod")[case.method],
+            "input_mode": _enumeration("InputMode")["planned"],
         }
-        for j in range(4):
+        for j in range(JOINTS):
             values[f"theta{j + 1}_start"] = float(case.theta_start[j])
             values[f"theta{j + 1}_goal"] = float(case.theta_goal[j])
             values[f"b{j + 1}_initial"] = float(case.b_initial[j])
@@ -209,6 +210,15 @@ class Manipulator:
     def __del__(self) -> None:
         with contextlib.suppress(Exception):  # interpreter shutdown may have torn down ctypes
             self.close()
+
+
+@cache
+def _enumeration(name: str) -> dict[str, int]:
+    """Item values of an enumeration type of the FMU, by item name."""
+    for declared in model_description().typeDefinitions:
+        if declared.name == name:
+            return {item.name: int(item.value) for item in declared.items}
+    raise KeyError(name)
 
 
 @cache
