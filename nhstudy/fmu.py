@@ -19,25 +19,30 @@ PACKAGED_FMU = Path(__file__).resolve().parent / "resources" / "nhstudy.fmu"
 SOURCE_DIR = Path(__file__).resolve().parent.parent / "fmu_src"
 
 
-def _builder() -> ModuleType:
-    """fmu_src/build_fmu.py of a source checkout (it is not part of the installed package)."""
-    name = "nhstudy_build_fmu"
+def load_builder(source_dir: Path = SOURCE_DIR) -> ModuleType:
+    """build_fmu.py of a source checkout (it is not part of the installed package)."""
+    name = f"nhstudy_build_fmu_{abs(hash(str(source_dir)))}"
     if name in sys.modules:
         return sys.modules[name]
-    spec = importlib.util.spec_from_file_location(name, SOURCE_DIR / "build_fmu.py")
+    path = source_dir / "build_fmu.py"
+    if not path.is_file():
+        raise UsageError(f"no FMU sources at {source_dir}: building the FMU needs a source checkout")
+    spec = importlib.util.spec_from_file_location(name, path)
     assert spec and spec.loader
     module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
+    sys.modules[name] = module  # dataclasses look their module up here while it executes
+    try:
+        spec.loader.exec_module(module)
+    except BaseException:
+        del sys.modules[name]
+        raise
     return module
 
 
 def build_from_source(destination: Path, cflags: list[str] | None = None,
-                      ldflags: list[str] | None = None) -> Path:
+                      ldflags: list[str] | None = None, source_dir: Path = SOURCE_DIR) -> Path:
     """Compile fmu_src/ into an FMU (e.g. with sanitizer flags); needs a source checkout."""
-    if not (SOURCE_DIR / "build_fmu.py").is_file():
-        raise UsageError(f"no FMU sources at {SOURCE_DIR}: building needs a source checkout")
-    return _builder().build_fmu(Path(destination), cflags, ldflags)
+    return load_builder(source_dir).build_fmu(Path(destination), cflags, ldflags)
 
 
 @cache
@@ -55,7 +60,7 @@ def fmu_path() -> Path:
     if PACKAGED_FMU.is_file():
         return PACKAGED_FMU
     if (SOURCE_DIR / "build_fmu.py").is_file():
-        builder = _builder()
+        builder = load_builder()
         target = _cache_dir() / f"nhstudy-{builder.source_digest().hex()[:16]}.fmu"
         if not target.is_file():
             builder.build_fmu(target)
@@ -74,7 +79,7 @@ def loop_library_path() -> Path:
         return packaged
     if not (SOURCE_DIR / "build_fmu.py").is_file() or not source.is_file():
         raise UsageError("the nhstudy stepping loop library is missing: reinstall nhstudy")
-    builder = _builder()
+    builder = load_builder()
     digest = hashlib.sha256(source.read_bytes()).hexdigest()[:16]
     target = _cache_dir() / f"cosim_loop-{digest}-{builder.loop_library_name()}"
     if not target.is_file():

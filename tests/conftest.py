@@ -3,12 +3,21 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from nhstudy import Case, Manipulator
-from nhstudy.fmu import fmu_path
+from nhstudy.fmu import fmu_path, load_builder
+
+REPO = Path(__file__).resolve().parent.parent
+FMU_SOURCES = REPO / "fmu_src"
+
+
+def builder():
+    """The repository's fmu_src/build_fmu.py (tests run from a checkout; the package has no sources)."""
+    return load_builder(FMU_SOURCES)
 
 
 @pytest.fixture(scope="session")

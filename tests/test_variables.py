@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import re
 
+from conftest import FMU_SOURCES, builder
 from fmpy import read_model_description
-
-from nhstudy.fmu import SOURCE_DIR, _builder
 
 
 def test_packaged_fmu_matches_the_variable_spec(fmu_file):
-    spec = _builder().load_spec(SOURCE_DIR / "variables.toml")
+    spec = builder().load_spec(FMU_SOURCES / "variables.toml")
     md = read_model_description(str(fmu_file))
     declared = {v.name: (v.valueReference, v.causality, v.type) for v in md.modelVariables}
     expected = {v.name: (v.vr, v.causality, v.type) for v in spec.variables}
@@ -18,9 +17,9 @@ def test_packaged_fmu_matches_the_variable_spec(fmu_file):
 
 
 def test_generated_header_agrees_with_model_description(fmu_file):
-    builder = _builder()
-    spec = builder.load_spec(SOURCE_DIR / "variables.toml")
-    header = builder.render_header(spec, "{guid}")
+    build = builder()
+    spec = build.load_spec(FMU_SOURCES / "variables.toml")
+    header = build.render_header(spec, "{guid}")
     enum = {name: int(value) for name, value in re.findall(r"VR_(\w+) = (\d+),", header)}
     md = read_model_description(str(fmu_file))
     assert enum == {v.name.upper(): v.valueReference for v in md.modelVariables}
@@ -34,13 +33,14 @@ def test_generated_header_agrees_with_model_description(fmu_file):
 
 def test_c_sources_use_no_literal_value_references():
     """The C model names every variable through the generated enum, never by number."""
-    for path in SOURCE_DIR.glob("*.c"):
+    for path in FMU_SOURCES.glob("*.c"):
         text = path.read_text()
         assert not re.search(r"(real|integer|boolean)\[\s*\d+\s*\]", text), path.name
 
 
 def test_joint_count_is_one_constant():
-    builder = _builder()
-    header = builder.render_header(builder.load_spec(SOURCE_DIR / "variables.toml"), "{guid}")
-    assert f"#define NH_JOINTS {builder.JOINTS}" in header
-    assert len([v for v in builder.load_spec().variables if re.fullmatch(r"theta\d", v.name)]) == builder.JOINTS
+    build = builder()
+    header = build.render_header(build.load_spec(FMU_SOURCES / "variables.toml"), "{guid}")
+    assert f"#define NH_JOINTS {build.JOINTS}" in header
+    variables = build.load_spec(FMU_SOURCES / "variables.toml").variables
+    assert len([v for v in variables if re.fullmatch(r"theta\d", v.name)]) == build.JOINTS
