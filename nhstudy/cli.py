@@ -13,7 +13,7 @@ import click
 from nhstudy.case import JOINTS, METHODS, PAPER_K, Case
 from nhstudy.errors import FMUError, UsageError
 from nhstudy.fmu import export_fmu, fmu_path, model_description
-from nhstudy.report import trajectory_in_degrees
+from nhstudy.units import trajectory_in_degrees
 
 
 class OneLineErrors(click.Group):

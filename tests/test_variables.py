@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 
+import pytest
 from conftest import FMU_SOURCES, builder
 from fmpy import read_model_description
 
@@ -44,3 +45,12 @@ def test_joint_count_is_one_constant():
     assert f"#define NH_JOINTS {build.JOINTS}" in header
     variables = build.load_spec(FMU_SOURCES / "variables.toml").variables
     assert len([v for v in variables if re.fullmatch(r"theta\d", v.name)]) == build.JOINTS
+
+
+def test_missing_compiler_is_a_clear_build_error(monkeypatch):
+    build = builder()
+    monkeypatch.setenv("PATH", "")
+    monkeypatch.setenv("CC", "")
+    monkeypatch.setattr(build.sysconfig, "get_config_var", lambda name: None)
+    with pytest.raises(build.BuildError, match=r"no C compiler found .* install one"):
+        build.find_compiler()
