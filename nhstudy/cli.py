@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -140,6 +141,60 @@ def format_plan(summary: dict[str, Any]) -> str:
         lines.append(f"{j + 1:>5}   {summary['theta_start_deg'][j]:>11.6g}   {summary['theta_goal_deg'][j]:>10.6g}"
                      f"   {summary['theta_final_deg'][j]:>11.8f}   {summary['error_deg'][j]:>11.3e}")
     return "\n".join(lines)
+
+
+@main.command()
+@click.argument("study_file", metavar="STUDY.toml", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("-o", "--outdir", type=click.Path(file_okay=False, path_type=Path),
+              help="Output directory (default: out/<study file name>).")
+@click.option("-j", "--jobs", type=click.IntRange(min=1), default=None,
+              help="Worker processes, each with its own FMU instance (default: one per core).")
+@click.option("--resume", is_flag=True, help="Finish an interrupted run in OUTDIR without repeating a case.")
+@click.option("--quiet", is_flag=True, help="No progress bar (it is also off when stderr is not a terminal).")
+@click.option("--scheduler", metavar="ADDRESS",
+              help="Run the cases on an existing Dask distributed cluster, e.g. tcp://10.0.0.5:8786.")
+def run(study_file: Path, outdir: Path | None, jobs: int | None, resume: bool, quiet: bool,
+        scheduler: str | None) -> None:
+    """Run a study: every case through the FMU; writes results.csv, trajectories/ and report.html.
+
+    Angles in study files are degrees; see studies/ for examples.
+    """
+    from nhstudy.study import load_study
+    from nhstudy.sweep import RESULTS, completed_ids, run_study
+
+    study = load_study(study_file)
+    outdir = outdir or Path("out") / study_file.stem
+    show = not quiet and sys.stderr.isatty()
+    done = len(completed_ids(outdir / RESULTS) & {c.case_id for c in study.cases}) if resume else 0
+    if not show:
+        summary = run_study(study, outdir, jobs=jobs, resume=resume, scheduler=scheduler)
+    else:
+        started = [time.perf_counter(), 0]
+
+        def rate(_item: object) -> str:
+            elapsed = time.perf_counter() - started[0]
+            return f"{started[1] / elapsed:,.0f} cases/s" if elapsed > 0 and started[1] else ""
+
+        with click.progressbar(length=len(study.cases), label=f"{study.name}", show_eta=True, show_pos=True,
+                               item_show_func=rate, file=sys.stderr) as bar:
+            bar.update(done)
+
+            def advance(count: int) -> None:
+                started[1] += count
+                bar.update(count, current_item=True)
+
+            summary = run_study(study, outdir, jobs=jobs, resume=resume, scheduler=scheduler,
+                                on_progress=advance)
+    click.echo(summary.line())
+
+
+@main.command()
+@click.argument("outdir", type=click.Path(file_okay=False, path_type=Path))
+def report(outdir: Path) -> None:
+    """Rebuild OUTDIR/report.html from OUTDIR/results.csv without rerunning any case."""
+    from nhstudy.report import write_report
+
+    click.echo(write_report(outdir))
 
 
 @main.group()

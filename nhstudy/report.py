@@ -1,0 +1,175 @@
+"""The self-contained HTML report of a run: tables from pandas, plots embedded as PNG."""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import json
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")  # reports are written without a display
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+
+from nhstudy.case import JOINTS
+from nhstudy.errors import UsageError
+
+MAX_TRAJECTORY_PLOTS = 24
+STYLE = """
+body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1100px; color: #222; }
+h1 { margin-bottom: 0.2em; } h2 { border-bottom: 1px solid #ccc; padding-bottom: 0.2em; margin-top: 1.6em; }
+table { border-collapse: collapse; margin: 0.6em 0; font-size: 0.9em; }
+th, td { border: 1px solid #ddd; padding: 0.25em 0.6em; text-align: right; }
+th { background: #f3f3f3; } pre { background: #f7f7f7; padding: 0.8em; overflow-x: auto; }
+img { max-width: 100%; } .note { color: #666; font-size: 0.9em; }
+"""
+
+
+def _png(figure: plt.Figure) -> str:
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=90, bbox_inches="tight")
+    plt.close(figure)
+    return f'<img alt="plot" src="data:image/png;base64,{base64.b64encode(buffer.getvalue()).decode()}">'
+
+
+def _table(frame: pd.DataFrame, index: bool = True) -> str:
+    return frame.to_html(index=index, float_format=lambda v: f"{v:.6g}", border=0, na_rep="")
+
+
+def group_summary(results: pd.DataFrame, by: str) -> pd.DataFrame:
+    """Per value of `by`: cases, feasible share, median/max end error and max motor speeds (feasible cases)."""
+    feasible = results[results["status"] == "ok"]
+    grouped = results.groupby(by)
+    summary = pd.DataFrame({
+        "cases": grouped.size(),
+        "feasible_share": grouped["status"].apply(lambda s: float((s == "ok").mean())),
+    })
+    by_feasible = feasible.groupby(by)
+    summary["median_error_deg"] = by_feasible["max_abs_error_deg"].median()
+    summary["max_error_deg"] = by_feasible["max_abs_error_deg"].max()
+    summary["max_abs_u1"] = by_feasible["max_abs_u1"].max()
+    summary["max_abs_u2"] = by_feasible["max_abs_u2"].max()
+    return summary
+
+
+def feasibility_map(results: pd.DataFrame) -> pd.DataFrame:
+    """Feasible share of the cases at each (k, T)."""
+    return results.assign(feasible_case=(results["status"] == "ok").astype(float)).pivot_table(
+        index="k", columns="T", values="feasible_case", aggfunc="mean")
+
+
+def _feasibility_plot(grid: pd.DataFrame) -> str:
+    figure, axes = plt.subplots(figsize=(6.5, 4.5))
+    image = axes.imshow(grid.to_numpy(), origin="lower", aspect="auto", vmin=0, vmax=1, cmap="viridis")
+    axes.set_xticks(range(len(grid.columns)), [f"{v:g}" for v in grid.columns], rotation=45)
+    axes.set_yticks(range(len(grid.index)), [f"{v:g}" for v in grid.index])
+    axes.set_xlabel("horizon T [s]")
+    axes.set_ylabel("friction ratio k")
+    axes.set_title("feasible share")
+    figure.colorbar(image, ax=axes)
+    return _png(figure)
+
+
+def _distribution_plots(results: pd.DataFrame) -> str:
+    figure, (left, right) = plt.subplots(1, 2, figsize=(11, 3.8))
+    errors = results.loc[results["status"] == "ok", "max_abs_error_deg"].astype(float)
+    if len(errors):
+        left.hist(np.log10(np.maximum(errors, 1e-16)), bins=30, color="#4477aa")
+    left.set_xlabel("log10 largest final joint error [deg] (feasible cases)")
+    left.set_ylabel("cases")
+    margins = results["domain_margin"].dropna().astype(float)
+    if len(margins):
+        right.hist(np.clip(margins, -1.0, 1.0), bins=30, color="#aa7744")
+    right.axvline(0.0, color="k", lw=1)
+    right.set_xlabel("domain margin (clipped to [-1, 1]; < 0 leaves Eq. 10's domain)")
+    return _png(figure)
+
+
+def _trajectory_plot(row: pd.Series, trajectory: pd.DataFrame) -> str:
+    """The paper's Figs. 5/6: (a) the chained variables, (b) the joints (plant solid, plan dashed)."""
+    figure, (left, right) = plt.subplots(1, 2, figsize=(11, 3.8))
+    time = trajectory["time_s"]
+    for c in range(2, JOINTS + 2):
+        column = f"z{c}"
+        left.plot(time, trajectory[column], label=column)
+    left.set_xlabel("t [s]")
+    left.set_title("a) chained variables z2..z5")
+    left.legend(fontsize=8)
+    for j in range(1, JOINTS + 1):
+        line, = right.plot(time, trajectory[f"theta{j}_deg"], label=f"θ{j}")
+        right.plot(time, trajectory[f"theta{j}_plan_deg"], ls="--", color=line.get_color(), lw=1)
+    right.set_xlabel("t [s]")
+    right.set_ylabel("deg")
+    right.set_title("b) joints (plant solid, plan dashed)")
+    right.legend(fontsize=8)
+    figure.suptitle(f"case {row['case_index']} ({row['case_id']}): {row['method']}, k = {row['k']:g}, "
+                    f"T = {row['T']:g} s, {row['status']}", fontsize=10)
+    return _png(figure)
+
+
+def build_report(results: pd.DataFrame, study_text: str, name: str, outdir: Path) -> str:
+    """The report as one HTML string; trajectories are read from outdir where results name them."""
+    counts = results["status"].value_counts()
+    outcome = pd.DataFrame({"cases": [int(counts.get(s, 0)) for s in ("ok", "infeasible", "not_converged",
+                                                                       "error")]},
+                           index=["ok (feasible)", "infeasible", "not converged", "error"])
+    share = float((results["status"] == "ok").mean()) if len(results) else 0.0
+    parts = [
+        "<!DOCTYPE html><html><head><meta charset='utf-8'>",
+        f"<title>nhstudy report: {html.escape(name)}</title><style>{STYLE}</style></head><body>",
+        f"<h1>Study {html.escape(name)}</h1>",
+        f"<p>{len(results)} cases; feasible share {share:.4g}. Angles in degrees, speeds in rad/s.</p>",
+        "<h2>Outcome</h2>", _table(outcome),
+        "<h2>By friction ratio k</h2>", _table(group_summary(results, "k")),
+        "<h2>By horizon T</h2>", _table(group_summary(results, "T")),
+        "<h2>By method</h2>", _table(group_summary(results, "method")),
+    ]
+    grid = feasibility_map(results)
+    parts += ["<h2>Feasibility map over k × T</h2>", _table(grid)]
+    if grid.size > 1:
+        parts.append(_feasibility_plot(grid))
+    parts += ["<h2>Error distributions</h2>", _distribution_plots(results)]
+    kept = results[results["trajectory"].fillna("") != ""]
+    parts.append("<h2>Trajectories</h2>")
+    if kept.empty:
+        parts.append("<p class='note'>No case of this study keeps its trajectory "
+                     "(output.keep_trajectories).</p>")
+    for _, row in kept.head(MAX_TRAJECTORY_PLOTS).iterrows():
+        path = outdir / row["trajectory"]
+        if path.is_file():
+            parts.append(_trajectory_plot(row, pd.read_csv(path)))
+    if len(kept) > MAX_TRAJECTORY_PLOTS:
+        parts.append(f"<p class='note'>{len(kept) - MAX_TRAJECTORY_PLOTS} more trajectories are in "
+                     "trajectories/.</p>")
+    failed = results[results["status"] != "ok"]
+    parts.append("<h2>Cases that did not succeed</h2>")
+    if failed.empty:
+        parts.append("<p>None.</p>")
+    else:
+        columns = ["case_index", "case_id", "method", "k", "T", "status", "domain_margin", "residual", "message"]
+        parts.append(_table(failed[columns].head(100), index=False))
+    parts += ["<h2>Study file</h2>", f"<pre>{html.escape(study_text)}</pre>", "</body></html>"]
+    return "\n".join(parts)
+
+
+def write_report(outdir: Path | str) -> Path:
+    """Build OUTDIR/report.html from OUTDIR/results.csv (no case is rerun)."""
+    from nhstudy.sweep import MANIFEST, load_results
+
+    outdir = Path(outdir)
+    results = load_results(outdir)
+    manifest: dict[str, Any] = {}
+    if (outdir / MANIFEST).is_file():
+        manifest = json.loads((outdir / MANIFEST).read_text())
+    study_text = (outdir / "study.toml").read_text() if (outdir / "study.toml").is_file() else ""
+    if results.empty:
+        raise UsageError(f"{outdir}: results.csv has no cases yet")
+    path = outdir / "report.html"
+    path.write_text(build_report(results, study_text, manifest.get("study", outdir.name), outdir))
+    return path

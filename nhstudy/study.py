@@ -1,0 +1,331 @@
+"""Study files (TOML): parse, validate before anything runs, and expand into cases.
+
+Every error names the file, the key, the value and what was expected, on one line.
+Angles in study files are degrees, as at the CLI.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from nhstudy.case import JOINTS, METHODS, PAPER_K, Case
+from nhstudy.errors import UsageError
+
+SCHEMA: dict[str, set[str]] = {
+    "": {"study", "sweep", "planner", "starts", "goals", "pairing", "output"},
+    "study": {"name", "description"},
+    "sweep": {"k", "T", "method"},
+    "planner": {"tolerance", "max_iterations", "b_initial", "integrator_step", "domain_check_points"},
+    "starts": {"list_deg", "grid_deg", "random"},
+    "goals": {"list_deg", "grid_deg", "random"},
+    "random": {"count", "seed", "low_deg", "high_deg"},
+    "output": {"keep_trajectories", "sample_interval"},
+    "keep_trajectories": {"first", "where", "all"},
+    "range": {"from", "to", "count", "step"},
+}
+MAX_AXIS = 100_000
+MAX_CASES = 5_000_000
+CASE_COLUMNS = ["k", "T", "method", *[f"start{j}_deg" for j in range(1, JOINTS + 1)],
+                *[f"goal{j}_deg" for j in range(1, JOINTS + 1)]]
+
+
+class StudyError(UsageError):
+    """A study file that cannot run; the message is one line naming file, key, value, expectation."""
+
+
+@dataclass(frozen=True)
+class PlannedCase:
+    """A case of a study: its position, its stable id, and whether to keep its trajectory."""
+
+    index: int
+    case_id: str
+    case: Case
+    keep_trajectory: bool
+    start_deg: tuple[float, ...]  # as written in the study file (the case holds them in rad)
+    goal_deg: tuple[float, ...]
+
+
+@dataclass
+class Study:
+    path: Path
+    name: str
+    description: str
+    k: list[float]
+    T: list[float]
+    methods: list[str]
+    starts: np.ndarray
+    goals: np.ndarray
+    pairing: str
+    planner: dict[str, Any]
+    sample_interval: float
+    keep: dict[str, Any]
+    text: str
+    digest: str
+    cases: list[PlannedCase] = field(default_factory=list)
+
+    def case_table(self) -> pd.DataFrame:
+        """One row per case: index, id and the swept inputs (degrees), for filters and reports."""
+        return _case_table([(c.index, c.case_id, c.case, c.start_deg, c.goal_deg) for c in self.cases])
+
+
+class _Checker:
+    """Validation helpers that build the one-line messages."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+
+    def fail(self, key: str, value: Any, expected: str) -> StudyError:
+        shown = json.dumps(value) if isinstance(value, str | int | float | bool | list) else repr(value)
+        return StudyError(f"{self.path}: {key} = {shown} (expected {expected})")
+
+    def keys(self, table: Any, schema: str, key: str) -> dict[str, Any]:
+        if not isinstance(table, dict):
+            raise self.fail(key or "(file)", table, "a table")
+        for name in table:
+            if name not in SCHEMA[schema]:
+                where = f"{key}.{name}" if key else name
+                allowed = ", ".join(sorted(SCHEMA[schema]))
+                raise StudyError(f"{self.path}: unknown key {where} (expected one of: {allowed})")
+        return table
+
+    def number(self, value: Any, key: str, positive: bool = False, integer: bool = False) -> float:
+        kinds = (int,) if integer else (int, float)
+        if isinstance(value, bool) or not isinstance(value, kinds):
+            raise self.fail(key, value, "an integer" if integer else "a number")
+        if not math.isfinite(value):
+            raise self.fail(key, value, "a finite number")
+        if positive and not value > 0:
+            raise self.fail(key, value, "a number > 0")
+        return value
+
+    def axis(self, value: Any, key: str, positive: bool = True) -> list[float]:
+        """A number, a non-empty list of numbers, or a range {from, to, count | step}."""
+        if isinstance(value, dict):
+            self.keys(value, "range", key)
+            if "from" not in value or "to" not in value or ("count" in value) == ("step" in value):
+                raise self.fail(key, value, "a range {from, to, count} or {from, to, step}")
+            low = self.number(value["from"], f"{key}.from", positive)
+            high = self.number(value["to"], f"{key}.to", positive)
+            if "count" in value:
+                count = int(self.number(value["count"], f"{key}.count", positive=True, integer=True))
+                values = np.linspace(low, high, count).tolist() if count > 1 else [low]
+            else:
+                step = self.number(value["step"], f"{key}.step", positive=True)
+                if high < low:
+                    raise self.fail(f"{key}.to", high, f"a number >= from = {low} with a step")
+                values = [low + i * step for i in range(math.floor((high - low) / step + 1e-9) + 1)]
+            if len(values) > MAX_AXIS:
+                raise self.fail(key, value, f"a range of at most {MAX_AXIS} values")
+            return [float(v) for v in values]
+        values = value if isinstance(value, list) else [value]
+        if not values:
+            raise self.fail(key, value, "a non-empty list")
+        return [float(self.number(v, f"{key}[{i}]" if isinstance(value, list) else key, positive))
+                for i, v in enumerate(values)]
+
+    def angle(self, value: Any, key: str, joint: int) -> float:
+        angle = float(self.number(value, key))
+        if joint < JOINTS and not 0.0 < angle < 180.0:
+            raise self.fail(key, value, f"an angle in (0, 180) deg for joints 1..{JOINTS - 1}")
+        return angle
+
+    def configuration(self, value: Any, key: str) -> list[float]:
+        if not isinstance(value, list) or len(value) != JOINTS:
+            raise self.fail(key, value, f"{JOINTS} joint angles in degrees")
+        return [self.angle(v, f"{key}[{j}]", j + 1) for j, v in enumerate(value)]
+
+    def per_joint(self, value: Any, key: str) -> list[float]:
+        """A bound given once for every joint or as one number per joint."""
+        values = value if isinstance(value, list) else [value] * JOINTS
+        if len(values) != JOINTS:
+            raise self.fail(key, value, f"a number or {JOINTS} numbers (degrees)")
+        return [self.angle(v, f"{key}[{j}]" if isinstance(value, list) else key, j + 1)
+                for j, v in enumerate(values)]
+
+    def configuration_set(self, table: Any, key: str) -> np.ndarray:
+        self.keys(table, key, key)
+        kinds = [name for name in ("list_deg", "grid_deg", "random") if name in table]
+        if len(kinds) != 1:
+            raise self.fail(key, table, "exactly one of list_deg, grid_deg, random")
+        kind = kinds[0]
+        value = table[kind]
+        where = f"{key}.{kind}"
+        if kind == "list_deg":
+            if not isinstance(value, list) or not value:
+                raise self.fail(where, value, "a non-empty list of configurations")
+            return np.array([self.configuration(c, f"{where}[{i}]") for i, c in enumerate(value)])
+        if kind == "grid_deg":
+            if not isinstance(value, list) or len(value) != JOINTS:
+                raise self.fail(where, value, f"{JOINTS} per-joint axes (number, list or range)")
+            axes = []
+            for j, axis in enumerate(value):
+                values = self.axis(axis, f"{where}[{j}]", positive=False)
+                axes.append([self.angle(v, f"{where}[{j}]", j + 1) for v in values])
+            return np.array(list(itertools.product(*axes)))
+        self.keys(value, "random", where)
+        for needed in ("count", "seed"):
+            if needed not in value:
+                raise StudyError(f"{self.path}: missing key {where}.{needed} (expected an integer)")
+        count = int(self.number(value["count"], f"{where}.count", positive=True, integer=True))
+        seed = int(self.number(value["seed"], f"{where}.seed", integer=True))
+        low = self.per_joint(value.get("low_deg", 10.0), f"{where}.low_deg")
+        high = self.per_joint(value.get("high_deg", 170.0), f"{where}.high_deg")
+        for j in range(JOINTS):
+            if high[j] < low[j]:
+                raise self.fail(f"{where}.high_deg", value.get("high_deg"), "bounds >= low_deg")
+        rng = np.random.default_rng(seed)
+        return rng.uniform(low, high, size=(count, JOINTS))
+
+
+def load_study(path: Path | str) -> Study:
+    """Read and validate a study file; raise StudyError (one line) if anything is wrong."""
+    path = Path(path)
+    check = _Checker(path)
+    try:
+        text = path.read_text()
+    except OSError as error:
+        raise StudyError(f"{path}: cannot read the study file ({error.strerror})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as error:
+        raise StudyError(f"{path}: invalid TOML ({error})") from None
+    check.keys(data, "", "")
+    study_table = check.keys(data.get("study", {}), "study", "study")
+    name = study_table.get("name", path.stem)
+    description = study_table.get("description", "")
+    for key, value in (("study.name", name), ("study.description", description)):
+        if not isinstance(value, str):
+            raise check.fail(key, value, "a string")
+
+    sweep = check.keys(data.get("sweep", {}), "sweep", "sweep")
+    k_values = check.axis(sweep.get("k", PAPER_K), "sweep.k")
+    horizons = check.axis(sweep.get("T", 20.0), "sweep.T")
+    methods_raw = sweep.get("method", "newton")
+    methods = methods_raw if isinstance(methods_raw, list) else [methods_raw]
+    if not methods:
+        raise check.fail("sweep.method", methods_raw, "a non-empty list")
+    for i, method in enumerate(methods):
+        if method not in METHODS:
+            key = f"sweep.method[{i}]" if isinstance(methods_raw, list) else "sweep.method"
+            raise check.fail(key, method, f"one of {', '.join(METHODS)}")
+
+    planner_table = check.keys(data.get("planner", {}), "planner", "planner")
+    planner = {
+        "tolerance": float(check.number(planner_table.get("tolerance", 1e-6), "planner.tolerance", True)),
+        "max_iterations": int(check.number(planner_table.get("max_iterations", 50), "planner.max_iterations",
+                                           True, integer=True)),
+        "integrator_step": float(check.number(planner_table.get("integrator_step", 0.02),
+                                              "planner.integrator_step", True)),
+        "domain_check_points": int(check.number(planner_table.get("domain_check_points", 1001),
+                                                "planner.domain_check_points", True, integer=True)),
+    }
+    b_initial = planner_table.get("b_initial", [0.1] * 4)
+    if not isinstance(b_initial, list) or len(b_initial) != 4:
+        raise check.fail("planner.b_initial", b_initial, "4 numbers")
+    planner["b_initial"] = [float(check.number(b, f"planner.b_initial[{i}]")) for i, b in enumerate(b_initial)]
+    if planner["domain_check_points"] < 2:
+        raise check.fail("planner.domain_check_points", planner["domain_check_points"], "an integer >= 2")
+
+    if "starts" not in data or "goals" not in data:
+        missing = "starts" if "starts" not in data else "goals"
+        raise StudyError(f"{path}: missing table [{missing}] (expected list_deg, grid_deg or random)")
+    starts = check.configuration_set(data["starts"], "starts")
+    goals = check.configuration_set(data["goals"], "goals")
+    pairing = data.get("pairing", "product")
+    if pairing not in ("product", "zip"):
+        raise check.fail("pairing", pairing, '"product" (every start with every goal) or "zip" (i-th with i-th)')
+    if pairing == "zip" and len(starts) != len(goals):
+        raise check.fail("pairing", pairing, f"as many starts as goals for zip (have {len(starts)} and {len(goals)})")
+
+    output = check.keys(data.get("output", {}), "output", "output")
+    sample_interval = float(check.number(output.get("sample_interval", 0.1), "output.sample_interval", True))
+    keep = check.keys(output.get("keep_trajectories", {"first": 0}), "keep_trajectories",
+                      "output.keep_trajectories")
+    if len(keep) != 1:
+        raise check.fail("output.keep_trajectories", keep, "exactly one of first, where, all")
+    if "first" in keep:
+        check.number(keep["first"], "output.keep_trajectories.first", integer=True)
+        if keep["first"] < 0:
+            raise check.fail("output.keep_trajectories.first", keep["first"], "an integer >= 0")
+    if "all" in keep and not isinstance(keep["all"], bool):
+        raise check.fail("output.keep_trajectories.all", keep["all"], "true or false")
+    if "where" in keep and not isinstance(keep["where"], str):
+        raise check.fail("output.keep_trajectories.where", keep["where"], "a pandas query string")
+
+    canonical = json.dumps({"k": k_values, "T": horizons, "methods": methods, "starts": starts.tolist(),
+                            "goals": goals.tolist(), "pairing": pairing, "planner": planner,
+                            "sample_interval": sample_interval, "keep": keep}, sort_keys=True)
+    study = Study(path=path, name=name, description=description, k=k_values, T=horizons, methods=methods,
+                  starts=starts, goals=goals, pairing=pairing, planner=planner, sample_interval=sample_interval,
+                  keep=keep, text=text, digest=hashlib.sha256(canonical.encode()).hexdigest())
+    study.cases = _expand(study, check)
+    return study
+
+
+def case_id(case: Case) -> str:
+    """A stable id from the parameters alone: the same case has the same id in every run."""
+    payload = json.dumps([case.k, case.T, case.method, case.theta_start, case.theta_goal, case.b_initial,
+                          case.tolerance, case.max_iterations, case.integrator_step, case.domain_check_points])
+    return hashlib.sha1(payload.encode()).hexdigest()[:12]
+
+
+def _expand(study: Study, check: _Checker) -> list[PlannedCase]:
+    pairs = len(study.starts) if study.pairing == "zip" else len(study.starts) * len(study.goals)
+    total = pairs * len(study.k) * len(study.T) * len(study.methods)
+    if total > MAX_CASES:
+        raise check.fail("sweep", f"{total} cases", f"at most {MAX_CASES} cases in one study (split it)")
+    if study.pairing == "zip":
+        configurations = list(zip(study.starts, study.goals, strict=True))
+    else:
+        configurations = list(itertools.product(study.starts, study.goals))
+    planner = study.planner
+    cases: list[tuple[int, str, Case, tuple[float, ...], tuple[float, ...]]] = []
+    seen: dict[str, int] = {}
+    for k, horizon, method, (start, goal) in itertools.product(study.k, study.T, study.methods, configurations):
+        case = Case.from_degrees(start, goal, k=k, T=horizon, method=method, b_initial=tuple(planner["b_initial"]),
+                                 tolerance=planner["tolerance"], max_iterations=planner["max_iterations"],
+                                 integrator_step=planner["integrator_step"],
+                                 domain_check_points=planner["domain_check_points"])
+        identifier = case_id(case)
+        if identifier in seen:
+            continue  # the same case twice (e.g. a repeated configuration) would only run twice
+        seen[identifier] = len(cases)
+        cases.append((len(cases), identifier, case, tuple(map(float, start)), tuple(map(float, goal))))
+    keep = study.keep
+    if "where" in keep:
+        try:
+            kept = set(_case_table(cases).query(keep["where"])["case_id"])
+        except Exception as error:
+            raise check.fail("output.keep_trajectories.where", keep["where"],
+                             f"a pandas query over {', '.join(CASE_COLUMNS)}: {error}") from None
+    elif keep.get("all"):
+        kept = {entry[1] for entry in cases}
+    else:
+        kept = {entry[1] for entry in cases if entry[0] < keep.get("first", 0)}
+    return [PlannedCase(index, identifier, case, identifier in kept, start, goal)
+            for index, identifier, case, start, goal in cases]
+
+
+def case_inputs(index: int, identifier: str, case: Case, start_deg: tuple[float, ...],
+                goal_deg: tuple[float, ...]) -> dict[str, Any]:
+    """The input columns of a case, as results.csv and the case table show them."""
+    row: dict[str, Any] = {"case_index": index, "case_id": identifier, "k": case.k, "T": case.T,
+                           "method": case.method}
+    for j in range(JOINTS):
+        row[f"start{j + 1}_deg"] = start_deg[j]
+        row[f"goal{j + 1}_deg"] = goal_deg[j]
+    return row
+
+
+def _case_table(cases: list[tuple[int, str, Case, tuple[float, ...], tuple[float, ...]]]) -> pd.DataFrame:
+    return pd.DataFrame([case_inputs(*entry) for entry in cases])

@@ -1,0 +1,272 @@
+"""Run a study's cases through the FMU, in parallel, appending results as they complete.
+
+results.csv doubles as the journal: every completed case is a row, flushed as its chunk
+finishes, so a killed run loses at most the cases in flight and --resume runs only the rest.
+When the run completes, the rows are put in case order, so the file does not depend on how
+many workers there were or whether the run was interrupted.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import threading
+import time
+from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from nhstudy.case import JOINTS, CaseResult
+from nhstudy.errors import FMUError, UsageError
+from nhstudy.study import CASE_COLUMNS, PlannedCase, Study, case_inputs
+from nhstudy.units import trajectory_in_degrees
+
+RESULT_COLUMNS = [
+    "case_index", "case_id", *CASE_COLUMNS,
+    "status", "converged", "feasible", "iterations", "residual", "b1", "b2", "b3", "b4", "s", "root_count",
+    "domain_margin", "max_abs_u1", "max_abs_u2",
+    *[f"final{j}_deg" for j in range(1, JOINTS + 1)], *[f"error{j}_deg" for j in range(1, JOINTS + 1)],
+    "max_abs_error_deg", "trajectory", "elapsed_s", "message",
+]
+TIMING_COLUMNS = ["elapsed_s"]
+RESULTS = "results.csv"
+MANIFEST = "manifest.json"
+
+
+@dataclass
+class RunSummary:
+    """What a run did: counts by status and where the results are."""
+
+    study: str
+    outdir: Path
+    total: int
+    ran: int
+    resumed_from: int
+    counts: dict[str, int]
+    seconds: float
+
+    def line(self) -> str:
+        counts = ", ".join(f"{self.counts.get(s, 0)} {s.replace('_', ' ')}"
+                           for s in ("ok", "infeasible", "not_converged", "error"))
+        resumed = f" ({self.resumed_from} from the earlier run)" if self.resumed_from else ""
+        return (f"{self.study}: {self.total} cases{resumed}: {counts}; "
+                f"results in {self.outdir / RESULTS}, report in {self.outdir / 'report.html'}")
+
+
+# -- one case -------------------------------------------------------------------------------------
+
+def case_row(planned: PlannedCase, result: CaseResult | None, elapsed: float, message: str = "") -> dict[str, Any]:
+    """The results.csv row of a case: its inputs, the plan's outcome, the plant's final errors."""
+    row = case_inputs(planned.index, planned.case_id, planned.case, planned.start_deg, planned.goal_deg)
+    if result is None:
+        row.update({"status": "error", "message": message, "elapsed_s": elapsed})
+        return {column: row.get(column, "") for column in RESULT_COLUMNS}
+    plan = result.plan
+    status = "ok" if plan.feasible else ("infeasible" if plan.converged else "not_converged")
+    errors = [math.degrees(e) for e in result.error]
+    row.update({
+        "status": status, "converged": plan.converged, "feasible": plan.feasible, "iterations": plan.iterations,
+        "residual": plan.residual, "b1": plan.b[0], "b2": plan.b[1], "b3": plan.b[2], "b4": plan.b[3],
+        "s": plan.s, "root_count": plan.root_count, "domain_margin": plan.domain_margin,
+        "max_abs_u1": plan.max_abs_u[0], "max_abs_u2": plan.max_abs_u[1],
+        "max_abs_error_deg": max(abs(e) for e in errors),
+        "trajectory": f"trajectories/{planned.case_id}.csv" if planned.keep_trajectory else "",
+        "elapsed_s": elapsed,
+        "message": next((m for m in result.messages if m.startswith("Warning")), ""),
+    })
+    for j in range(JOINTS):
+        row[f"final{j + 1}_deg"] = math.degrees(result.theta_final[j])
+        row[f"error{j + 1}_deg"] = errors[j]
+    return row
+
+
+_local = threading.local()  # one FMU instance per worker thread (Dask workers may run threads)
+
+
+def _manipulator() -> Any:
+    from nhstudy.runner import Manipulator
+
+    if getattr(_local, "manipulator", None) is None:
+        _local.manipulator = Manipulator()
+    return _local.manipulator
+
+
+def run_chunk(chunk: list[PlannedCase], sample_interval: float) -> list[tuple[dict[str, Any], pd.DataFrame | None]]:
+    """Run cases on this worker's FMU instance; a failing case becomes an error row, the rest go on."""
+    out: list[tuple[dict[str, Any], pd.DataFrame | None]] = []
+    for planned in chunk:
+        started = time.perf_counter()
+        try:
+            interval = sample_interval if planned.keep_trajectory else planned.case.T
+            result = _manipulator().run(planned.case, output_interval=interval)
+        except FMUError as error:
+            out.append((case_row(planned, None, time.perf_counter() - started, str(error)), None))
+            continue
+        except Exception as error:  # an unexpected failure must not stop the sweep: record, renew, go on
+            _local.manipulator = None
+            message = f"{type(error).__name__}: {error}"
+            out.append((case_row(planned, None, time.perf_counter() - started, message), None))
+            continue
+        trajectory = trajectory_in_degrees(result.trajectory) if planned.keep_trajectory else None
+        out.append((case_row(planned, result, time.perf_counter() - started), trajectory))
+    return out
+
+
+# -- the journal ------------------------------------------------------------------------------------
+
+def completed_ids(results: Path) -> set[str]:
+    """Ids of the cases results.csv already holds; a half-written last line (a kill) is cut off."""
+    if not results.is_file():
+        return set()
+    with open(results, "rb+") as handle:
+        data = handle.read()
+        if data and not data.endswith(b"\n"):
+            handle.truncate(data.rfind(b"\n") + 1)
+    with open(results, newline="") as handle:
+        return {row["case_id"] for row in csv.DictReader(handle)}
+
+
+def _prepare_outdir(study: Study, outdir: Path, resume: bool) -> None:
+    manifest_path = outdir / MANIFEST
+    if manifest_path.is_file():
+        manifest = json.loads(manifest_path.read_text())
+        if not resume:
+            raise UsageError(f"{outdir} already holds a run of study '{manifest['study']}': pass --resume to "
+                             "finish it, or choose another output directory with -o")
+        if manifest["digest"] != study.digest:
+            raise UsageError(f"refusing to resume: {outdir} holds study '{manifest['study']}' "
+                             f"({manifest['path']}), not the study in {study.path} (they differ)")
+        return
+    if (outdir / RESULTS).exists():
+        raise UsageError(f"{outdir / RESULTS} exists without {MANIFEST}: not an nhstudy run; choose another -o")
+    outdir.mkdir(parents=True, exist_ok=True)
+    (outdir / "study.toml").write_text(study.text)
+    manifest = {"study": study.name, "path": str(study.path), "digest": study.digest, "cases": len(study.cases),
+                "complete": False}
+    _write_atomic(manifest_path, json.dumps(manifest, indent=2) + "\n")
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    temporary = path.with_suffix(path.suffix + ".tmp")
+    temporary.write_text(text)
+    os.replace(temporary, path)
+
+
+def _finish(outdir: Path) -> pd.DataFrame:
+    """Put the journal's rows in case order, atomically, and mark the run complete."""
+    results = outdir / RESULTS
+    with open(results, newline="") as handle:
+        rows = list(csv.reader(handle))
+    header, body = rows[0], rows[1:]
+    body.sort(key=lambda row: int(row[0]))
+    temporary = results.with_suffix(".csv.tmp")
+    with open(temporary, "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(header)
+        writer.writerows(body)
+    os.replace(temporary, results)
+    manifest_path = outdir / MANIFEST
+    manifest = json.loads(manifest_path.read_text())
+    manifest["complete"] = True
+    _write_atomic(manifest_path, json.dumps(manifest, indent=2) + "\n")
+    return pd.read_csv(results, keep_default_na=False, na_values=[""])
+
+
+# -- executing chunks ---------------------------------------------------------------------------------
+
+Chunk = list[PlannedCase]
+Outcome = list[tuple[dict[str, Any], pd.DataFrame | None]]
+
+
+def _chunks(cases: list[PlannedCase], size: int) -> list[Chunk]:
+    return [cases[i:i + size] for i in range(0, len(cases), size)]
+
+
+def _run_local(chunks: list[Chunk], sample_interval: float, jobs: int) -> Iterator[Outcome]:
+    if jobs == 1:
+        for chunk in chunks:
+            yield run_chunk(chunk, sample_interval)
+        return
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        futures = [pool.submit(run_chunk, chunk, sample_interval) for chunk in chunks]
+        for future in as_completed(futures):
+            yield future.result()
+
+
+def _run_dask(chunks: list[Chunk], sample_interval: float, scheduler: str) -> Iterator[Outcome]:
+    try:
+        from distributed import Client
+        from distributed import as_completed as dask_completed
+    except ImportError:
+        raise UsageError("--scheduler needs dask.distributed: pip install 'nhstudy[dask]'") from None
+    try:
+        client = Client(scheduler, timeout="10s")
+    except OSError as error:
+        raise UsageError(f"--scheduler {scheduler}: cannot reach a Dask scheduler there ({error})") from None
+    with client:
+        futures = client.map(run_chunk, chunks, sample_interval=sample_interval, pure=False)
+        for future in dask_completed(futures):
+            yield future.result()
+
+
+def run_study(study: Study, outdir: Path | str, jobs: int | None = None, resume: bool = False,
+              scheduler: str | None = None, chunk_size: int | None = None,
+              on_progress: Callable[[int], None] | None = None) -> RunSummary:
+    """Run every case of the study not yet in OUTDIR/results.csv; write the results and the report."""
+    from nhstudy.report import write_report
+
+    started = time.perf_counter()
+    outdir = Path(outdir)
+    jobs = jobs or os.cpu_count() or 1
+    if jobs < 1:
+        raise UsageError(f"-j {jobs} (expected a number of workers >= 1)")
+    _prepare_outdir(study, outdir, resume)
+    results = outdir / RESULTS
+    done = completed_ids(results)
+    pending = [case for case in study.cases if case.case_id not in done]
+    workers = 1 if scheduler is None and jobs == 1 else max(jobs, 2)
+    # Several chunks per worker keep them all busy to the end; bounded so a kill loses little.
+    size = chunk_size or max(1, min(256, math.ceil(len(pending) / (4 * workers)) if pending else 1))
+    chunks = _chunks(pending, size)
+    source: Iterable[Outcome] = (_run_dask(chunks, study.sample_interval, scheduler) if scheduler
+                                 else _run_local(chunks, study.sample_interval, jobs))
+    (outdir / "trajectories").mkdir(exist_ok=True)
+    new_file = not results.is_file() or results.stat().st_size == 0
+    with open(results, "a", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=RESULT_COLUMNS)
+        if new_file:
+            writer.writeheader()
+            handle.flush()
+        for outcome in source:
+            for row, trajectory in outcome:
+                if trajectory is not None:  # the trajectory first: a row promises its file exists
+                    path = outdir / row["trajectory"]
+                    trajectory.to_csv(path.with_suffix(".tmp"), index=False)
+                    os.replace(path.with_suffix(".tmp"), path)
+            writer.writerows(row for row, _ in outcome)
+            handle.flush()
+            if on_progress:
+                on_progress(len(outcome))
+    table = _finish(outdir)
+    write_report(outdir)
+    counts = table["status"].value_counts().to_dict()
+    return RunSummary(study=study.name, outdir=outdir, total=len(study.cases), ran=len(pending),
+                      resumed_from=len(done), counts={str(k): int(v) for k, v in counts.items()},
+                      seconds=time.perf_counter() - started)
+
+
+def load_results(outdir: Path | str) -> pd.DataFrame:
+    """results.csv of a run, as written (status and message as strings, empty cells as NaN)."""
+    path = Path(outdir) / RESULTS
+    if not path.is_file():
+        raise UsageError(f"{outdir}: no {RESULTS} here (expected the output directory of 'nhstudy run')")
+    return pd.read_csv(path, keep_default_na=False, na_values=[""])
+
+
+__all__ = ["RESULT_COLUMNS", "TIMING_COLUMNS", "RunSummary", "completed_ids", "load_results", "run_study"]
