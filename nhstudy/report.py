@@ -135,7 +135,7 @@ def build_report(results: pd.DataFrame, study_text: str, name: str, outdir: Path
     if grid.size > 1:
         parts.append(_feasibility_plot(grid))
     parts += ["<h2>Error distributions</h2>", _distribution_plots(results)]
-    kept = results[results["trajectory"].fillna("") != ""]
+    kept = results[results["trajectory"] != ""]
     parts.append("<h2>Trajectories</h2>")
     if kept.empty:
         parts.append("<p class='note'>No case of this study keeps its trajectory "

@@ -22,9 +22,9 @@ from nhstudy.case import JOINTS, METHODS, PAPER_K, Case
 from nhstudy.errors import UsageError
 
 SCHEMA: dict[str, set[str]] = {
-    "": {"study", "sweep", "planner", "starts", "goals", "pairing", "output"},
+    "": {"study", "sweep", "planner", "starts", "goals", "output"},
     "study": {"name", "description"},
-    "sweep": {"k", "T", "method"},
+    "sweep": {"k", "T", "method", "pairing"},
     "planner": {"tolerance", "max_iterations", "b_initial", "integrator_step", "domain_check_points"},
     "starts": {"list_deg", "grid_deg", "random"},
     "goals": {"list_deg", "grid_deg", "random"},
@@ -85,6 +85,8 @@ class _Checker:
         self.path = path
 
     def fail(self, key: str, value: Any, expected: str) -> StudyError:
+        if isinstance(value, float) and value.is_integer():
+            value = int(value)  # values pass through float(); show 0, not 0.0, for what was written 0
         shown = json.dumps(value) if isinstance(value, str | int | float | bool | list) else repr(value)
         return StudyError(f"{self.path}: {key} = {shown} (expected {expected})")
 
@@ -241,11 +243,12 @@ def load_study(path: Path | str) -> Study:
         raise StudyError(f"{path}: missing table [{missing}] (expected list_deg, grid_deg or random)")
     starts = check.configuration_set(data["starts"], "starts")
     goals = check.configuration_set(data["goals"], "goals")
-    pairing = data.get("pairing", "product")
+    pairing = sweep.get("pairing", "product")
     if pairing not in ("product", "zip"):
-        raise check.fail("pairing", pairing, '"product" (every start with every goal) or "zip" (i-th with i-th)')
+        raise check.fail("sweep.pairing", pairing, '"product" (every start with every goal) or "zip" (i-th with i-th)')
     if pairing == "zip" and len(starts) != len(goals):
-        raise check.fail("pairing", pairing, f"as many starts as goals for zip (have {len(starts)} and {len(goals)})")
+        raise check.fail("sweep.pairing", pairing,
+                         f"as many starts as goals for zip (have {len(starts)} and {len(goals)})")
 
     output = check.keys(data.get("output", {}), "output", "output")
     sample_interval = float(check.number(output.get("sample_interval", 0.1), "output.sample_interval", True))

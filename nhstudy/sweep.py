@@ -35,6 +35,7 @@ RESULT_COLUMNS = [
     "max_abs_error_deg", "trajectory", "elapsed_s", "message",
 ]
 TIMING_COLUMNS = ["elapsed_s"]
+TEXT_COLUMNS = ["case_id", "method", "status", "trajectory", "message"]
 RESULTS = "results.csv"
 MANIFEST = "manifest.json"
 
@@ -175,7 +176,7 @@ def _finish(outdir: Path) -> pd.DataFrame:
     manifest = json.loads(manifest_path.read_text())
     manifest["complete"] = True
     _write_atomic(manifest_path, json.dumps(manifest, indent=2) + "\n")
-    return pd.read_csv(results, keep_default_na=False, na_values=[""])
+    return load_results(outdir)
 
 
 # -- executing chunks ---------------------------------------------------------------------------------
@@ -262,11 +263,14 @@ def run_study(study: Study, outdir: Path | str, jobs: int | None = None, resume:
 
 
 def load_results(outdir: Path | str) -> pd.DataFrame:
-    """results.csv of a run, as written (status and message as strings, empty cells as NaN)."""
+    """results.csv of a run: text columns as strings ("" when empty), empty numbers as NaN."""
     path = Path(outdir) / RESULTS
     if not path.is_file():
         raise UsageError(f"{outdir}: no {RESULTS} here (expected the output directory of 'nhstudy run')")
-    return pd.read_csv(path, keep_default_na=False, na_values=[""])
+    frame = pd.read_csv(path, keep_default_na=False, na_values=[""], dtype={c: str for c in TEXT_COLUMNS})
+    for column in TEXT_COLUMNS:
+        frame[column] = frame[column].fillna("")
+    return frame
 
 
 __all__ = ["RESULT_COLUMNS", "TIMING_COLUMNS", "RunSummary", "completed_ids", "load_results", "run_study"]

@@ -1,0 +1,263 @@
+"""Batch studies: the shipped study files, identical results however they run, bad files refused."""
+
+from __future__ import annotations
+
+import csv
+import os
+import pty
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from click.testing import CliRunner
+from conftest import REPO
+
+from nhstudy.cli import main
+from nhstudy.study import load_study
+from nhstudy.sweep import TIMING_COLUMNS, load_results, run_chunk, run_study
+
+STUDIES = REPO / "studies"
+SWEEP = """
+[study]
+name = "small"
+
+[sweep]
+pairing = "zip"
+k = [0.5, 0.5844]
+T = [10.0, 20.0]
+method = ["newton", "exact"]
+
+[starts]
+random = {{ count = {count}, seed = 3, low_deg = 10, high_deg = 170 }}
+
+[goals]
+random = {{ count = {count}, seed = 4, low_deg = 10, high_deg = 170 }}
+
+[output]
+keep_trajectories = {{ first = 3 }}
+"""
+
+
+def write_study(tmp_path: Path, count: int = 8, name: str = "small.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(SWEEP.format(count=count))
+    return path
+
+
+def comparable(outdir: Path) -> pd.DataFrame:
+    return load_results(outdir).drop(columns=TIMING_COLUMNS)
+
+
+def test_paper_study_reproduces_the_experiments(tmp_path):
+    summary = run_study(load_study(STUDIES / "paper.toml"), tmp_path / "paper", jobs=1)
+    assert summary.counts == {"ok": 2}
+    results = load_results(tmp_path / "paper")
+    first, second = results.iloc[0], results.iloc[1]
+    assert (first["start1_deg"], first["goal1_deg"], second["start1_deg"], second["goal1_deg"]) == (5, 15, 20, 10)
+    assert (first["iterations"], second["iterations"]) == (9, 8)
+    assert first["b1"] == pytest.approx(0.01518351, rel=1e-3)
+    assert first["b2"] == pytest.approx(7.582247e-4, rel=1e-3)
+    assert first["b3"] == pytest.approx(7.719416e-5, rel=1e-3)
+    assert abs(first["b4"] - -6.578771e-7) < 1e-8
+    assert second["b1"] == pytest.approx(-0.01548192, rel=1e-3)
+    assert second["b2"] == pytest.approx(-2.496127e-3, rel=1e-3)
+    assert second["b3"] == pytest.approx(3.239011e-5, rel=1e-3)
+    assert abs(second["b4"] - 9.058188e-7) < 1e-8
+    assert first["max_abs_error_deg"] < 1e-5
+    assert second["max_abs_error_deg"] < 1e-3
+    for row in (first, second):  # both trajectories kept, in degrees, ending at the goal
+        trajectory = pd.read_csv(tmp_path / "paper" / row["trajectory"])
+        assert len(trajectory) == 201
+        assert trajectory["theta3_deg"].iloc[-1] == pytest.approx(row["goal3_deg"], abs=1e-5)
+
+
+@pytest.mark.parametrize("name", ["k_sweep", "horizon_sweep", "random_goals", "paper"])
+def test_shipped_studies_are_valid(name):
+    study = load_study(STUDIES / f"{name}.toml")
+    assert study.cases and study.name == name
+    assert len({c.case_id for c in study.cases}) == len(study.cases)
+
+
+def test_random_goals_measures_the_open_problem():
+    """NOTES.md: about 15% of random pairs for Newton, 33% for the best root (first 300 pairs here)."""
+    study = load_study(STUDIES / "random_goals.toml")
+    pairs = len(study.starts)
+    first_pairs = [c for c in study.cases if c.index % pairs < 300]  # 300 pairs x 2 methods
+    rows = [row for row, _ in run_chunk(first_pairs, 0.1)]
+    share = pd.DataFrame(rows).groupby("method")["status"].apply(lambda s: (s == "ok").mean())
+    assert 0.08 < share["newton"] < 0.22
+    assert 0.25 < share["exact"] < 0.42
+
+
+def test_same_csv_for_one_and_two_workers_and_dask(tmp_path):
+    study = load_study(write_study(tmp_path))
+    run_study(study, tmp_path / "j1", jobs=1)
+    run_study(study, tmp_path / "j2", jobs=2, chunk_size=3)
+    one = comparable(tmp_path / "j1")
+    assert len(one) == 64 and (one["status"] == "ok").sum() > 0
+    pd.testing.assert_frame_equal(one, comparable(tmp_path / "j2"))
+    assert (tmp_path / "j1" / "results.csv").read_text().count("\n") == 65
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        run_study(study, tmp_path / "dask", scheduler=cluster.scheduler_address, chunk_size=5)
+    pd.testing.assert_frame_equal(one, comparable(tmp_path / "dask"))
+    for name in ("j1", "j2", "dask"):
+        kept = sorted(p.name for p in (tmp_path / name / "trajectories").iterdir())
+        assert len(kept) == 3
+
+
+def test_killed_run_resumes_without_losing_or_repeating(tmp_path):
+    path = write_study(tmp_path, count=400)  # 3200 cases: long enough to be killed part-way
+    command = [sys.executable, "-m", "nhstudy.cli", "run", str(path), "-j", "2", "--quiet"]
+    killed = tmp_path / "killed"
+    process = subprocess.Popen([*command, "-o", str(killed)], start_new_session=True,
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    results = killed / "results.csv"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        if results.is_file() and results.read_bytes().count(b"\n") > 200:
+            break
+        time.sleep(0.05)
+    os.killpg(process.pid, signal.SIGKILL)
+    process.wait()
+    rows_at_kill = results.read_bytes().count(b"\n") - 1
+    assert 0 < rows_at_kill < 3200, "the kill should land part-way"
+    subprocess.run([*command, "-o", str(killed), "--resume"], check=True, capture_output=True)
+    subprocess.run([*command, "-o", str(tmp_path / "whole")], check=True, capture_output=True)
+    resumed, whole = comparable(killed), comparable(tmp_path / "whole")
+    assert len(resumed) == 3200 and resumed["case_id"].is_unique
+    pd.testing.assert_frame_equal(resumed, whole)
+
+
+def test_resume_refuses_a_different_study(tmp_path):
+    first = write_study(tmp_path, count=2)
+    run_study(load_study(first), tmp_path / "out", jobs=1)
+    other = tmp_path / "other.toml"
+    other.write_text(SWEEP.format(count=3))
+    result = CliRunner().invoke(main, ["run", str(other), "-o", str(tmp_path / "out"), "--resume"])
+    assert result.exit_code == 2
+    assert "refusing to resume" in result.stderr and "differ" in result.stderr
+    again = CliRunner().invoke(main, ["run", str(first), "-o", str(tmp_path / "out")])
+    assert again.exit_code == 2 and "pass --resume" in again.stderr
+    done = CliRunner().invoke(main, ["run", str(first), "-o", str(tmp_path / "out"), "--resume"])
+    assert done.exit_code == 0 and "16 cases (16 from the earlier run)" in done.stdout
+
+
+def test_failing_case_is_recorded_and_the_sweep_goes_on(tmp_path):
+    """One case whose integrator step would need more than the FMU's per-call step limit."""
+    path = tmp_path / "failing.toml"
+    path.write_text("""
+[sweep]
+T = [20.0, 1e6]
+[planner]
+integrator_step = 0.05
+[starts]
+list_deg = [[5, 5, 5, 5]]
+[goals]
+list_deg = [[15, 15, 15, 15]]
+""")
+    result = CliRunner().invoke(main, ["run", str(path), "-o", str(tmp_path / "out"), "-j", "1"])
+    assert result.exit_code == 0, result.output
+    assert "1 ok" in result.stdout and "1 error" in result.stdout
+    results = load_results(tmp_path / "out")
+    failed = results[results["status"] == "error"].iloc[0]
+    assert failed["T"] == 1e6 and "internal steps" in failed["message"]
+
+
+BAD_STUDIES = [
+    ("[sweep]\nkk = 0.5\n", "unknown key sweep.kk (expected one of: T, k, method, pairing)"),
+    ("[sweep]\nk = \"big\"\n", 'sweep.k = "big" (expected a number)'),
+    ("[sweep]\nk = [0.5, -1]\n", "sweep.k[1] = -1 (expected a number > 0)"),
+    ("[sweep]\nT = 0\n", "sweep.T = 0 (expected a number > 0)"),
+    ("[sweep]\nk = []\n", "sweep.k = [] (expected a non-empty list)"),
+    ("[sweep]\nmethod = \"magic\"\n", 'sweep.method = "magic" (expected one of newton, exact)'),
+    ("[sweep]\nmethod = []\n", "sweep.method = [] (expected a non-empty list)"),
+]
+SETS = '[starts]\nlist_deg = [[5, 5, 5, 5]]\n[goals]\nlist_deg = [[15, 15, 15, 15]]\n'
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    *[(bad + SETS, message) for bad, message in BAD_STUDIES],
+    ('[starts]\nlist_deg = [[5, 190, 5, 5]]\n[goals]\nlist_deg = [[15, 15, 15, 15]]\n',
+     "starts.list_deg[0][1] = 190 (expected an angle in (0, 180) deg for joints 1..3)"),
+    ('[starts]\nlist_deg = []\n[goals]\nlist_deg = [[15, 15, 15, 15]]\n',
+     "starts.list_deg = [] (expected a non-empty list of configurations)"),
+    ('[starts]\nlist_deg = [[5, 5, 5, 5]]\n[goals]\ngrid_deg = [[10, 20], 0, 15, 15]\n',
+     "goals.grid_deg[1] = 0 (expected an angle in (0, 180) deg for joints 1..3)"),
+    ('[starts]\nrandom = { count = 0, seed = 1 }\n[goals]\nlist_deg = [[15, 15, 15, 15]]\n',
+     "starts.random.count = 0 (expected a number > 0)"),
+    ('[starts]\nlist_deg = [[5, 5, 5, 5]]\n', "missing table [goals]"),
+    ('[output]\nkeep_trajectories = { where = "nonsense ==" }\n' + SETS,
+     'output.keep_trajectories.where = "nonsense ==" (expected a pandas query'),
+    ("[sweep\n", "invalid TOML"),
+])
+def test_bad_study_file_is_one_line_exit_2_nothing_written(tmp_path, text, message):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    outdir = tmp_path / "out"
+    result = CliRunner().invoke(main, ["run", str(path), "-o", str(outdir)])
+    assert result.exit_code == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith(f"Error: {path}: ") and message in lines[0], lines[0]
+    assert not outdir.exists()
+
+
+def test_report_is_one_file_with_the_tables_and_plots(tmp_path):
+    study = load_study(write_study(tmp_path, count=6))
+    run_study(study, tmp_path / "out", jobs=1)
+    html = (tmp_path / "out" / "report.html").read_text()
+    for heading in ("Outcome", "By friction ratio k", "By horizon T", "Feasibility map over k × T",
+                    "Error distributions", "Trajectories", "Cases that did not succeed", "Study file"):
+        assert f"<h2>{heading}</h2>" in html
+    images = re.findall(r'<img alt="plot" src="data:image/png;base64,([A-Za-z0-9+/=]+)"', html)
+    assert len(images) == 1 + 1 + 3  # feasibility map, distributions, three kept trajectories
+    assert all(len(image) > 2000 for image in images)
+    assert not re.search(r'(src|href)="(https?:|//|file:)', html)  # self-contained
+    results = load_results(tmp_path / "out")
+    share = (results.loc[results["k"] == 0.5, "status"] == "ok").mean()
+    assert f"<td>{share:.6g}</td>" in html
+    (tmp_path / "out" / "report.html").unlink()
+    rebuilt = CliRunner().invoke(main, ["report", str(tmp_path / "out")])
+    assert rebuilt.exit_code == 0
+    assert (tmp_path / "out" / "report.html").read_text() == html
+
+
+def test_results_columns_and_failed_row_reasons(tmp_path):
+    study = load_study(write_study(tmp_path, count=6))
+    run_study(study, tmp_path / "out", jobs=1)
+    with open(tmp_path / "out" / "results.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    assert [int(r["case_index"]) for r in rows] == list(range(48))
+    for row in rows:
+        if row["status"] == "infeasible":
+            assert "plan infeasible" in row["message"] and float(row["domain_margin"]) <= 0
+        if row["status"] == "ok":
+            assert float(row["domain_margin"]) > 0 and row["message"] == ""
+
+
+def test_progress_bar_on_a_terminal(tmp_path):
+    path = write_study(tmp_path, count=40)
+    leader, follower = pty.openpty()
+    process = subprocess.Popen([sys.executable, "-m", "nhstudy.cli", "run", str(path), "-o", str(tmp_path / "o"),
+                                "-j", "1"], stdout=subprocess.PIPE, stderr=follower)
+    os.close(follower)
+    output = b""
+    while True:
+        try:
+            chunk = os.read(leader, 4096)
+        except OSError:
+            break
+        if not chunk:
+            break
+        output += chunk
+    process.wait()
+    text = output.decode(errors="replace")
+    assert process.returncode == 0
+    assert "small" in text and "320/320" in text and "cases/s" in text
