@@ -8,11 +8,21 @@
 /* Eq. 4: z1 = phi, z2 = k^3 (c1 s2 s3 - c2^2 c3), z3 = -k^2 c2 s3, z4 = k c3, z5 = th4. */
 void nh_to_chained(double k, const double q[NH_STATES], double z[NH_CHAIN]);
 
-/* How far a point of z is inside Eq. 10's domain. */
+/* How far a point (or a path) of z is inside Eq. 10's domain. */
 typedef struct {
     double min_sin;   /* min of sin th1..th3 on the branch th in (0, pi) */
     double min_slack; /* min of 1 - |acos argument| over the three acos of Eq. 10 */
 } DomainMargin;
+
+/* On the branch th1..th3 in (0, pi) every acos argument of Eq. 10 is a cosine, and all of
+ * Eq. 10's domain, the sines and the input transform follow from the squared cosines, which z
+ * gives with no square root. The largest squared cosine ("worst") therefore decides the
+ * margin: >= 1 means outside; 4 marks a cosine that is undefined because a sine before it
+ * vanished. */
+DomainMargin nh_margin_from_worst(double worst_cos_squared);
+
+/* The single number the FMU reports: min(min_sin, min_slack). */
+double nh_margin_value(DomainMargin margin);
 
 /* Eq. 10 on the branch th1..th3 in (0, pi). Arguments outside [-1, 1] are clamped so the
  * angles stay finite; the returned margin is then negative, which is how callers tell. */
@@ -26,16 +36,13 @@ void nh_motor_to_chained_inputs(double k, const double q[NH_STATES], double u1, 
 void nh_chained_to_motor_inputs(double k, const double q[NH_STATES], double v1, double v2,
                                 double *u1, double *u2);
 
-/* Motor speeds straight from a point of z and (v1, v2), with no trigonometric calls:
- * on the branch (0, pi) every cosine is an acos argument of Eq. 10 and sin = sqrt(1 - cos^2).
- * Returns the same margin as nh_from_chained; the speeds are zero where it is <= 0. */
-DomainMargin nh_chained_motor_inputs(double k, const double z[NH_CHAIN], double v1, double v2,
-                                     double *u1, double *u2);
+/* Motor speeds straight from a point of z and (v1, v2): one square root, no trigonometry.
+ * Returns the worst squared cosine; the speeds are zero where it is >= 1. */
+double nh_chained_motor_inputs(double k, const double z[NH_CHAIN], double v1, double v2,
+                               double *u1, double *u2);
 
-/* Only the margin of a point of z (the planner's domain check along a path). */
-DomainMargin nh_chained_margin(double k, const double z[NH_CHAIN]);
-
-/* The single number the FMU reports: min(min_sin, min_slack). */
-double nh_margin_value(DomainMargin margin);
+/* For scanning a path: the worst squared cosine and u2^2 (zero outside), no square root. */
+double nh_chained_scan_point(double k, const double z[NH_CHAIN], double v1, double v2,
+                             double *u2_squared);
 
 #endif

@@ -173,7 +173,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
                                fmi2Real startTime, fmi2Boolean stopTimeDefined,
                                fmi2Real stopTime) {
     (void)toleranceDefined;
-    (void)tolerance; /* fixed-step RK4: integrator_step sets the accuracy */
+    (void)tolerance; /* the parameter integrator_tolerance sets the plant integrator's accuracy */
     if (invalid_call(c, "fmi2SetupExperiment", STATE_INSTANTIATED)) return fmi2Error;
     Instance *instance = c;
     if (!isfinite(startTime)) return fail(instance, "fmi2SetupExperiment: startTime = %g is not finite", startTime);

@@ -1,4 +1,5 @@
-/* Fixed-step classical Runge-Kutta (RK4) for the plant. */
+/* Adaptive Dormand-Prince 5(4) for the plant: error-controlled steps, so the smooth parts of
+ * a plan take few steps and the fast start of joint 1 takes many. */
 #ifndef NH_INTEGRATOR_H
 #define NH_INTEGRATOR_H
 
@@ -6,9 +7,19 @@
 
 typedef void (*DerivativeFunction)(void *context, double t, const double *x, double *dx);
 
-/* Advance x (n states) from t over `duration` in equal steps no longer than max_step, so the
- * last step lands exactly on t + duration whatever the communication step is. */
-void nh_rk4_advance(DerivativeFunction f, void *context, int n, double t, double duration,
-                    double max_step, double *x);
+typedef struct {
+    double tolerance; /* per-component error bound: tolerance * (1 + |x_i|) */
+    double max_step;  /* no internal step is longer than this */
+    double next_step; /* the controller's proposal, carried from one call to the next (0: none) */
+    long steps;       /* accepted steps since the last reset */
+    long rejected;    /* rejected step attempts since the last reset */
+    double reached;   /* the time of the last accepted step */
+} AdaptiveStepper;
+
+/* Advance x (n states) from t over `duration` exactly (the last step is shortened to land on
+ * t + duration). Returns 0, or -1 if the step size collapsed (the solution is not smooth
+ * enough for the tolerance; x is then left at the last accepted point). */
+int nh_dopri_advance(AdaptiveStepper *stepper, DerivativeFunction f, void *context, int n, double t,
+                     double duration, double *x);
 
 #endif

@@ -2,7 +2,6 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "integrator.h"
 #include "model.h"
 
 #define NH_PI 3.14159265358979323846
@@ -15,7 +14,6 @@ void nh_model_reset(ModelData *m) {
         if (info->type == NH_INTEGER) m->integer[vr] = (int)info->start;
         if (info->type == NH_BOOLEAN) m->boolean[vr] = info->start != 0.0;
     }
-    nh_model_clear_cache(m);
 }
 
 static bool is_joint_angle(ValueReference vr, ValueReference first) {
@@ -29,7 +27,7 @@ ModelStatus nh_model_check_real(ValueReference vr, double value, char *message, 
     if (!isfinite(value)) {
         expected = "a finite number";
     } else if ((vr == VR_K || vr == VR_T || vr == VR_NEWTON_TOLERANCE ||
-                vr == VR_INTEGRATOR_STEP) && !(value > 0.0)) {
+                vr == VR_INTEGRATOR_MAX_STEP || vr == VR_INTEGRATOR_TOLERANCE) && !(value > 0.0)) {
         expected = "a number > 0";
     } else if ((is_joint_angle(vr, VR_THETA1_START) || is_joint_angle(vr, VR_THETA1_GOAL)) &&
                !(value > 0.0 && value < NH_PI)) {
@@ -58,45 +56,28 @@ ModelStatus nh_model_check_integer(ValueReference vr, int value, char *message, 
     return NH_ERROR;
 }
 
-void nh_model_clear_cache(ModelData *m) {
-    m->cached_time[0] = m->cached_time[1] = NAN;
-    m->cache_next = 0;
-}
-
 static void planned_speeds(const ModelData *m, double t, double *u1, double *u2) {
     *u1 = 0.0;
     *u2 = 0.0;
     double tau = t - m->start_time;
     if (!m->plan_usable || tau < 0.0 || tau > m->plan.T) return;
-    double z[NH_CHAIN], v1, v2;
-    nh_plan_evaluate(&m->plan, tau, z, &v1, &v2);
+    double z[NH_CHAIN] = {0.0}, v1, v2;
+    nh_plan_evaluate_inputs(&m->plan, tau, z, &v1, &v2);
     nh_chained_motor_inputs(m->plan.k, z, v1, v2, u1, u2);
 }
 
 /* Motor speeds at time t: the plan's commands, or the external inputs. */
-static void motor_speeds(ModelData *m, double t, double *u1, double *u2) {
+static void motor_speeds(const ModelData *m, double t, double *u1, double *u2) {
     if (m->integer[VR_INPUT_MODE] == INPUT_MODE_EXTERNAL) {
         *u1 = m->real[VR_U1_EXTERNAL];
         *u2 = m->real[VR_U2_EXTERNAL];
         return;
     }
-    for (int i = 0; i < 2; i++) {
-        if (m->cached_time[i] == t) {
-            *u1 = m->cached_u1[i];
-            *u2 = m->cached_u2[i];
-            return;
-        }
-    }
     planned_speeds(m, t, u1, u2);
-    int slot = m->cache_next;
-    m->cached_time[slot] = t;
-    m->cached_u1[slot] = *u1;
-    m->cached_u2[slot] = *u2;
-    m->cache_next = 1 - slot;
 }
 
 static void plant_derivative(void *context, double t, const double *q, double *dq) {
-    ModelData *m = context;
+    const ModelData *m = context;
     double u1, u2;
     motor_speeds(m, t, &u1, &u2);
     nh_plant_derivative(m->real[VR_K], q, u1, u2, dq);
@@ -167,7 +148,8 @@ ModelStatus nh_model_initialize(ModelData *m, double start_time, char *message, 
     m->plan_usable = plan->converged && plan->feasible;
     m->start_time = start_time;
     m->time = start_time;
-    nh_model_clear_cache(m);
+    m->stepper = (AdaptiveStepper){.tolerance = m->real[VR_INTEGRATOR_TOLERANCE],
+                                   .max_step = m->real[VR_INTEGRATOR_MAX_STEP]};
     nh_model_update_outputs(m);
 
     const char *consequence = m->integer[VR_INPUT_MODE] == INPUT_MODE_PLANNED
@@ -190,9 +172,14 @@ ModelStatus nh_model_initialize(ModelData *m, double start_time, char *message, 
     return NH_OK;
 }
 
-static void integrate(ModelData *m, double from, double duration) {
-    nh_rk4_advance(plant_derivative, m, NH_STATES, from, duration,
-                   m->real[VR_INTEGRATOR_STEP], m->q);
+static ModelStatus integrate(ModelData *m, double from, double duration, char *message, size_t size) {
+    if (nh_dopri_advance(&m->stepper, plant_derivative, m, NH_STATES, from, duration, m->q) == 0) {
+        return NH_OK;
+    }
+    snprintf(message, size, "the integrator's step size collapsed at t = %.17g (integrator_tolerance "
+             "= %.3g is too tight for the motion there: commands near a singularity, or not finite)",
+             m->stepper.reached, m->stepper.tolerance);
+    return NH_ERROR;
 }
 
 ModelStatus nh_model_step(ModelData *m, double h, char *message, size_t size) {
@@ -200,22 +187,24 @@ ModelStatus nh_model_step(ModelData *m, double h, char *message, size_t size) {
         snprintf(message, size, "invalid communication step size %.17g (expected > 0)", h);
         return NH_ERROR;
     }
-    if (h / m->real[VR_INTEGRATOR_STEP] > NH_MAX_SUBSTEPS_PER_CALL) {
+    if (h / m->real[VR_INTEGRATOR_MAX_STEP] > NH_MAX_SUBSTEPS_PER_CALL) {
         snprintf(message, size, "communication step %.17g s needs more than %.0f internal steps "
-                 "of integrator_step = %.17g s", h, NH_MAX_SUBSTEPS_PER_CALL,
-                 m->real[VR_INTEGRATOR_STEP]);
+                 "of integrator_max_step = %.17g s", h, NH_MAX_SUBSTEPS_PER_CALL,
+                 m->real[VR_INTEGRATOR_MAX_STEP]);
         return NH_ERROR;
     }
     double t = m->time, end = m->time + h;
     /* The planned commands stop at the horizon: never let an RK4 step straddle it. */
     double horizon = m->start_time + m->plan.T;
     bool planned = m->integer[VR_INPUT_MODE] == INPUT_MODE_PLANNED;
+    ModelStatus status;
     if (planned && t < horizon && end > horizon) {
-        integrate(m, t, horizon - t);
-        integrate(m, horizon, end - horizon);
+        status = integrate(m, t, horizon - t, message, size);
+        if (status == NH_OK) status = integrate(m, horizon, end - horizon, message, size);
     } else {
-        integrate(m, t, h);
+        status = integrate(m, t, h, message, size);
     }
+    if (status != NH_OK) return status;
     m->time = end;
     nh_model_update_outputs(m);
     for (int i = 0; i < NH_STATES; i++) {

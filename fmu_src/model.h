@@ -6,10 +6,11 @@
 #include <stdbool.h>
 #include <stddef.h>
 
+#include "integrator.h"
 #include "planner.h"
 
-/* A communication step may take at most this many internal steps (guards against a tiny
- * integrator_step turning one call into hours). */
+/* A communication step may need at most this many internal steps of integrator_max_step
+ * (guards against a tiny maximum step turning one call into hours). */
 #define NH_MAX_SUBSTEPS_PER_CALL 10000000.0
 
 typedef enum { NH_OK = 0, NH_WARNING, NH_ERROR } ModelStatus;
@@ -24,10 +25,7 @@ typedef struct {
     double q[NH_STATES];
     Plan plan;
     bool plan_usable; /* converged and feasible: planned mode may drive the plant */
-    /* The planned speeds depend on time only, and RK4 asks twice for each midpoint and for
-     * each step's end as the next one's start: remember the last two evaluations. */
-    double cached_time[2], cached_u1[2], cached_u2[2];
-    int cache_next;
+    AdaptiveStepper stepper;
 } ModelData;
 
 /* All values back to their start values from variables.toml. */
@@ -43,9 +41,6 @@ ModelStatus nh_model_initialize(ModelData *m, double start_time, char *message, 
 
 /* Advance the plant from m->time over h (> 0) and refresh the outputs. */
 ModelStatus nh_model_step(ModelData *m, double h, char *message, size_t size);
-
-/* Forget remembered planned speeds (after the plan or the start time changed). */
-void nh_model_clear_cache(ModelData *m);
 
 /* Recompute every output from the plant state and the plan at m->time. */
 void nh_model_update_outputs(ModelData *m);

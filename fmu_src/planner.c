@@ -69,9 +69,10 @@ static double end_error(const double z_end[NH_CHAIN], const double z_goal[NH_CHA
     return sqrt(sum);
 }
 
-void nh_plan_evaluate(const Plan *plan, double t, double z[NH_CHAIN], double *v1, double *v2) {
+static void evaluate(const Plan *plan, double t, int first, int last, double z[NH_CHAIN], double *v1,
+                     double *v2) {
     double clamped = t < 0.0 ? 0.0 : (t > plan->T ? plan->T : t);
-    for (int c = 0; c < NH_CHAIN; c++) z[c] = horner(plan->poly[c], NH_POLY_LEN, clamped);
+    for (int c = first; c <= last; c++) z[c] = horner(plan->poly[c], NH_POLY_LEN, clamped);
     if (t < 0.0 || t > plan->T) {
         *v1 = 0.0;
         *v2 = 0.0;
@@ -84,21 +85,30 @@ void nh_plan_evaluate(const Plan *plan, double t, double z[NH_CHAIN], double *v1
     *v2 = slope;
 }
 
-/* One pass along the sampled path: the worst domain margin and the largest motor speeds. */
+void nh_plan_evaluate(const Plan *plan, double t, double z[NH_CHAIN], double *v1, double *v2) {
+    evaluate(plan, t, 0, NH_CHAIN - 1, z, v1, v2);
+}
+
+void nh_plan_evaluate_inputs(const Plan *plan, double t, double z[NH_CHAIN], double *v1, double *v2) {
+    evaluate(plan, t, 1, NH_CHAIN - 2, z, v1, v2);
+}
+
+/* One pass along the sampled path: the worst domain margin and the largest motor speeds.
+ * Both are monotone in squares, so the loop tracks squares and takes roots once. */
 static void scan_path(Plan *plan, int points) {
-    DomainMargin worst = {1.0, 1.0};
-    double z[NH_CHAIN], v1, v2, u1, u2;
-    plan->max_abs_u[0] = plan->max_abs_u[1] = 0.0;
+    double z[NH_CHAIN] = {0.0}, v1, v2, u2_squared, worst = 0.0, largest_u2_squared = 0.0;
+    bool inside_somewhere = false;
     for (int i = 0; i < points; i++) {
         double t = plan->T * (double)i / (double)(points - 1);
-        nh_plan_evaluate(plan, t, z, &v1, &v2);
-        DomainMargin here = nh_chained_motor_inputs(plan->k, z, v1, v2, &u1, &u2);
-        if (here.min_sin < worst.min_sin) worst.min_sin = here.min_sin;
-        if (here.min_slack < worst.min_slack) worst.min_slack = here.min_slack;
-        if (fabs(u1) > plan->max_abs_u[0]) plan->max_abs_u[0] = fabs(u1);
-        if (fabs(u2) > plan->max_abs_u[1]) plan->max_abs_u[1] = fabs(u2);
+        nh_plan_evaluate_inputs(plan, t, z, &v1, &v2);
+        double here = nh_chained_scan_point(plan->k, z, v1, v2, &u2_squared);
+        if (here > worst) worst = here;
+        if (here < 1.0) inside_somewhere = true;
+        if (u2_squared > largest_u2_squared) largest_u2_squared = u2_squared;
     }
-    plan->margin = worst;
+    plan->margin = nh_margin_from_worst(worst);
+    plan->max_abs_u[0] = inside_somewhere ? fabs(plan->b[0]) : 0.0; /* u1 = v1 = b1 throughout */
+    plan->max_abs_u[1] = sqrt(largest_u2_squared);
 }
 
 void nh_plan_from_coefficients(const PlanRequest *request, Plan *plan) {
@@ -188,8 +198,9 @@ static void plan_exact(const PlanRequest *request, Plan *plan) {
             have_best = true;
         }
     }
-    if (!have_best) {
-        memset(plan->b, 0, sizeof plan->b);
+    if (!have_best) { /* no real root: report the zero input, whose path stays at the start */
+        memset(plan, 0, sizeof *plan);
+        nh_plan_from_coefficients(request, plan);
         plan->converged = false;
     } else {
         plan->converged = plan->residual < request->tolerance;
@@ -201,15 +212,10 @@ static void plan_exact(const PlanRequest *request, Plan *plan) {
 void nh_plan(const PlanRequest *request, Plan *plan) {
     memset(plan, 0, sizeof *plan);
     if (request->method == PLANNER_METHOD_EXACT) {
-        plan_exact(request, plan);
+        plan_exact(request, plan); /* its candidates were scanned to choose among them */
     } else {
         plan_newton(request, plan);
+        nh_plan_from_coefficients(request, plan);
     }
-    int iterations = plan->iterations, roots = plan->root_count;
-    bool converged = plan->converged;
-    nh_plan_from_coefficients(request, plan);
-    plan->iterations = iterations;
-    plan->root_count = roots;
-    plan->converged = converged;
-    plan->feasible = converged && nh_margin_value(plan->margin) > 0.0;
+    plan->feasible = plan->converged && nh_margin_value(plan->margin) > 0.0;
 }

@@ -48,6 +48,10 @@ void nh_plan_from_coefficients(const PlanRequest *request, Plan *plan);
  * (zero outside [0, T]: the plan is over). */
 void nh_plan_evaluate(const Plan *plan, double t, double z[NH_CHAIN], double *v1, double *v2);
 
+/* Like nh_plan_evaluate, but only z2..zN (the coordinates Eq. 10 and the input transform
+ * read; z1 = phi and z_{N+1} = th_N are left untouched): the hot path of planned mode. */
+void nh_plan_evaluate_inputs(const Plan *plan, double t, double z[NH_CHAIN], double *v1, double *v2);
+
 /* Eq. 8: the state reached at T from z_start under coefficients b; the Jacobian
  * d z_c(T) / d b_i (c = 2..N+1, row-major NH_JOINTS x NH_COEFFICIENTS) when jacobian != NULL. */
 void nh_chain_end(const double z_start[NH_CHAIN], const double b[NH_COEFFICIENTS], double T,

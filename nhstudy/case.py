@@ -40,7 +40,8 @@ class Case:
     tolerance: float = 1e-6
     max_iterations: int = 50
     phi_start: float = 0.0
-    integrator_step: float = 0.02
+    integrator_max_step: float = 0.5
+    integrator_tolerance: float = 1e-12
     domain_check_points: int = 1001
 
     def __post_init__(self) -> None:
@@ -93,7 +94,7 @@ class CaseResult:
     def column(self, name: str) -> np.ndarray:
         return self.samples[:, self.columns.index(name)]
 
-    @property
+    @cached_property
     def theta_final(self) -> np.ndarray:
         """Joint angles of the integrated plant at the last sample (rad)."""
         last = self.samples[-1]

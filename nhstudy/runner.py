@@ -124,7 +124,8 @@ class Manipulator:
         """The FMU parameter values for a case, enumerations by their modelDescription values."""
         values: dict[str, float | int] = {
             "k": float(case.k), "T": float(case.T), "phi_start": float(case.phi_start),
-            "newton_tolerance": float(case.tolerance), "integrator_step": float(case.integrator_step),
+            "newton_tolerance": float(case.tolerance), "integrator_max_step": float(case.integrator_max_step),
+            "integrator_tolerance": float(case.integrator_tolerance),
             "newton_max_iterations": int(case.max_iterations),
             "domain_check_points": int(case.domain_check_points),
             "planner_method": _enumeration("PlannerMethod")[case.method],

@@ -25,7 +25,8 @@ SCHEMA: dict[str, set[str]] = {
     "": {"study", "sweep", "planner", "starts", "goals", "output"},
     "study": {"name", "description"},
     "sweep": {"k", "T", "method", "pairing"},
-    "planner": {"tolerance", "max_iterations", "b_initial", "integrator_step", "domain_check_points"},
+    "planner": {"tolerance", "max_iterations", "b_initial", "integrator_max_step", "integrator_tolerance",
+                "domain_check_points"},
     "starts": {"list_deg", "grid_deg", "random"},
     "goals": {"list_deg", "grid_deg", "random"},
     "random": {"count", "seed", "low_deg", "high_deg"},
@@ -226,8 +227,10 @@ def load_study(path: Path | str) -> Study:
         "tolerance": float(check.number(planner_table.get("tolerance", 1e-6), "planner.tolerance", True)),
         "max_iterations": int(check.number(planner_table.get("max_iterations", 50), "planner.max_iterations",
                                            True, integer=True)),
-        "integrator_step": float(check.number(planner_table.get("integrator_step", 0.02),
-                                              "planner.integrator_step", True)),
+        "integrator_max_step": float(check.number(planner_table.get("integrator_max_step", 0.5),
+                                                  "planner.integrator_max_step", True)),
+        "integrator_tolerance": float(check.number(planner_table.get("integrator_tolerance", 1e-12),
+                                                   "planner.integrator_tolerance", True)),
         "domain_check_points": int(check.number(planner_table.get("domain_check_points", 1001),
                                                 "planner.domain_check_points", True, integer=True)),
     }
@@ -278,7 +281,8 @@ def load_study(path: Path | str) -> Study:
 def case_id(case: Case) -> str:
     """A stable id from the parameters alone: the same case has the same id in every run."""
     payload = json.dumps([case.k, case.T, case.method, case.theta_start, case.theta_goal, case.b_initial,
-                          case.tolerance, case.max_iterations, case.integrator_step, case.domain_check_points])
+                          case.tolerance, case.max_iterations, case.integrator_max_step, case.integrator_tolerance,
+                          case.domain_check_points])
     return hashlib.sha1(payload.encode()).hexdigest()[:12]
 
 
@@ -297,7 +301,8 @@ def _expand(study: Study, check: _Checker) -> list[PlannedCase]:
     for k, horizon, method, (start, goal) in itertools.product(study.k, study.T, study.methods, configurations):
         case = Case.from_degrees(start, goal, k=k, T=horizon, method=method, b_initial=tuple(planner["b_initial"]),
                                  tolerance=planner["tolerance"], max_iterations=planner["max_iterations"],
-                                 integrator_step=planner["integrator_step"],
+                                 integrator_max_step=planner["integrator_max_step"],
+                                 integrator_tolerance=planner["integrator_tolerance"],
                                  domain_check_points=planner["domain_check_points"])
         identifier = case_id(case)
         if identifier in seen:

@@ -9,6 +9,7 @@ many workers there were or whether the run was interrupted.
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 import os
@@ -98,8 +99,26 @@ def _manipulator() -> Any:
     return _local.manipulator
 
 
-def run_chunk(chunk: list[PlannedCase], sample_interval: float) -> list[tuple[dict[str, Any], pd.DataFrame | None]]:
+@dataclass
+class ChunkResult:
+    """A chunk's rows, already as CSV text (formatting is done by the workers, in parallel)."""
+
+    rows: list[dict[str, Any]]
+    csv_text: str
+    trajectories: dict[str, pd.DataFrame]  # relative path -> trajectory in degrees
+
+
+def run_chunk(chunk: list[PlannedCase], sample_interval: float) -> ChunkResult:
     """Run cases on this worker's FMU instance; a failing case becomes an error row, the rest go on."""
+    outcomes = run_cases(chunk, sample_interval)
+    buffer = io.StringIO()
+    csv.DictWriter(buffer, fieldnames=RESULT_COLUMNS, lineterminator="\n").writerows(row for row, _ in outcomes)
+    trajectories = {row["trajectory"]: trajectory for row, trajectory in outcomes if trajectory is not None}
+    return ChunkResult(rows=[row for row, _ in outcomes], csv_text=buffer.getvalue(), trajectories=trajectories)
+
+
+def run_cases(chunk: list[PlannedCase], sample_interval: float) -> list[tuple[dict[str, Any], pd.DataFrame | None]]:
+    """Each case's row and, where the study keeps it, its trajectory."""
     out: list[tuple[dict[str, Any], pd.DataFrame | None]] = []
     for planned in chunk:
         started = time.perf_counter()
@@ -168,7 +187,7 @@ def _finish(outdir: Path) -> pd.DataFrame:
     body.sort(key=lambda row: int(row[0]))
     temporary = results.with_suffix(".csv.tmp")
     with open(temporary, "w", newline="") as handle:
-        writer = csv.writer(handle)
+        writer = csv.writer(handle, lineterminator="\n")
         writer.writerow(header)
         writer.writerows(body)
     os.replace(temporary, results)
@@ -182,7 +201,7 @@ def _finish(outdir: Path) -> pd.DataFrame:
 # -- executing chunks ---------------------------------------------------------------------------------
 
 Chunk = list[PlannedCase]
-Outcome = list[tuple[dict[str, Any], pd.DataFrame | None]]
+Outcome = ChunkResult
 
 
 def _chunks(cases: list[PlannedCase], size: int) -> list[Chunk]:
@@ -218,7 +237,7 @@ def _run_dask(chunks: list[Chunk], sample_interval: float, scheduler: str) -> It
 
 def run_study(study: Study, outdir: Path | str, jobs: int | None = None, resume: bool = False,
               scheduler: str | None = None, chunk_size: int | None = None,
-              on_progress: Callable[[int], None] | None = None) -> RunSummary:
+              on_progress: Callable[[int], None] | None = None, report: bool = True) -> RunSummary:
     """Run every case of the study not yet in OUTDIR/results.csv; write the results and the report."""
     from nhstudy.report import write_report
 
@@ -240,22 +259,21 @@ def run_study(study: Study, outdir: Path | str, jobs: int | None = None, resume:
     (outdir / "trajectories").mkdir(exist_ok=True)
     new_file = not results.is_file() or results.stat().st_size == 0
     with open(results, "a", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=RESULT_COLUMNS)
         if new_file:
-            writer.writeheader()
+            csv.writer(handle, lineterminator="\n").writerow(RESULT_COLUMNS)
             handle.flush()
         for outcome in source:
-            for row, trajectory in outcome:
-                if trajectory is not None:  # the trajectory first: a row promises its file exists
-                    path = outdir / row["trajectory"]
-                    trajectory.to_csv(path.with_suffix(".tmp"), index=False)
-                    os.replace(path.with_suffix(".tmp"), path)
-            writer.writerows(row for row, _ in outcome)
+            for relative, trajectory in outcome.trajectories.items():
+                path = outdir / relative  # the trajectory first: a row promises its file exists
+                trajectory.to_csv(path.with_suffix(".tmp"), index=False)
+                os.replace(path.with_suffix(".tmp"), path)
+            handle.write(outcome.csv_text)
             handle.flush()
             if on_progress:
-                on_progress(len(outcome))
+                on_progress(len(outcome.rows))
     table = _finish(outdir)
-    write_report(outdir)
+    if report:
+        write_report(outdir)
     counts = table["status"].value_counts().to_dict()
     return RunSummary(study=study.name, outdir=outdir, total=len(study.cases), ran=len(pending),
                       resumed_from=len(done), counts={str(k): int(v) for k, v in counts.items()},

@@ -88,7 +88,7 @@ def test_random_goals_measures_the_open_problem():
     study = load_study(STUDIES / "random_goals.toml")
     pairs = len(study.starts)
     first_pairs = [c for c in study.cases if c.index % pairs < 300]  # 300 pairs x 2 methods
-    rows = [row for row, _ in run_chunk(first_pairs, 0.1)]
+    rows = run_chunk(first_pairs, 0.1).rows
     share = pd.DataFrame(rows).groupby("method")["status"].apply(lambda s: (s == "ok").mean())
     assert 0.08 < share["newton"] < 0.22
     assert 0.25 < share["exact"] < 0.42
@@ -154,9 +154,9 @@ def test_failing_case_is_recorded_and_the_sweep_goes_on(tmp_path):
     path = tmp_path / "failing.toml"
     path.write_text("""
 [sweep]
-T = [20.0, 1e6]
+T = [20.0, 1e5]
 [planner]
-integrator_step = 0.05
+integrator_max_step = 0.001
 [starts]
 list_deg = [[5, 5, 5, 5]]
 [goals]
@@ -167,7 +167,7 @@ list_deg = [[15, 15, 15, 15]]
     assert "1 ok" in result.stdout and "1 error" in result.stdout
     results = load_results(tmp_path / "out")
     failed = results[results["status"] == "error"].iloc[0]
-    assert failed["T"] == 1e6 and "internal steps" in failed["message"]
+    assert failed["T"] == 1e5 and "internal steps" in failed["message"]
 
 
 BAD_STUDIES = [
