@@ -194,7 +194,7 @@ ModelStatus nh_model_step(ModelData *m, double h, char *message, size_t size) {
         return NH_ERROR;
     }
     double t = m->time, end = m->time + h;
-    /* The planned commands stop at the horizon: never let an RK4 step straddle it. */
+    /* The planned commands stop at the horizon: never let an integrator step straddle it. */
     double horizon = m->start_time + m->plan.T;
     bool planned = m->integer[VR_INPUT_MODE] == INPUT_MODE_PLANNED;
     ModelStatus status;

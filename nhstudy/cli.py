@@ -169,23 +169,24 @@ def run(study_file: Path, outdir: Path | None, jobs: int | None, resume: bool, q
     if not show:
         summary = run_study(study, outdir, jobs=jobs, resume=resume, scheduler=scheduler)
     else:
-        started = [time.perf_counter(), 0]
-
-        def rate(_item: object) -> str:
-            elapsed = time.perf_counter() - started[0]
-            return f"{started[1] / elapsed:,.0f} cases/s" if elapsed > 0 and started[1] else ""
-
-        with click.progressbar(length=len(study.cases), label=f"{study.name}", show_eta=True, show_pos=True,
-                               item_show_func=rate, file=sys.stderr) as bar:
+        with click.progressbar(length=len(study.cases), label=study.name, show_eta=True, show_pos=True,
+                               item_show_func=lambda rate: rate, file=sys.stderr) as bar:
             bar.update(done)
-
-            def advance(count: int) -> None:
-                started[1] += count
-                bar.update(count, current_item=True)
-
             summary = run_study(study, outdir, jobs=jobs, resume=resume, scheduler=scheduler,
-                                on_progress=advance)
+                                on_progress=_Rate(bar))
     click.echo(summary.line())
+
+
+class _Rate:
+    """Advances the progress bar and shows the rate of this run (resumed cases excluded)."""
+
+    def __init__(self, bar: Any) -> None:
+        self.bar, self.count, self.started = bar, 0, time.perf_counter()
+
+    def __call__(self, count: int) -> None:
+        self.count += count
+        elapsed = time.perf_counter() - self.started
+        self.bar.update(count, current_item=f"{self.count / elapsed:,.0f} cases/s" if elapsed > 0 else "")
 
 
 @main.command()
