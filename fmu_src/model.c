@@ -83,6 +83,19 @@ static void plant_derivative(void *context, double t, const double *q, double *d
     nh_plant_derivative(m->real[VR_K], q, u1, u2, dq);
 }
 
+void nh_model_derivatives(const ModelData *m, double dq[NH_STATES]) {
+    plant_derivative((void *)m, m->time, m->q, dq);
+}
+
+bool nh_model_next_event(const ModelData *m, double *time) {
+    double horizon = m->start_time + m->plan.T;
+    if (m->integer[VR_INPUT_MODE] != INPUT_MODE_PLANNED || !m->plan_usable || m->time >= horizon) {
+        return false;
+    }
+    *time = horizon;
+    return true;
+}
+
 void nh_model_update_outputs(ModelData *m) {
     double z[NH_CHAIN], q_plan[NH_STATES], v1, v2, u1, u2;
     nh_plan_evaluate(&m->plan, m->time - m->start_time, z, &v1, &v2);
@@ -97,12 +110,15 @@ void nh_model_update_outputs(ModelData *m) {
     m->real[VR_U1_COMMAND] = u1;
     m->real[VR_U2_COMMAND] = u2;
     m->real[VR_CONTROLLABILITY_DET] = nh_controllability_det(m->real[VR_K], m->q);
+    double dq[NH_STATES];
+    nh_model_derivatives(m, dq);
+    for (int i = 0; i < NH_STATES; i++) m->real[VR_DER_PHI + i] = dq[i];
 }
 
 static ModelStatus check_all(const ModelData *m, char *message, size_t size) {
     for (int vr = 0; vr < VR_COUNT; vr++) {
         const VariableInfo *info = &nh_variables[vr];
-        if (info->causality == NH_OUTPUT) continue;
+        if (info->causality == NH_OUTPUT || info->causality == NH_LOCAL) continue;
         ModelStatus status = NH_OK;
         if (info->type == NH_REAL) status = nh_model_check_real(vr, m->real[vr], message, size);
         if (info->type == NH_INTEGER) status = nh_model_check_integer(vr, m->integer[vr], message, size);

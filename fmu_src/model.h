@@ -42,6 +42,12 @@ ModelStatus nh_model_initialize(ModelData *m, double start_time, char *message, 
 /* Advance the plant from m->time over h (> 0) and refresh the outputs. */
 ModelStatus nh_model_step(ModelData *m, double h, char *message, size_t size);
 
+/* Eq. 2 at the model's time and plant state, under the current motor speeds. */
+void nh_model_derivatives(const ModelData *m, double dq[NH_STATES]);
+
+/* The next time the plant's inputs jump (the end of the horizon in planned mode), if any. */
+bool nh_model_next_event(const ModelData *m, double *time);
+
 /* Recompute every output from the plant state and the plan at m->time. */
 void nh_model_update_outputs(ModelData *m);
 

@@ -26,7 +26,7 @@ def test_fmu_carries_binary_and_sources(fmu_file):
     names = zipfile.ZipFile(fmu_file).namelist()
     assert "modelDescription.xml" in names
     assert any(name.startswith("binaries/") and name.endswith((".so", ".dylib", ".dll")) for name in names)
-    for source in ("sources/model.c", "sources/planner.c", "sources/fmi2_cs.c", "sources/variables.h"):
+    for source in ("sources/model.c", "sources/planner.c", "sources/fmi2.c", "sources/variables.h"):
         assert source in names
 
 

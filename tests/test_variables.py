@@ -23,7 +23,7 @@ def test_generated_header_agrees_with_model_description(fmu_file):
     header = build.render_header(spec, "{guid}")
     enum = {name: int(value) for name, value in re.findall(r"VR_(\w+) = (\d+),", header)}
     md = read_model_description(str(fmu_file))
-    assert enum == {v.name.upper(): v.valueReference for v in md.modelVariables}
+    assert enum == {v.name.upper().replace("(", "_").replace(")", ""): v.valueReference for v in md.modelVariables}
     # The shipped source header is the one generated for this binary's GUID.
     import zipfile
 

@@ -1,6 +1,8 @@
-/* FMI 2.0 Co-Simulation wrapper around the model: argument and call-sequence checks, the
- * state machine, and logging through the importer's callback. */
+/* FMI 2.0 wrapper around the model, Co-Simulation and Model Exchange in one binary: argument
+ * and call-sequence checks, the state machine, FMU states, and logging through the importer's
+ * callback. */
 #include <math.h>
+#include <stdint.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -16,17 +18,22 @@ typedef enum {
     STATE_STEP_FAILED = 1 << 3,
     STATE_TERMINATED = 1 << 4,
     STATE_ERROR = 1 << 5,
+    STATE_EVENT_MODE = 1 << 6,           /* Model Exchange */
+    STATE_CONTINUOUS_TIME_MODE = 1 << 7, /* Model Exchange */
 } InstanceState;
 
+#define ME_RUNNING (STATE_EVENT_MODE | STATE_CONTINUOUS_TIME_MODE)
 #define ANY_STATE                                                                     \
     (STATE_INSTANTIATED | STATE_INITIALIZATION | STATE_STEP_COMPLETE | STATE_STEP_FAILED | \
-     STATE_TERMINATED | STATE_ERROR)
+     STATE_TERMINATED | STATE_ERROR | ME_RUNNING)
 #define READABLE (STATE_INITIALIZATION | STATE_STEP_COMPLETE | STATE_STEP_FAILED | \
-                  STATE_TERMINATED | STATE_ERROR)
+                  STATE_TERMINATED | STATE_ERROR | ME_RUNNING)
 #define MESSAGE_SIZE 512
 
 typedef struct {
     ModelData model;
+    fmi2Type type;
+    bool outputs_stale; /* inputs, time or states changed since the outputs were computed */
     fmi2CallbackLogger logger;
     fmi2ComponentEnvironment environment;
     char *name;
@@ -44,6 +51,8 @@ static const char *state_name(InstanceState state) {
     case STATE_STEP_COMPLETE: return "step complete";
     case STATE_STEP_FAILED: return "step failed";
     case STATE_TERMINATED: return "terminated";
+    case STATE_EVENT_MODE: return "event mode";
+    case STATE_CONTINUOUS_TIME_MODE: return "continuous-time mode";
     default: return "error";
     }
 }
@@ -112,9 +121,9 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         log_message(&probe, fmi2Error, "logStatusError", "fmi2Instantiate: instanceName is empty");
         return NULL;
     }
-    if (fmuType != fmi2CoSimulation) {
+    if (fmuType != fmi2CoSimulation && fmuType != fmi2ModelExchange) {
         log_message(&probe, fmi2Error, "logStatusError",
-                    "fmi2Instantiate: this FMU implements Co-Simulation only (fmuType = %d)",
+                    "fmi2Instantiate: fmuType = %d is neither fmi2ModelExchange nor fmi2CoSimulation",
                     (int)fmuType);
         return NULL;
     }
@@ -137,6 +146,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     instance->logger = functions->logger;
     instance->environment = functions->componentEnvironment;
     instance->logging_on = loggingOn;
+    instance->type = fmuType;
     instance->state = STATE_INSTANTIATED;
     nh_model_reset(&instance->model);
     return instance;
@@ -200,7 +210,8 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     ModelStatus status = nh_model_initialize(&instance->model, instance->start_time, message,
                                              sizeof message);
     if (status == NH_ERROR) return fail(instance, "fmi2ExitInitializationMode: %s", message);
-    instance->state = STATE_STEP_COMPLETE;
+    instance->state = instance->type == fmi2CoSimulation ? STATE_STEP_COMPLETE : STATE_EVENT_MODE;
+    instance->outputs_stale = false;
     if (status == NH_WARNING) {
         log_message(instance, fmi2Warning, "logStatusWarning", "%s", message);
         return fmi2Warning;
@@ -210,7 +221,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
 }
 
 fmi2Status fmi2Terminate(fmi2Component c) {
-    if (invalid_call(c, "fmi2Terminate", STATE_STEP_COMPLETE | STATE_STEP_FAILED)) return fmi2Error;
+    if (invalid_call(c, "fmi2Terminate", STATE_STEP_COMPLETE | STATE_STEP_FAILED | ME_RUNNING)) return fmi2Error;
     ((Instance *)c)->state = STATE_TERMINATED;
     return fmi2OK;
 }
@@ -251,11 +262,13 @@ static bool check_array_arguments(Instance *instance, const char *function,
 /* Parameters are fixed once initialization is over; inputs may change between steps. */
 static bool not_settable(Instance *instance, const char *function, fmi2ValueReference vr) {
     const VariableInfo *info = &nh_variables[vr];
-    if (info->causality == NH_OUTPUT) {
-        fail(instance, "%s: '%s' is an output and cannot be set", function, info->name);
+    if (info->causality == NH_OUTPUT || info->causality == NH_LOCAL) {
+        fail(instance, "%s: '%s' is an %s and cannot be set", function, info->name,
+             info->causality == NH_OUTPUT ? "output" : "internal variable");
         return true;
     }
-    if (info->causality == NH_PARAMETER && !(instance->state & (STATE_INSTANTIATED | STATE_INITIALIZATION))) {
+    if (info->causality == NH_PARAMETER &&
+        !(instance->state & (STATE_INSTANTIATED | STATE_INITIALIZATION))) {
         fail(instance, "%s: parameter '%s' is fixed after initialization (call fmi2Reset first)",
              function, info->name);
         return true;
@@ -263,10 +276,21 @@ static bool not_settable(Instance *instance, const char *function, fmi2ValueRefe
     return false;
 }
 
+/* Outputs follow inputs, time and states lazily: Model Exchange solvers set those far more
+ * often than they read outputs. */
+static void refresh(Instance *instance) {
+    if (instance->outputs_stale && instance->state != STATE_INSTANTIATED &&
+        instance->state != STATE_INITIALIZATION) {
+        nh_model_update_outputs(&instance->model);
+    }
+    instance->outputs_stale = false;
+}
+
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                        fmi2Real value[]) {
     if (invalid_call(c, "fmi2GetReal", READABLE)) return fmi2Error;
     Instance *instance = c;
+    refresh(instance);
     if (check_array_arguments(instance, "fmi2GetReal", vr, nvr, value)) return fmi2Error;
     for (size_t i = 0; i < nvr; i++) {
         if (unknown_reference(instance, "fmi2GetReal", vr[i], NH_REAL)) return fmi2Error;
@@ -308,7 +332,7 @@ fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
     return fmi2OK;
 }
 
-#define SETTABLE (STATE_INSTANTIATED | STATE_INITIALIZATION | STATE_STEP_COMPLETE)
+#define SETTABLE (STATE_INSTANTIATED | STATE_INITIALIZATION | STATE_STEP_COMPLETE | ME_RUNNING)
 
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                        const fmi2Real value[]) {
@@ -326,6 +350,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
         }
         instance->model.real[vr[i]] = value[i];
     }
+    instance->outputs_stale = true;
     return fmi2OK;
 }
 
@@ -379,43 +404,6 @@ static fmi2Status unsupported(fmi2Component c, const char *function) {
                 function);
 }
 
-fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
-    (void)state;
-    return unsupported(c, "fmi2GetFMUstate");
-}
-
-fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
-    (void)state;
-    return unsupported(c, "fmi2SetFMUstate");
-}
-
-fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
-    (void)state;
-    return unsupported(c, "fmi2FreeFMUstate");
-}
-
-fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size) {
-    (void)state;
-    (void)size;
-    return unsupported(c, "fmi2SerializedFMUstateSize");
-}
-
-fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte serialized[],
-                                 size_t size) {
-    (void)state;
-    (void)serialized;
-    (void)size;
-    return unsupported(c, "fmi2SerializeFMUstate");
-}
-
-fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serialized[], size_t size,
-                                   fmi2FMUstate *state) {
-    (void)serialized;
-    (void)size;
-    (void)state;
-    return unsupported(c, "fmi2DeSerializeFMUstate");
-}
-
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown[],
                                         size_t nUnknown, const fmi2ValueReference vKnown[],
                                         size_t nKnown, const fmi2Real dvKnown[],
@@ -458,6 +446,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
     (void)noSetFMUStatePriorToCurrentPoint;
     if (invalid_call(c, "fmi2DoStep", STATE_STEP_COMPLETE)) return fmi2Error;
     Instance *instance = c;
+    if (instance->type != fmi2CoSimulation) return fail(instance, "fmi2DoStep: instantiated for Model Exchange");
     ModelData *model = &instance->model;
     double slack = 1e-9 * fmax(1.0, fabs(model->time));
     if (!isfinite(currentCommunicationPoint) || fabs(currentCommunicationPoint - model->time) > slack) {
@@ -531,4 +520,264 @@ fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2Stri
     if (invalid_call(c, "fmi2GetStringStatus", READABLE)) return fmi2Error;
     log_message(c, fmi2Warning, "logStatusWarning", "fmi2GetStringStatus: status kind %d is not provided", (int)s);
     return fmi2Discard;
+}
+
+/* ---- FMU states: a copy of the model and of the wrapper's own state --------------------- */
+
+#define STATE_MAGIC 0x4e485354u /* "NHST" */
+
+typedef struct {
+    uint32_t magic;
+    uint32_t size;
+    char guid[64];
+    ModelData model;
+    InstanceState state;
+    fmi2Type type;
+    bool stop_time_defined;
+    double start_time;
+    double stop_time;
+} SavedState;
+
+static void save(const Instance *instance, SavedState *saved) {
+    memset(saved, 0, sizeof *saved);
+    saved->magic = STATE_MAGIC;
+    saved->size = (uint32_t)sizeof *saved;
+    strncpy(saved->guid, NH_GUID, sizeof saved->guid - 1);
+    saved->model = instance->model;
+    saved->state = instance->state;
+    saved->type = instance->type;
+    saved->stop_time_defined = instance->stop_time_defined;
+    saved->start_time = instance->start_time;
+    saved->stop_time = instance->stop_time;
+}
+
+static bool valid_saved(const SavedState *saved) {
+    return saved->magic == STATE_MAGIC && saved->size == sizeof *saved &&
+           strncmp(saved->guid, NH_GUID, sizeof saved->guid) == 0;
+}
+
+#define STATE_CALLS (STATE_INSTANTIATED | STATE_INITIALIZATION | STATE_STEP_COMPLETE | \
+                     STATE_STEP_FAILED | STATE_TERMINATED | STATE_ERROR | ME_RUNNING)
+
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
+    if (invalid_call(c, "fmi2GetFMUstate", STATE_CALLS)) return fmi2Error;
+    Instance *instance = c;
+    if (null_argument(instance, "fmi2GetFMUstate", state, "FMUstate")) return fmi2Error;
+    SavedState *saved = *state;
+    if (saved && !valid_saved(saved)) return fail(instance, "fmi2GetFMUstate: *FMUstate is not a state of this FMU");
+    if (!saved) saved = malloc(sizeof *saved);
+    if (!saved) return fail(instance, "fmi2GetFMUstate: out of memory");
+    save(instance, saved);
+    *state = saved;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
+    if (invalid_call(c, "fmi2SetFMUstate", STATE_CALLS)) return fmi2Error;
+    Instance *instance = c;
+    const SavedState *saved = state;
+    if (null_argument(instance, "fmi2SetFMUstate", state, "FMUstate")) return fmi2Error;
+    if (!valid_saved(saved)) return fail(instance, "fmi2SetFMUstate: not a state of this FMU (build %s)", NH_GUID);
+    if (saved->type != instance->type) {
+        return fail(instance, "fmi2SetFMUstate: the state belongs to a %s instance",
+                    saved->type == fmi2CoSimulation ? "Co-Simulation" : "Model Exchange");
+    }
+    instance->model = saved->model;
+    instance->state = saved->state;
+    instance->stop_time_defined = saved->stop_time_defined;
+    instance->start_time = saved->start_time;
+    instance->stop_time = saved->stop_time;
+    instance->outputs_stale = true;
+    return fmi2OK;
+}
+
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
+    if (invalid_call(c, "fmi2FreeFMUstate", STATE_CALLS)) return fmi2Error;
+    Instance *instance = c;
+    if (null_argument(instance, "fmi2FreeFMUstate", state, "FMUstate")) return fmi2Error;
+    free(*state);
+    *state = NULL;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size) {
+    if (invalid_call(c, "fmi2SerializedFMUstateSize", STATE_CALLS)) return fmi2Error;
+    Instance *instance = c;
+    if (null_argument(instance, "fmi2SerializedFMUstateSize", size, "size")) return fmi2Error;
+    if (null_argument(instance, "fmi2SerializedFMUstateSize", state, "FMUstate")) return fmi2Error;
+    *size = sizeof(SavedState);
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte serialized[],
+                                 size_t size) {
+    if (invalid_call(c, "fmi2SerializeFMUstate", STATE_CALLS)) return fmi2Error;
+    Instance *instance = c;
+    if (null_argument(instance, "fmi2SerializeFMUstate", state, "FMUstate") ||
+        null_argument(instance, "fmi2SerializeFMUstate", serialized, "serializedState")) {
+        return fmi2Error;
+    }
+    if (!valid_saved(state)) return fail(instance, "fmi2SerializeFMUstate: not a state of this FMU");
+    if (size < sizeof(SavedState)) {
+        return fail(instance, "fmi2SerializeFMUstate: size = %zu is too small (expected %zu)", size,
+                    sizeof(SavedState));
+    }
+    memcpy(serialized, state, sizeof(SavedState));
+    return fmi2OK;
+}
+
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serialized[], size_t size,
+                                   fmi2FMUstate *state) {
+    if (invalid_call(c, "fmi2DeSerializeFMUstate", STATE_CALLS)) return fmi2Error;
+    Instance *instance = c;
+    if (null_argument(instance, "fmi2DeSerializeFMUstate", serialized, "serializedState") ||
+        null_argument(instance, "fmi2DeSerializeFMUstate", state, "FMUstate")) {
+        return fmi2Error;
+    }
+    SavedState candidate;
+    if (size != sizeof candidate) {
+        return fail(instance, "fmi2DeSerializeFMUstate: size = %zu (expected %zu for this build)",
+                    size, sizeof candidate);
+    }
+    memcpy(&candidate, serialized, sizeof candidate);
+    if (!valid_saved(&candidate)) {
+        return fail(instance, "fmi2DeSerializeFMUstate: the bytes are not a state of this build (%s)", NH_GUID);
+    }
+    SavedState *saved = *state ? *state : malloc(sizeof *saved);
+    if (!saved) return fail(instance, "fmi2DeSerializeFMUstate: out of memory");
+    *saved = candidate;
+    *state = saved;
+    return fmi2OK;
+}
+
+/* ---- Model Exchange --------------------------------------------------------------------- */
+
+static bool wrong_type(Instance *instance, const char *function) {
+    if (instance->type == fmi2ModelExchange) return false;
+    fail(instance, "%s: instantiated for Co-Simulation, not Model Exchange", function);
+    return true;
+}
+
+fmi2Status fmi2EnterEventMode(fmi2Component c) {
+    if (invalid_call(c, "fmi2EnterEventMode", ME_RUNNING)) return fmi2Error;
+    if (wrong_type(c, "fmi2EnterEventMode")) return fmi2Error;
+    ((Instance *)c)->state = STATE_EVENT_MODE;
+    return fmi2OK;
+}
+
+fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *info) {
+    if (invalid_call(c, "fmi2NewDiscreteStates", STATE_EVENT_MODE)) return fmi2Error;
+    Instance *instance = c;
+    if (wrong_type(instance, "fmi2NewDiscreteStates") ||
+        null_argument(instance, "fmi2NewDiscreteStates", info, "fmi2eventInfo")) {
+        return fmi2Error;
+    }
+    double next;
+    info->newDiscreteStatesNeeded = fmi2False;
+    info->terminateSimulation = fmi2False;
+    info->nominalsOfContinuousStatesChanged = fmi2False;
+    info->valuesOfContinuousStatesChanged = fmi2False;
+    /* The planned commands stop at the horizon: a time event, so the solver does not step over it. */
+    info->nextEventTimeDefined = nh_model_next_event(&instance->model, &next) ? fmi2True : fmi2False;
+    info->nextEventTime = info->nextEventTimeDefined ? next : 0.0;
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) {
+    if (invalid_call(c, "fmi2EnterContinuousTimeMode", STATE_EVENT_MODE)) return fmi2Error;
+    if (wrong_type(c, "fmi2EnterContinuousTimeMode")) return fmi2Error;
+    ((Instance *)c)->state = STATE_CONTINUOUS_TIME_MODE;
+    return fmi2OK;
+}
+
+fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStatePriorToCurrentPoint,
+                                       fmi2Boolean *enterEventMode, fmi2Boolean *terminateSimulation) {
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (invalid_call(c, "fmi2CompletedIntegratorStep", STATE_CONTINUOUS_TIME_MODE)) return fmi2Error;
+    Instance *instance = c;
+    if (wrong_type(instance, "fmi2CompletedIntegratorStep") ||
+        null_argument(instance, "fmi2CompletedIntegratorStep", enterEventMode, "enterEventMode") ||
+        null_argument(instance, "fmi2CompletedIntegratorStep", terminateSimulation, "terminateSimulation")) {
+        return fmi2Error;
+    }
+    *enterEventMode = fmi2False;
+    *terminateSimulation = fmi2False;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time) {
+    if (invalid_call(c, "fmi2SetTime", ME_RUNNING | STATE_INSTANTIATED)) return fmi2Error;
+    Instance *instance = c;
+    if (wrong_type(instance, "fmi2SetTime")) return fmi2Error;
+    if (!isfinite(time)) return fail(instance, "fmi2SetTime: time = %g is not finite", time);
+    instance->model.time = time;
+    instance->outputs_stale = true;
+    return fmi2OK;
+}
+
+static bool wrong_state_count(Instance *instance, const char *function, size_t nx) {
+    if (nx == NH_STATES) return false;
+    fail(instance, "%s: nx = %zu (this FMU has %d continuous states: phi, theta1..theta%d)", function, nx,
+         NH_STATES, NH_JOINTS);
+    return true;
+}
+
+fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx) {
+    if (invalid_call(c, "fmi2SetContinuousStates", ME_RUNNING)) return fmi2Error;
+    Instance *instance = c;
+    if (wrong_type(instance, "fmi2SetContinuousStates") ||
+        wrong_state_count(instance, "fmi2SetContinuousStates", nx) ||
+        null_argument(instance, "fmi2SetContinuousStates", x, "x")) {
+        return fmi2Error;
+    }
+    for (size_t i = 0; i < nx; i++) {
+        if (!isfinite(x[i])) return fail(instance, "fmi2SetContinuousStates: x[%zu] = %g is not finite", i, x[i]);
+    }
+    memcpy(instance->model.q, x, sizeof(double) * NH_STATES);
+    instance->outputs_stale = true;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx) {
+    if (invalid_call(c, "fmi2GetDerivatives", READABLE)) return fmi2Error;
+    Instance *instance = c;
+    if (wrong_type(instance, "fmi2GetDerivatives") || wrong_state_count(instance, "fmi2GetDerivatives", nx) ||
+        null_argument(instance, "fmi2GetDerivatives", derivatives, "derivatives")) {
+        return fmi2Error;
+    }
+    nh_model_derivatives(&instance->model, derivatives);
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], size_t ni) {
+    (void)eventIndicators;
+    if (invalid_call(c, "fmi2GetEventIndicators", READABLE)) return fmi2Error;
+    Instance *instance = c;
+    if (wrong_type(instance, "fmi2GetEventIndicators")) return fmi2Error;
+    if (ni != 0) return fail(instance, "fmi2GetEventIndicators: ni = %zu (this FMU has none)", ni);
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx) {
+    if (invalid_call(c, "fmi2GetContinuousStates", READABLE)) return fmi2Error;
+    Instance *instance = c;
+    if (wrong_type(instance, "fmi2GetContinuousStates") ||
+        wrong_state_count(instance, "fmi2GetContinuousStates", nx) ||
+        null_argument(instance, "fmi2GetContinuousStates", x, "x")) {
+        return fmi2Error;
+    }
+    memcpy(x, instance->model.q, sizeof(double) * NH_STATES);
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal[], size_t nx) {
+    if (invalid_call(c, "fmi2GetNominalsOfContinuousStates", ANY_STATE)) return fmi2Error;
+    Instance *instance = c;
+    if (wrong_type(instance, "fmi2GetNominalsOfContinuousStates") ||
+        wrong_state_count(instance, "fmi2GetNominalsOfContinuousStates", nx) ||
+        null_argument(instance, "fmi2GetNominalsOfContinuousStates", x_nominal, "x_nominal")) {
+        return fmi2Error;
+    }
+    for (size_t i = 0; i < nx; i++) x_nominal[i] = 1.0; /* angles of order one radian */
+    return fmi2OK;
 }
