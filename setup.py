@@ -30,13 +30,15 @@ class BuildWithFMU(build_py):
         super().run()
         builder = _load_builder()
         target = Path(self.build_lib) / "nhstudy" / "resources" / "nhstudy.fmu"
+        target3 = target.parent / "nhstudy-fmi3.fmu"
         loop = target.parent / builder.loop_library_name()
         try:
             builder.build_fmu(target)
+            builder.build_fmu(target3, fmi_version=3)
             builder.build_loop_library(ROOT / "nhstudy" / "native" / "cosim_loop.c", loop)
         except builder.BuildError as error:
             sys.exit(f"error: {error}")
-        print(f"nhstudy: built {target} and {loop}")
+        print(f"nhstudy: built {target}, {target3} and {loop}")
 
 
 class BinaryDistribution(Distribution):

@@ -27,16 +27,16 @@ JOINTS = 4  # the manipulator's joint count; the C code takes it from the genera
 CHAIN = JOINTS + 1  # chained coordinates z1..z(n+1)
 COEFFICIENTS = 4  # b1..b4 of the paper's polynomial inputs
 VERSION = "0.1.0"
-C_SOURCES = [
+C_SOURCES = [  # the model, shared by every FMI wrapper
     "kinematics.c",
     "chained.c",
     "linalg.c",
     "planner.c",
     "integrator.c",
     "model.c",
-    "fmi2.c",
 ]
-C_HEADERS = [
+WRAPPERS = {2: "fmi2.c", 3: "fmi3.c"}
+C_HEADERS = [  # plus variables.h, generated
     "kinematics.h",
     "chained.h",
     "linalg.h",
@@ -155,6 +155,7 @@ def render_header(spec: Spec, guid: str) -> str:
         "    VariableType type;",
         "    VariableCausality causality;",
         "    double start;",
+        "    int enumeration; /* an Enumeration (FMI 3: Int64) rather than an Integer (Int32) */",
         "} VariableInfo;",
         "",
         "/* Indexed by value reference; entries with type NH_NONE are unused references. */",
@@ -176,7 +177,9 @@ def render_table(spec: Spec) -> str:
     ]
     for v in spec.variables:
         start = repr(float(v.start)) if v.start is not None else "0.0"
-        lines.append(f'    [{v.c_name}] = {{"{v.name}", {v.c_type}, {causality[v.causality]}, {start}}},')
+        enumeration = 1 if v.type == "Enumeration" else 0
+        fields = f'"{v.name}", {v.c_type}, {causality[v.causality]}, {start}, {enumeration}'
+        lines.append(f"    [{v.c_name}] = {{{fields}}},")
     lines += ["};", ""]
     return "\n".join(lines)
 
@@ -308,36 +311,127 @@ def platform_folder() -> str:
     raise BuildError(f"unsupported platform {sys.platform}")
 
 
-def source_digest(flags: list[str] | None = None) -> bytes:
+def source_digest(flags: list[str] | None = None, fmi_version: int = 2) -> bytes:
     """A hash of everything that goes into a build: equal digests mean identical FMUs."""
     digest = hashlib.sha256()
-    for name in ["variables.toml", "build_fmu.py", *C_SOURCES, *C_HEADERS]:
+    for name in ["variables.toml", "build_fmu.py", *C_SOURCES, *C_HEADERS, WRAPPERS[fmi_version]]:
         digest.update((SOURCE_DIR / name).read_bytes())
-    digest.update(" ".join([*(flags or []), VERSION]).encode())
+    digest.update(" ".join([*(flags or []), VERSION, str(fmi_version)]).encode())
     return digest.digest()
 
 
+def platform_tuple() -> str:
+    """FMI 3's binaries/ folder name, e.g. x86_64-linux."""
+    machine = os.uname().machine
+    system = {"linux": "linux", "darwin": "darwin"}.get(sys.platform, "windows")
+    return f"{'x86_64' if machine in ('x86_64', 'AMD64') else machine}-{system}"
+
+
+def render_build_description(sources: list[str]) -> str:
+    """sources/buildDescription.xml: how another platform compiles this FMI 3 source FMU."""
+    files = "\n".join(f'      <SourceFile name="{name}"/>' for name in sources)
+    return (f'<?xml version="1.0" encoding="UTF-8"?>\n<fmiBuildDescription fmiVersion="3.0">\n'
+            f'  <BuildConfiguration modelIdentifier="{MODEL_IDENTIFIER}" description="C99 and libm">\n'
+            f'    <SourceFileSet language="C99">\n{files}\n    </SourceFileSet>\n'
+            f'    <Library name="m"/>\n  </BuildConfiguration>\n</fmiBuildDescription>\n')
+
+
+def render_model_description_3(spec: Spec, token: str) -> str:
+    """FMI 3.0 Co-Simulation modelDescription.xml from the same variables."""
+    kind = {"Real": "Float64", "Integer": "Int32", "Enumeration": "Enumeration", "Boolean": "Boolean"}
+    out = [
+        '<?xml version="1.0" encoding="UTF-8"?>',
+        f'<fmiModelDescription fmiVersion="3.0" modelName="{MODEL_IDENTIFIER}" instantiationToken="{token}"',
+        '  description="Parallel-chain four-joint nonholonomic manipulator (two motors): plant Eq. 2, '
+        'chained form, polynomial-input planner"',
+        f'  generationTool="nhstudy build_fmu.py {VERSION}" version="{VERSION}" variableNamingConvention="flat">',
+        f'  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" canHandleVariableCommunicationStepSize="true"',
+        '    canGetAndSetFMUState="true" canSerializeFMUState="true" hasEventMode="false"/>',
+        "  <UnitDefinitions>",
+    ]
+    for name, (base, display) in UNITS.items():
+        attributes = " ".join(f'{key}="{value}"' for key, value in base.items())
+        out += [f'    <Unit name="{name}">', f"      <BaseUnit {attributes}/>"]
+        if display:
+            out.append(f'      <DisplayUnit name="{display[0]}" factor="{display[1]!r}"/>')
+        out.append("    </Unit>")
+    out += ["  </UnitDefinitions>", "  <TypeDefinitions>"]
+    for enumeration in spec.enumerations:
+        out.append(f'    <EnumerationType name="{enumeration["name"]}" '
+                   f'description={quoteattr(enumeration["description"])}>')
+        for item in enumeration["items"]:
+            out.append(f'      <Item name="{item["name"]}" value="{item["value"]}" '
+                       f'description={quoteattr(item["description"])}/>')
+        out.append("    </EnumerationType>")
+    out += [
+        "  </TypeDefinitions>",
+        "  <LogCategories>",
+        '    <Category name="logStatusError" description="Errors: invalid values, calls out of sequence"/>',
+        '    <Category name="logStatusWarning" description="Warnings: plans that fail or leave the domain"/>',
+        '    <Category name="logPlanner" description="Planner progress (iterations, residuals, roots)"/>',
+        "  </LogCategories>",
+        '  <DefaultExperiment startTime="0.0" stopTime="20.0" stepSize="0.1"/>',
+        "  <ModelVariables>",
+        '    <Float64 name="time" valueReference="0" causality="independent" variability="continuous" '
+        'description="Simulation time"/>',
+    ]
+    for v in spec.variables:
+        variability = v.variability or {"parameter": "fixed", "input": "continuous", "output": "continuous",
+                                        "local": "continuous"}[v.causality]
+        if v.type != "Real" and variability == "continuous":
+            variability = "discrete"
+        attributes = [f'name="{v.name}"', f'valueReference="{v.vr}"', f'causality="{v.causality}"',
+                      f'variability="{variability}"']
+        if v.declared_type:
+            attributes.insert(1, f'declaredType="{v.declared_type}"')
+        if v.unit:
+            attributes.append(f'unit="{v.unit}"')
+            if UNITS[v.unit][1]:
+                attributes.append(f'displayUnit="{UNITS[v.unit][1][0]}"')
+        if v.start is not None:
+            attributes.append(f'start="{_format_start(v)}"')
+        attributes.append(f"description={quoteattr(v.description)}")
+        out.append(f'    <{kind[v.type]} {" ".join(attributes)}/>')
+    out += ["  </ModelVariables>", "  <ModelStructure>"]
+    out += [f'    <Output valueReference="{v.vr}"/>' for v in spec.variables if v.causality == "output"]
+    out += [f'    <InitialUnknown valueReference="{v.vr}"/>' for v in spec.variables if v.causality == "output"]
+    out += ["  </ModelStructure>", "</fmiModelDescription>", ""]
+    return "\n".join(out)
+
+
 def build_fmu(destination: Path, extra_cflags: list[str] | None = None,
-              extra_ldflags: list[str] | None = None) -> Path:
-    """Build the FMI 2.0 CS FMU (binary and sources) at `destination` and return its path."""
+              extra_ldflags: list[str] | None = None, fmi_version: int = 2) -> Path:
+    """Build an FMU (binary and sources) at `destination` and return its path.
+
+    fmi_version 2: FMI 2.0 Co-Simulation and Model Exchange in one FMU; 3: FMI 3.0 Co-Simulation.
+    """
     extra_cflags = list(extra_cflags or [])
     extra_ldflags = list(extra_ldflags or [])
+    if fmi_version not in WRAPPERS:
+        raise BuildError(f"fmi_version = {fmi_version} (expected 2 or 3)")
     spec = load_spec()
     # A GUID per distinct build: importers such as libcosim cache unpacked FMUs by GUID.
-    guid = "{" + str(uuid.UUID(bytes=source_digest(extra_cflags + extra_ldflags)[:16], version=4)) + "}"
+    digest = source_digest(extra_cflags + extra_ldflags, fmi_version)
+    guid = "{" + str(uuid.UUID(bytes=digest[:16], version=4)) + "}"
+    wrapper = WRAPPERS[fmi_version]
     compiler = find_compiler()
     with tempfile.TemporaryDirectory(prefix="nhstudy-fmu-") as work:
         root = Path(work) / "fmu"
         sources = root / "sources"
-        binaries = root / "binaries" / platform_folder()
+        binaries = root / "binaries" / (platform_folder() if fmi_version == 2 else platform_tuple())
         sources.mkdir(parents=True)
         binaries.mkdir(parents=True)
-        for name in C_SOURCES + C_HEADERS:
+        for name in [*C_SOURCES, *C_HEADERS, wrapper]:
             shutil.copy2(SOURCE_DIR / name, sources / name)
         (sources / "variables.h").write_text(render_header(spec, guid))
         (sources / "variables.c").write_text(render_table(spec))
-        all_sources = ["variables.c", *C_SOURCES]
-        (root / "modelDescription.xml").write_text(render_model_description(spec, guid, all_sources))
+        all_sources = ["variables.c", *C_SOURCES, wrapper]
+        if fmi_version == 2:
+            description = render_model_description(spec, guid, all_sources)
+        else:
+            description = render_model_description_3(spec, guid)
+            (sources / "buildDescription.xml").write_text(render_build_description(all_sources))
+        (root / "modelDescription.xml").write_text(description)
         library = binaries / (MODEL_IDENTIFIER + (".dylib" if sys.platform == "darwin" else ".so"))
         command = [*compiler, "-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden",
                    *WARNINGS, *extra_cflags, f"-I{fmi_headers_dir()}", f"-I{sources}",

@@ -205,10 +205,14 @@ def fmu() -> None:
 
 @fmu.command("build")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), required=True,
-              help="Directory to write nhstudy.fmu into (created if missing).")
-def fmu_build(out_dir: Path) -> None:
-    """Write the FMU (binary and C sources) for use in other tools; prints its path."""
-    click.echo(export_fmu(out_dir))
+              help="Directory to write the FMUs into (created if missing).")
+@click.option("--fmi", "versions", type=click.Choice(["2", "3", "all"]), default="all", show_default=True,
+              help="2: nhstudy.fmu (FMI 2.0 Co-Simulation and Model Exchange); 3: nhstudy-fmi3.fmu "
+                   "(FMI 3.0 Co-Simulation).")
+def fmu_build(out_dir: Path, versions: str) -> None:
+    """Write the FMUs (binary and C sources) for use in other tools; prints their paths."""
+    for version in (2, 3) if versions == "all" else (int(versions),):
+        click.echo(export_fmu(out_dir, version))
 
 
 @fmu.command("info")

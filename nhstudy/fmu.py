@@ -16,6 +16,7 @@ from fmpy.model_description import ModelDescription
 from nhstudy.errors import UsageError
 
 PACKAGED_FMU = Path(__file__).resolve().parent / "resources" / "nhstudy.fmu"
+FMU_NAMES = {2: "nhstudy.fmu", 3: "nhstudy-fmi3.fmu"}  # FMI 2 (CS and ME), FMI 3 (CS)
 SOURCE_DIR = Path(__file__).resolve().parent.parent / "fmu_src"
 
 
@@ -46,24 +47,28 @@ def build_from_source(destination: Path, cflags: list[str] | None = None,
 
 
 @cache
-def fmu_path() -> Path:
-    """The FMU to run: $NHSTUDY_FMU, else the packaged one, else one built from the checkout.
-
-    The last case keeps `pytest` in an editable or plain checkout working without an install.
+def fmu_path(fmi_version: int = 2) -> Path:
+    """The FMU to run: $NHSTUDY_FMU (FMI 2) or $NHSTUDY_FMU3, else the packaged one, else one
+    built from the checkout; the last keeps `pytest` in a plain checkout working without an install.
     """
-    override = os.environ.get("NHSTUDY_FMU")
+    if fmi_version not in FMU_NAMES:
+        raise UsageError(f"fmi version {fmi_version} (expected 2 or 3)")
+    variable = "NHSTUDY_FMU" if fmi_version == 2 else "NHSTUDY_FMU3"
+    override = os.environ.get(variable)
     if override:
         path = Path(override)
         if not path.is_file():
-            raise UsageError(f"NHSTUDY_FMU={override} is not a file")
+            raise UsageError(f"{variable}={override} is not a file")
         return path
-    if PACKAGED_FMU.is_file():
-        return PACKAGED_FMU
+    packaged = PACKAGED_FMU.parent / FMU_NAMES[fmi_version]
+    if packaged.is_file():
+        return packaged
     if (SOURCE_DIR / "build_fmu.py").is_file():
         builder = load_builder()
-        target = _cache_dir() / f"nhstudy-{builder.source_digest().hex()[:16]}.fmu"
+        digest = builder.source_digest(fmi_version=fmi_version).hex()[:16]
+        target = _cache_dir() / f"nhstudy-fmi{fmi_version}-{digest}.fmu"
         if not target.is_file():
-            builder.build_fmu(target)
+            builder.build_fmu(target, fmi_version=fmi_version)
         return target
     raise UsageError("the nhstudy FMU is missing: reinstall with 'pip install nhstudy'")
 
@@ -97,10 +102,10 @@ def model_description(path: Path | None = None) -> ModelDescription:
     return read_model_description(str(path or fmu_path()))
 
 
-def export_fmu(out_dir: Path) -> Path:
-    """Copy the FMU (binary and sources) into out_dir for use in other tools."""
+def export_fmu(out_dir: Path, fmi_version: int = 2) -> Path:
+    """Copy an FMU (binary and sources) into out_dir for use in other tools."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    target = out_dir / "nhstudy.fmu"
-    shutil.copyfile(fmu_path(), target)
+    target = out_dir / FMU_NAMES[fmi_version]
+    shutil.copyfile(fmu_path(fmi_version), target)
     return target

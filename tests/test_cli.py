@@ -88,6 +88,10 @@ def test_fmu_build_writes_a_loadable_fmu(tmp_path):
 
     result = run_cli("fmu", "build", "--out", str(tmp_path / "out"))
     assert result.exit_code == 0
-    path = result.stdout.strip()
-    assert read_model_description(path).coSimulation.modelIdentifier == "nhstudy"
-    assert math.isclose(float(read_model_description(path).defaultExperiment.stopTime), 20.0)
+    fmi2, fmi3 = result.stdout.split()
+    assert read_model_description(fmi2).fmiVersion == "2.0" and read_model_description(fmi3).fmiVersion == "3.0"
+    for path in (fmi2, fmi3):
+        assert read_model_description(path).coSimulation.modelIdentifier == "nhstudy"
+        assert math.isclose(float(read_model_description(path).defaultExperiment.stopTime), 20.0)
+    only3 = run_cli("fmu", "build", "--out", str(tmp_path / "three"), "--fmi", "3")
+    assert only3.stdout.strip().endswith("nhstudy-fmi3.fmu")

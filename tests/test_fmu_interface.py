@@ -47,7 +47,7 @@ def test_model_description_units_and_defaults(fmu_file):
 
 def test_fmpy_simulate_cli_runs_exported_fmu(tmp_path):
     out = tmp_path / "fmu"
-    printed = subprocess.run([sys.executable, "-m", "nhstudy.cli", "fmu", "build", "--out", str(out)],
+    printed = subprocess.run([sys.executable, "-m", "nhstudy.cli", "fmu", "build", "--out", str(out), "--fmi", "2"],
                              capture_output=True, text=True, check=True).stdout.strip()
     assert printed.endswith("nhstudy.fmu")
     csv = tmp_path / "result.csv"
