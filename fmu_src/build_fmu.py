@@ -464,11 +464,16 @@ def build_loop_library(source: Path, destination: Path) -> Path:
 
 
 def main(argv: list[str]) -> int:
-    if len(argv) != 2:
-        print("usage: build_fmu.py OUT.fmu", file=sys.stderr)
-        return 2
+    import argparse
+
+    parser = argparse.ArgumentParser(description="Build the nhstudy FMU from these sources.")
+    parser.add_argument("out", type=Path, help="the .fmu file to write")
+    parser.add_argument("--fmi", type=int, choices=sorted(WRAPPERS), default=2)
+    parser.add_argument("--cflags", default="", help="extra compiler flags, e.g. sanitizers")
+    parser.add_argument("--ldflags", default="", help="extra linker flags")
+    args = parser.parse_args(argv[1:])
     try:
-        print(build_fmu(Path(argv[1])))
+        print(build_fmu(args.out, args.cflags.split(), args.ldflags.split(), fmi_version=args.fmi))
     except BuildError as error:
         print(error, file=sys.stderr)
         return 1
