@@ -48,8 +48,9 @@ ModelStatus nh_model_check_integer(ValueReference vr, int value, char *message, 
     } else if (vr == VR_PLANNER_METHOD && value != PLANNER_METHOD_NEWTON &&
                value != PLANNER_METHOD_EXACT) {
         expected = "1 (newton) or 2 (exact)";
-    } else if (vr == VR_INPUT_MODE && value != INPUT_MODE_PLANNED && value != INPUT_MODE_EXTERNAL) {
-        expected = "1 (planned) or 2 (external)";
+    } else if (vr == VR_INPUT_MODE && value != INPUT_MODE_PLANNED && value != INPUT_MODE_EXTERNAL &&
+               value != INPUT_MODE_DEVIATION) {
+        expected = "1 (planned), 2 (external) or 3 (deviation)";
     }
     if (!expected) return NH_OK;
     snprintf(message, size, "invalid value: %s = %d (expected %s)", name, value, expected);
@@ -74,6 +75,10 @@ static void motor_speeds(const ModelData *m, double t, double *u1, double *u2) {
         return;
     }
     planned_speeds(m, t, u1, u2);
+    if (m->integer[VR_INPUT_MODE] == INPUT_MODE_DEVIATION) {
+        *u1 += m->real[VR_U1_EXTERNAL];
+        *u2 += m->real[VR_U2_EXTERNAL];
+    }
 }
 
 static void plant_derivative(void *context, double t, const double *q, double *dq) {
@@ -89,7 +94,7 @@ void nh_model_derivatives(const ModelData *m, double dq[NH_STATES]) {
 
 bool nh_model_next_event(const ModelData *m, double *time) {
     double horizon = m->start_time + m->plan.T;
-    if (m->integer[VR_INPUT_MODE] != INPUT_MODE_PLANNED || !m->plan_usable || m->time >= horizon) {
+    if (m->integer[VR_INPUT_MODE] == INPUT_MODE_EXTERNAL || !m->plan_usable || m->time >= horizon) {
         return false;
     }
     *time = horizon;
@@ -110,7 +115,9 @@ void nh_model_update_outputs(ModelData *m) {
     m->real[VR_U1_COMMAND] = u1;
     m->real[VR_U2_COMMAND] = u2;
     m->real[VR_CONTROLLABILITY_DET] = nh_controllability_det(m->real[VR_K], m->q);
-    double dq[NH_STATES];
+    double z_plant[NH_CHAIN], dq[NH_STATES];
+    nh_to_chained(m->real[VR_K], m->q, z_plant);
+    for (int c = 0; c < NH_CHAIN; c++) m->real[VR_Z1_PLANT + c] = z_plant[c];
     nh_model_derivatives(m, dq);
     for (int i = 0; i < NH_STATES; i++) m->real[VR_DER_PHI + i] = dq[i];
 }
@@ -168,7 +175,7 @@ ModelStatus nh_model_initialize(ModelData *m, double start_time, char *message, 
                                    .max_step = m->real[VR_INTEGRATOR_MAX_STEP]};
     nh_model_update_outputs(m);
 
-    const char *consequence = m->integer[VR_INPUT_MODE] == INPUT_MODE_PLANNED
+    const char *consequence = m->integer[VR_INPUT_MODE] != INPUT_MODE_EXTERNAL
                                   ? "; the plant holds still (commands are zero)" : "";
     if (!plan->converged) {
         snprintf(message, size, "plan did not converge: residual %.3g after %d iterations "
@@ -212,7 +219,7 @@ ModelStatus nh_model_step(ModelData *m, double h, char *message, size_t size) {
     double t = m->time, end = m->time + h;
     /* The planned commands stop at the horizon: never let an integrator step straddle it. */
     double horizon = m->start_time + m->plan.T;
-    bool planned = m->integer[VR_INPUT_MODE] == INPUT_MODE_PLANNED;
+    bool planned = m->integer[VR_INPUT_MODE] != INPUT_MODE_EXTERNAL; /* the plan drives it */
     ModelStatus status;
     if (planned && t < horizon && end > horizon) {
         status = integrate(m, t, horizon - t, message, size);
