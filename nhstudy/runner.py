@@ -120,7 +120,7 @@ class Manipulator:
         return self.parameters_for(case)
 
     @staticmethod
-    def parameters_for(case: Case) -> dict[str, float | int]:
+    def parameters_for(case: Case, input_mode: str = "planned") -> dict[str, float | int]:
         """The FMU parameter values for a case, enumerations by their modelDescription values."""
         values: dict[str, float | int] = {
             "k": float(case.k), "T": float(case.T), "phi_start": float(case.phi_start),
@@ -129,7 +129,7 @@ class Manipulator:
             "newton_max_iterations": int(case.max_iterations),
             "domain_check_points": int(case.domain_check_points),
             "planner_method": _enumeration("PlannerMethod")[case.method],
-            "input_mode": _enumeration("InputMode")["planned"],
+            "input_mode": _enumeration("InputMode")[input_mode],
         }
         for j in range(JOINTS):
             values[f"theta{j + 1}_start"] = float(case.theta_start[j])
@@ -146,15 +146,7 @@ class Manipulator:
         stop = case.T if stop_time is None else stop_time
         if not (output_interval > 0 and math.isfinite(output_interval)):
             raise FMUError(f"output_interval = {output_interval} (expected a number > 0)")
-        self.messages.clear()
-        if not self._fresh:
-            self._call("fmi2Reset")
-        self._fresh = False
-        self._set(self.parameters(case))
-        self._call("fmi2SetupExperiment", 0, 0.0, 0.0, 1, float(stop))
-        self._call("fmi2EnterInitializationMode")
-        self._call("fmi2ExitInitializationMode")
-        plan = self._read_plan(case.method)
+        plan = self.start(case, stop_time=stop)
 
         steps = max(1, math.ceil(stop / output_interval - 1e-9))
         samples = np.empty((steps + 1, len(self.output_names) + 1))
@@ -163,6 +155,42 @@ class Manipulator:
         self._call("fmi2Terminate")
         return CaseResult(case=case, plan=plan, columns=["time", *self.output_names], samples=samples,
                           messages=list(self.messages))
+
+    # -- stepping one case by hand, for co-simulation masters ---------------------------------------
+
+    def start(self, case: Case, input_mode: str = "planned", stop_time: float | None = None) -> PlanOutcome:
+        """Reset, set the case's parameters, initialize (the FMU plans): ready to step from t = 0."""
+        self.messages.clear()
+        if not self._fresh:
+            self._call("fmi2Reset")
+        self._fresh = False
+        self._set(self.parameters_for(case, input_mode))
+        self._call("fmi2SetupExperiment", 0, 0.0, 0.0, int(stop_time is not None),
+                   float(stop_time or 0.0))
+        self._call("fmi2EnterInitializationMode")
+        self._call("fmi2ExitInitializationMode")
+        return self._read_plan(case.method)
+
+    def step(self, time: float, step: float) -> None:
+        self._check(self._do_step(self._fmu.component, time, step, 1), "fmi2DoStep")
+
+    def read(self, names: list[str]) -> list[float]:
+        """Current values of Real variables."""
+        return self._get("real", names)
+
+    def set_inputs(self, u1: float, u2: float) -> None:
+        self._set({"u1_external": float(u1), "u2_external": float(u2)})
+
+    def save_state(self) -> Any:
+        """An FMU state to return to with restore_state (fmi2GetFMUstate)."""
+        return self._fmu.getFMUstate()
+
+    def restore_state(self, state: Any) -> None:
+        self._fmu.setFMUstate(state)
+        self._fresh = False
+
+    def free_state(self, state: Any) -> None:
+        self._fmu.freeFMUstate(state)
 
     def _step_native(self, samples: np.ndarray) -> None:
         """Step through samples[:, 0], filling the other columns, in the native loop."""

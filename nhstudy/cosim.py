@@ -1,0 +1,124 @@
+"""Co-simulation of the FMU with the two motor loops: what the arm really does when its motors lag.
+
+A step-by-step master: at every communication step it feeds the FMU's planned commands to the
+discretised motor loops as references, and feeds the FMU (input mode `deviation`) the motors'
+mean speed over the step minus the command, so the plant moves with the motors' actual speeds
+while the smooth plan stays exact inside the FMU. Optionally it replans at an interval: the FMU
+plans again from the measured configuration over the remaining horizon (it restores its previous
+FMU state, and so keeps the old plan, when the new one is not feasible).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from nhstudy.case import JOINTS, Case
+from nhstudy.motors import DiscreteLoop, IdealLoop, MotorParameters
+from nhstudy.runner import Manipulator
+
+PLANT = ["phi", *[f"theta{j}" for j in range(1, JOINTS + 1)]]
+CHAINED = [f"z{c}_plant" for c in range(2, JOINTS + 2)]
+
+
+@dataclass
+class CosimResult:
+    """Sampled at the communication points: commands, actual motor speeds, the plant."""
+
+    case: Case
+    times: np.ndarray
+    command: np.ndarray   # (n, 2) rad/s: the FMU's planned u1, u2 (of the plan in force)
+    actual: np.ndarray    # (n, 2) rad/s: the motors' output speeds
+    plant: np.ndarray     # (n, 5) rad: phi, theta1..4
+    replans: int          # plans adopted after the first
+    final_chained_error: np.ndarray  # z2..z5 of the plant minus of the goal
+
+    @property
+    def final_error(self) -> np.ndarray:
+        """Final joint error against the goal (rad)."""
+        return self.plant[-1, 1:] - np.asarray(self.case.theta_goal)
+
+    @property
+    def tracking_error(self) -> np.ndarray:
+        return self.command - self.actual
+
+    def tracking_rms(self) -> np.ndarray:
+        return np.sqrt(np.mean(self.tracking_error[:-1] ** 2, axis=0))
+
+    def tracking_max(self) -> np.ndarray:
+        return np.max(np.abs(self.tracking_error[:-1]), axis=0)
+
+
+def cosimulate(manipulator: Manipulator, case: Case, motors: tuple[MotorParameters, MotorParameters] | None,
+               step: float = 0.01, replan_interval: float | None = None,
+               replan_margin: float = 1.0, settle: float = 0.0) -> CosimResult:
+    """Run the case with the motor loops in the loop (None: ideal motors).
+
+    replan_interval: replan every so many seconds, the last time at least replan_margin seconds
+    before the end (a plan over a very short horizon needs very fast motors). settle: go on this
+    long after T with zero commands, so that the motors come to rest (their lag is recovered).
+    """
+    loops = [IdealLoop(), IdealLoop()] if motors is None else [DiscreteLoop(m, step) for m in motors]
+    end = case.T + settle
+    steps = max(1, math.ceil(end / step - 1e-9))
+    times = np.minimum(np.arange(steps + 1) * step, end)
+    command = np.zeros((steps + 1, 2))
+    actual = np.zeros((steps + 1, 2))
+    plant = np.zeros((steps + 1, len(PLANT)))
+    manipulator.start(case, input_mode="deviation")
+    offset = 0.0  # the FMU's clock restarts at 0 with each plan
+    next_replan = replan_interval if replan_interval else math.inf
+    replans = 0
+    for k in range(steps + 1):
+        values = manipulator.read(["u1_command", "u2_command", *PLANT])
+        command[k] = values[:2]
+        plant[k] = values[2:]
+        actual[k] = [loop.speed(ref) for loop, ref in zip(loops, command[k], strict=True)]
+        if k == steps:
+            break
+        h = times[k + 1] - times[k]
+        mean = [loop.advance(ref) for loop, ref in zip(loops, command[k], strict=True)]
+        manipulator.set_inputs(mean[0] - command[k, 0], mean[1] - command[k, 1])
+        manipulator.step(times[k] - offset, h)
+        remaining = case.T - times[k + 1]  # the horizon is the case's, settling aside
+        if times[k + 1] >= next_replan - 1e-9 and remaining >= replan_margin - 1e-9:
+            next_replan += replan_interval
+            if _replan(manipulator, case, remaining):
+                offset = times[k + 1]
+                replans += 1
+    chained = np.array(manipulator.read(CHAINED))
+    goal = Manipulator.parameters_for(case)
+    goal_chained = _chained_goal(manipulator, case)
+    del goal
+    return CosimResult(case=case, times=times, command=command, actual=actual, plant=plant, replans=replans,
+                       final_chained_error=chained - goal_chained)
+
+
+def _replan(manipulator: Manipulator, case: Case, remaining: float) -> bool:
+    """Plan again from the measured configuration; keep the old plan if the new one is not usable."""
+    measured = manipulator.read(PLANT)
+    saved = manipulator.save_state()
+    try:
+        for method in dict.fromkeys([case.method, "exact", "newton"]):
+            replanned = dataclasses.replace(case, theta_start=tuple(measured[1:]), phi_start=measured[0],
+                                            T=remaining, method=method)
+            if manipulator.start(replanned, input_mode="deviation").feasible:
+                return True
+        manipulator.restore_state(saved)
+        return False
+    finally:
+        manipulator.free_state(saved)
+
+
+def _chained_goal(manipulator: Manipulator, case: Case) -> np.ndarray:
+    """z2..z5 of the goal, from the FMU's own Eq. 4 (its plan ends there: z at t >= T)."""
+    saved = manipulator.save_state()
+    try:
+        manipulator.start(dataclasses.replace(case, theta_start=case.theta_goal), input_mode="deviation")
+        return np.array(manipulator.read(CHAINED))
+    finally:
+        manipulator.restore_state(saved)
+        manipulator.free_state(saved)
