@@ -34,11 +34,17 @@ class CosimResult:
     actual: np.ndarray    # (n, 2) rad/s: the motors' output speeds
     plant: np.ndarray     # (n, 5) rad: phi, theta1..4
     replans: int          # plans adopted after the first
-    final_chained_error: np.ndarray  # z2..z5 of the plant minus of the goal
+    horizon_index: int    # the sample at t = T
+    final_chained_error: np.ndarray  # z2..z5 of the plant at t = T minus those of the goal
 
     @property
     def final_error(self) -> np.ndarray:
-        """Final joint error against the goal (rad)."""
+        """Joint error against the goal at t = T, the end of the planned motion (rad)."""
+        return self.plant[self.horizon_index, 1:] - np.asarray(self.case.theta_goal)
+
+    @property
+    def rest_error(self) -> np.ndarray:
+        """Joint error at the end of the settling time, when the motors have (nearly) stopped (rad)."""
         return self.plant[-1, 1:] - np.asarray(self.case.theta_goal)
 
     @property
@@ -46,10 +52,11 @@ class CosimResult:
         return self.command - self.actual
 
     def tracking_rms(self) -> np.ndarray:
-        return np.sqrt(np.mean(self.tracking_error[:-1] ** 2, axis=0))
+        """RMS of command minus actual speed over the horizon, for each motor (rad/s)."""
+        return np.sqrt(np.mean(self.tracking_error[: self.horizon_index] ** 2, axis=0))
 
     def tracking_max(self) -> np.ndarray:
-        return np.max(np.abs(self.tracking_error[:-1]), axis=0)
+        return np.max(np.abs(self.tracking_error[: self.horizon_index]), axis=0)
 
 
 def cosimulate(manipulator: Manipulator, case: Case, motors: tuple[MotorParameters, MotorParameters] | None,
@@ -72,7 +79,11 @@ def cosimulate(manipulator: Manipulator, case: Case, motors: tuple[MotorParamete
     offset = 0.0  # the FMU's clock restarts at 0 with each plan
     next_replan = replan_interval if replan_interval else math.inf
     replans = 0
+    horizon_index = int(np.argmin(np.abs(times - case.T)))
+    chained = np.zeros(JOINTS)
     for k in range(steps + 1):
+        if k == horizon_index:
+            chained = np.array(manipulator.read(CHAINED))
         values = manipulator.read(["u1_command", "u2_command", *PLANT])
         command[k] = values[:2]
         plant[k] = values[2:]
@@ -86,25 +97,35 @@ def cosimulate(manipulator: Manipulator, case: Case, motors: tuple[MotorParamete
         remaining = case.T - times[k + 1]  # the horizon is the case's, settling aside
         if times[k + 1] >= next_replan - 1e-9 and remaining >= replan_margin - 1e-9:
             next_replan += replan_interval
-            if _replan(manipulator, case, remaining):
+            if _replan(manipulator, case, remaining, times[k + 1] - offset):
                 offset = times[k + 1]
                 replans += 1
-    chained = np.array(manipulator.read(CHAINED))
-    goal = Manipulator.parameters_for(case)
-    goal_chained = _chained_goal(manipulator, case)
-    del goal
+                for loop, reference in zip(loops, command[k], strict=True):
+                    loop.rebase(reference)
     return CosimResult(case=case, times=times, command=command, actual=actual, plant=plant, replans=replans,
-                       final_chained_error=chained - goal_chained)
+                       horizon_index=horizon_index, final_chained_error=chained - _chained_goal(manipulator, case))
 
 
-def _replan(manipulator: Manipulator, case: Case, remaining: float) -> bool:
-    """Plan again from the measured configuration; keep the old plan if the new one is not usable."""
+REPLAN_TOLERANCE = 1e-12
+
+
+def _replan(manipulator: Manipulator, case: Case, remaining: float, elapsed: float) -> bool:
+    """Plan again from the measured configuration; keep the old plan if the new one is not usable.
+
+    Newton starts from the plan in force shifted to the present (v2 is a polynomial in time, so
+    its remainder is a member of the same family): it converges in a few steps to the nearby
+    solution. The tolerance is tight because b2..b4 enter z3..z5 scaled by b1, b1^2, b1^3: at the
+    paper's 1e-6 they are so loosely fixed that u2 would jump at every replan.
+    """
     measured = manipulator.read(PLANT)
+    b1, b2, b3, b4 = manipulator.read(["b1", "b2", "b3", "b4"])
+    shifted = (b1, b2 + b3 * elapsed + b4 * elapsed**2, b3 + 2 * b4 * elapsed, b4)
     saved = manipulator.save_state()
     try:
-        for method in dict.fromkeys([case.method, "exact", "newton"]):
+        for method in ("newton", "exact"):
             replanned = dataclasses.replace(case, theta_start=tuple(measured[1:]), phi_start=measured[0],
-                                            T=remaining, method=method)
+                                            T=remaining, method=method, b_initial=shifted,
+                                            tolerance=min(case.tolerance, REPLAN_TOLERANCE))
             if manipulator.start(replanned, input_mode="deviation").feasible:
                 return True
         manipulator.restore_state(saved)

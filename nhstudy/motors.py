@@ -166,6 +166,7 @@ class DiscreteLoop:
         self.step = step
         self.n = n
         self.x = np.zeros(n)  # at rest
+        self._steady = -np.linalg.solve(a, b[:, 0])  # the state that holds a unit speed
 
     def speed(self, reference: float) -> float:
         """Output speed now, with `reference` applied."""
@@ -177,6 +178,14 @@ class DiscreteLoop:
         self.x = state[: self.n]
         return float(state[self.n] / self.step)
 
+    def rebase(self, reference: float) -> None:
+        """Bumpless transfer to a new plan: keep the present speed but forget the accumulated lag.
+
+        Without it the loop would still make up the old plan's lag after a replan from the
+        measured configuration, which already accounts for that lag: it would be done twice.
+        """
+        self.x = self._steady * self.speed(reference)
+
 
 class IdealLoop:
     """A motor that follows its reference exactly (the loop replaced by unity)."""
@@ -186,3 +195,6 @@ class IdealLoop:
 
     def advance(self, reference: float) -> float:
         return reference
+
+    def rebase(self, reference: float) -> None:
+        return None

@@ -1,0 +1,121 @@
+"""Motor loops: analysis against analytic values, and the co-simulation with the FMU."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import control
+import numpy as np
+import pytest
+from conftest import experiment
+
+from nhstudy.cosim import cosimulate
+from nhstudy.errors import UsageError
+from nhstudy.motors import MotorParameters, analyse, analyse_loop, first_order, gains
+
+THREE_DB = math.sqrt(10 ** (3 / 10) - 1)  # |1 / (1 + j x)| = 10^(-3/20) at x = THREE_DB
+
+
+def test_pole_cancelling_pi_gives_the_analytic_first_order_loop():
+    """Without inductance the motor is first order and the PI cancels its pole: L(s) = wb / s."""
+    bandwidth = 30.0
+    p = MotorParameters(inductance=0.0, bandwidth=bandwidth)
+    a = analyse_loop(p)
+    gain, tau = first_order(p)
+    kp, ki, _ = gains(p)
+    assert kp == pytest.approx(bandwidth * tau / gain) and ki == pytest.approx(kp / tau)
+    assert a.gain_crossover == pytest.approx(bandwidth, rel=1e-6)
+    assert a.phase_margin_deg == pytest.approx(90.0, abs=1e-6)
+    assert math.isinf(a.gain_margin)
+    assert a.bandwidth == pytest.approx(bandwidth * THREE_DB, rel=1e-4)
+    assert a.rise_time == pytest.approx(math.log(9) / bandwidth, rel=2e-2)
+    assert a.settling_time == pytest.approx(math.log(50) / bandwidth, rel=2e-2)
+    assert a.overshoot_percent == pytest.approx(0.0, abs=1e-6)
+
+
+@pytest.mark.parametrize(("K", "tau"), [(4.0, 0.5), (10.0, 0.02)])
+def test_first_order_loop_margins_and_bandwidth(K, tau):
+    """L(s) = K / (tau s + 1): crossover sqrt(K^2 - 1) / tau, PM 180 - atan(w tau), no phase crossover."""
+    loop = control.tf([K], [tau, 1])
+    a = analyse(loop, control.feedback(loop, 1))
+    crossover = math.sqrt(K**2 - 1) / tau
+    assert a.gain_crossover == pytest.approx(crossover, rel=1e-6)
+    assert a.phase_margin_deg == pytest.approx(180 - math.degrees(math.atan(crossover * tau)), abs=1e-4)
+    assert math.isinf(a.gain_margin)
+    assert a.bandwidth == pytest.approx((1 + K) / tau * THREE_DB, rel=1e-4)
+
+
+def test_inductance_moves_the_bandwidth_only_a_little():
+    a = analyse_loop(MotorParameters())
+    assert a.bandwidth == pytest.approx(20.0 * THREE_DB, rel=0.02)
+    assert a.phase_margin_deg > 80
+
+
+@pytest.mark.parametrize(("field", "value", "message"), [
+    ("inertia", -1e-6, "motors.inertia = -1e-06 (expected a number > 0)"),
+    ("bandwidth", 0.0, "motors.bandwidth = 0.0 (expected a number > 0)"),
+    ("resistance", math.nan, "motors.resistance = nan (expected a finite number)"),
+    ("inductance", -1.0, "motors.inductance = -1.0 (expected a number >= 0)"),
+])
+def test_nonsensical_motor_values_are_refused(field, value, message):
+    with pytest.raises(UsageError) as raised:
+        MotorParameters(**{field: value})
+    assert str(raised.value) == message
+
+
+def test_ideal_motors_reproduce_planned_mode(manipulator):
+    case = experiment(1)
+    planned = manipulator.run(case, output_interval=0.01)
+    ideal = cosimulate(manipulator, case, None, step=0.01)
+    columns = [planned.columns.index(n) for n in ("phi", "theta1", "theta2", "theta3", "theta4")]
+    assert np.max(np.abs(ideal.plant - planned.samples[:, columns])) < 1e-9
+    np.testing.assert_array_equal(ideal.command, ideal.actual)
+
+
+def test_final_error_falls_as_bandwidth_rises(manipulator):
+    case = experiment(1)
+    errors = []
+    for bandwidth in (5.0, 20.0, 80.0, 320.0):
+        p = MotorParameters(bandwidth=bandwidth)
+        errors.append(np.max(np.abs(cosimulate(manipulator, case, (p, p)).final_error)))
+    assert all(later < earlier / 2 for earlier, later in zip(errors, errors[1:], strict=False)), errors
+
+
+def test_replanning_cuts_the_final_error_tenfold_at_default_motors(manipulator):
+    case = experiment(1)
+    p = MotorParameters()
+    open_loop = cosimulate(manipulator, case, (p, p), settle=2.0)
+    replanned = cosimulate(manipulator, case, (p, p), replan_interval=0.5, settle=2.0)
+    assert replanned.replans >= 30
+    ratio = np.max(np.abs(open_loop.final_error)) / np.max(np.abs(replanned.final_error))
+    assert ratio >= 10, ratio
+    # After the motors settle the PI loops have made up their lag: open loop ends at the plan's own
+    # accuracy, while the replanned motion, on time at T, overshoots by the motors' lag.
+    assert np.max(np.abs(np.degrees(open_loop.rest_error))) < 1e-4
+    assert np.max(np.abs(replanned.rest_error)) > np.max(np.abs(open_loop.rest_error))
+
+
+def test_replanning_with_ideal_motors_keeps_the_plan(manipulator):
+    """Replans from an on-plan configuration, warm-started from the shifted plan, change nothing."""
+    case = experiment(1, tolerance=1e-12)
+    replanned = cosimulate(manipulator, case, None, replan_interval=1.0)
+    assert replanned.replans == 19
+    assert np.max(np.abs(np.degrees(replanned.final_error))) < 1e-8
+    assert np.max(np.abs(np.diff(replanned.command[: replanned.horizon_index, 1]))) < 1e-3
+
+
+def test_tracking_metrics_and_different_motors(manipulator):
+    case = experiment(1)
+    slow = MotorParameters(bandwidth=5.0)
+    fast = dataclasses.replace(slow, bandwidth=50.0)
+    result = cosimulate(manipulator, case, (fast, slow), settle=2.0)
+    rms, peak = result.tracking_rms(), result.tracking_max()
+    assert np.all(rms > 0) and np.all(peak >= rms)
+    assert peak[0] == pytest.approx(case_b1(manipulator, case), rel=1e-6)  # motor 1 starts from rest
+    # Unequal lags distort the path: at rest the error is far above the equal-motor case.
+    assert np.max(np.abs(np.degrees(result.rest_error))) > 1e-4
+
+
+def case_b1(manipulator, case) -> float:
+    return manipulator.run(case, output_interval=case.T).plan.b[0]
