@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 
 import control
@@ -79,7 +80,7 @@ def test_final_error_falls_as_bandwidth_rises(manipulator):
     for bandwidth in (5.0, 20.0, 80.0, 320.0):
         p = MotorParameters(bandwidth=bandwidth)
         errors.append(np.max(np.abs(cosimulate(manipulator, case, (p, p)).final_error)))
-    assert all(later < earlier / 2 for earlier, later in zip(errors, errors[1:], strict=False)), errors
+    assert all(later < earlier / 2 for earlier, later in itertools.pairwise(errors)), errors
 
 
 def test_replanning_cuts_the_final_error_tenfold_at_default_motors(manipulator):
