@@ -113,6 +113,70 @@ def _trajectory_plot(row: pd.Series, trajectory: pd.DataFrame) -> str:
     return _png(figure)
 
 
+def _motor_section(results: pd.DataFrame, outdir: Path, kept: pd.DataFrame) -> list[str]:
+    """Loop analysis per bandwidth, Bode plots, final error against bandwidth, speeds tracked."""
+    from nhstudy.motors import analyse_loop
+    from nhstudy.study import load_study
+
+    motors = results[results["open_error_deg"].notna()]
+    columns = ["m1_kp", "m1_ki", "m1_gain_margin", "m1_phase_margin_deg", "m1_gain_crossover", "m1_closed_bandwidth",
+               "m2_phase_margin_deg", "m2_closed_bandwidth", "tracking_rms_u1", "tracking_rms_u2",
+               "tracking_max_u1", "tracking_max_u2", "open_error_deg", "replan_error_deg", "open_rest_error_deg",
+               "replan_rest_error_deg"]
+    by_bandwidth = motors.groupby("bandwidth")[columns].median() if motors["bandwidth"].notna().any() else None
+    parts = ["<h2>Motor loops</h2>",
+             "<p>Final errors (largest joint, deg) at t = T and after the motors settle; medians over the cases "
+             "of each bandwidth. Open loop: the plan as planned; replan: replanned from the measured "
+             "configuration at the study's interval.</p>"]
+    if by_bandwidth is not None:
+        parts.append(_table(by_bandwidth))
+        figure, axes = plt.subplots(figsize=(6.5, 4.2))
+        for column, label in (("open_error_deg", "open loop, at T"), ("replan_error_deg", "replanning, at T"),
+                              ("open_rest_error_deg", "open loop, at rest")):
+            if by_bandwidth[column].notna().any():
+                axes.loglog(by_bandwidth.index, by_bandwidth[column], marker="o", label=label)
+        axes.set_xlabel("motor loop bandwidth [rad/s]")
+        axes.set_ylabel("largest final joint error [deg]")
+        axes.set_title("final error against bandwidth")
+        axes.legend(fontsize=8)
+        parts.append(_png(figure))
+    study_file = outdir / "study.toml"
+    setups = [m for m in load_study(study_file).motors if m is not None] if study_file.is_file() else []
+    if setups:
+        figure, (magnitude, phase) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+        for setup in setups:
+            for name, parameters in (("motor 1", setup.motor1), ("motor 2", setup.motor2)):
+                analysis = analyse_loop(parameters)
+                label = f"{name}, {setup.bandwidth:g} rad/s" if setup.bandwidth else name
+                magnitude.semilogx(analysis.omega, analysis.magnitude_db, label=label)
+                phase.semilogx(analysis.omega, analysis.phase_deg)
+        magnitude.axhline(0, color="k", lw=0.5)
+        magnitude.set_ylabel("open loop |L| [dB]")
+        magnitude.legend(fontsize=7, ncol=2)
+        phase.set_ylabel("phase [deg]")
+        phase.set_xlabel("omega [rad/s]")
+        figure.suptitle("Bode plots of the velocity loops (controller x motor)", fontsize=10)
+        parts.append(_png(figure))
+    for _, row in kept.head(MAX_TRAJECTORY_PLOTS).iterrows():
+        path = outdir / row["trajectory"]
+        if not path.is_file():
+            continue
+        trajectory = pd.read_csv(path)
+        if "u1_actual" not in trajectory:
+            continue
+        figure, axes = plt.subplots(1, 2, figsize=(11, 3.4))
+        for axis, motor in zip(axes, ("u1", "u2"), strict=True):
+            axis.plot(trajectory["time_s"], trajectory[f"{motor}_reference"], label="reference (plan)")
+            axis.plot(trajectory["time_s"], trajectory[f"{motor}_actual"], ls="--", label="actual")
+            axis.set_xlabel("t [s]")
+            axis.set_ylabel(f"{motor} [rad/s]")
+            axis.legend(fontsize=8)
+        figure.suptitle(f"case {row['case_index']}: motor speeds at {row['bandwidth']:g} rad/s bandwidth",
+                        fontsize=10)
+        parts.append(_png(figure))
+    return parts
+
+
 def build_report(results: pd.DataFrame, study_text: str, name: str, outdir: Path) -> str:
     """The report as one HTML string; trajectories are read from outdir where results name them."""
     counts = results["status"].value_counts()
@@ -147,6 +211,8 @@ def build_report(results: pd.DataFrame, study_text: str, name: str, outdir: Path
     if len(kept) > MAX_TRAJECTORY_PLOTS:
         parts.append(f"<p class='note'>{len(kept) - MAX_TRAJECTORY_PLOTS} more trajectories are in "
                      "trajectories/.</p>")
+    if "open_error_deg" in results and results["open_error_deg"].notna().any():
+        parts += _motor_section(results, outdir, kept)
     failed = results[results["status"] != "ok"]
     parts.append("<h2>Cases that did not succeed</h2>")
     if failed.empty:

@@ -12,6 +12,7 @@ import json
 import math
 import tomllib
 from dataclasses import dataclass, field
+from dataclasses import fields as dataclass_fields
 from pathlib import Path
 from typing import Any
 
@@ -20,9 +21,11 @@ import pandas as pd
 
 from nhstudy.case import JOINTS, METHODS, PAPER_K, Case
 from nhstudy.errors import UsageError
+from nhstudy.motors import MotorParameters
 
 SCHEMA: dict[str, set[str]] = {
-    "": {"study", "sweep", "planner", "starts", "goals", "output"},
+    "": {"study", "sweep", "planner", "starts", "goals", "output", "motors"},
+    "motors": {"bandwidth", "step", "replan_interval", "settle", "motor1", "motor2"},
     "study": {"name", "description"},
     "sweep": {"k", "T", "method", "pairing"},
     "planner": {"tolerance", "max_iterations", "b_initial", "integrator_max_step", "integrator_tolerance",
@@ -33,10 +36,11 @@ SCHEMA: dict[str, set[str]] = {
     "output": {"keep_trajectories", "sample_interval"},
     "keep_trajectories": {"first", "where", "all"},
     "range": {"from", "to", "count", "step"},
+    "motor": {f.name for f in dataclass_fields(MotorParameters)},
 }
 MAX_AXIS = 100_000
 MAX_CASES = 5_000_000
-CASE_COLUMNS = ["k", "T", "method", *[f"start{j}_deg" for j in range(1, JOINTS + 1)],
+CASE_COLUMNS = ["k", "T", "method", "bandwidth", *[f"start{j}_deg" for j in range(1, JOINTS + 1)],
                 *[f"goal{j}_deg" for j in range(1, JOINTS + 1)]]
 
 
@@ -54,7 +58,19 @@ class PlannedCase:
     keep_trajectory: bool
     start_deg: tuple[float, ...]  # as written in the study file (the case holds them in rad)
     goal_deg: tuple[float, ...]
+    motors: MotorSetup | None = None  # co-simulate with these motor loops too
 
+
+@dataclass(frozen=True)
+class MotorSetup:
+    """The motor loops of a case and how to co-simulate them."""
+
+    motor1: MotorParameters
+    motor2: MotorParameters
+    bandwidth: float | None  # the swept bandwidth (rad/s), None when the gains are fixed
+    step: float              # communication step of the co-simulation (s)
+    replan_interval: float   # s; 0: no replanning run
+    settle: float            # s after T, for the motors to come to rest
 
 @dataclass
 class Study:
@@ -70,13 +86,14 @@ class Study:
     planner: dict[str, Any]
     sample_interval: float
     keep: dict[str, Any]
+    motors: list[MotorSetup | None]
     text: str
     digest: str
     cases: list[PlannedCase] = field(default_factory=list)
 
     def case_table(self) -> pd.DataFrame:
         """One row per case: index, id and the swept inputs (degrees), for filters and reports."""
-        return _case_table([(c.index, c.case_id, c.case, c.start_deg, c.goal_deg) for c in self.cases])
+        return _case_table([(c.index, c.case_id, c.case, c.start_deg, c.goal_deg, c.motors) for c in self.cases])
 
 
 class _Checker:
@@ -190,6 +207,40 @@ class _Checker:
         return rng.uniform(low, high, size=(count, JOINTS))
 
 
+def _motor_setups(table: Any, check: _Checker) -> list[MotorSetup | None]:
+    """[motors]: the cases' motor loops; a list of bandwidths is a sweep axis. None: no motors."""
+    if table is None:
+        return [None]
+    check.keys(table, "motors", "motors")
+    step = float(check.number(table.get("step", 0.01), "motors.step", positive=True))
+    replan = float(check.number(table.get("replan_interval", 0.5), "motors.replan_interval"))
+    settle = float(check.number(table.get("settle", 2.0), "motors.settle"))
+    for key, value in (("motors.replan_interval", replan), ("motors.settle", settle)):
+        if value < 0:
+            raise check.fail(key, value, "a number >= 0 (0: none)")
+    motors = []
+    for name in ("motor1", "motor2"):
+        fields = check.keys(table.get(name, {}), "motor", f"motors.{name}")
+        motors.append((name, fields))
+    bandwidths: list[float | None] = [None]
+    if "bandwidth" in table:
+        bandwidths = list(check.axis(table["bandwidth"], "motors.bandwidth"))
+    setups: list[MotorSetup | None] = []
+    for bandwidth in bandwidths:
+        parameters = []
+        for name, fields in motors:
+            values = dict(fields)
+            if bandwidth is not None:
+                values["bandwidth"] = bandwidth
+            try:
+                parameters.append(MotorParameters(**values))
+            except UsageError as error:  # its message names motors.FIELD; make it motors.motorN.FIELD
+                message = str(error).replace("motors.", f"motors.{name}.", 1)
+                raise StudyError(f"{check.path}: {message}") from None
+        setups.append(MotorSetup(parameters[0], parameters[1], bandwidth, step, replan, settle))
+    return setups
+
+
 def load_study(path: Path | str) -> Study:
     """Read and validate a study file; raise StudyError (one line) if anything is wrong."""
     path = Path(path)
@@ -268,27 +319,29 @@ def load_study(path: Path | str) -> Study:
     if "where" in keep and not isinstance(keep["where"], str):
         raise check.fail("output.keep_trajectories.where", keep["where"], "a pandas query string")
 
-    canonical = json.dumps({"k": k_values, "T": horizons, "methods": methods, "starts": starts.tolist(),
-                            "goals": goals.tolist(), "pairing": pairing, "planner": planner,
+    motors = _motor_setups(data.get("motors"), check)
+    motor_keys = [None if m is None else repr(m) for m in motors]
+    canonical = json.dumps({"motors": motor_keys, "k": k_values, "T": horizons, "methods": methods,
+                            "starts": starts.tolist(), "goals": goals.tolist(), "pairing": pairing, "planner": planner,
                             "sample_interval": sample_interval, "keep": keep}, sort_keys=True)
     study = Study(path=path, name=name, description=description, k=k_values, T=horizons, methods=methods,
                   starts=starts, goals=goals, pairing=pairing, planner=planner, sample_interval=sample_interval,
-                  keep=keep, text=text, digest=hashlib.sha256(canonical.encode()).hexdigest())
+                  keep=keep, motors=motors, text=text, digest=hashlib.sha256(canonical.encode()).hexdigest())
     study.cases = _expand(study, check)
     return study
 
 
-def case_id(case: Case) -> str:
+def case_id(case: Case, motors: MotorSetup | None = None) -> str:
     """A stable id from the parameters alone: the same case has the same id in every run."""
     payload = json.dumps([case.k, case.T, case.method, case.theta_start, case.theta_goal, case.b_initial,
                           case.tolerance, case.max_iterations, case.integrator_max_step, case.integrator_tolerance,
-                          case.domain_check_points])
+                          case.domain_check_points, None if motors is None else repr(motors)])
     return hashlib.sha1(payload.encode()).hexdigest()[:12]
 
 
 def _expand(study: Study, check: _Checker) -> list[PlannedCase]:
     pairs = len(study.starts) if study.pairing == "zip" else len(study.starts) * len(study.goals)
-    total = pairs * len(study.k) * len(study.T) * len(study.methods)
+    total = pairs * len(study.k) * len(study.T) * len(study.methods) * len(study.motors)
     if total > MAX_CASES:
         raise check.fail("sweep", f"{total} cases", f"at most {MAX_CASES} cases in one study (split it)")
     if study.pairing == "zip":
@@ -298,17 +351,18 @@ def _expand(study: Study, check: _Checker) -> list[PlannedCase]:
     planner = study.planner
     cases: list[tuple[int, str, Case, tuple[float, ...], tuple[float, ...]]] = []
     seen: dict[str, int] = {}
-    for k, horizon, method, (start, goal) in itertools.product(study.k, study.T, study.methods, configurations):
+    for setup, k, horizon, method, (start, goal) in itertools.product(study.motors, study.k, study.T, study.methods,
+                                                                     configurations):
         case = Case.from_degrees(start, goal, k=k, T=horizon, method=method, b_initial=tuple(planner["b_initial"]),
                                  tolerance=planner["tolerance"], max_iterations=planner["max_iterations"],
                                  integrator_max_step=planner["integrator_max_step"],
                                  integrator_tolerance=planner["integrator_tolerance"],
                                  domain_check_points=planner["domain_check_points"])
-        identifier = case_id(case)
+        identifier = case_id(case, setup)
         if identifier in seen:
             continue  # the same case twice (e.g. a repeated configuration) would only run twice
         seen[identifier] = len(cases)
-        cases.append((len(cases), identifier, case, tuple(map(float, start)), tuple(map(float, goal))))
+        cases.append((len(cases), identifier, case, tuple(map(float, start)), tuple(map(float, goal)), setup))
     keep = study.keep
     if "where" in keep:
         try:
@@ -320,20 +374,21 @@ def _expand(study: Study, check: _Checker) -> list[PlannedCase]:
         kept = {entry[1] for entry in cases}
     else:
         kept = {entry[1] for entry in cases if entry[0] < keep.get("first", 0)}
-    return [PlannedCase(index, identifier, case, identifier in kept, start, goal)
-            for index, identifier, case, start, goal in cases]
+    return [PlannedCase(index, identifier, case, identifier in kept, start, goal, setup)
+            for index, identifier, case, start, goal, setup in cases]
 
 
 def case_inputs(index: int, identifier: str, case: Case, start_deg: tuple[float, ...],
-                goal_deg: tuple[float, ...]) -> dict[str, Any]:
+                goal_deg: tuple[float, ...], motors: MotorSetup | None = None) -> dict[str, Any]:
     """The input columns of a case, as results.csv and the case table show them."""
     row: dict[str, Any] = {"case_index": index, "case_id": identifier, "k": case.k, "T": case.T,
-                           "method": case.method}
+                           "method": case.method,
+                           "bandwidth": motors.bandwidth if motors and motors.bandwidth is not None else ""}
     for j in range(JOINTS):
         row[f"start{j + 1}_deg"] = start_deg[j]
         row[f"goal{j + 1}_deg"] = goal_deg[j]
     return row
 
 
-def _case_table(cases: list[tuple[int, str, Case, tuple[float, ...], tuple[float, ...]]]) -> pd.DataFrame:
+def _case_table(cases: list[tuple[Any, ...]]) -> pd.DataFrame:
     return pd.DataFrame([case_inputs(*entry) for entry in cases])

@@ -18,9 +18,11 @@ import time
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from nhstudy.case import JOINTS, CaseResult
@@ -33,7 +35,14 @@ RESULT_COLUMNS = [
     "status", "converged", "feasible", "iterations", "residual", "b1", "b2", "b3", "b4", "s", "root_count",
     "domain_margin", "max_abs_u1", "max_abs_u2",
     *[f"final{j}_deg" for j in range(1, JOINTS + 1)], *[f"error{j}_deg" for j in range(1, JOINTS + 1)],
-    "max_abs_error_deg", "trajectory", "elapsed_s", "message",
+    "max_abs_error_deg",
+    # with [motors]: the loops' analysis, tracking, and the co-simulated final errors
+    *[f"m{m}_{name}" for m in (1, 2) for name in ("kp", "ki", "gain_margin", "phase_margin_deg", "gain_crossover",
+                                                  "closed_bandwidth")],
+    "tracking_rms_u1", "tracking_rms_u2", "tracking_max_u1", "tracking_max_u2",
+    "open_error_deg", "open_rest_error_deg", "open_chained_error", "replan_error_deg", "replan_rest_error_deg",
+    "replans",
+    "trajectory", "elapsed_s", "message",
 ]
 TIMING_COLUMNS = ["elapsed_s"]
 TEXT_COLUMNS = ["case_id", "method", "status", "trajectory", "message"]
@@ -65,7 +74,8 @@ class RunSummary:
 
 def case_row(planned: PlannedCase, result: CaseResult | None, elapsed: float, message: str = "") -> dict[str, Any]:
     """The results.csv row of a case: its inputs, the plan's outcome, the plant's final errors."""
-    row = case_inputs(planned.index, planned.case_id, planned.case, planned.start_deg, planned.goal_deg)
+    row = case_inputs(planned.index, planned.case_id, planned.case, planned.start_deg, planned.goal_deg,
+                      planned.motors)
     if result is None:
         row.update({"status": "error", "message": message, "elapsed_s": elapsed})
         return {column: row.get(column, "") for column in RESULT_COLUMNS}
@@ -134,8 +144,59 @@ def run_cases(chunk: list[PlannedCase], sample_interval: float) -> list[tuple[di
             out.append((case_row(planned, None, time.perf_counter() - started, message), None))
             continue
         trajectory = trajectory_in_degrees(result.trajectory) if planned.keep_trajectory else None
-        out.append((case_row(planned, result, time.perf_counter() - started), trajectory))
+        row = case_row(planned, result, time.perf_counter() - started)
+        if planned.motors is not None and result.plan.feasible:
+            motor_trajectory = _motor_columns(planned, row)
+            if trajectory is not None and motor_trajectory is not None:
+                trajectory = trajectory.merge(motor_trajectory, on="time_s", how="outer")
+            row["elapsed_s"] = time.perf_counter() - started
+        out.append((row, trajectory))
     return out
+
+
+@lru_cache(maxsize=256)
+def _loop_analysis(parameters: Any) -> dict[str, float]:
+    from nhstudy.motors import analyse_loop
+
+    return analyse_loop(parameters).summary()
+
+
+def _motor_columns(planned: PlannedCase, row: dict[str, Any]) -> pd.DataFrame | None:
+    """Co-simulate with the motor loops (open loop, then replanning); fill the motor columns."""
+    from nhstudy.cosim import cosimulate
+
+    setup = planned.motors
+    assert setup is not None
+    for m, parameters in ((1, setup.motor1), (2, setup.motor2)):
+        analysis = _loop_analysis(parameters)
+        row[f"m{m}_kp"], row[f"m{m}_ki"] = analysis["kp"], analysis["ki"]
+        row[f"m{m}_gain_margin"] = analysis["gain_margin"]
+        row[f"m{m}_phase_margin_deg"] = analysis["phase_margin_deg"]
+        row[f"m{m}_gain_crossover"] = analysis["gain_crossover"]
+        row[f"m{m}_closed_bandwidth"] = analysis["bandwidth"]
+    motors = (setup.motor1, setup.motor2)
+    manipulator = _manipulator()
+    open_loop = cosimulate(manipulator, planned.case, motors, step=setup.step, settle=setup.settle)
+    rms, peak = open_loop.tracking_rms(), open_loop.tracking_max()
+    row.update({"tracking_rms_u1": rms[0], "tracking_rms_u2": rms[1], "tracking_max_u1": peak[0],
+                "tracking_max_u2": peak[1],
+                "open_error_deg": float(np.max(np.abs(np.degrees(open_loop.final_error)))),
+                "open_rest_error_deg": float(np.max(np.abs(np.degrees(open_loop.rest_error)))),
+                "open_chained_error": float(np.max(np.abs(open_loop.final_chained_error)))})
+    if setup.replan_interval > 0:
+        replanned = cosimulate(manipulator, planned.case, motors, step=setup.step,
+                               replan_interval=setup.replan_interval, settle=setup.settle)
+        row.update({"replan_error_deg": float(np.max(np.abs(np.degrees(replanned.final_error)))),
+                    "replan_rest_error_deg": float(np.max(np.abs(np.degrees(replanned.rest_error)))),
+                    "replans": replanned.replans})
+    if not planned.keep_trajectory:
+        return None
+    columns = {"time_s": open_loop.times, "u1_reference": open_loop.command[:, 0],
+               "u1_actual": open_loop.actual[:, 0], "u2_reference": open_loop.command[:, 1],
+               "u2_actual": open_loop.actual[:, 1]}
+    for j in range(JOINTS):
+        columns[f"theta{j + 1}_motors_deg"] = np.degrees(open_loop.plant[:, j + 1])
+    return pd.DataFrame(columns)
 
 
 # -- the journal ------------------------------------------------------------------------------------

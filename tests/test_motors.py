@@ -8,6 +8,7 @@ import math
 
 import control
 import numpy as np
+import pandas as pd
 import pytest
 from conftest import experiment
 
@@ -120,3 +121,74 @@ def test_tracking_metrics_and_different_motors(manipulator):
 
 def case_b1(manipulator, case) -> float:
     return manipulator.run(case, output_interval=case.T).plan.b[0]
+
+
+MOTOR_STUDY = """
+[sweep]
+pairing = "zip"
+[starts]
+list_deg = [[5, 5, 5, 5]]
+[goals]
+list_deg = [[15, 15, 15, 15]]
+[motors]
+bandwidth = [10.0, 40.0]
+replan_interval = 0.5
+{extra}
+[output]
+keep_trajectories = {{ first = 1 }}
+"""
+
+
+def test_motor_study_sweeps_bandwidth_and_reports(tmp_path):
+    from click.testing import CliRunner
+
+    from nhstudy.cli import main
+    from nhstudy.sweep import load_results
+
+    path = tmp_path / "motors.toml"
+    path.write_text(MOTOR_STUDY.format(extra=""))
+    result = CliRunner().invoke(main, ["run", str(path), "-o", str(tmp_path / "out"), "-j", "1"])
+    assert result.exit_code == 0, result.output
+    results = load_results(tmp_path / "out")
+    assert list(results["bandwidth"]) == [10.0, 40.0]
+    slow, fast = results.iloc[0], results.iloc[1]
+    assert slow["open_error_deg"] > 3 * fast["open_error_deg"]
+    assert slow["replan_error_deg"] < slow["open_error_deg"] and slow["replans"] >= 30
+    assert fast["m1_closed_bandwidth"] == pytest.approx(40.0 * THREE_DB, rel=0.05)
+    assert fast["m1_phase_margin_deg"] > 80 and fast["tracking_rms_u2"] < slow["tracking_rms_u2"]
+    trajectory = pd.read_csv(tmp_path / "out" / slow["trajectory"])
+    assert {"u1_reference", "u1_actual", "u2_reference", "u2_actual", "theta1_motors_deg"} <= set(trajectory)
+    html = (tmp_path / "out" / "report.html").read_text()
+    assert "<h2>Motor loops</h2>" in html
+    # distributions, the kept trajectory, error against bandwidth, Bode plots, the kept speeds
+    assert html.count("data:image/png;base64,") == 5
+
+
+@pytest.mark.parametrize(("extra", "message"), [
+    ("[motors.motor1]\ninertia = -1e-6", "motors.motor1.inertia = -1e-06 (expected a number > 0)"),
+    ("[motors.motor2]\nresistance = 0", "motors.motor2.resistance = 0 (expected a number > 0)"),
+    ("[motors.motor1]\ninertial = 1", "unknown key motors.motor1.inertial"),
+])
+def test_nonsensical_motor_section_is_exit_2_one_line(tmp_path, extra, message):
+    from click.testing import CliRunner
+
+    from nhstudy.cli import main
+
+    path = tmp_path / "bad.toml"
+    path.write_text(MOTOR_STUDY.format(extra=extra))
+    result = CliRunner().invoke(main, ["run", str(path), "-o", str(tmp_path / "out")])
+    assert result.exit_code == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0], result.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_zero_bandwidth_in_a_study_is_refused(tmp_path):
+    from click.testing import CliRunner
+
+    from nhstudy.cli import main
+
+    path = tmp_path / "bad.toml"
+    path.write_text(MOTOR_STUDY.format(extra="").replace("bandwidth = [10.0, 40.0]", "bandwidth = [10.0, 0]"))
+    result = CliRunner().invoke(main, ["run", str(path), "-o", str(tmp_path / "out")])
+    assert result.exit_code == 2 and "motors.bandwidth[1] = 0 (expected a number > 0)" in result.stderr
