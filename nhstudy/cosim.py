@@ -61,13 +61,18 @@ class CosimResult:
 
 def cosimulate(manipulator: Manipulator, case: Case, motors: tuple[MotorParameters, MotorParameters] | None,
                step: float = 0.01, replan_interval: float | None = None,
-               replan_margin: float = 1.0, settle: float = 0.0) -> CosimResult:
+               replan_margin: float = 1.0, settle: float = 0.0, feed: str = "deviation") -> CosimResult:
     """Run the case with the motor loops in the loop (None: ideal motors).
 
     replan_interval: replan every so many seconds, the last time at least replan_margin seconds
     before the end (a plan over a very short horizon needs very fast motors). settle: go on this
     long after T with zero commands, so that the motors come to rest (their lag is recovered).
+    feed: "deviation" (the FMU adds the motors' deviation from the plan to its smooth plan) or
+    "speed" (input mode external: the FMU gets the motors' mean speeds, held over each step).
     """
+    if feed not in ("deviation", "speed"):
+        raise ValueError(f"feed = {feed!r} (expected 'deviation' or 'speed')")
+    mode = "deviation" if feed == "deviation" else "external"
     loops = [IdealLoop(), IdealLoop()] if motors is None else [DiscreteLoop(m, step) for m in motors]
     end = case.T + settle
     steps = max(1, math.ceil(end / step - 1e-9))
@@ -75,7 +80,7 @@ def cosimulate(manipulator: Manipulator, case: Case, motors: tuple[MotorParamete
     command = np.zeros((steps + 1, 2))
     actual = np.zeros((steps + 1, 2))
     plant = np.zeros((steps + 1, len(PLANT)))
-    manipulator.start(case, input_mode="deviation")
+    manipulator.start(case, input_mode=mode)
     offset = 0.0  # the FMU's clock restarts at 0 with each plan
     next_replan = replan_interval if replan_interval else math.inf
     replans = 0
@@ -92,12 +97,15 @@ def cosimulate(manipulator: Manipulator, case: Case, motors: tuple[MotorParamete
             break
         h = times[k + 1] - times[k]
         mean = [loop.advance(ref) for loop, ref in zip(loops, command[k], strict=True)]
-        manipulator.set_inputs(mean[0] - command[k, 0], mean[1] - command[k, 1])
+        if feed == "deviation":
+            manipulator.set_inputs(mean[0] - command[k, 0], mean[1] - command[k, 1])
+        else:
+            manipulator.set_inputs(mean[0], mean[1])
         manipulator.step(times[k] - offset, h)
         remaining = case.T - times[k + 1]  # the horizon is the case's, settling aside
         if times[k + 1] >= next_replan - 1e-9 and remaining >= replan_margin - 1e-9:
             next_replan += replan_interval
-            if _replan(manipulator, case, remaining, times[k + 1] - offset):
+            if _replan(manipulator, case, remaining, times[k + 1] - offset, mode):
                 offset = times[k + 1]
                 replans += 1
                 for loop, reference in zip(loops, command[k], strict=True):
@@ -109,7 +117,7 @@ def cosimulate(manipulator: Manipulator, case: Case, motors: tuple[MotorParamete
 REPLAN_TOLERANCE = 1e-12
 
 
-def _replan(manipulator: Manipulator, case: Case, remaining: float, elapsed: float) -> bool:
+def _replan(manipulator: Manipulator, case: Case, remaining: float, elapsed: float, mode: str) -> bool:
     """Plan again from the measured configuration; keep the old plan if the new one is not usable.
 
     Newton starts from the plan in force shifted to the present (v2 is a polynomial in time, so
@@ -126,7 +134,7 @@ def _replan(manipulator: Manipulator, case: Case, remaining: float, elapsed: flo
             replanned = dataclasses.replace(case, theta_start=tuple(measured[1:]), phi_start=measured[0],
                                             T=remaining, method=method, b_initial=shifted,
                                             tolerance=min(case.tolerance, REPLAN_TOLERANCE))
-            if manipulator.start(replanned, input_mode="deviation").feasible:
+            if manipulator.start(replanned, input_mode=mode).feasible:
                 return True
         manipulator.restore_state(saved)
         return False

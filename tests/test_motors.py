@@ -192,3 +192,17 @@ def test_zero_bandwidth_in_a_study_is_refused(tmp_path):
     path.write_text(MOTOR_STUDY.format(extra="").replace("bandwidth = [10.0, 40.0]", "bandwidth = [10.0, 0]"))
     result = CliRunner().invoke(main, ["run", str(path), "-o", str(tmp_path / "out")])
     assert result.exit_code == 2 and "motors.bandwidth[1] = 0 (expected a number > 0)" in result.stderr
+
+
+def test_speed_feed_is_first_order_in_the_step(manipulator):
+    """Why the master feeds deviations: feeding whole speeds (external mode, held over each step)
+    errs by O(h) even with ideal motors, 1.6e-4 rad at h = 0.01 s, against 0 for deviations."""
+    case = experiment(1)
+    errors = []
+    for step in (0.02, 0.01):
+        planned = manipulator.run(case, output_interval=step)
+        columns = [planned.columns.index(n) for n in ("phi", "theta1", "theta2", "theta3", "theta4")]
+        ideal = cosimulate(manipulator, case, None, step=step, feed="speed")
+        errors.append(np.max(np.abs(ideal.plant - planned.samples[:, columns])))
+    assert errors[1] == pytest.approx(errors[0] / 2, rel=0.1)
+    assert errors[1] > 1e-5
