@@ -69,46 +69,14 @@ DomainMargin nh_from_chained(double k, const double z[NH_CHAIN], double q[NH_STA
     return nh_margin_from_worst(b.worst);
 }
 
-/* a = k^4 c2 (c1^2 s3 + 3 c1 s2 c3 + c2^2 s3) and d = k^3 s1 s2 s3, so v2 = a u1 - d u2. */
-static void input_transform(double k, const double c[4], const double s[4], double *a,
-                            double *d) {
-    double k3 = k * k * k;
-    *a = k3 * k * c[2] * (c[1] * c[1] * s[3] + 3.0 * c[1] * s[2] * c[3] + c[2] * c[2] * s[3]);
-    *d = k3 * s[1] * s[2] * s[3];
-}
-
-/* The same a, and d^2, from squares: with c2 s3 = -z3 / k^2 and c1 s2 s3 = c1s2s3,
- * a = -k^2 z3 (cos^2 th1 + cos^2 th2 + 3 c3 c1s2s3 / sin^2 th3). */
+/* The corrected transform is v2 = a u1 - d u2 with a = k^4 c2 (c1^2 s3 + 3 c1 s2 c3 + c2^2 s3)
+ * and d = k^3 s1 s2 s3. From squares, with c2 s3 = -z3 / k^2 and c1 s2 s3 = c1s2s3:
+ * a = -k^2 z3 (cos^2 th1 + cos^2 th2 + 3 c3 c1s2s3 / sin^2 th3) and d^2 = k^6 s1^2 s2^2 s3^2. */
 static void input_transform_squares(double k, const double z[NH_CHAIN], const BranchSquares *b,
                                     double *a, double *d_squared) {
     double k2 = k * k;
     *a = -k2 * z[2] * (b->cos_sq[0] + b->cos_sq[1] + 3.0 * b->c3 * b->c1s2s3 / b->sin_sq[2]);
     *d_squared = k2 * k2 * k2 * b->sin_sq[0] * b->sin_sq[1] * b->sin_sq[2];
-}
-
-static void trig(const double q[NH_STATES], double c[4], double s[4]) {
-    for (int j = 1; j <= 3; j++) {
-        c[j] = cos(q[j]);
-        s[j] = sin(q[j]);
-    }
-}
-
-void nh_motor_to_chained_inputs(double k, const double q[NH_STATES], double u1, double u2,
-                                double *v1, double *v2) {
-    double c[4], s[4], a, d;
-    trig(q, c, s);
-    input_transform(k, c, s, &a, &d);
-    *v1 = u1;
-    *v2 = a * u1 - d * u2;
-}
-
-void nh_chained_to_motor_inputs(double k, const double q[NH_STATES], double v1, double v2,
-                                double *u1, double *u2) {
-    double c[4], s[4], a, d;
-    trig(q, c, s);
-    input_transform(k, c, s, &a, &d);
-    *u1 = v1;
-    *u2 = (a * v1 - v2) / d;
 }
 
 double nh_chained_motor_inputs(double k, const double z[NH_CHAIN], double v1, double v2,

@@ -28,15 +28,9 @@ double nh_margin_value(DomainMargin margin);
  * angles stay finite; the returned margin is then negative, which is how callers tell. */
 DomainMargin nh_from_chained(double k, const double z[NH_CHAIN], double q[NH_STATES]);
 
-/* v1 = u1, v2 = k^4 c2 (c1^2 s3 + 3 c1 s2 c3 + c2^2 s3) u1 - k^3 s1 s2 s3 u2. */
-void nh_motor_to_chained_inputs(double k, const double q[NH_STATES], double u1, double u2,
-                                double *v1, double *v2);
-
-/* The same law solved for the motor speeds; needs s1 s2 s3 != 0 (the caller's domain check). */
-void nh_chained_to_motor_inputs(double k, const double q[NH_STATES], double v1, double v2,
-                                double *u1, double *u2);
-
-/* Motor speeds straight from a point of z and (v1, v2): one square root, no trigonometry.
+/* The corrected input transform, v1 = u1, v2 = k^4 c2 (c1^2 s3 + 3 c1 s2 c3 + c2^2 s3) u1
+ * - k^3 s1 s2 s3 u2, solved for the motor speeds at a point of z: one square root, no
+ * trigonometry.
  * Returns the worst squared cosine; the speeds are zero where it is >= 1. */
 double nh_chained_motor_inputs(double k, const double z[NH_CHAIN], double v1, double v2,
                                double *u1, double *u2);

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import importlib.util
 import os
 import shutil
@@ -76,8 +77,6 @@ def fmu_path(fmi_version: int = 2) -> Path:
 @cache
 def loop_library_path() -> Path:
     """The runner's native stepping loop: packaged, else compiled from the checkout once."""
-    import hashlib
-
     source = Path(__file__).resolve().parent / "native" / "cosim_loop.c"
     packaged = PACKAGED_FMU.parent / ("cosim_loop" + (".dylib" if sys.platform == "darwin" else ".so"))
     if packaged.is_file():
