@@ -56,6 +56,29 @@ UNITS = {  # name -> (base-unit exponents, display unit or None)
 }
 
 
+# What both modelDescription.xml versions say alike, after their type definitions.
+COMMON_TAIL = [
+    "  <LogCategories>",
+    '    <Category name="logStatusError" description="Errors: invalid values, calls out of sequence"/>',
+    '    <Category name="logStatusWarning" description="Warnings: plans that fail or leave the domain"/>',
+    '    <Category name="logPlanner" description="Planner progress (iterations, residuals, roots)"/>',
+    "  </LogCategories>",
+    '  <DefaultExperiment startTime="0.0" stopTime="20.0" stepSize="0.1"/>',
+]
+
+
+def unit_definitions() -> list[str]:
+    """<UnitDefinitions>, the same in FMI 2 and FMI 3."""
+    out = ["  <UnitDefinitions>"]
+    for name, (base, display) in UNITS.items():
+        attributes = " ".join(f'{key}="{value}"' for key, value in base.items())
+        out += [f'    <Unit name="{name}">', f"      <BaseUnit {attributes}/>"]
+        if display:
+            out.append(f'      <DisplayUnit name="{display[0]}" factor="{display[1]!r}"/>')
+        out.append("    </Unit>")
+    return [*out, "  </UnitDefinitions>"]
+
+
 class BuildError(RuntimeError):
     """The FMU could not be built; the message says what is missing."""
 
@@ -210,15 +233,7 @@ def render_model_description(spec: Spec, guid: str, sources: list[str]) -> str:
     state = 'canGetAndSetFMUstate="true" canSerializeFMUstate="true" canNotUseMemoryManagementFunctions="true"'
     out += [f'  <ModelExchange modelIdentifier="{MODEL_IDENTIFIER}" {state}>', *files, "  </ModelExchange>"]
     out += [f'  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" canHandleVariableCommunicationStepSize="true"',
-            f"    {state}>", *files, "  </CoSimulation>", "  <UnitDefinitions>"]
-    for name, (base, display) in UNITS.items():
-        attributes = " ".join(f'{key}="{value}"' for key, value in base.items())
-        out.append(f'    <Unit name="{name}">')
-        out.append(f"      <BaseUnit {attributes}/>")
-        if display:
-            out.append(f'      <DisplayUnit name="{display[0]}" factor="{display[1]!r}"/>')
-        out.append("    </Unit>")
-    out += ["  </UnitDefinitions>", "  <TypeDefinitions>"]
+            f"    {state}>", *files, "  </CoSimulation>", *unit_definitions(), "  <TypeDefinitions>"]
     for enumeration in spec.enumerations:
         description = quoteattr(enumeration["description"])
         out.append(f'    <SimpleType name="{enumeration["name"]}" description={description}>')
@@ -229,12 +244,7 @@ def render_model_description(spec: Spec, guid: str, sources: list[str]) -> str:
         out += ["      </Enumeration>", "    </SimpleType>"]
     out += [
         "  </TypeDefinitions>",
-        "  <LogCategories>",
-        '    <Category name="logStatusError" description="Errors: invalid values, calls out of sequence"/>',
-        '    <Category name="logStatusWarning" description="Warnings: plans that fail or leave the domain"/>',
-        '    <Category name="logPlanner" description="Planner progress (iterations, residuals, roots)"/>',
-        "  </LogCategories>",
-        '  <DefaultExperiment startTime="0.0" stopTime="20.0" stepSize="0.1"/>',
+        *COMMON_TAIL,
         "  <ModelVariables>",
     ]
     index_of: dict[str, int] = {}
@@ -347,15 +357,9 @@ def render_model_description_3(spec: Spec, token: str) -> str:
         f'  generationTool="nhstudy build_fmu.py {VERSION}" version="{VERSION}" variableNamingConvention="flat">',
         f'  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" canHandleVariableCommunicationStepSize="true"',
         '    canGetAndSetFMUState="true" canSerializeFMUState="true" hasEventMode="false"/>',
-        "  <UnitDefinitions>",
+        *unit_definitions(),
+        "  <TypeDefinitions>",
     ]
-    for name, (base, display) in UNITS.items():
-        attributes = " ".join(f'{key}="{value}"' for key, value in base.items())
-        out += [f'    <Unit name="{name}">', f"      <BaseUnit {attributes}/>"]
-        if display:
-            out.append(f'      <DisplayUnit name="{display[0]}" factor="{display[1]!r}"/>')
-        out.append("    </Unit>")
-    out += ["  </UnitDefinitions>", "  <TypeDefinitions>"]
     for enumeration in spec.enumerations:
         out.append(f'    <EnumerationType name="{enumeration["name"]}" '
                    f'description={quoteattr(enumeration["description"])}>')
@@ -365,12 +369,7 @@ def render_model_description_3(spec: Spec, token: str) -> str:
         out.append("    </EnumerationType>")
     out += [
         "  </TypeDefinitions>",
-        "  <LogCategories>",
-        '    <Category name="logStatusError" description="Errors: invalid values, calls out of sequence"/>',
-        '    <Category name="logStatusWarning" description="Warnings: plans that fail or leave the domain"/>',
-        '    <Category name="logPlanner" description="Planner progress (iterations, residuals, roots)"/>',
-        "  </LogCategories>",
-        '  <DefaultExperiment startTime="0.0" stopTime="20.0" stepSize="0.1"/>',
+        *COMMON_TAIL,
         "  <ModelVariables>",
         '    <Float64 name="time" valueReference="0" causality="independent" variability="continuous" '
         'description="Simulation time"/>',
