@@ -46,8 +46,8 @@ ModelStatus nh_model_check_integer(ValueReference vr, int value, char *message, 
     } else if (vr == VR_DOMAIN_CHECK_POINTS && (value < 2 || value > 10000000)) {
         expected = "2 .. 10000000";
     } else if (vr == VR_PLANNER_METHOD && value != PLANNER_METHOD_NEWTON &&
-               value != PLANNER_METHOD_EXACT) {
-        expected = "1 (newton) or 2 (exact)";
+               value != PLANNER_METHOD_EXACT && value != PLANNER_METHOD_FAMILY) {
+        expected = "1 (newton), 2 (exact) or 3 (family)";
     } else if (vr == VR_INPUT_MODE && value != INPUT_MODE_PLANNED && value != INPUT_MODE_EXTERNAL &&
                value != INPUT_MODE_DEVIATION) {
         expected = "1 (planned), 2 (external) or 3 (deviation)";
@@ -159,6 +159,7 @@ ModelStatus nh_model_initialize(ModelData *m, double start_time, char *message, 
 
     const Plan *plan = &m->plan;
     for (int i = 0; i < NH_COEFFICIENTS; i++) m->real[VR_B1 + i] = plan->b[i];
+    m->real[VR_B5] = plan->coefficients > NH_COEFFICIENTS ? plan->b[NH_COEFFICIENTS] : 0.0;
     m->real[VR_PLAN_S] = plan->s;
     m->real[VR_PLAN_RESIDUAL] = plan->residual;
     m->real[VR_DOMAIN_MARGIN] = nh_margin_value(plan->margin);

@@ -1,4 +1,5 @@
 #include <math.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "linalg.h"
@@ -10,17 +11,18 @@
 
 #define PINV_RCOND 1e-13
 
-/* Coefficients of z_c(t) for given b, and optionally their derivatives with respect to each
- * b_i (dpoly[i][c][p]). z1 = z1i + b1 t; z2 = z2i + int v2; z_{c+1} = z_{c+1,i} + b1 int z_c. */
-static void chain_polynomials(const double z_start[NH_CHAIN], const double b[NH_COEFFICIENTS],
+/* Coefficients of z_c(t) for given b (count of them), and optionally their derivatives with
+ * respect to each b_i (dpoly[i][c][p]). z1 = z1i + b1 t; z2 = z2i + int v2 with
+ * v2 = b2 + b3 t + ...; z_{c+1} = z_{c+1,i} + b1 int z_c. */
+static void chain_polynomials(const double z_start[NH_CHAIN], const double *b, int count,
                               double poly[NH_CHAIN][NH_POLY_LEN],
-                              double dpoly[NH_COEFFICIENTS][NH_CHAIN][NH_POLY_LEN]) {
+                              double dpoly[NH_MAX_COEFFICIENTS][NH_CHAIN][NH_POLY_LEN]) {
     memset(poly, 0, sizeof(double) * NH_CHAIN * NH_POLY_LEN);
-    if (dpoly) memset(dpoly, 0, sizeof(double) * NH_COEFFICIENTS * NH_CHAIN * NH_POLY_LEN);
+    if (dpoly) memset(dpoly, 0, sizeof(double) * NH_MAX_COEFFICIENTS * NH_CHAIN * NH_POLY_LEN);
     poly[0][0] = z_start[0];
     poly[0][1] = b[0];
     poly[1][0] = z_start[1];
-    for (int p = 1; p < NH_COEFFICIENTS; p++) {
+    for (int p = 1; p < count; p++) {
         poly[1][p] = b[p] / p;
         if (dpoly) dpoly[p][1][p] = 1.0 / p;
     }
@@ -32,7 +34,7 @@ static void chain_polynomials(const double z_start[NH_CHAIN], const double b[NH_
             poly[c][p + 1] = b[0] * integral;
             if (!dpoly) continue;
             dpoly[0][c][p + 1] = integral + b[0] * dpoly[0][c - 1][p] / (p + 1);
-            for (int i = 1; i < NH_COEFFICIENTS; i++) {
+            for (int i = 1; i < count; i++) {
                 dpoly[i][c][p + 1] = b[0] * dpoly[i][c - 1][p] / (p + 1);
             }
         }
@@ -45,16 +47,16 @@ static double horner(const double *coefficients, int length, double t) {
     return value;
 }
 
-void nh_chain_end(const double z_start[NH_CHAIN], const double b[NH_COEFFICIENTS], double T,
+void nh_chain_end(const double z_start[NH_CHAIN], const double *b, int count, double T,
                   double z_end[NH_CHAIN], double *jacobian) {
     double poly[NH_CHAIN][NH_POLY_LEN];
-    double dpoly[NH_COEFFICIENTS][NH_CHAIN][NH_POLY_LEN];
-    chain_polynomials(z_start, b, poly, jacobian ? dpoly : NULL);
+    double dpoly[NH_MAX_COEFFICIENTS][NH_CHAIN][NH_POLY_LEN];
+    chain_polynomials(z_start, b, count, poly, jacobian ? dpoly : NULL);
     for (int c = 0; c < NH_CHAIN; c++) z_end[c] = horner(poly[c], NH_POLY_LEN, T);
     if (!jacobian) return;
     for (int c = 1; c < NH_CHAIN; c++) {
-        for (int i = 0; i < NH_COEFFICIENTS; i++) {
-            jacobian[(c - 1) * NH_COEFFICIENTS + i] = horner(dpoly[i][c], NH_POLY_LEN, T);
+        for (int i = 0; i < count; i++) {
+            jacobian[(c - 1) * count + i] = horner(dpoly[i][c], NH_POLY_LEN, T);
         }
     }
 }
@@ -81,7 +83,7 @@ static void evaluate(const Plan *plan, double t, int first, int last, double z[N
     *v1 = plan->b[0];
     /* v2 = dz2/dt: differentiate z2's polynomial. */
     double slope = 0.0;
-    for (int p = NH_COEFFICIENTS - 1; p >= 1; p--) slope = slope * t + p * plan->poly[1][p];
+    for (int p = plan->coefficients - 1; p >= 1; p--) slope = slope * t + p * plan->poly[1][p];
     *v2 = slope;
 }
 
@@ -96,6 +98,7 @@ void nh_plan_evaluate_inputs(const Plan *plan, double t, double z[NH_CHAIN], dou
 /* One pass along the sampled path: the worst domain margin and the largest motor speeds.
  * Both are monotone in squares, so the loop tracks squares and takes roots once. */
 static void scan_path(Plan *plan, int points) {
+    if (points < 2) points = 2;
     double z[NH_CHAIN] = {0.0}, v1, v2, u2_squared, worst = 0.0, largest_u2_squared = 0.0;
     bool inside_somewhere = false;
     for (int i = 0; i < points; i++) {
@@ -111,26 +114,32 @@ static void scan_path(Plan *plan, int points) {
     plan->max_abs_u[1] = sqrt(largest_u2_squared);
 }
 
-void nh_plan_from_coefficients(const PlanRequest *request, Plan *plan) {
+/* Polynomials, residual and the margin over `points` samples, for coefficients in plan->b. */
+static void evaluate_plan(const PlanRequest *request, Plan *plan, int points) {
     double z_end[NH_CHAIN], F[NH_JOINTS];
     plan->k = request->k;
     plan->T = request->T;
     plan->s = plan->b[0] * request->T;
-    chain_polynomials(request->z_start, plan->b, plan->poly, NULL);
+    chain_polynomials(request->z_start, plan->b, plan->coefficients, plan->poly, NULL);
     for (int c = 0; c < NH_CHAIN; c++) z_end[c] = horner(plan->poly[c], NH_POLY_LEN, request->T);
     plan->residual = end_error(z_end, request->z_goal, F);
-    scan_path(plan, request->domain_points);
+    scan_path(plan, points);
     plan->feasible = plan->converged && nh_margin_value(plan->margin) > 0.0;
+}
+
+void nh_plan_from_coefficients(const PlanRequest *request, Plan *plan) {
+    evaluate_plan(request, plan, request->domain_points);
 }
 
 static void plan_newton(const PlanRequest *request, Plan *plan) {
     double b[NH_COEFFICIENTS], z_end[NH_CHAIN], F[NH_JOINTS];
     double J[NH_JOINTS * NH_COEFFICIENTS], step[NH_COEFFICIENTS];
     memcpy(b, request->b_initial, sizeof b);
+    plan->coefficients = NH_COEFFICIENTS;
     plan->converged = false;
     plan->iterations = 0;
     for (int iteration = 0;; iteration++) {
-        nh_chain_end(request->z_start, b, request->T, z_end, J);
+        nh_chain_end(request->z_start, b, NH_COEFFICIENTS, request->T, z_end, J);
         double error = end_error(z_end, request->z_goal, F);
         plan->iterations = iteration;
         if (!isfinite(error)) break;
@@ -154,21 +163,20 @@ void nh_closed_form_cubic(const double z_start[NH_CHAIN], const double z_goal[NH
     cubic[0] = 120.0 * (z_start[4] - z_goal[4]);
 }
 
-/* Given b1, the end state is affine in (b2..b4): solve that part in the least-squares sense. */
-static void solve_linear_part(const PlanRequest *request, double b1, double b[NH_COEFFICIENTS]) {
-    double z_end[NH_CHAIN], F[NH_JOINTS], J[NH_JOINTS * NH_COEFFICIENTS];
-    double M[NH_JOINTS * (NH_COEFFICIENTS - 1)], x[NH_COEFFICIENTS - 1];
-    memset(b, 0, sizeof(double) * NH_COEFFICIENTS);
+/* Given b1, the end state is affine in the v2 coefficients b2..b_count: solve that part in the
+ * least-squares sense (exactly, when there are as many as end conditions). */
+static void solve_linear_part(const PlanRequest *request, double b1, int count, double *b) {
+    double z_end[NH_CHAIN], F[NH_JOINTS], J[NH_JOINTS * NH_MAX_COEFFICIENTS];
+    double M[NH_JOINTS * (NH_MAX_COEFFICIENTS - 1)], x[NH_MAX_COEFFICIENTS - 1];
+    memset(b, 0, sizeof(double) * count);
     b[0] = b1;
-    nh_chain_end(request->z_start, b, request->T, z_end, J);
+    nh_chain_end(request->z_start, b, count, request->T, z_end, J);
     end_error(z_end, request->z_goal, F);
     for (int r = 0; r < NH_JOINTS; r++) {
-        for (int i = 1; i < NH_COEFFICIENTS; i++) {
-            M[r * (NH_COEFFICIENTS - 1) + i - 1] = J[r * NH_COEFFICIENTS + i];
-        }
+        for (int i = 1; i < count; i++) M[r * (count - 1) + i - 1] = J[r * count + i];
     }
-    nh_pinv_solve(M, NH_JOINTS, NH_COEFFICIENTS - 1, F, x, PINV_RCOND);
-    for (int i = 1; i < NH_COEFFICIENTS; i++) b[i] = -x[i - 1];
+    nh_pinv_solve(M, NH_JOINTS, count - 1, F, x, PINV_RCOND);
+    for (int i = 1; i < count; i++) b[i] = -x[i - 1];
 }
 
 static bool better(const Plan *candidate, const Plan *best, double tolerance) {
@@ -190,7 +198,8 @@ static void plan_exact(const PlanRequest *request, Plan *plan) {
     Plan candidate;
     for (int r = 0; r < count; r++) {
         memset(&candidate, 0, sizeof candidate);
-        solve_linear_part(request, roots[r] / request->T, candidate.b);
+        candidate.coefficients = NH_COEFFICIENTS;
+        solve_linear_part(request, roots[r] / request->T, NH_COEFFICIENTS, candidate.b);
         candidate.converged = true; /* provisional: decided on the residual below */
         nh_plan_from_coefficients(request, &candidate);
         if (!have_best || better(&candidate, plan, request->tolerance)) {
@@ -200,6 +209,7 @@ static void plan_exact(const PlanRequest *request, Plan *plan) {
     }
     if (!have_best) { /* no real root: report the zero input, whose path stays at the start */
         memset(plan, 0, sizeof *plan);
+        plan->coefficients = NH_COEFFICIENTS;
         nh_plan_from_coefficients(request, plan);
         plan->converged = false;
     } else {
@@ -209,9 +219,96 @@ static void plan_exact(const PlanRequest *request, Plan *plan) {
     plan->root_count = count;
 }
 
+/* The `family` method: v1 = b1, v2 cubic. For each b1 the four v2 coefficients follow from a
+ * linear solve, so the family is one-dimensional in s = b1 T. It is searched on a grid that is
+ * geometric in |s| (short and long friction-wheel excursions alike) plus the closed form's roots
+ * (where the family's member is the paper's own plan, b5 = 0, so it never does worse than the
+ * closed form); the best is refined by golden section between its neighbours, all on a coarse
+ * margin scan, and the winner is scanned finely. */
+#define FAMILY_SMALLEST 0.02 /* smallest |s| on the grid, rad */
+#define FAMILY_SPAN 40.0     /* largest |s|: hard pairs need long friction-wheel excursions */
+#define FAMILY_STEPS 40      /* grid values of each sign */
+#define FAMILY_COARSE 101    /* samples of the path while searching */
+#define FAMILY_REFINE 16     /* golden-section steps */
+#define FAMILY_SEEDS (2 * FAMILY_STEPS + 3)
+
+static double family_member(const PlanRequest *request, double s, Plan *member) {
+    memset(member, 0, sizeof *member);
+    member->coefficients = NH_MAX_COEFFICIENTS;
+    solve_linear_part(request, s / request->T, NH_MAX_COEFFICIENTS, member->b);
+    member->converged = true; /* provisional: the residual decides below */
+    evaluate_plan(request, member, FAMILY_COARSE);
+    member->converged = member->residual < request->tolerance;
+    /* Members that miss the goal rank below every member that reaches it. */
+    return member->converged ? nh_margin_value(member->margin) : -1e300;
+}
+
+static int ascending(const void *a, const void *b) {
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+static void plan_family(const PlanRequest *request, Plan *plan) {
+    Plan member;
+    double seeds[FAMILY_SEEDS], cubic[4], roots[3];
+    int count = 0;
+    double ratio = pow(FAMILY_SPAN / FAMILY_SMALLEST, 1.0 / (FAMILY_STEPS - 1));
+    for (int i = 0; i < FAMILY_STEPS; i++) {
+        double s = FAMILY_SMALLEST * pow(ratio, i);
+        seeds[count++] = s;
+        seeds[count++] = -s;
+    }
+    nh_closed_form_cubic(request->z_start, request->z_goal, cubic);
+    int real = nh_real_roots_cubic(cubic[3], cubic[2], cubic[1], cubic[0], roots);
+    for (int r = 0; r < real; r++) {
+        if (fabs(roots[r]) > 1e-9 && isfinite(roots[r])) seeds[count++] = roots[r];
+    }
+    qsort(seeds, (size_t)count, sizeof seeds[0], ascending);
+    double best_score = -INFINITY;
+    int best = 0;
+    for (int i = 0; i < count; i++) {
+        double score = family_member(request, seeds[i], &member);
+        if (score > best_score) {
+            best_score = score;
+            best = i;
+        }
+    }
+    int tried = count;
+    const double golden = 0.6180339887498949;
+    double low = best > 0 ? seeds[best - 1] : seeds[best] * (seeds[best] < 0 ? 1.5 : 0.5);
+    double high = best + 1 < count ? seeds[best + 1] : seeds[best] * (seeds[best] < 0 ? 0.5 : 1.5);
+    if (low < 0.0 && high > 0.0) { /* never straddle b1 = 0 */
+        if (seeds[best] > 0.0) low = 0.5 * seeds[best];
+        else high = 0.5 * seeds[best];
+    }
+    double a = high - golden * (high - low), b = low + golden * (high - low);
+    double score_a = family_member(request, a, &member), score_b = family_member(request, b, &member);
+    tried += 2;
+    for (int i = 0; i < FAMILY_REFINE; i++) {
+        if (score_a > score_b) {
+            high = b, b = a, score_b = score_a;
+            a = high - golden * (high - low);
+            score_a = family_member(request, a, &member);
+        } else {
+            low = a, a = b, score_a = score_b;
+            b = low + golden * (high - low);
+            score_b = family_member(request, b, &member);
+        }
+        tried++;
+    }
+    double chosen = seeds[best];
+    if (fmax(score_a, score_b) > best_score) chosen = score_a > score_b ? a : b;
+    family_member(request, chosen, plan);
+    evaluate_plan(request, plan, request->domain_points);
+    plan->iterations = tried; /* members of the family tried */
+    plan->root_count = real;
+}
+
 void nh_plan(const PlanRequest *request, Plan *plan) {
     memset(plan, 0, sizeof *plan);
-    if (request->method == PLANNER_METHOD_EXACT) {
+    if (request->method == PLANNER_METHOD_FAMILY) {
+        plan_family(request, plan);
+    } else if (request->method == PLANNER_METHOD_EXACT) {
         plan_exact(request, plan); /* its candidates were scanned to choose among them */
     } else {
         plan_newton(request, plan);

@@ -7,9 +7,13 @@
 
 #include "chained.h"
 
-/* z_c(t) is a polynomial in t; z2 has degree NH_COEFFICIENTS - 1 and each later coordinate
- * one more (z_{c+1}' = z_c v1), so the last has this many coefficients: */
-#define NH_POLY_LEN (NH_COEFFICIENTS + NH_CHAIN - 2)
+/* The paper's family has NH_COEFFICIENTS (b1 and a quadratic v2); the `family` method adds a
+ * cubic term to v2. */
+#define NH_MAX_COEFFICIENTS (NH_COEFFICIENTS + 1)
+
+/* z_c(t) is a polynomial in t; z2 has degree (coefficients - 1) and each later coordinate one
+ * more (z_{c+1}' = z_c v1), so the last has at most this many coefficients: */
+#define NH_POLY_LEN (NH_MAX_COEFFICIENTS + NH_CHAIN - 2)
 
 typedef struct {
     double k;
@@ -19,14 +23,15 @@ typedef struct {
     double b_initial[NH_COEFFICIENTS];
     double tolerance;
     int max_iterations;
-    int method;        /* PLANNER_METHOD_NEWTON or PLANNER_METHOD_EXACT */
+    int method;        /* PLANNER_METHOD_NEWTON, _EXACT or _FAMILY */
     int domain_points; /* samples of the path for the domain check, >= 2 */
 } PlanRequest;
 
 typedef struct {
     double k;
     double T;
-    double b[NH_COEFFICIENTS];
+    int coefficients;                 /* how many of b are used: v1 = b1, v2 = b2 + b3 t + ... */
+    double b[NH_MAX_COEFFICIENTS];
     double s;        /* b1 T */
     double residual; /* |z(T) - z_goal| over z2..z_{N+1} */
     int iterations;
@@ -52,9 +57,9 @@ void nh_plan_evaluate(const Plan *plan, double t, double z[NH_CHAIN], double *v1
  * read; z1 = phi and z_{N+1} = th_N are left untouched): the hot path of planned mode. */
 void nh_plan_evaluate_inputs(const Plan *plan, double t, double z[NH_CHAIN], double *v1, double *v2);
 
-/* Eq. 8: the state reached at T from z_start under coefficients b; the Jacobian
- * d z_c(T) / d b_i (c = 2..N+1, row-major NH_JOINTS x NH_COEFFICIENTS) when jacobian != NULL. */
-void nh_chain_end(const double z_start[NH_CHAIN], const double b[NH_COEFFICIENTS], double T,
+/* Eq. 8 (generalised to `count` coefficients): the state reached at T from z_start under b; the
+ * Jacobian d z_c(T) / d b_i (c = 2..N+1, row-major NH_JOINTS x count) when jacobian != NULL. */
+void nh_chain_end(const double z_start[NH_CHAIN], const double *b, int count, double T,
                   double z_end[NH_CHAIN], double *jacobian);
 
 /* Coefficients of the closed form's cubic in s = b1 T:

@@ -1,0 +1,60 @@
+"""The `family` planner (issue 6, first part): v2 cubic with b1 searched for the largest margin."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from oracle import chained
+
+from nhstudy import Case
+
+# Pairs (degrees) on which the paper's Newton and the closed form both leave Eq. 10's domain.
+HARD_PAIRS = [
+    ([98.9, 53.4, 150.7, 20.3], [128.6, 124.1, 40.4, 63.2]),
+    ([118.7, 149.2, 46.4, 153.3], [78.0, 71.8, 119.1, 136.1]),
+    ([81.8, 137.8, 47.7, 61.2], [151.9, 90.0, 163.6, 32.2]),
+    ([12.3, 159.3, 23.7, 145.2], [30.9, 92.3, 49.9, 64.9]),
+]
+
+
+@pytest.mark.parametrize(("start", "goal"), HARD_PAIRS)
+def test_family_finds_a_verified_path_where_the_papers_methods_fail(manipulator, start, goal):
+    for method in ("newton", "exact"):
+        assert not manipulator.run(Case.from_degrees(start, goal, method=method), output_interval=20.0).plan.feasible
+    result = manipulator.run(Case.from_degrees(start, goal, method="family"), output_interval=0.1)
+    plan = result.plan
+    assert plan.converged and plan.feasible and plan.domain_margin > 0
+    assert plan.residual < 1e-10
+    # Verified on the plant (Eq. 2) integrated by the FMU under the plan's commands.
+    assert np.max(np.abs(result.error)) < 1e-8
+    assert min(np.min(np.sin(result.column(f"theta{j}"))) for j in (1, 2, 3)) > 0
+
+
+def test_family_is_deterministic(manipulator):
+    case = Case.from_degrees(*HARD_PAIRS[0], method="family")
+    first = manipulator.run(case)
+    manipulator.run(Case.from_degrees(*HARD_PAIRS[1], method="family"))
+    second = manipulator.run(case)
+    np.testing.assert_array_equal(first.samples, second.samples)
+    assert first.plan == second.plan
+
+
+def test_family_reaches_the_papers_goals_too(manipulator):
+    result = manipulator.run(Case.from_degrees([5] * 4, [15] * 4, method="family"))
+    assert result.plan.feasible and np.max(np.abs(np.degrees(result.error))) < 1e-6
+    b5 = manipulator.read(["b5"])[0]
+    assert b5 != 0.0  # the cubic term is used
+    # The plan's chained path ends at the goal's chained coordinates (Eq. 4).
+    end = [result.column(f"z{c}")[-1] for c in (2, 3, 4, 5)]
+    np.testing.assert_allclose(end, chained(0.5844, np.radians([15] * 4)), atol=1e-12)
+
+
+def test_family_share_on_random_pairs(manipulator):
+    """Random pairs uniform in [10, 170] deg^4: the family keeps far more than the paper's methods."""
+    rng = np.random.default_rng(11)
+    shares = {}
+    pairs = list(zip(rng.uniform(10, 170, (120, 4)), rng.uniform(10, 170, (120, 4)), strict=True))
+    for method in ("newton", "exact", "family"):
+        shares[method] = np.mean([manipulator.run(Case.from_degrees(s, g, method=method),
+                                                  output_interval=20.0).plan.feasible for s, g in pairs])
+    assert shares["family"] > 0.55 and shares["family"] > shares["exact"] + 0.2 > shares["newton"] + 0.2
