@@ -46,8 +46,9 @@ ModelStatus nh_model_check_integer(ValueReference vr, int value, char *message, 
     } else if (vr == VR_DOMAIN_CHECK_POINTS && (value < 2 || value > 10000000)) {
         expected = "2 .. 10000000";
     } else if (vr == VR_PLANNER_METHOD && value != PLANNER_METHOD_NEWTON &&
-               value != PLANNER_METHOD_EXACT && value != PLANNER_METHOD_FAMILY) {
-        expected = "1 (newton), 2 (exact) or 3 (family)";
+               value != PLANNER_METHOD_EXACT && value != PLANNER_METHOD_FAMILY &&
+               value != PLANNER_METHOD_ROBUST) {
+        expected = "1 (newton), 2 (exact), 3 (family) or 4 (robust)";
     } else if (vr == VR_INPUT_MODE && value != INPUT_MODE_PLANNED && value != INPUT_MODE_EXTERNAL &&
                value != INPUT_MODE_DEVIATION) {
         expected = "1 (planned), 2 (external) or 3 (deviation)";
@@ -63,7 +64,7 @@ static void planned_speeds(const ModelData *m, double t, double *u1, double *u2)
     double tau = t - m->start_time;
     if (!m->plan_usable || tau < 0.0 || tau > m->plan.T) return;
     double z[NH_CHAIN] = {0.0}, v1, v2;
-    nh_plan_evaluate_inputs(&m->plan, tau, z, &v1, &v2);
+    nh_route_evaluate_inputs(&m->plan, tau, z, &v1, &v2);
     nh_chained_motor_inputs(m->plan.k, z, v1, v2, u1, u2);
 }
 
@@ -103,7 +104,7 @@ bool nh_model_next_event(const ModelData *m, double *time) {
 
 void nh_model_update_outputs(ModelData *m) {
     double z[NH_CHAIN], q_plan[NH_STATES], v1, v2, u1, u2;
-    nh_plan_evaluate(&m->plan, m->time - m->start_time, z, &v1, &v2);
+    nh_route_evaluate(&m->plan, m->time - m->start_time, z, &v1, &v2);
     nh_from_chained(m->plan.k, z, q_plan);
     planned_speeds(m, m->time, &u1, &u2);
     m->real[VR_PHI] = m->q[0];
@@ -155,9 +156,9 @@ ModelStatus nh_model_initialize(ModelData *m, double start_time, char *message, 
     for (int i = 0; i < NH_COEFFICIENTS; i++) request.b_initial[i] = m->real[VR_B1_INITIAL + i];
     nh_to_chained(k, m->q, request.z_start);
     nh_to_chained(k, q_goal, request.z_goal);
-    nh_plan(&request, &m->plan);
+    nh_plan_route(&request, &m->plan);
 
-    const Plan *plan = &m->plan;
+    const Plan *plan = &m->plan.outcome;
     for (int i = 0; i < NH_COEFFICIENTS; i++) m->real[VR_B1 + i] = plan->b[i];
     m->real[VR_B5] = plan->coefficients > NH_COEFFICIENTS ? plan->b[NH_COEFFICIENTS] : 0.0;
     m->real[VR_PLAN_S] = plan->s;

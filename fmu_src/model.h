@@ -23,7 +23,7 @@ typedef struct {
     double time;       /* current simulation time */
     double start_time; /* plan time 0 */
     double q[NH_STATES];
-    Plan plan;
+    Route plan;
     bool plan_usable; /* converged and feasible: planned mode may drive the plant */
     AdaptiveStepper stepper;
 } ModelData;

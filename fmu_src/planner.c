@@ -248,6 +248,8 @@ static int ascending(const void *a, const void *b) {
     return (x > y) - (x < y);
 }
 
+static void plan_family(const PlanRequest *request, Plan *plan);
+
 static void plan_family(const PlanRequest *request, Plan *plan) {
     Plan member;
     double seeds[FAMILY_SEEDS], cubic[4], roots[3];
@@ -306,7 +308,7 @@ static void plan_family(const PlanRequest *request, Plan *plan) {
 
 void nh_plan(const PlanRequest *request, Plan *plan) {
     memset(plan, 0, sizeof *plan);
-    if (request->method == PLANNER_METHOD_FAMILY) {
+    if (request->method == PLANNER_METHOD_FAMILY || request->method == PLANNER_METHOD_ROBUST) {
         plan_family(request, plan);
     } else if (request->method == PLANNER_METHOD_EXACT) {
         plan_exact(request, plan); /* its candidates were scanned to choose among them */
@@ -315,4 +317,118 @@ void nh_plan(const PlanRequest *request, Plan *plan) {
         nh_plan_from_coefficients(request, plan);
     }
     plan->feasible = plan->converged && nh_margin_value(plan->margin) > 0.0;
+}
+
+/* ---- routes: segments through via configurations ------------------------------------------ */
+
+static void single(const Plan *plan, Route *route) {
+    memset(route, 0, sizeof *route);
+    route->count = 1;
+    route->k = plan->k;
+    route->T = plan->T;
+    route->segment[0] = *plan;
+    route->outcome = *plan;
+}
+
+/* Via configurations tried by robust: th1..th3 from a small grid of well-conditioned angles
+ * (sines of at least sin 50 deg), th4 halfway; nearest the midpoint of start and goal first. */
+static const double VIA_ANGLES[3] = {50.0, 90.0, 130.0};
+#define VIA_COUNT 27
+#define NH_DEG 0.017453292519943295
+
+static int compare_via(const void *a, const void *b) {
+    const double *x = a, *y = b; /* [distance, index]: nearest first, ties by index */
+    if (x[0] != y[0]) return x[0] < y[0] ? -1 : 1;
+    return (x[1] > y[1]) - (x[1] < y[1]);
+}
+
+static bool plan_through_via(const PlanRequest *request, const double q_via[NH_STATES], Route *route) {
+    PlanRequest first = *request, second = *request;
+    Plan a, b;
+    first.method = second.method = PLANNER_METHOD_FAMILY;
+    first.T = second.T = 0.5 * request->T;
+    nh_to_chained(request->k, q_via, first.z_goal);
+    plan_family(&first, &a);
+    if (!a.feasible) return false;
+    double z_end[NH_CHAIN], v1, v2;
+    nh_plan_evaluate(&a, a.T, z_end, &v1, &v2);
+    memcpy(second.z_start, first.z_goal, sizeof second.z_start);
+    second.z_start[0] = z_end[0]; /* phi runs on continuously */
+    plan_family(&second, &b);
+    if (!b.feasible) return false;
+    memset(route, 0, sizeof *route);
+    route->count = 2;
+    route->k = request->k;
+    route->T = request->T;
+    route->offset[1] = a.T;
+    route->segment[0] = a;
+    route->segment[1] = b;
+    Plan *o = &route->outcome;
+    *o = a;
+    o->T = request->T;
+    o->s = a.s + b.s;
+    o->residual = fmax(a.residual, b.residual);
+    o->iterations = a.iterations + b.iterations;
+    o->margin.min_sin = fmin(a.margin.min_sin, b.margin.min_sin);
+    o->margin.min_slack = fmin(a.margin.min_slack, b.margin.min_slack);
+    o->max_abs_u[0] = fmax(a.max_abs_u[0], b.max_abs_u[0]);
+    o->max_abs_u[1] = fmax(a.max_abs_u[1], b.max_abs_u[1]);
+    o->converged = o->feasible = true;
+    return true;
+}
+
+void nh_plan_route(const PlanRequest *request, Route *route) {
+    Plan plan;
+    PlanRequest direct = *request;
+    if (request->method == PLANNER_METHOD_ROBUST) direct.method = PLANNER_METHOD_FAMILY;
+    nh_plan(&direct, &plan);
+    single(&plan, route);
+    if (request->method != PLANNER_METHOD_ROBUST || plan.feasible) return;
+    /* Start and goal configurations, read back from z (the request carries only z). */
+    double q_start[NH_STATES], q_goal[NH_STATES], order[VIA_COUNT][2];
+    nh_from_chained(request->k, request->z_start, q_start);
+    nh_from_chained(request->k, request->z_goal, q_goal);
+    for (int i = 0; i < VIA_COUNT; i++) {
+        double distance = 0.0;
+        for (int j = 0; j < 3; j++) {
+            double via = VIA_ANGLES[(i / (j == 0 ? 1 : (j == 1 ? 3 : 9))) % 3] * NH_DEG;
+            double middle = 0.5 * (q_start[j + 1] + q_goal[j + 1]);
+            distance += (via - middle) * (via - middle);
+        }
+        order[i][0] = distance;
+        order[i][1] = i;
+    }
+    qsort(order, VIA_COUNT, sizeof order[0], compare_via);
+    int tried = plan.iterations;
+    for (int n = 0; n < VIA_COUNT; n++) {
+        int i = (int)order[n][1];
+        double q_via[NH_STATES] = {0.0, VIA_ANGLES[i % 3] * NH_DEG, VIA_ANGLES[(i / 3) % 3] * NH_DEG,
+                                   VIA_ANGLES[(i / 9) % 3] * NH_DEG, 0.5 * (q_start[4] + q_goal[4])};
+        Route candidate;
+        if (plan_through_via(request, q_via, &candidate)) {
+            *route = candidate;
+            route->outcome.iterations += tried;
+            return;
+        }
+        tried += 1;
+    }
+    route->outcome.iterations = tried; /* none served: report the direct attempt */
+}
+
+static int segment_at(const Route *route, double t) {
+    int i = route->count - 1;
+    while (i > 0 && t < route->offset[i]) i--;
+    return i;
+}
+
+void nh_route_evaluate(const Route *route, double t, double z[NH_CHAIN], double *v1, double *v2) {
+    int i = segment_at(route, t);
+    nh_plan_evaluate(&route->segment[i], t - route->offset[i], z, v1, v2);
+    if (t > route->T) *v1 = *v2 = 0.0;
+}
+
+void nh_route_evaluate_inputs(const Route *route, double t, double z[NH_CHAIN], double *v1, double *v2) {
+    int i = segment_at(route, t);
+    nh_plan_evaluate_inputs(&route->segment[i], t - route->offset[i], z, v1, v2);
+    if (t > route->T) *v1 = *v2 = 0.0;
 }

@@ -23,7 +23,7 @@ typedef struct {
     double b_initial[NH_COEFFICIENTS];
     double tolerance;
     int max_iterations;
-    int method;        /* PLANNER_METHOD_NEWTON, _EXACT or _FAMILY */
+    int method;        /* PLANNER_METHOD_NEWTON, _EXACT, _FAMILY or _ROBUST */
     int domain_points; /* samples of the path for the domain check, >= 2 */
 } PlanRequest;
 
@@ -45,6 +45,27 @@ typedef struct {
 
 /* Plan from the request. Never fails: the outcome is in converged, feasible and margin. */
 void nh_plan(const PlanRequest *request, Plan *plan);
+
+/* A path of polynomial segments joined at via configurations (continuous joint angles). */
+#define NH_MAX_SEGMENTS 2
+
+typedef struct {
+    int count;
+    double k;
+    double T;                        /* the whole horizon */
+    double offset[NH_MAX_SEGMENTS];  /* when each segment starts */
+    Plan segment[NH_MAX_SEGMENTS];   /* each in its own time, 0 .. segment[i].T */
+    Plan outcome;                    /* for reporting: b of the first segment; s summed; the worst
+                                      * residual and margin; converged and feasible of all */
+} Route;
+
+/* Plan a route: one segment for newton, exact and family; for robust, the family and, where no
+ * member stays in the domain, two family segments through a via configuration. */
+void nh_plan_route(const PlanRequest *request, Route *route);
+
+/* The route at time t (0 .. T) in chained coordinates and its inputs, as nh_plan_evaluate. */
+void nh_route_evaluate(const Route *route, double t, double z[NH_CHAIN], double *v1, double *v2);
+void nh_route_evaluate_inputs(const Route *route, double t, double z[NH_CHAIN], double *v1, double *v2);
 
 /* Fill plan->poly, residual, margin and feasible for coefficients already in plan->b. */
 void nh_plan_from_coefficients(const PlanRequest *request, Plan *plan);

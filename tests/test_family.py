@@ -58,3 +58,35 @@ def test_family_share_on_random_pairs(manipulator):
         shares[method] = np.mean([manipulator.run(Case.from_degrees(s, g, method=method),
                                                   output_interval=20.0).plan.feasible for s, g in pairs])
     assert shares["family"] > 0.55 and shares["family"] > shares["exact"] + 0.2 > shares["newton"] + 0.2
+
+
+# Pairs (degrees) where no single member of the family stays in the domain, and robust finds a
+# path through a via configuration (from seeded random pairs: 56 of the 69 such among 200).
+VIA_PAIRS = [
+    ([18.6, 71.3, 75.4, 17.2], [83.7, 96.9, 135.9, 169.9]),
+    ([79.6, 165.9, 153.6, 145.1], [164.0, 152.9, 153.9, 74.4]),
+    ([118.7, 149.2, 46.4, 153.3], [158.5, 130.1, 31.5, 113.3]),
+    ([90.5, 79.9, 42.5, 62.0], [18.4, 72.5, 38.9, 116.4]),
+]
+
+
+@pytest.mark.parametrize(("start", "goal"), VIA_PAIRS)
+def test_robust_goes_through_a_via_configuration_where_the_family_fails(manipulator, start, goal):
+    for method in ("newton", "exact", "family"):
+        assert not manipulator.run(Case.from_degrees(start, goal, method=method), output_interval=20.0).plan.feasible
+    result = manipulator.run(Case.from_degrees(start, goal, method="robust"), output_interval=0.05)
+    assert result.plan.feasible and result.plan.domain_margin > 0
+    assert np.max(np.abs(result.error)) < 1e-7  # the plant, integrated through both segments
+    for j in (1, 2, 3):  # and inside (0, pi) all along
+        assert np.min(result.column(f"theta{j}")) > 0 and np.max(result.column(f"theta{j}")) < np.pi
+    # The joints pass the via continuously: no jump between samples at the join (t = T/2).
+    join = round(10.0 / 0.05)
+    steps = np.abs(np.diff(result.column("theta3")))
+    assert steps[join - 1] < 5 * np.median(steps[join - 20: join + 20]) + 1e-9
+
+
+def test_robust_is_the_family_where_the_family_succeeds(manipulator):
+    case = Case.from_degrees(*HARD_PAIRS[0], method="robust")
+    family = manipulator.run(Case.from_degrees(*HARD_PAIRS[0], method="family"))
+    robust = manipulator.run(case)
+    np.testing.assert_array_equal(family.samples, robust.samples)
