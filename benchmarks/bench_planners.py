@@ -54,9 +54,10 @@ def main() -> None:
             failures = ", ".join(f"{n} {r}" for r, n in reasons.most_common()) or "none"
             print(f"| {method} | {np.mean(feasible):.1%} | {1e3 * np.median(times):.3f} ms | "
                   f"{1e3 * np.percentile(times, 99):.3f} ms | {np.median(errors):.1e} rad | {failures} |")
-    if "family" in feasible_by_method and "exact" in feasible_by_method:
-        lost = int(np.sum(feasible_by_method["exact"] & ~feasible_by_method["family"]))
-        print(f"pairs feasible for exact but not for family: {lost}")
+    for method in ("family", "robust"):
+        for paper in ("newton", "exact"):
+            lost = int(np.sum(feasible_by_method[paper] & ~feasible_by_method[method]))
+            print(f"pairs feasible for {paper} but not for {method}: {lost}")
 
 
 if __name__ == "__main__":

@@ -384,6 +384,16 @@ void nh_plan_route(const PlanRequest *request, Route *route) {
     nh_plan(&direct, &plan);
     single(&plan, route);
     if (request->method != PLANNER_METHOD_ROBUST || plan.feasible) return;
+    /* The family ranks members on a coarse scan; the closed form's best root, scanned finely,
+     * can still serve where it missed: robust is never worse than the paper's methods. */
+    Plan closed;
+    direct.method = PLANNER_METHOD_EXACT;
+    nh_plan(&direct, &closed);
+    if (closed.feasible) {
+        single(&closed, route);
+        route->outcome.iterations = plan.iterations;
+        return;
+    }
     /* Start and goal configurations, read back from z (the request carries only z). */
     double q_start[NH_STATES], q_goal[NH_STATES], order[VIA_COUNT][2];
     nh_from_chained(request->k, request->z_start, q_start);

@@ -59,8 +59,8 @@ typedef struct {
                                       * residual and margin; converged and feasible of all */
 } Route;
 
-/* Plan a route: one segment for newton, exact and family; for robust, the family and, where no
- * member stays in the domain, two family segments through a via configuration. */
+/* Plan a route: one segment for newton, exact and family; for robust, the family, else the
+ * closed form, else two family segments through a via configuration. */
 void nh_plan_route(const PlanRequest *request, Route *route);
 
 /* The route at time t (0 .. T) in chained coordinates and its inputs, as nh_plan_evaluate. */

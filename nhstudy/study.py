@@ -264,7 +264,7 @@ def load_study(path: Path | str) -> Study:
     sweep = check.keys(data.get("sweep", {}), "sweep", "sweep")
     k_values = check.axis(sweep.get("k", PAPER_K), "sweep.k")
     horizons = check.axis(sweep.get("T", 20.0), "sweep.T")
-    methods_raw = sweep.get("method", "newton")
+    methods_raw = sweep.get("method", "robust")  # the paper study names its method: newton
     methods = methods_raw if isinstance(methods_raw, list) else [methods_raw]
     if not methods:
         raise check.fail("sweep.method", methods_raw, "a non-empty list")
