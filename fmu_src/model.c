@@ -105,7 +105,8 @@ bool nh_model_next_event(const ModelData *m, double *time) {
 void nh_model_update_outputs(ModelData *m) {
     double z[NH_CHAIN], q_plan[NH_STATES], v1, v2, u1, u2;
     nh_route_evaluate(&m->plan, m->time - m->start_time, z, &v1, &v2);
-    nh_from_chained(m->plan.k, z, q_plan);
+    /* Before a plan exists its k is 0: map the (zero) path with the parameter instead. */
+    nh_from_chained(m->plan.count > 0 ? m->plan.k : m->real[VR_K], z, q_plan);
     planned_speeds(m, m->time, &u1, &u2);
     m->real[VR_PHI] = m->q[0];
     for (int j = 0; j < NH_JOINTS; j++) {

@@ -425,20 +425,32 @@ void nh_plan_route(const PlanRequest *request, Route *route) {
     route->outcome.iterations = tried; /* none served: report the direct attempt */
 }
 
+/* The segment in force at t; -1 for a route not planned yet (an instance that failed before
+ * initialization can still be asked for its outputs). */
 static int segment_at(const Route *route, double t) {
     int i = route->count - 1;
+    if (i < 0) return -1;
     while (i > 0 && t < route->offset[i]) i--;
     return i;
 }
 
+static bool unplanned(int segment, double z[NH_CHAIN], double *v1, double *v2) {
+    if (segment >= 0) return false;
+    memset(z, 0, sizeof(double) * NH_CHAIN);
+    *v1 = *v2 = 0.0;
+    return true;
+}
+
 void nh_route_evaluate(const Route *route, double t, double z[NH_CHAIN], double *v1, double *v2) {
     int i = segment_at(route, t);
+    if (unplanned(i, z, v1, v2)) return;
     nh_plan_evaluate(&route->segment[i], t - route->offset[i], z, v1, v2);
     if (t > route->T) *v1 = *v2 = 0.0;
 }
 
 void nh_route_evaluate_inputs(const Route *route, double t, double z[NH_CHAIN], double *v1, double *v2) {
     int i = segment_at(route, t);
+    if (unplanned(i, z, v1, v2)) return;
     nh_plan_evaluate_inputs(&route->segment[i], t - route->offset[i], z, v1, v2);
     if (t > route->T) *v1 = *v2 = 0.0;
 }
