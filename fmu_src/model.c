@@ -29,6 +29,8 @@ ModelStatus nh_model_check_real(ValueReference vr, double value, char *message, 
     } else if ((vr == VR_K || vr == VR_T || vr == VR_NEWTON_TOLERANCE ||
                 vr == VR_INTEGRATOR_MAX_STEP || vr == VR_INTEGRATOR_TOLERANCE) && !(value > 0.0)) {
         expected = "a number > 0";
+    } else if ((vr == VR_U1_LIMIT || vr == VR_U2_LIMIT) && value < 0.0) {
+        expected = "a speed >= 0 (0: no limit)";
     } else if ((is_joint_angle(vr, VR_THETA1_START) || is_joint_angle(vr, VR_THETA1_GOAL)) &&
                !(value > 0.0 && value < NH_PI)) {
         expected = "an angle in (0, pi) rad, i.e. (0, 180) deg: Eq. 10 is defined there only";
@@ -167,6 +169,12 @@ ModelStatus nh_model_initialize(ModelData *m, double start_time, char *message, 
     m->real[VR_DOMAIN_MARGIN] = nh_margin_value(plan->margin);
     m->real[VR_U1_MAX_ABS] = plan->max_abs_u[0];
     m->real[VR_U2_MAX_ABS] = plan->max_abs_u[1];
+    /* The path in z depends on s = b1 t only, so every speed scales as 1/T along it: time
+     * scaling to the limits is a ratio. */
+    double scale = 0.0;
+    if (m->real[VR_U1_LIMIT] > 0.0) scale = fmax(scale, plan->max_abs_u[0] / m->real[VR_U1_LIMIT]);
+    if (m->real[VR_U2_LIMIT] > 0.0) scale = fmax(scale, plan->max_abs_u[1] / m->real[VR_U2_LIMIT]);
+    m->real[VR_HORIZON_MIN] = scale > 0.0 ? m->real[VR_T] * scale : m->real[VR_T];
     m->integer[VR_PLAN_ITERATIONS] = plan->iterations;
     m->integer[VR_PLAN_ROOT_COUNT] = plan->root_count;
     m->boolean[VR_PLAN_CONVERGED] = plan->converged;

@@ -43,6 +43,8 @@ class Case:
     integrator_max_step: float = 0.5
     integrator_tolerance: float = 1e-12
     domain_check_points: int = 1001
+    u1_limit: float = 0.0  # rad/s, 0: none (the plan reports the shortest horizon within the limits)
+    u2_limit: float = 0.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "theta_start", _angles("theta_start", self.theta_start))
@@ -74,6 +76,7 @@ class PlanOutcome:
     root_count: int
     domain_margin: float
     max_abs_u: tuple[float, float]
+    horizon_min: float = float("nan")  # shortest T within the speed limits (T itself without limits)
 
 
 @dataclass

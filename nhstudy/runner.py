@@ -128,6 +128,7 @@ class Manipulator:
             "integrator_tolerance": float(case.integrator_tolerance),
             "newton_max_iterations": int(case.max_iterations),
             "domain_check_points": int(case.domain_check_points),
+            "u1_limit": float(case.u1_limit), "u2_limit": float(case.u2_limit),
             "planner_method": _enumeration("PlannerMethod")[case.method],
             "input_mode": _enumeration("InputMode")[input_mode],
         }
@@ -217,12 +218,13 @@ class Manipulator:
 
     def _read_plan(self, method: str) -> PlanOutcome:
         reals = self._get("real", ["b1", "b2", "b3", "b4", "plan_s", "plan_residual", "domain_margin",
-                                   "u1_max_abs", "u2_max_abs"])
+                                   "u1_max_abs", "u2_max_abs", "horizon_min"])
         iterations, roots = self._get("integer", ["plan_iterations", "plan_root_count"])
         converged, feasible = self._get("boolean", ["plan_converged", "plan_feasible"])
         return PlanOutcome(method=method, converged=bool(converged), feasible=bool(feasible),
                            iterations=int(iterations), residual=reals[5], b=tuple(reals[:4]), s=reals[4],
-                           root_count=int(roots), domain_margin=reals[6], max_abs_u=(reals[7], reals[8]))
+                           root_count=int(roots), domain_margin=reals[6], max_abs_u=(reals[7], reals[8]),
+                           horizon_min=reals[9])
 
     def close(self) -> None:
         if self._fmu is not None:

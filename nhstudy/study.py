@@ -27,7 +27,7 @@ SCHEMA: dict[str, set[str]] = {
     "": {"study", "sweep", "planner", "starts", "goals", "output", "motors"},
     "motors": {"bandwidth", "step", "replan_interval", "settle", "motor1", "motor2"},
     "study": {"name", "description"},
-    "sweep": {"k", "T", "method", "pairing"},
+    "sweep": {"k", "T", "method", "pairing", "u1_limit", "u2_limit"},
     "planner": {"tolerance", "max_iterations", "b_initial", "integrator_max_step", "integrator_tolerance",
                 "domain_check_points"},
     "starts": {"list_deg", "grid_deg", "random"},
@@ -40,8 +40,8 @@ SCHEMA: dict[str, set[str]] = {
 }
 MAX_AXIS = 100_000
 MAX_CASES = 5_000_000
-CASE_COLUMNS = ["k", "T", "method", "bandwidth", *[f"start{j}_deg" for j in range(1, JOINTS + 1)],
-                *[f"goal{j}_deg" for j in range(1, JOINTS + 1)]]
+CASE_COLUMNS = ["k", "T", "method", "bandwidth", "u1_limit", "u2_limit",
+                *[f"start{j}_deg" for j in range(1, JOINTS + 1)], *[f"goal{j}_deg" for j in range(1, JOINTS + 1)]]
 
 
 class StudyError(UsageError):
@@ -79,6 +79,7 @@ class Study:
     description: str
     k: list[float]
     T: list[float]
+    limits: list[tuple[float, float]]  # (u1_limit, u2_limit) pairs, rad/s, 0: none
     methods: list[str]
     starts: np.ndarray
     goals: np.ndarray
@@ -264,6 +265,15 @@ def load_study(path: Path | str) -> Study:
     sweep = check.keys(data.get("sweep", {}), "sweep", "sweep")
     k_values = check.axis(sweep.get("k", PAPER_K), "sweep.k")
     horizons = check.axis(sweep.get("T", 20.0), "sweep.T")
+    speed_limits = []
+    for name in ("u1_limit", "u2_limit"):
+        values = check.axis(sweep.get(name, 0.0), f"sweep.{name}", positive=False)
+        for i, value in enumerate(values):
+            if value < 0:
+                raise check.fail(f"sweep.{name}" + (f"[{i}]" if len(values) > 1 else ""), value,
+                                 "a speed >= 0 in rad/s (0: no limit)")
+        speed_limits.append(values)
+    limits = list(itertools.product(*speed_limits))
     methods_raw = sweep.get("method", "robust")  # the paper study names its method: newton
     methods = methods_raw if isinstance(methods_raw, list) else [methods_raw]
     if not methods:
@@ -321,10 +331,11 @@ def load_study(path: Path | str) -> Study:
 
     motors = _motor_setups(data.get("motors"), check)
     motor_keys = [None if m is None else repr(m) for m in motors]
-    canonical = json.dumps({"motors": motor_keys, "k": k_values, "T": horizons, "methods": methods,
+    canonical = json.dumps({"motors": motor_keys, "limits": limits, "k": k_values, "T": horizons, "methods": methods,
                             "starts": starts.tolist(), "goals": goals.tolist(), "pairing": pairing, "planner": planner,
                             "sample_interval": sample_interval, "keep": keep}, sort_keys=True)
-    study = Study(path=path, name=name, description=description, k=k_values, T=horizons, methods=methods,
+    study = Study(path=path, name=name, description=description, k=k_values, T=horizons, limits=limits,
+                  methods=methods,
                   starts=starts, goals=goals, pairing=pairing, planner=planner, sample_interval=sample_interval,
                   keep=keep, motors=motors, text=text, digest=hashlib.sha256(canonical.encode()).hexdigest())
     study.cases = _expand(study, check)
@@ -335,13 +346,14 @@ def case_id(case: Case, motors: MotorSetup | None = None) -> str:
     """A stable id from the parameters alone: the same case has the same id in every run."""
     payload = json.dumps([case.k, case.T, case.method, case.theta_start, case.theta_goal, case.b_initial,
                           case.tolerance, case.max_iterations, case.integrator_max_step, case.integrator_tolerance,
-                          case.domain_check_points, None if motors is None else repr(motors)])
+                          case.domain_check_points, None if motors is None else repr(motors),
+                          case.u1_limit, case.u2_limit])
     return hashlib.sha1(payload.encode()).hexdigest()[:12]
 
 
 def _expand(study: Study, check: _Checker) -> list[PlannedCase]:
     pairs = len(study.starts) if study.pairing == "zip" else len(study.starts) * len(study.goals)
-    total = pairs * len(study.k) * len(study.T) * len(study.methods) * len(study.motors)
+    total = pairs * len(study.k) * len(study.T) * len(study.methods) * len(study.motors) * len(study.limits)
     if total > MAX_CASES:
         raise check.fail("sweep", f"{total} cases", f"at most {MAX_CASES} cases in one study (split it)")
     if study.pairing == "zip":
@@ -351,12 +363,13 @@ def _expand(study: Study, check: _Checker) -> list[PlannedCase]:
     planner = study.planner
     cases: list[tuple[int, str, Case, tuple[float, ...], tuple[float, ...]]] = []
     seen: dict[str, int] = {}
-    for setup, k, horizon, method, (start, goal) in itertools.product(study.motors, study.k, study.T, study.methods,
-                                                                     configurations):
+    for setup, k, horizon, (u1_limit, u2_limit), method, (start, goal) in itertools.product(
+            study.motors, study.k, study.T, study.limits, study.methods, configurations):
         case = Case.from_degrees(start, goal, k=k, T=horizon, method=method, b_initial=tuple(planner["b_initial"]),
                                  tolerance=planner["tolerance"], max_iterations=planner["max_iterations"],
                                  integrator_max_step=planner["integrator_max_step"],
                                  integrator_tolerance=planner["integrator_tolerance"],
+                                 u1_limit=u1_limit, u2_limit=u2_limit,
                                  domain_check_points=planner["domain_check_points"])
         identifier = case_id(case, setup)
         if identifier in seen:
@@ -383,7 +396,8 @@ def case_inputs(index: int, identifier: str, case: Case, start_deg: tuple[float,
     """The input columns of a case, as results.csv and the case table show them."""
     row: dict[str, Any] = {"case_index": index, "case_id": identifier, "k": case.k, "T": case.T,
                            "method": case.method,
-                           "bandwidth": motors.bandwidth if motors and motors.bandwidth is not None else ""}
+                           "bandwidth": motors.bandwidth if motors and motors.bandwidth is not None else "",
+                           "u1_limit": case.u1_limit, "u2_limit": case.u2_limit}
     for j in range(JOINTS):
         row[f"start{j + 1}_deg"] = start_deg[j]
         row[f"goal{j + 1}_deg"] = goal_deg[j]

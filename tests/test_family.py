@@ -90,3 +90,33 @@ def test_robust_is_the_family_where_the_family_succeeds(manipulator):
     family = manipulator.run(Case.from_degrees(*HARD_PAIRS[0], method="family"))
     robust = manipulator.run(case)
     np.testing.assert_array_equal(family.samples, robust.samples)
+
+
+def test_speed_limits_give_the_shortest_horizon_by_time_scaling(manipulator):
+    """Along a fixed path speeds scale as 1/T: the shortest T within limits is a ratio, and
+    planning with that T meets the binding limit exactly."""
+    base = Case.from_degrees([5] * 4, [15] * 4, method="exact")
+    free = manipulator.run(base, output_interval=20.0).plan
+    assert free.horizon_min == pytest.approx(20.0)  # no limits: T itself
+    limits = {"u1_limit": 0.05, "u2_limit": 0.2}
+    limited = manipulator.run(Case.from_degrees([5] * 4, [15] * 4, method="exact", **limits), output_interval=20.0)
+    expected = 20.0 * max(free.max_abs_u[0] / 0.05, free.max_abs_u[1] / 0.2)
+    assert limited.plan.horizon_min == pytest.approx(expected, rel=1e-12)
+    fastest = manipulator.run(Case.from_degrees([5] * 4, [15] * 4, method="exact", T=limited.plan.horizon_min),
+                              output_interval=limited.plan.horizon_min).plan
+    assert max(fastest.max_abs_u[0] / 0.05, fastest.max_abs_u[1] / 0.2) == pytest.approx(1.0, rel=1e-6)
+    assert fastest.s == pytest.approx(free.s, rel=1e-9)  # the same path
+
+
+def test_study_sweeps_speed_limits(tmp_path):
+    from nhstudy.study import load_study
+    from nhstudy.sweep import load_results, run_study
+
+    path = tmp_path / "limits.toml"
+    path.write_text('[sweep]\nmethod = "exact"\nu2_limit = [0.0, 0.02, 0.01]\n'
+                    '[starts]\nlist_deg = [[5, 5, 5, 5]]\n[goals]\nlist_deg = [[15, 15, 15, 15]]\n')
+    run_study(load_study(path), tmp_path / "out", jobs=1)
+    results = load_results(tmp_path / "out")
+    assert list(results["u2_limit"]) == [0.0, 0.02, 0.01]
+    none, loose, tight = results["horizon_min"]
+    assert none == pytest.approx(20.0) and tight == pytest.approx(2 * loose) and loose > 20.0
