@@ -266,11 +266,11 @@ def load_study(path: Path | str) -> Study:
     k_values = check.axis(sweep.get("k", PAPER_K), "sweep.k")
     horizons = check.axis(sweep.get("T", 20.0), "sweep.T")
     speed_limits = []
-    for name in ("u1_limit", "u2_limit"):
-        values = check.axis(sweep.get(name, 0.0), f"sweep.{name}", positive=False)
+    for limit in ("u1_limit", "u2_limit"):
+        values = check.axis(sweep.get(limit, 0.0), f"sweep.{limit}", positive=False)
         for i, value in enumerate(values):
             if value < 0:
-                raise check.fail(f"sweep.{name}" + (f"[{i}]" if len(values) > 1 else ""), value,
+                raise check.fail(f"sweep.{limit}" + (f"[{i}]" if len(values) > 1 else ""), value,
                                  "a speed >= 0 in rad/s (0: no limit)")
         speed_limits.append(values)
     limits = list(itertools.product(*speed_limits))
