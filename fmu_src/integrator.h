@@ -16,9 +16,13 @@ typedef struct {
     double reached;   /* the time of the last accepted step */
 } AdaptiveStepper;
 
+/* At most this many step attempts in one call: a path that grazes a singularity (u2 ~ 1 /
+ * (s1 s2 s3)) would otherwise shrink the steps until the call runs for hours. */
+#define NH_MAX_STEP_ATTEMPTS 2000000L
+
 /* Advance x (n states) from t over `duration` exactly (the last step is shortened to land on
- * t + duration). Returns 0, or -1 if the step size collapsed (the solution is not smooth
- * enough for the tolerance; x is then left at the last accepted point). */
+ * t + duration). Returns 0, or -1 if the step size collapsed or the attempts ran out (the
+ * solution is not smooth enough for the tolerance; x is then left at the last accepted point). */
 int nh_dopri_advance(AdaptiveStepper *stepper, DerivativeFunction f, void *context, int n, double t,
                      double duration, double *x);
 

@@ -210,9 +210,10 @@ static ModelStatus integrate(ModelData *m, double from, double duration, char *m
     if (nh_dopri_advance(&m->stepper, plant_derivative, m, NH_STATES, from, duration, m->q) == 0) {
         return NH_OK;
     }
-    snprintf(message, size, "the integrator's step size collapsed at t = %.17g (integrator_tolerance "
-             "= %.3g is too tight for the motion there: commands near a singularity, or not finite)",
-             m->stepper.reached, m->stepper.tolerance);
+    snprintf(message, size, "the integrator could not advance past t = %.17g (step size collapsed or "
+             "%ld attempts used: integrator_tolerance = %.3g is too tight for the motion there, commands "
+             "near a singularity, or not finite)", m->stepper.reached, NH_MAX_STEP_ATTEMPTS,
+             m->stepper.tolerance);
     return NH_ERROR;
 }
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
+import time
 import zipfile
 
 import numpy as np
@@ -222,3 +223,15 @@ def test_external_inputs_drive_the_plant(raw):
     assert theta2 == pytest.approx(math.radians(5.0), abs=1e-15)
     command, = raw.fmu.getReal([raw.vr["u1_command"]])
     assert command != 0.0  # the plan's command is still an output in external mode
+
+
+def test_integrator_gives_up_with_a_message_instead_of_running_for_hours(raw):
+    """A call that would need millions of internal steps fails fast with fmi2Error and a reason."""
+    raw.fmu.setReal([raw.vr["integrator_max_step"]], [1e-6])
+    raw.fmu.setupExperiment(startTime=0.0, stopTime=20.0)
+    raw.fmu.enterInitializationMode()
+    raw.fmu.exitInitializationMode()
+    started = time.perf_counter()
+    assert raw.status("doStep", 0.0, 5.0) == 3
+    assert time.perf_counter() - started < 30
+    assert "attempts used" in raw.log[-1][1]
