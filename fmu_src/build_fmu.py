@@ -215,6 +215,18 @@ def _format_start(variable: Variable) -> str:
     return str(int(variable.start))
 
 
+def value_attributes(v: Variable) -> list[str]:
+    """unit, displayUnit and start of a variable, spelt alike in FMI 2 and FMI 3."""
+    attributes = []
+    if v.unit:
+        attributes.append(f'unit="{v.unit}"')
+        if UNITS[v.unit][1]:
+            attributes.append(f'displayUnit="{UNITS[v.unit][1][0]}"')
+    if v.start is not None:
+        attributes.append(f'start="{_format_start(v)}"')
+    return attributes
+
+
 def render_model_description(spec: Spec, guid: str, sources: list[str]) -> str:
     """FMI 2.0 Co-Simulation modelDescription.xml with units, enumerations and outputs."""
     out = [
@@ -264,12 +276,7 @@ def render_model_description(spec: Spec, guid: str, sources: list[str]) -> str:
             type_attributes.append(f'derivative="{index_of[v.derivative_of]}"')
         if v.declared_type:
             type_attributes.append(f'declaredType="{v.declared_type}"')
-        if v.unit:
-            type_attributes.append(f'unit="{v.unit}"')
-            if UNITS[v.unit][1]:
-                type_attributes.append(f'displayUnit="{UNITS[v.unit][1][0]}"')
-        if v.start is not None:
-            type_attributes.append(f'start="{_format_start(v)}"')
+        type_attributes += value_attributes(v)
         out.append(f'      <{v.type} {" ".join(type_attributes)}/>'.replace("  ", " "))
         out.append("    </ScalarVariable>")
     out += ["  </ModelVariables>", "  <ModelStructure>", "    <Outputs>"]
@@ -383,12 +390,7 @@ def render_model_description_3(spec: Spec, token: str) -> str:
                       f'variability="{variability}"']
         if v.declared_type:
             attributes.insert(1, f'declaredType="{v.declared_type}"')
-        if v.unit:
-            attributes.append(f'unit="{v.unit}"')
-            if UNITS[v.unit][1]:
-                attributes.append(f'displayUnit="{UNITS[v.unit][1][0]}"')
-        if v.start is not None:
-            attributes.append(f'start="{_format_start(v)}"')
+        attributes += value_attributes(v)
         attributes.append(f"description={quoteattr(v.description)}")
         out.append(f'    <{kind[v.type]} {" ".join(attributes)}/>')
     out += ["  </ModelVariables>", "  <ModelStructure>"]
