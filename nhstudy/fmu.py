@@ -41,12 +41,6 @@ def load_builder(source_dir: Path = SOURCE_DIR) -> ModuleType:
     return module
 
 
-def build_from_source(destination: Path, cflags: list[str] | None = None,
-                      ldflags: list[str] | None = None, source_dir: Path = SOURCE_DIR) -> Path:
-    """Compile fmu_src/ into an FMU (e.g. with sanitizer flags); needs a source checkout."""
-    return load_builder(source_dir).build_fmu(Path(destination), cflags, ldflags)
-
-
 @cache
 def fmu_path(fmi_version: int = 2) -> Path:
     """The FMU to run: $NHSTUDY_FMU (FMI 2) or $NHSTUDY_FMU3, else the packaged one, else one

@@ -115,10 +115,6 @@ class Manipulator:
                   "boolean": self._fmu.getBoolean}[kind]
         return list(getter(vrs))
 
-    def parameters(self, case: Case) -> dict[str, float | int]:
-        """The FMU parameter values for a case (names as in modelDescription.xml)."""
-        return self.parameters_for(case)
-
     @staticmethod
     def parameters_for(case: Case, input_mode: str = "planned") -> dict[str, float | int]:
         """The FMU parameter values for a case, enumerations by their modelDescription values."""
