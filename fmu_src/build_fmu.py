@@ -32,6 +32,7 @@ C_SOURCES = [  # the model, shared by every FMI wrapper
     "chained.c",
     "linalg.c",
     "planner.c",
+    "scp.c",
     "integrator.c",
     "model.c",
 ]
@@ -41,6 +42,7 @@ C_HEADERS = [  # plus variables.h, generated
     "chained.h",
     "linalg.h",
     "planner.h",
+    "scp.h",
     "integrator.h",
     "model.h",
 ]

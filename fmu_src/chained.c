@@ -108,3 +108,9 @@ double nh_chained_scan_point(double k, const double z[NH_CHAIN], double v1, doub
     }
     return b.worst;
 }
+
+double nh_chained_worst_cos_squared(double k, const double z[NH_CHAIN]) {
+    BranchSquares b;
+    branch_squares(k, z, &b);
+    return b.worst;
+}

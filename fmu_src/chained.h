@@ -35,6 +35,9 @@ DomainMargin nh_from_chained(double k, const double z[NH_CHAIN], double q[NH_STA
 double nh_chained_motor_inputs(double k, const double z[NH_CHAIN], double v1, double v2,
                                double *u1, double *u2);
 
+/* The worst (largest) squared cosine of th1..th3 at a point of z: >= 1 outside the domain. */
+double nh_chained_worst_cos_squared(double k, const double z[NH_CHAIN]);
+
 /* For scanning a path: the worst squared cosine and u2^2 (zero outside), no square root. */
 double nh_chained_scan_point(double k, const double z[NH_CHAIN], double v1, double v2,
                              double *u2_squared);

@@ -136,3 +136,35 @@ int nh_real_roots_cubic(double a3, double a2, double a1, double a0, double roots
     }
     return count;
 }
+
+int nh_solve_dense(double *A, double *b, int n) {
+    for (int col = 0; col < n; col++) {
+        int pivot = col;
+        for (int row = col + 1; row < n; row++) {
+            if (fabs(A[row * n + col]) > fabs(A[pivot * n + col])) pivot = row;
+        }
+        if (!(fabs(A[pivot * n + col]) > 0.0)) return -1; /* also refuses NaN */
+        if (pivot != col) {
+            for (int j = 0; j < n; j++) {
+                double swap = A[col * n + j];
+                A[col * n + j] = A[pivot * n + j];
+                A[pivot * n + j] = swap;
+            }
+            double swap = b[col];
+            b[col] = b[pivot];
+            b[pivot] = swap;
+        }
+        for (int row = col + 1; row < n; row++) {
+            double factor = A[row * n + col] / A[col * n + col];
+            if (factor == 0.0) continue;
+            for (int j = col; j < n; j++) A[row * n + j] -= factor * A[col * n + j];
+            b[row] -= factor * b[col];
+        }
+    }
+    for (int row = n - 1; row >= 0; row--) {
+        double sum = b[row];
+        for (int j = row + 1; j < n; j++) sum -= A[row * n + j] * b[j];
+        b[row] = sum / A[row * n + row];
+    }
+    return 0;
+}

@@ -12,4 +12,8 @@ int nh_pinv_solve(const double *A, int m, int n, const double *b, double *x, dou
  * leading coefficients vanish), polished by Newton steps; sorted ascending. Returns the
  * count (0..3); an all-zero polynomial has none. */
 int nh_real_roots_cubic(double a3, double a2, double a1, double a0, double roots[3]);
+
+/* Solve the row-major n x n system A x = b in place by Gaussian elimination with partial
+ * pivoting (A is destroyed, b becomes x). Returns 0, or -1 when a pivot vanishes. */
+int nh_solve_dense(double *A, double *b, int n);
 #endif

@@ -31,6 +31,8 @@ ModelStatus nh_model_check_real(ValueReference vr, double value, char *message, 
         expected = "a number > 0";
     } else if ((vr == VR_U1_LIMIT || vr == VR_U2_LIMIT) && value < 0.0) {
         expected = "a speed >= 0 (0: no limit)";
+    } else if (vr == VR_JOINT_CLEARANCE && !(value >= 0.0 && value < 0.5 * NH_PI)) {
+        expected = "an angle in [0, pi/2) rad, i.e. [0, 90) deg";
     } else if ((is_joint_angle(vr, VR_THETA1_START) || is_joint_angle(vr, VR_THETA1_GOAL)) &&
                !(value > 0.0 && value < NH_PI)) {
         expected = "an angle in (0, pi) rad, i.e. (0, 180) deg: Eq. 10 is defined there only";
@@ -49,8 +51,8 @@ ModelStatus nh_model_check_integer(ValueReference vr, int value, char *message, 
         expected = "2 .. 10000000";
     } else if (vr == VR_PLANNER_METHOD && value != PLANNER_METHOD_NEWTON &&
                value != PLANNER_METHOD_EXACT && value != PLANNER_METHOD_FAMILY &&
-               value != PLANNER_METHOD_ROBUST) {
-        expected = "1 (newton), 2 (exact), 3 (family) or 4 (robust)";
+               value != PLANNER_METHOD_ROBUST && value != PLANNER_METHOD_SCP) {
+        expected = "1 (newton), 2 (exact), 3 (family), 4 (robust) or 5 (scp)";
     } else if (vr == VR_INPUT_MODE && value != INPUT_MODE_PLANNED && value != INPUT_MODE_EXTERNAL &&
                value != INPUT_MODE_DEVIATION) {
         expected = "1 (planned), 2 (external) or 3 (deviation)";
@@ -149,6 +151,7 @@ ModelStatus nh_model_initialize(ModelData *m, double start_time, char *message, 
         .max_iterations = m->integer[VR_NEWTON_MAX_ITERATIONS],
         .method = m->integer[VR_PLANNER_METHOD],
         .domain_points = m->integer[VR_DOMAIN_CHECK_POINTS],
+        .min_sin = sin(m->real[VR_JOINT_CLEARANCE]),
     };
     m->q[0] = m->real[VR_PHI_START];
     q_goal[0] = m->real[VR_PHI_START]; /* unused: the planner leaves phi free */

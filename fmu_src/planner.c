@@ -4,6 +4,7 @@
 
 #include "linalg.h"
 #include "planner.h"
+#include "scp.h"
 
 #if NH_COEFFICIENTS != NH_JOINTS
 #error "the polynomial family needs as many coefficients as end conditions (z2..z_{N+1})"
@@ -114,6 +115,13 @@ static void scan_path(Plan *plan, int points) {
     plan->max_abs_u[1] = sqrt(largest_u2_squared);
 }
 
+/* Converged, inside Eq. 10's domain at every sample, and clear of the singular joint angles by
+ * the requested clearance. */
+static bool within_domain(const PlanRequest *request, const Plan *plan) {
+    return plan->converged && nh_margin_value(plan->margin) > 0.0 &&
+           plan->margin.min_sin >= request->min_sin;
+}
+
 /* Polynomials, residual and the margin over `points` samples, for coefficients in plan->b. */
 static void evaluate_plan(const PlanRequest *request, Plan *plan, int points) {
     double z_end[NH_CHAIN], F[NH_JOINTS];
@@ -124,7 +132,7 @@ static void evaluate_plan(const PlanRequest *request, Plan *plan, int points) {
     for (int c = 0; c < NH_CHAIN; c++) z_end[c] = horner(plan->poly[c], NH_POLY_LEN, request->T);
     plan->residual = end_error(z_end, request->z_goal, F);
     scan_path(plan, points);
-    plan->feasible = plan->converged && nh_margin_value(plan->margin) > 0.0;
+    plan->feasible = within_domain(request, plan);
 }
 
 void nh_plan_from_coefficients(const PlanRequest *request, Plan *plan) {
@@ -163,6 +171,21 @@ void nh_closed_form_cubic(const double z_start[NH_CHAIN], const double z_goal[NH
     cubic[0] = 120.0 * (z_start[4] - z_goal[4]);
 }
 
+/* The square solve counts only when M x reproduces F to rounding (a nearly singular M makes
+ * elimination return huge x that the SVD would have cut). */
+static bool well_solved(const double M[NH_JOINTS * NH_JOINTS], const double x[NH_JOINTS],
+                        const double F[NH_JOINTS]) {
+    for (int r = 0; r < NH_JOINTS; r++) {
+        double sum = 0.0, size = fabs(F[r]);
+        for (int i = 0; i < NH_JOINTS; i++) {
+            sum += M[r * NH_JOINTS + i] * x[i];
+            size += fabs(M[r * NH_JOINTS + i] * x[i]);
+        }
+        if (!isfinite(sum) || fabs(sum - F[r]) > 1e-10 * size) return false;
+    }
+    return true;
+}
+
 /* Given b1, the end state is affine in the v2 coefficients b2..b_count: solve that part in the
  * least-squares sense (exactly, when there are as many as end conditions). */
 static void solve_linear_part(const PlanRequest *request, double b1, int count, double *b) {
@@ -175,7 +198,16 @@ static void solve_linear_part(const PlanRequest *request, double b1, int count, 
     for (int r = 0; r < NH_JOINTS; r++) {
         for (int i = 1; i < count; i++) M[r * (count - 1) + i - 1] = J[r * count + i];
     }
-    nh_pinv_solve(M, NH_JOINTS, count - 1, F, x, PINV_RCOND);
+    /* Square (the family): elimination, far cheaper than the SVD; the SVD still takes the
+     * singular and the overdetermined (closed form) cases in the least-squares sense. */
+    double LU[NH_JOINTS * NH_JOINTS];
+    bool solved = false;
+    if (count - 1 == NH_JOINTS) {
+        memcpy(LU, M, sizeof LU);
+        memcpy(x, F, sizeof(double) * NH_JOINTS);
+        solved = nh_solve_dense(LU, x, NH_JOINTS) == 0 && well_solved(M, x, F);
+    }
+    if (!solved) nh_pinv_solve(M, NH_JOINTS, count - 1, F, x, PINV_RCOND);
     for (int i = 1; i < count; i++) b[i] = -x[i - 1];
 }
 
@@ -232,15 +264,45 @@ static void plan_exact(const PlanRequest *request, Plan *plan) {
 #define FAMILY_REFINE 16     /* golden-section steps */
 #define FAMILY_SEEDS (2 * FAMILY_STEPS + 3)
 
-static double family_member(const PlanRequest *request, double s, Plan *member) {
+/* The largest squared cosine of th1..th3 over `points` samples of the plan (lower is better:
+ * the margin falls as it grows). A coarse pass comes first, since a bad stretch shows in a few
+ * samples, and the scan stops with a value above give_up once the plan is known to be worse. */
+static double path_worst(const Plan *plan, int points, double give_up) {
+    const int stride = 8;
+    double worst = 0.0, z[NH_CHAIN] = {0.0};
+    for (int pass = 0; pass < 2; pass++) {
+        for (int i = pass; i < points; i += pass == 0 ? stride : 1) {
+            if (pass == 1 && i % stride == 0) continue;
+            double t = plan->T * (double)i / (double)(points - 1);
+            for (int c = 1; c < NH_CHAIN - 1; c++) z[c] = horner(plan->poly[c], NH_POLY_LEN, t);
+            double here = nh_chained_worst_cos_squared(plan->k, z);
+            if (here > worst) {
+                worst = here;
+                if (worst > give_up) return worst;
+            }
+        }
+    }
+    return worst;
+}
+
+/* The family's member for s: coefficients, polynomials and residual (no full scan). Its score
+ * is minus the worst squared cosine on the coarse scan; members that miss the goal rank below
+ * every member that reaches it. give_up: a squared cosine past which the exact score does not
+ * matter (the search already has a better member). */
+static double family_member(const PlanRequest *request, double s, Plan *member, double give_up) {
+    double z_end[NH_CHAIN], F[NH_JOINTS];
     memset(member, 0, sizeof *member);
     member->coefficients = NH_MAX_COEFFICIENTS;
     solve_linear_part(request, s / request->T, NH_MAX_COEFFICIENTS, member->b);
-    member->converged = true; /* provisional: the residual decides below */
-    evaluate_plan(request, member, FAMILY_COARSE);
+    member->k = request->k;
+    member->T = request->T;
+    member->s = s;
+    chain_polynomials(request->z_start, member->b, member->coefficients, member->poly, NULL);
+    for (int c = 0; c < NH_CHAIN; c++) z_end[c] = horner(member->poly[c], NH_POLY_LEN, request->T);
+    member->residual = end_error(z_end, request->z_goal, F);
     member->converged = member->residual < request->tolerance;
-    /* Members that miss the goal rank below every member that reaches it. */
-    return member->converged ? nh_margin_value(member->margin) : -1e300;
+    if (!member->converged) return -1e300;
+    return -path_worst(member, FAMILY_COARSE, give_up);
 }
 
 static int ascending(const void *a, const void *b) {
@@ -269,7 +331,7 @@ static void plan_family(const PlanRequest *request, Plan *plan) {
     double best_score = -INFINITY;
     int best = 0;
     for (int i = 0; i < count; i++) {
-        double score = family_member(request, seeds[i], &member);
+        double score = family_member(request, seeds[i], &member, -best_score);
         if (score > best_score) {
             best_score = score;
             best = i;
@@ -284,23 +346,23 @@ static void plan_family(const PlanRequest *request, Plan *plan) {
         else high = 0.5 * seeds[best];
     }
     double a = high - golden * (high - low), b = low + golden * (high - low);
-    double score_a = family_member(request, a, &member), score_b = family_member(request, b, &member);
+    double score_a = family_member(request, a, &member, INFINITY), score_b = family_member(request, b, &member, INFINITY);
     tried += 2;
     for (int i = 0; i < FAMILY_REFINE; i++) {
         if (score_a > score_b) {
             high = b, b = a, score_b = score_a;
             a = high - golden * (high - low);
-            score_a = family_member(request, a, &member);
+            score_a = family_member(request, a, &member, INFINITY);
         } else {
             low = a, a = b, score_a = score_b;
             b = low + golden * (high - low);
-            score_b = family_member(request, b, &member);
+            score_b = family_member(request, b, &member, INFINITY);
         }
         tried++;
     }
     double chosen = seeds[best];
     if (fmax(score_a, score_b) > best_score) chosen = score_a > score_b ? a : b;
-    family_member(request, chosen, plan);
+    family_member(request, chosen, plan, INFINITY);
     evaluate_plan(request, plan, request->domain_points);
     plan->iterations = tried; /* members of the family tried */
     plan->root_count = real;
@@ -316,7 +378,7 @@ void nh_plan(const PlanRequest *request, Plan *plan) {
         plan_newton(request, plan);
         nh_plan_from_coefficients(request, plan);
     }
-    plan->feasible = plan->converged && nh_margin_value(plan->margin) > 0.0;
+    plan->feasible = within_domain(request, plan);
 }
 
 /* ---- routes: segments through via configurations ------------------------------------------ */
@@ -342,44 +404,74 @@ static int compare_via(const void *a, const void *b) {
     return (x[1] > y[1]) - (x[1] < y[1]);
 }
 
+/* One leg of a via route: the family, else scp. */
+static bool plan_leg(const PlanRequest *request, Route *leg) {
+    Plan plan;
+    PlanRequest family = *request;
+    family.method = PLANNER_METHOD_FAMILY;
+    plan_family(&family, &plan);
+    if (plan.feasible) {
+        single(&plan, leg);
+        return true;
+    }
+    return nh_plan_scp(request, leg);
+}
+
 static bool plan_through_via(const PlanRequest *request, const double q_via[NH_STATES], Route *route) {
     PlanRequest first = *request, second = *request;
-    Plan a, b;
-    first.method = second.method = PLANNER_METHOD_FAMILY;
+    Route a, b;
     first.T = second.T = 0.5 * request->T;
     nh_to_chained(request->k, q_via, first.z_goal);
-    plan_family(&first, &a);
-    if (!a.feasible) return false;
+    if (!plan_leg(&first, &a)) return false;
     double z_end[NH_CHAIN], v1, v2;
-    nh_plan_evaluate(&a, a.T, z_end, &v1, &v2);
+    nh_route_evaluate(&a, a.T, z_end, &v1, &v2);
     memcpy(second.z_start, first.z_goal, sizeof second.z_start);
     second.z_start[0] = z_end[0]; /* phi runs on continuously */
-    plan_family(&second, &b);
-    if (!b.feasible) return false;
+    if (!plan_leg(&second, &b)) return false;
+    if (a.count + b.count > NH_MAX_SEGMENTS) return false;
     memset(route, 0, sizeof *route);
-    route->count = 2;
+    route->count = a.count + b.count;
     route->k = request->k;
     route->T = request->T;
-    route->offset[1] = a.T;
-    route->segment[0] = a;
-    route->segment[1] = b;
-    Plan *o = &route->outcome;
-    *o = a;
-    o->T = request->T;
-    o->s = a.s + b.s;
-    o->residual = fmax(a.residual, b.residual);
-    o->iterations = a.iterations + b.iterations;
-    o->margin.min_sin = fmin(a.margin.min_sin, b.margin.min_sin);
-    o->margin.min_slack = fmin(a.margin.min_slack, b.margin.min_slack);
-    o->max_abs_u[0] = fmax(a.max_abs_u[0], b.max_abs_u[0]);
-    o->max_abs_u[1] = fmax(a.max_abs_u[1], b.max_abs_u[1]);
-    o->converged = o->feasible = true;
+    for (int i = 0; i < a.count; i++) {
+        route->segment[i] = a.segment[i];
+        route->offset[i] = a.offset[i];
+    }
+    for (int i = 0; i < b.count; i++) {
+        route->segment[a.count + i] = b.segment[i];
+        route->offset[a.count + i] = a.T + b.offset[i];
+    }
+    nh_route_summarise(route);
+    route->outcome.iterations = a.outcome.iterations + b.outcome.iterations;
     return true;
+}
+
+void nh_route_summarise(Route *route) {
+    Plan *o = &route->outcome;
+    *o = route->segment[0];
+    o->T = route->T;
+    o->iterations = 0;
+    for (int i = 1; i < route->count; i++) {
+        const Plan *p = &route->segment[i];
+        o->s += p->s;
+        o->residual = fmax(o->residual, p->residual);
+        o->iterations += p->iterations;
+        o->margin.min_sin = fmin(o->margin.min_sin, p->margin.min_sin);
+        o->margin.min_slack = fmin(o->margin.min_slack, p->margin.min_slack);
+        o->max_abs_u[0] = fmax(o->max_abs_u[0], p->max_abs_u[0]);
+        o->max_abs_u[1] = fmax(o->max_abs_u[1], p->max_abs_u[1]);
+        o->converged = o->converged && p->converged;
+        o->feasible = o->feasible && p->feasible;
+    }
 }
 
 void nh_plan_route(const PlanRequest *request, Route *route) {
     Plan plan;
     PlanRequest direct = *request;
+    if (request->method == PLANNER_METHOD_SCP) {
+        nh_plan_scp(request, route);
+        return;
+    }
     if (request->method == PLANNER_METHOD_ROBUST) direct.method = PLANNER_METHOD_FAMILY;
     nh_plan(&direct, &plan);
     single(&plan, route);
@@ -392,6 +484,12 @@ void nh_plan_route(const PlanRequest *request, Route *route) {
     if (closed.feasible) {
         single(&closed, route);
         route->outcome.iterations = plan.iterations;
+        return;
+    }
+    Route steered;
+    if (nh_plan_scp(request, &steered)) {
+        steered.outcome.iterations += plan.iterations;
+        *route = steered;
         return;
     }
     /* Start and goal configurations, read back from z (the request carries only z). */

@@ -25,6 +25,7 @@ typedef struct {
     int max_iterations;
     int method;        /* PLANNER_METHOD_NEWTON, _EXACT, _FAMILY or _ROBUST */
     int domain_points; /* samples of the path for the domain check, >= 2 */
+    double min_sin;    /* feasible paths keep sin th1..th3 >= this (the joint clearance's sine) */
 } PlanRequest;
 
 typedef struct {
@@ -47,7 +48,7 @@ typedef struct {
 void nh_plan(const PlanRequest *request, Plan *plan);
 
 /* A path of polynomial segments joined at via configurations (continuous joint angles). */
-#define NH_MAX_SEGMENTS 2
+#define NH_MAX_SEGMENTS 64 /* scp: one per interval of its input; two scp legs via a configuration */
 
 typedef struct {
     int count;
@@ -59,9 +60,14 @@ typedef struct {
                                       * residual and margin; converged and feasible of all */
 } Route;
 
-/* Plan a route: one segment for newton, exact and family; for robust, the family, else the
- * closed form, else two family segments through a via configuration. */
+/* Plan a route: one segment for newton, exact and family, SCP_INTERVALS for scp; for robust,
+ * the family, else the closed form, else scp, else two family segments through a via
+ * configuration. */
 void nh_plan_route(const PlanRequest *request, Route *route);
+
+/* Fill route->outcome from the segments: b of the first; s summed; the worst residual and
+ * margin; the largest speeds; converged and feasible of all. */
+void nh_route_summarise(Route *route);
 
 /* The route at time t (0 .. T) in chained coordinates and its inputs, as nh_plan_evaluate. */
 void nh_route_evaluate(const Route *route, double t, double z[NH_CHAIN], double *v1, double *v2);

@@ -1,0 +1,331 @@
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "linalg.h"
+#include "scp.h"
+
+#if NH_CHAIN != 5
+#error "scp.c steers the five-coordinate chain (z2..z5 after z1 = phi)"
+#endif
+
+#define ENDS 4                          /* z2..z5: the end conditions */
+#define UNKNOWNS (SCP_INTERVALS + 1)    /* w at the nodes, scaled: omega = S w = dz2/dsigma */
+#define COLUMNS (UNKNOWNS + 1)          /* column 0: the part fixed by the start */
+#define SYSTEM (UNKNOWNS + ENDS)        /* Gauss-Newton step and end-condition multipliers */
+#ifndef SUBSAMPLES
+#define SUBSAMPLES 3                    /* constraint samples per interval, its end included */
+#endif
+#ifndef MAX_ITERATIONS
+#define MAX_ITERATIONS 8 /* Gauss-Newton steps per excursion: it converges in a few or not at all */
+#endif
+#ifndef EXTRA_CLEARANCE
+#define EXTRA_CLEARANCE 0.017453292519943295 /* aim 1 deg inside the required clearance */
+#endif
+#ifndef PUSH
+#define PUSH 0.01      /* the hinge sits this far past the aim, in cosine */
+#endif
+#ifndef DAMPING
+#define DAMPING 1e-3   /* Levenberg term: steps stay where the linearisation holds */
+#endif
+#ifndef SMOOTHING
+#define SMOOTHING 1e-6 /* small pull toward small w: picks one path among the feasible */
+#endif
+
+/* Excursions S = total phi travel, both signs; hard pairs need long ones (|S| ~ 16 rad). */
+static const double EXCURSIONS[] = {4.0, 6.0, 8.0, 10.0, 12.0, 14.0, 16.0, 20.0, 24.0, 32.0, 40.0};
+#define EXCURSION_COUNT ((int)(sizeof EXCURSIONS / sizeof EXCURSIONS[0]))
+#define CANDIDATES (2 * EXCURSION_COUNT)
+
+/* The chain for one excursion, in sigma = s / S in [0, 1] with intervals of length h. Over one
+ * interval, with omega linear from a to b, z(tau) = F(tau) z(0) + alpha(tau) a + beta(tau) b. */
+typedef struct {
+    double S;
+    double h;
+    double F[SUBSAMPLES][ENDS][ENDS];
+    double alpha[SUBSAMPLES][ENDS];
+    double beta[SUBSAMPLES][ENDS];
+    /* node[i][r][c]: coordinate z_{r+2} at node i as affine map of (1, omega_0..omega_N) */
+    double node[UNKNOWNS][ENDS][COLUMNS];
+    double rhs[ENDS]; /* what omega must add at the end: z_goal - node[N][.][0] */
+} Chain;
+
+static void transition(double S, double h, double tau, double F[ENDS][ENDS], double alpha[ENDS],
+                       double beta[ENDS]) {
+    double t1 = tau, t2 = tau * tau / 2.0, t3 = t2 * tau / 3.0, t4 = t3 * tau / 4.0;
+    double t5 = t4 * tau / 5.0, S2 = S * S, S3 = S2 * S;
+    memset(F, 0, sizeof(double) * ENDS * ENDS);
+    for (int r = 0; r < ENDS; r++) F[r][r] = 1.0;
+    F[1][0] = S * t1;
+    F[2][0] = S2 * t2, F[2][1] = S * t1;
+    F[3][0] = S3 * t3, F[3][1] = S2 * t2, F[3][2] = S * t1;
+    /* omega = a + (b - a) tau / h, integrated once into z2 and S-times again down the chain */
+    double once[ENDS + 1] = {t1, t2, t3, t4, t5}, scale = 1.0;
+    for (int r = 0; r < ENDS; r++) {
+        /* integral^(r+1) of (b - a) tau / h is (r+2)-fold tau-power term / h */
+        double linear = once[r + 1] / h;
+        alpha[r] = scale * (once[r] - linear);
+        beta[r] = scale * linear;
+        scale *= S;
+    }
+}
+
+static void build_chain(const PlanRequest *request, double S, Chain *chain) {
+    chain->S = S;
+    chain->h = 1.0 / SCP_INTERVALS;
+    for (int m = 0; m < SUBSAMPLES; m++) {
+        transition(S, chain->h, chain->h * (m + 1) / SUBSAMPLES, chain->F[m], chain->alpha[m],
+                   chain->beta[m]);
+    }
+    const int end = SUBSAMPLES - 1; /* tau = h */
+    memset(chain->node[0], 0, sizeof chain->node[0]);
+    for (int r = 0; r < ENDS; r++) chain->node[0][r][0] = request->z_start[r + 1];
+    for (int i = 0; i < SCP_INTERVALS; i++) {
+        for (int r = 0; r < ENDS; r++) {
+            for (int c = 0; c < COLUMNS; c++) {
+                double sum = 0.0;
+                for (int q = 0; q <= r; q++) sum += chain->F[end][r][q] * chain->node[i][q][c];
+                chain->node[i + 1][r][c] = sum;
+            }
+            chain->node[i + 1][r][1 + i] += chain->alpha[end][r];
+            chain->node[i + 1][r][2 + i] += chain->beta[end][r];
+        }
+    }
+    for (int r = 0; r < ENDS; r++) {
+        chain->rhs[r] = request->z_goal[r + 1] - chain->node[SCP_INTERVALS][r][0];
+    }
+}
+
+static void node_state(const Chain *chain, int i, const double omega[UNKNOWNS], double x[ENDS]) {
+    for (int r = 0; r < ENDS; r++) {
+        double sum = chain->node[i][r][0];
+        for (int j = 0; j < UNKNOWNS; j++) sum += chain->node[i][r][1 + j] * omega[j];
+        x[r] = sum;
+    }
+}
+
+/* Squared cosines of th1..th3 at (z2, z3, z4) and their gradients; `defined` says how many
+ * are (3: all; 2: th1's is undefined because sin th2 or sin th3 vanished; 1: only th3's). */
+typedef struct {
+    double cos_sq[3];
+    double gradient[3][3]; /* d cos_sq[j] / d (z2, z3, z4) */
+    int defined;
+} Cosines;
+
+static void cosines(double k, const double z[3], Cosines *out) {
+    double k2 = k * k, k3 = k2 * k, k4 = k2 * k2;
+    memset(out, 0, sizeof *out);
+    double c3 = z[2] / k, q3 = c3 * c3, p = 1.0 - q3; /* p = sin^2 th3 */
+    out->cos_sq[2] = q3;
+    out->gradient[2][2] = 2.0 * c3 / k;
+    out->defined = 1;
+    if (!(p > 0.0)) return;
+    double q2 = z[1] * z[1] / (k4 * p);
+    out->cos_sq[1] = q2;
+    out->gradient[1][1] = 2.0 * z[1] / (k4 * p);
+    out->gradient[1][2] = q2 / p * out->gradient[2][2];
+    out->defined = 2;
+    double r2 = 1.0 - q2; /* sin^2 th2 */
+    if (!(r2 > 0.0)) return;
+    double m = z[0] / k3 + c3 * q2, D = r2 * p; /* cos th1 sin th2 sin th3, and sin^2 sin^2 */
+    double q1 = m * m / D;
+    double dm[3] = {1.0 / k3, c3 * out->gradient[1][1], q2 / k + c3 * out->gradient[1][2]};
+    for (int v = 0; v < 3; v++) {
+        double dD = -out->gradient[1][v] * p - r2 * out->gradient[2][v];
+        out->gradient[0][v] = (2.0 * m * dm[v] - q1 * dD) / D;
+    }
+    out->cos_sq[0] = q1;
+    out->defined = 3;
+}
+
+typedef struct {
+    double merit;   /* sum of squared violations of the aim */
+    double worst;   /* largest violation of the aim (<= 0: the aim holds at every sample) */
+} Violations;
+
+/* Walk the samples; with H and g given, accumulate the Gauss-Newton normal equations. */
+static Violations scan(const Chain *chain, double k, double aim_cos, const double omega[UNKNOWNS],
+                       double *H, double *g) {
+    Violations total = {0.0, -INFINITY};
+    double x[ENDS];
+    for (int i = 0; i < SCP_INTERVALS; i++) {
+        node_state(chain, i, omega, x);
+        for (int m = 0; m < SUBSAMPLES; m++) {
+            if (i == SCP_INTERVALS - 1 && m == SUBSAMPLES - 1) continue; /* the goal itself */
+            double z[3];
+            for (int r = 0; r < 3; r++) {
+                double sum = chain->alpha[m][r] * omega[i] + chain->beta[m][r] * omega[i + 1];
+                for (int q = 0; q <= r; q++) sum += chain->F[m][r][q] * x[q];
+                z[r] = sum;
+            }
+            Cosines c;
+            cosines(k, z, &c);
+            for (int j = 3 - c.defined; j < 3; j++) {
+                /* In |cos|, not its square: the steps then match the prototype's scaling. */
+                double magnitude = sqrt(c.cos_sq[j]);
+                double violation = magnitude - aim_cos;
+                if (violation > total.worst) total.worst = violation;
+                /* A hinge at PUSH past the aim: samples just inside still count, so a step that
+                 * fixes one sample does not simply push its neighbours out. */
+                if (violation + PUSH <= 0.0) continue;
+                total.merit += (violation + PUSH) * (violation + PUSH);
+                if (!H) continue;
+                double scale = 0.5 / magnitude;
+                /* The row d|cos| / d omega: through F and this interval's node map. */
+                double through[ENDS] = {0.0};
+                for (int q = 0; q < ENDS; q++) {
+                    for (int r = q; r < 3; r++) through[q] += scale * c.gradient[j][r] * chain->F[m][r][q];
+                }
+                double row[UNKNOWNS] = {0.0};
+                for (int u = 0; u <= i + 1 && u < UNKNOWNS; u++) {
+                    double sum = 0.0;
+                    for (int q = 0; q < ENDS; q++) sum += through[q] * chain->node[i][q][1 + u];
+                    row[u] = sum;
+                }
+                for (int r = 0; r < 3; r++) {
+                    row[i] += scale * c.gradient[j][r] * chain->alpha[m][r];
+                    row[i + 1] += scale * c.gradient[j][r] * chain->beta[m][r];
+                }
+                double residual = violation + PUSH;
+                for (int a = 0; a <= i + 1; a++) {
+                    if (row[a] == 0.0) continue;
+                    g[a] += residual * row[a];
+                    for (int b = 0; b <= i + 1; b++) H[a * UNKNOWNS + b] += row[a] * row[b];
+                }
+            }
+        }
+    }
+    return total;
+}
+
+/* The step: minimise |r + J d|^2 + damping |d|^2 + smoothing |omega + d|^2 subject to the end
+ * conditions E (omega + d) = rhs, through the KKT system. With H = I, g = 0 and omega = 0 it
+ * gives the least-norm omega that meets the end conditions. */
+static bool kkt_step(const Chain *chain, const double *H, const double *g, double omega[UNKNOWNS],
+                     double regular) {
+    double K[SYSTEM * SYSTEM] = {0.0}, x[SYSTEM];
+    for (int a = 0; a < UNKNOWNS; a++) {
+        for (int b = 0; b < UNKNOWNS; b++) K[a * SYSTEM + b] = H ? H[a * UNKNOWNS + b] : 0.0;
+        K[a * SYSTEM + a] += regular;
+        x[a] = -(g ? g[a] : 0.0) - SMOOTHING * omega[a];
+    }
+    for (int r = 0; r < ENDS; r++) {
+        double reached = 0.0;
+        for (int a = 0; a < UNKNOWNS; a++) {
+            double e = chain->node[SCP_INTERVALS][r][1 + a];
+            K[(UNKNOWNS + r) * SYSTEM + a] = e;
+            K[a * SYSTEM + UNKNOWNS + r] = e;
+            reached += e * omega[a];
+        }
+        x[UNKNOWNS + r] = chain->rhs[r] - reached;
+    }
+    if (nh_solve_dense(K, x, SYSTEM) != 0) return false;
+    for (int a = 0; a < UNKNOWNS; a++) {
+        if (!isfinite(x[a])) return false;
+    }
+    for (int a = 0; a < UNKNOWNS; a++) omega[a] += x[a];
+    return true;
+}
+
+/* Gauss-Newton from the least-norm path. Returns true when every sample meets the aim. */
+static bool steer(const Chain *chain, double k, double aim_cos, double omega[UNKNOWNS],
+                  int *iterations) {
+    memset(omega, 0, sizeof(double) * UNKNOWNS);
+    if (!kkt_step(chain, NULL, NULL, omega, 1.0)) return false;
+    double H[UNKNOWNS * UNKNOWNS], g[UNKNOWNS];
+    for (int iteration = 0; iteration < MAX_ITERATIONS; iteration++) {
+        memset(H, 0, sizeof H);
+        memset(g, 0, sizeof g);
+        Violations v = scan(chain, k, aim_cos, omega, H, g);
+        if (v.worst <= 0.0) return true;
+        (*iterations)++;
+        if (!kkt_step(chain, H, g, omega, DAMPING + SMOOTHING)) return false;
+    }
+    return scan(chain, k, aim_cos, omega, NULL, NULL).worst <= 0.0;
+}
+
+typedef struct {
+    double merit;
+    double S;
+} Candidate;
+
+static int by_merit(const void *a, const void *b) {
+    const Candidate *x = a, *y = b;
+    if (x->merit != y->merit) return x->merit < y->merit ? -1 : 1;
+    return (x->S > y->S) - (x->S < y->S); /* deterministic order on ties */
+}
+
+/* The route for omega: one segment per interval, v1 = S / T and v2 = omega / T linear in t,
+ * each segment starting where the last one ended (phi included). */
+static void route_from(const PlanRequest *request, const Chain *chain, const double omega[UNKNOWNS],
+                       Route *route) {
+    memset(route, 0, sizeof *route);
+    route->count = SCP_INTERVALS;
+    route->k = request->k;
+    route->T = request->T;
+    double T = request->T, segment_T = T / SCP_INTERVALS;
+    PlanRequest piece = *request;
+    piece.T = segment_T;
+    piece.domain_points = request->domain_points / SCP_INTERVALS + 2;
+    for (int i = 0; i < SCP_INTERVALS; i++) {
+        Plan *segment = &route->segment[i];
+        segment->coefficients = 3;
+        segment->b[0] = chain->S / T;
+        segment->b[1] = omega[i] / T;
+        segment->b[2] = (omega[i + 1] - omega[i]) / (chain->h * T * T);
+        if (i + 1 < SCP_INTERVALS) { /* the goal of a segment is the next node */
+            double x[ENDS];
+            node_state(chain, i + 1, omega, x);
+            for (int r = 0; r < ENDS; r++) piece.z_goal[r + 1] = x[r];
+        } else {
+            memcpy(piece.z_goal, request->z_goal, sizeof piece.z_goal);
+        }
+        segment->converged = true; /* provisional: the residual decides */
+        nh_plan_from_coefficients(&piece, segment);
+        segment->converged = segment->residual < request->tolerance;
+        segment->feasible = segment->converged && nh_margin_value(segment->margin) > 0.0 &&
+                            segment->margin.min_sin >= request->min_sin;
+        route->offset[i] = i * segment_T;
+        double z_end[NH_CHAIN], v1, v2;
+        nh_plan_evaluate(segment, segment_T, z_end, &v1, &v2);
+        memcpy(piece.z_start, z_end, sizeof piece.z_start);
+    }
+    nh_route_summarise(route);
+    route->outcome.s = chain->S;
+}
+
+bool nh_plan_scp(const PlanRequest *request, Route *route) {
+    Chain chain;
+    double omega[UNKNOWNS];
+    double aim_sin = sin(asin(fmin(1.0, fmax(0.0, request->min_sin))) + EXTRA_CLEARANCE);
+    double aim_cos = sqrt(1.0 - aim_sin * aim_sin);
+    Candidate candidates[CANDIDATES];
+    for (int n = 0; n < CANDIDATES; n++) {
+        double S = (n % 2 ? -1.0 : 1.0) * EXCURSIONS[n / 2];
+        build_chain(request, S, &chain);
+        memset(omega, 0, sizeof omega);
+        bool solved = kkt_step(&chain, NULL, NULL, omega, 1.0);
+        candidates[n].S = S;
+        candidates[n].merit = solved ? scan(&chain, request->k, aim_cos, omega, NULL, NULL).merit
+                                     : INFINITY;
+        if (!isfinite(candidates[n].merit)) candidates[n].merit = INFINITY;
+    }
+    qsort(candidates, CANDIDATES, sizeof candidates[0], by_merit);
+    int iterations = 0;
+    for (int n = 0; n < CANDIDATES; n++) {
+        if (!isfinite(candidates[n].merit)) break;
+        build_chain(request, candidates[n].S, &chain);
+        if (!steer(&chain, request->k, aim_cos, omega, &iterations)) continue;
+        route_from(request, &chain, omega, route);
+        route->outcome.iterations = iterations;
+        if (route->outcome.feasible) return true;
+    }
+    /* Nothing met the aim: report the least-norm path of the most promising excursion. */
+    build_chain(request, candidates[0].S, &chain);
+    memset(omega, 0, sizeof omega);
+    kkt_step(&chain, NULL, NULL, omega, 1.0);
+    route_from(request, &chain, omega, route);
+    route->outcome.iterations = iterations;
+    route->outcome.feasible = false;
+    return false;
+}
