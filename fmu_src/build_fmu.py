@@ -33,6 +33,7 @@ C_SOURCES = [  # the model, shared by every FMI wrapper
     "linalg.c",
     "planner.c",
     "scp.c",
+    "verify.c",
     "integrator.c",
     "model.c",
 ]
@@ -43,6 +44,7 @@ C_HEADERS = [  # plus variables.h, generated
     "linalg.h",
     "planner.h",
     "scp.h",
+    "verify.h",
     "integrator.h",
     "model.h",
 ]

@@ -26,7 +26,7 @@ ModelStatus nh_model_check_real(ValueReference vr, double value, char *message, 
     const char *expected = NULL;
     if (!isfinite(value)) {
         expected = "a finite number";
-    } else if ((vr == VR_K || vr == VR_T || vr == VR_NEWTON_TOLERANCE ||
+    } else if ((vr == VR_K || vr == VR_T || vr == VR_NEWTON_TOLERANCE || vr == VR_END_ERROR_LIMIT ||
                 vr == VR_INTEGRATOR_MAX_STEP || vr == VR_INTEGRATOR_TOLERANCE) && !(value > 0.0)) {
         expected = "a number > 0";
     } else if ((vr == VR_U1_LIMIT || vr == VR_U2_LIMIT) && value < 0.0) {
@@ -143,6 +143,12 @@ static ModelStatus check_all(const ModelData *m, char *message, size_t size) {
 ModelStatus nh_model_initialize(ModelData *m, double start_time, char *message, size_t size) {
     ModelStatus status = check_all(m, message, size);
     if (status != NH_OK) return status;
+    if (m->real[VR_T] / m->real[VR_INTEGRATOR_MAX_STEP] > NH_MAX_SUBSTEPS_PER_CALL) {
+        snprintf(message, size, "verifying the plan over T = %.17g s needs more than %.0f internal steps "
+                 "of integrator_max_step = %.17g s", m->real[VR_T], NH_MAX_SUBSTEPS_PER_CALL,
+                 m->real[VR_INTEGRATOR_MAX_STEP]);
+        return NH_ERROR;
+    }
     double k = m->real[VR_K], q_goal[NH_STATES];
     PlanRequest request = {
         .k = k,
@@ -152,6 +158,9 @@ ModelStatus nh_model_initialize(ModelData *m, double start_time, char *message, 
         .method = m->integer[VR_PLANNER_METHOD],
         .domain_points = m->integer[VR_DOMAIN_CHECK_POINTS],
         .min_sin = sin(m->real[VR_JOINT_CLEARANCE]),
+        .end_error_limit = m->real[VR_END_ERROR_LIMIT],
+        .integrator_tolerance = m->real[VR_INTEGRATOR_TOLERANCE],
+        .integrator_max_step = m->real[VR_INTEGRATOR_MAX_STEP],
     };
     m->q[0] = m->real[VR_PHI_START];
     q_goal[0] = m->real[VR_PHI_START]; /* unused: the planner leaves phi free */
@@ -159,6 +168,8 @@ ModelStatus nh_model_initialize(ModelData *m, double start_time, char *message, 
         m->q[j + 1] = m->real[VR_THETA1_START + j];
         q_goal[j + 1] = m->real[VR_THETA1_GOAL + j];
     }
+    memcpy(request.q_start, m->q, sizeof request.q_start);
+    memcpy(request.q_goal, q_goal, sizeof request.q_goal);
     for (int i = 0; i < NH_COEFFICIENTS; i++) request.b_initial[i] = m->real[VR_B1_INITIAL + i];
     nh_to_chained(k, m->q, request.z_start);
     nh_to_chained(k, q_goal, request.z_goal);
@@ -170,6 +181,8 @@ ModelStatus nh_model_initialize(ModelData *m, double start_time, char *message, 
     m->real[VR_PLAN_S] = plan->s;
     m->real[VR_PLAN_RESIDUAL] = plan->residual;
     m->real[VR_DOMAIN_MARGIN] = nh_margin_value(plan->margin);
+    m->real[VR_PLAN_END_ERROR] = plan->end_error;
+    m->real[VR_PLAN_MIN_SIN] = plan->margin.min_sin;
     m->real[VR_U1_MAX_ABS] = plan->max_abs_u[0];
     m->real[VR_U2_MAX_ABS] = plan->max_abs_u[1];
     /* The path in z depends on s = b1 t only, so every speed scales as 1/T along it: time
@@ -198,14 +211,30 @@ ModelStatus nh_model_initialize(ModelData *m, double start_time, char *message, 
         return NH_WARNING;
     }
     if (!plan->feasible) {
-        snprintf(message, size, "plan infeasible: the path leaves Eq. 10's domain (margin %.3g: "
-                 "min sin %.3g, min acos slack %.3g)%s", nh_margin_value(plan->margin),
-                 plan->margin.min_sin, plan->margin.min_slack, consequence);
+        if (plan->verified && plan->end_error < 0.0) {
+            snprintf(message, size, "plan infeasible: integrating the plant under its commands "
+                     "failed (commands too close to a singularity for integrator_tolerance = %.3g)%s",
+                     request.integrator_tolerance, consequence);
+        } else if (plan->verified) {
+            snprintf(message, size, "plan infeasible: the plant under its commands ends %.3g rad "
+                     "from the goal (end_error_limit = %.3g; a smaller newton_tolerance gets closer)%s",
+                     plan->end_error, request.end_error_limit, consequence);
+        } else if (nh_margin_value(plan->margin) > 0.0) {
+            snprintf(message, size, "plan infeasible: the path comes within %.3g deg of a singular "
+                     "joint angle (min sin %.3g; joint_clearance = %.3g deg)%s",
+                     asin(fmin(1.0, plan->margin.min_sin)) * 180.0 / NH_PI, plan->margin.min_sin,
+                     m->real[VR_JOINT_CLEARANCE] * 180.0 / NH_PI, consequence);
+        } else {
+            snprintf(message, size, "plan infeasible: the path leaves Eq. 10's domain (margin %.3g: "
+                     "min sin %.3g, min acos slack %.3g)%s", nh_margin_value(plan->margin),
+                     plan->margin.min_sin, plan->margin.min_slack, consequence);
+        }
         return NH_WARNING;
     }
     snprintf(message, size, "planned: b = [%.10g, %.10g, %.10g, %.10g], %d iterations, "
-             "residual %.3g, margin %.4g", plan->b[0], plan->b[1], plan->b[2], plan->b[3],
-             plan->iterations, plan->residual, nh_margin_value(plan->margin));
+             "residual %.3g, margin %.4g, plant end error %.3g rad", plan->b[0], plan->b[1],
+             plan->b[2], plan->b[3], plan->iterations, plan->residual, nh_margin_value(plan->margin),
+             plan->end_error);
     return NH_OK;
 }
 

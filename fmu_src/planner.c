@@ -5,6 +5,7 @@
 #include "linalg.h"
 #include "planner.h"
 #include "scp.h"
+#include "verify.h"
 
 #if NH_COEFFICIENTS != NH_JOINTS
 #error "the polynomial family needs as many coefficients as end conditions (z2..z_{N+1})"
@@ -417,32 +418,28 @@ static bool plan_leg(const PlanRequest *request, Route *leg) {
     return nh_plan_scp(request, leg);
 }
 
+/* Two legs of half the horizon each, start -> via -> goal, written into route. */
 static bool plan_through_via(const PlanRequest *request, const double q_via[NH_STATES], Route *route) {
     PlanRequest first = *request, second = *request;
-    Route a, b;
+    Route rest;
     first.T = second.T = 0.5 * request->T;
     nh_to_chained(request->k, q_via, first.z_goal);
-    if (!plan_leg(&first, &a)) return false;
+    if (!plan_leg(&first, route)) return false;
     double z_end[NH_CHAIN], v1, v2;
-    nh_route_evaluate(&a, a.T, z_end, &v1, &v2);
+    nh_route_evaluate(route, route->T, z_end, &v1, &v2);
     memcpy(second.z_start, first.z_goal, sizeof second.z_start);
     second.z_start[0] = z_end[0]; /* phi runs on continuously */
-    if (!plan_leg(&second, &b)) return false;
-    if (a.count + b.count > NH_MAX_SEGMENTS) return false;
-    memset(route, 0, sizeof *route);
-    route->count = a.count + b.count;
-    route->k = request->k;
+    if (!plan_leg(&second, &rest)) return false;
+    if (route->count + rest.count > NH_MAX_SEGMENTS) return false;
+    int iterations = route->outcome.iterations + rest.outcome.iterations;
+    for (int i = 0; i < rest.count; i++) {
+        route->segment[route->count + i] = rest.segment[i];
+        route->offset[route->count + i] = first.T + rest.offset[i];
+    }
+    route->count += rest.count;
     route->T = request->T;
-    for (int i = 0; i < a.count; i++) {
-        route->segment[i] = a.segment[i];
-        route->offset[i] = a.offset[i];
-    }
-    for (int i = 0; i < b.count; i++) {
-        route->segment[a.count + i] = b.segment[i];
-        route->offset[a.count + i] = a.T + b.offset[i];
-    }
     nh_route_summarise(route);
-    route->outcome.iterations = a.outcome.iterations + b.outcome.iterations;
+    route->outcome.iterations = iterations;
     return true;
 }
 
@@ -465,33 +462,50 @@ void nh_route_summarise(Route *route) {
     }
 }
 
+/* Integrate the plant under a route that stays in the domain: it stays feasible only if every
+ * joint ends within end_error_limit of the goal. */
+static bool verify(const PlanRequest *request, Route *route) {
+    Plan *o = &route->outcome;
+    o->verified = false;
+    o->end_error = 0.0;
+    if (!o->feasible) return false;
+    o->verified = true;
+    o->end_error = nh_route_plant_error(route, request->q_start, request->q_goal,
+                                        request->integrator_tolerance, request->integrator_max_step);
+    o->feasible = o->end_error >= 0.0 && o->end_error <= request->end_error_limit;
+    return o->feasible;
+}
+
 void nh_plan_route(const PlanRequest *request, Route *route) {
-    Plan plan;
-    PlanRequest direct = *request;
     if (request->method == PLANNER_METHOD_SCP) {
         nh_plan_scp(request, route);
+        verify(request, route);
         return;
     }
+    Plan plan;
+    PlanRequest direct = *request;
     if (request->method == PLANNER_METHOD_ROBUST) direct.method = PLANNER_METHOD_FAMILY;
     nh_plan(&direct, &plan);
     single(&plan, route);
-    if (request->method != PLANNER_METHOD_ROBUST || plan.feasible) return;
+    bool done = verify(request, route);
+    if (request->method != PLANNER_METHOD_ROBUST || done) return;
+    Plan first = route->outcome; /* reported if nothing else serves */
+    int tried = plan.iterations;
     /* The family ranks members on a coarse scan; the closed form's best root, scanned finely,
      * can still serve where it missed: robust is never worse than the paper's methods. */
     Plan closed;
     direct.method = PLANNER_METHOD_EXACT;
     nh_plan(&direct, &closed);
-    if (closed.feasible) {
-        single(&closed, route);
-        route->outcome.iterations = plan.iterations;
+    single(&closed, route);
+    if (verify(request, route)) {
+        route->outcome.iterations = tried;
         return;
     }
-    Route steered;
-    if (nh_plan_scp(request, &steered)) {
-        steered.outcome.iterations += plan.iterations;
-        *route = steered;
+    if (nh_plan_scp(request, route) && verify(request, route)) {
+        route->outcome.iterations += tried;
         return;
     }
+    tried += route->outcome.iterations;
     /* Start and goal configurations, read back from z (the request carries only z). */
     double q_start[NH_STATES], q_goal[NH_STATES], order[VIA_COUNT][2];
     nh_from_chained(request->k, request->z_start, q_start);
@@ -507,20 +521,18 @@ void nh_plan_route(const PlanRequest *request, Route *route) {
         order[i][1] = i;
     }
     qsort(order, VIA_COUNT, sizeof order[0], compare_via);
-    int tried = plan.iterations;
     for (int n = 0; n < VIA_COUNT; n++) {
         int i = (int)order[n][1];
         double q_via[NH_STATES] = {0.0, VIA_ANGLES[i % 3] * NH_DEG, VIA_ANGLES[(i / 3) % 3] * NH_DEG,
                                    VIA_ANGLES[(i / 9) % 3] * NH_DEG, 0.5 * (q_start[4] + q_goal[4])};
-        Route candidate;
-        if (plan_through_via(request, q_via, &candidate)) {
-            *route = candidate;
+        if (plan_through_via(request, q_via, route) && verify(request, route)) {
             route->outcome.iterations += tried;
             return;
         }
         tried += 1;
     }
-    route->outcome.iterations = tried; /* none served: report the direct attempt */
+    single(&first, route); /* none served: report the direct attempt */
+    route->outcome.iterations = tried;
 }
 
 /* The segment in force at t; -1 for a route not planned yet (an instance that failed before

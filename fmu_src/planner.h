@@ -26,6 +26,12 @@ typedef struct {
     int method;        /* PLANNER_METHOD_NEWTON, _EXACT, _FAMILY or _ROBUST */
     int domain_points; /* samples of the path for the domain check, >= 2 */
     double min_sin;    /* feasible paths keep sin th1..th3 >= this (the joint clearance's sine) */
+    /* Verification on the plant (Eq. 2), by the route planner: */
+    double q_start[NH_STATES];
+    double q_goal[NH_STATES];
+    double end_error_limit;      /* a feasible plan brings every joint this close (rad) */
+    double integrator_tolerance; /* of the verifying integration */
+    double integrator_max_step;
 } PlanRequest;
 
 typedef struct {
@@ -39,6 +45,8 @@ typedef struct {
     int root_count;
     bool converged;
     bool feasible;
+    bool verified;    /* the plant was integrated under the plan (only plans inside the domain) */
+    double end_error; /* then: its largest joint error at T (rad); negative: integration failed */
     DomainMargin margin;
     double max_abs_u[2]; /* largest |u1|, |u2| over the sampled path (inside the domain) */
     double poly[NH_CHAIN][NH_POLY_LEN]; /* z_c(t) = sum_p poly[c][p] t^p */

@@ -28,7 +28,8 @@ def _angles(name: str, values: Any) -> tuple[float, ...]:
 class Case:
     """A start/goal pair and the planner settings; angles in rad, times in s.
 
-    The defaults are the paper's Experiment 1 settings apart from the angles.
+    The defaults are the paper's Experiment 1 settings apart from the angles and Newton's
+    tolerance (1e-12, not the paper's 1e-6), so a default plan passes its verification on the plant.
     """
 
     theta_start: tuple[float, ...]
@@ -37,7 +38,7 @@ class Case:
     T: float = 20.0
     method: str = "newton"
     b_initial: tuple[float, ...] = (0.1, 0.1, 0.1, 0.1)
-    tolerance: float = 1e-6
+    tolerance: float = 1e-12  # the paper stops Newton at 1e-6: its plans then miss end_error_limit
     max_iterations: int = 50
     phi_start: float = 0.0
     integrator_max_step: float = 0.5
@@ -45,6 +46,8 @@ class Case:
     domain_check_points: int = 1001
     u1_limit: float = 0.0  # rad/s, 0: none (the plan reports the shortest horizon within the limits)
     u2_limit: float = 0.0
+    joint_clearance: float = math.radians(2.0)  # feasible paths keep th1..th3 in [c, pi - c]
+    end_error_limit: float = 1e-8  # rad: the plant under the plan must end this close at every joint
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "theta_start", _angles("theta_start", self.theta_start))
@@ -77,6 +80,8 @@ class PlanOutcome:
     domain_margin: float
     max_abs_u: tuple[float, float]
     horizon_min: float = float("nan")  # shortest T within the speed limits (T itself without limits)
+    end_error: float = float("nan")  # rad: the plant under the plan at T, checked when it was planned
+    min_sin: float = float("nan")  # smallest sin th1..th3 along the path
 
 
 @dataclass
@@ -120,6 +125,8 @@ class CaseResult:
             "s": self.plan.s,
             "root_count": self.plan.root_count,
             "domain_margin": self.plan.domain_margin,
+            "plan_end_error": self.plan.end_error,
+            "min_sin": self.plan.min_sin,
             "k": self.case.k,
             "T": self.case.T,
             "theta_start_deg": [math.degrees(a) for a in self.case.theta_start],

@@ -88,11 +88,17 @@ def main() -> None:
               help="Friction ratio r/R (> 0).")
 @click.option("--T", "T", type=float, default=20.0, show_default=True, help="Horizon in seconds (> 0).")
 @click.option("--method", type=click.Choice(METHODS), default="newton", show_default=True,
-              help="newton: the paper's iteration from --b0; exact: every real root of the closed form.")
+              help="newton: the paper's iteration from --b0; exact: every real root of the closed form; "
+                   "family: v2 cubic, b1 searched; scp: convex steps with phi as the independent variable; "
+                   "robust: family, exact, scp, then via a configuration.")
 @click.option("--b0", callback=parse_numbers, default="0.1,0.1,0.1,0.1", show_default=True,
               metavar="B1,B2,B3,B4", help="Newton starting guess b(0).")
-@click.option("--tolerance", type=float, default=1e-6, show_default=True,
-              help="Newton stops when the end error e in z2..z5 is below this.")
+@click.option("--tolerance", type=float, default=1e-12, show_default=True,
+              help="Newton stops when the end error e in z2..z5 is below this (the paper: 1e-6).")
+@click.option("--clearance", type=float, default=2.0, show_default=True,
+              help="Joint clearance in degrees: a feasible path keeps th1..th3 in [c, 180 - c].")
+@click.option("--end-error-limit", type=float, default=math.degrees(1e-8), show_default="1e-8 rad",
+              help="Degrees: a feasible plan brings the plant (Eq. 2 under its commands) this close to the goal.")
 @click.option("--max-iterations", type=int, default=50, show_default=True, help="Newton iteration limit.")
 @click.option("--interval", type=float, default=0.1, show_default=True,
               help="Output (communication) interval in seconds.")
@@ -100,13 +106,14 @@ def main() -> None:
               help="Write the trajectory here (angles in degrees, speeds in deg/s).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of the table.")
 def plan(start: tuple[float, ...], goal: tuple[float, ...], k: float, T: float, method: str,
-         b0: tuple[float, ...], tolerance: float, max_iterations: int, interval: float,
-         csv_path: Path | None, as_json: bool) -> None:
+         b0: tuple[float, ...], tolerance: float, clearance: float, end_error_limit: float,
+         max_iterations: int, interval: float, csv_path: Path | None, as_json: bool) -> None:
     """Plan a motion from --start to --goal and integrate the plant (Eq. 2) under it."""
     from nhstudy.runner import plan_case
 
     case = Case.from_degrees(start, goal, k=k, T=T, method=method, b_initial=b0, tolerance=tolerance,
-                             max_iterations=max_iterations)
+                             max_iterations=max_iterations, joint_clearance=math.radians(clearance),
+                             end_error_limit=math.radians(end_error_limit))
     result = plan_case(case, output_interval=interval)
     if csv_path is not None:
         trajectory_in_degrees(result.trajectory).to_csv(csv_path, index=False)
@@ -131,7 +138,8 @@ def format_plan(summary: dict[str, Any]) -> str:
         f"method      {summary['method']} ({verdict})",
         f"iterations  {summary['iterations']}" + (f"   real roots {summary['root_count']}"
                                                   if summary["method"] == "exact" else ""),
-        f"residual    {summary['residual']:.3g}   domain margin {summary['domain_margin']:.4g}",
+        f"residual    {summary['residual']:.3g}   domain margin {summary['domain_margin']:.4g}   "
+        f"plant end error {summary['plan_end_error']:.3g} rad",
         f"b           {b}   (s = b1*T = {summary['s']:.5f})",
         f"max |u|     u1 {summary['max_abs_u'][0]:.5g} rad/s   u2 {summary['max_abs_u'][1]:.5g} rad/s",
         "",

@@ -125,6 +125,7 @@ class Manipulator:
             "newton_max_iterations": int(case.max_iterations),
             "domain_check_points": int(case.domain_check_points),
             "u1_limit": float(case.u1_limit), "u2_limit": float(case.u2_limit),
+            "joint_clearance": float(case.joint_clearance), "end_error_limit": float(case.end_error_limit),
             "planner_method": _enumeration("PlannerMethod")[case.method],
             "input_mode": _enumeration("InputMode")[input_mode],
         }
@@ -214,13 +215,13 @@ class Manipulator:
 
     def _read_plan(self, method: str) -> PlanOutcome:
         reals = self._get("real", ["b1", "b2", "b3", "b4", "plan_s", "plan_residual", "domain_margin",
-                                   "u1_max_abs", "u2_max_abs", "horizon_min"])
+                                   "u1_max_abs", "u2_max_abs", "horizon_min", "plan_end_error", "plan_min_sin"])
         iterations, roots = self._get("integer", ["plan_iterations", "plan_root_count"])
         converged, feasible = self._get("boolean", ["plan_converged", "plan_feasible"])
         return PlanOutcome(method=method, converged=bool(converged), feasible=bool(feasible),
                            iterations=int(iterations), residual=reals[5], b=tuple(reals[:4]), s=reals[4],
                            root_count=int(roots), domain_margin=reals[6], max_abs_u=(reals[7], reals[8]),
-                           horizon_min=reals[9])
+                           horizon_min=reals[9], end_error=reals[10], min_sin=reals[11])
 
     def close(self) -> None:
         if self._fmu is not None:

@@ -29,7 +29,7 @@ SCHEMA: dict[str, set[str]] = {
     "study": {"name", "description"},
     "sweep": {"k", "T", "method", "pairing", "u1_limit", "u2_limit"},
     "planner": {"tolerance", "max_iterations", "b_initial", "integrator_max_step", "integrator_tolerance",
-                "domain_check_points"},
+                "domain_check_points", "joint_clearance_deg", "end_error_limit_deg"},
     "starts": {"list_deg", "grid_deg", "random"},
     "goals": {"list_deg", "grid_deg", "random"},
     "random": {"count", "seed", "low_deg", "high_deg"},
@@ -285,7 +285,7 @@ def load_study(path: Path | str) -> Study:
 
     planner_table = check.keys(data.get("planner", {}), "planner", "planner")
     planner = {
-        "tolerance": float(check.number(planner_table.get("tolerance", 1e-6), "planner.tolerance", True)),
+        "tolerance": float(check.number(planner_table.get("tolerance", 1e-12), "planner.tolerance", True)),
         "max_iterations": int(check.number(planner_table.get("max_iterations", 50), "planner.max_iterations",
                                            True, integer=True)),
         "integrator_max_step": float(check.number(planner_table.get("integrator_max_step", 0.5),
@@ -294,6 +294,10 @@ def load_study(path: Path | str) -> Study:
                                                    "planner.integrator_tolerance", True)),
         "domain_check_points": int(check.number(planner_table.get("domain_check_points", 1001),
                                                 "planner.domain_check_points", True, integer=True)),
+        "joint_clearance": math.radians(float(check.number(planner_table.get("joint_clearance_deg", 2.0),
+                                                           "planner.joint_clearance_deg"))),
+        "end_error_limit": math.radians(float(check.number(
+            planner_table.get("end_error_limit_deg", math.degrees(1e-8)), "planner.end_error_limit_deg", True))),
     }
     b_initial = planner_table.get("b_initial", [0.1] * 4)
     if not isinstance(b_initial, list) or len(b_initial) != 4:
@@ -347,7 +351,7 @@ def case_id(case: Case, motors: MotorSetup | None = None) -> str:
     payload = json.dumps([case.k, case.T, case.method, case.theta_start, case.theta_goal, case.b_initial,
                           case.tolerance, case.max_iterations, case.integrator_max_step, case.integrator_tolerance,
                           case.domain_check_points, None if motors is None else repr(motors),
-                          case.u1_limit, case.u2_limit])
+                          case.u1_limit, case.u2_limit, case.joint_clearance, case.end_error_limit])
     return hashlib.sha1(payload.encode()).hexdigest()[:12]
 
 
@@ -370,7 +374,9 @@ def _expand(study: Study, check: _Checker) -> list[PlannedCase]:
                                  integrator_max_step=planner["integrator_max_step"],
                                  integrator_tolerance=planner["integrator_tolerance"],
                                  u1_limit=u1_limit, u2_limit=u2_limit,
-                                 domain_check_points=planner["domain_check_points"])
+                                 domain_check_points=planner["domain_check_points"],
+                                 joint_clearance=planner["joint_clearance"],
+                                 end_error_limit=planner["end_error_limit"])
         identifier = case_id(case, setup)
         if identifier in seen:
             continue  # the same case twice (e.g. a repeated configuration) would only run twice

@@ -32,8 +32,13 @@ def manipulator():
 
 
 def experiment(number: int, **settings) -> Case:
-    """The paper's Experiment 1 (5 -> 15 deg) or 2 (20 -> 10 deg), T = 20 s, k = 0.5844."""
+    """The paper's Experiment 1 (5 -> 15 deg) or 2 (20 -> 10 deg), T = 20 s, k = 0.5844, e < 1e-6.
+
+    At the paper's tolerance the plant ends up to 7e-6 rad from the goal, so the plant check is
+    loosened to 1e-3 deg unless a test says otherwise.
+    """
     start, goal = {1: (5.0, 15.0), 2: (20.0, 10.0)}[number]
+    settings = {"tolerance": 1e-6, "end_error_limit": math.radians(1e-3), **settings}
     return Case.from_degrees([start] * 4, [goal] * 4, **settings)
 
 

@@ -21,7 +21,8 @@ def run_cli(*args: str):
 
 
 def test_plan_json_experiment_1():
-    result = run_cli("plan", "--start", "5,5,5,5", "--goal", "15,15,15,15", "--json")
+    result = run_cli("plan", "--start", "5,5,5,5", "--goal", "15,15,15,15", "--tolerance", "1e-6",
+                     "--end-error-limit", "1e-3", "--json")
     assert result.exit_code == 0, result.output
     data = json.loads(result.stdout)
     assert set(data) >= JSON_KEYS

@@ -60,10 +60,26 @@ def test_fmpy_simulate_cli_runs_exported_fmu(tmp_path):
 
 
 def test_simulate_fmu_default_experiment_is_experiment_1(fmu_file):
-    result = simulate_fmu(str(fmu_file), output=["theta1", "theta2", "theta3", "theta4", "plan_iterations"])
-    final = np.degrees([result[f"theta{j}"][-1] for j in range(1, 5)])
-    assert np.max(np.abs(final - 15.0)) < 1e-5
+    """Defaults: Experiment 1 with Newton to 1e-12 (NOTES: 10 iterations), verified on the plant."""
+    result = simulate_fmu(str(fmu_file), output=["theta1", "theta2", "theta3", "theta4", "plan_iterations",
+                                                 "plan_end_error", "plan_feasible"])
+    final = np.radians(15.0) - np.array([result[f"theta{j}"][-1] for j in range(1, 5)])
+    assert np.max(np.abs(final)) < 1e-9
+    assert result["plan_iterations"][-1] == 10
+    assert result["plan_feasible"][-1]
+    assert 0.0 < result["plan_end_error"][-1] < 1e-9
+    # The check at initialization and the stepped run take different steps: equal to 1e-10 rad.
+    assert result["plan_end_error"][-1] == pytest.approx(np.max(np.abs(final)), abs=1e-10)
+
+
+def test_paper_tolerance_fails_the_default_plant_check(fmu_file):
+    """At the paper's e < 1e-6 Experiment 1's plant ends about 7e-8 rad off: over 1e-8, refused."""
+    result = simulate_fmu(str(fmu_file), start_values={"newton_tolerance": 1e-6},
+                          output=["theta1", "plan_iterations", "plan_end_error", "plan_feasible"])
     assert result["plan_iterations"][-1] == 9
+    assert not result["plan_feasible"][-1]
+    assert 1e-8 < result["plan_end_error"][-1] < 1e-6
+    assert result["theta1"][-1] == pytest.approx(np.radians(5.0))  # the plant held still
 
 
 def test_instances_are_independent(manipulator):
@@ -226,12 +242,23 @@ def test_external_inputs_drive_the_plant(raw):
 
 
 def test_integrator_gives_up_with_a_message_instead_of_running_for_hours(raw):
-    """A call that would need millions of internal steps fails fast with fmi2Error and a reason."""
+    """Calls that would need millions of internal steps fail fast with a reason: the plan's
+    verification at initialization, then a communication step."""
+    raw.fmu.setReal([raw.vr["integrator_max_step"], raw.vr["u1_external"]], [5e-6, 0.01])
+    raw.fmu.setInteger([raw.vr["input_mode"]], [2])  # external: the plant moves without a plan
+    raw.fmu.setupExperiment(startTime=0.0, stopTime=20.0)
+    raw.fmu.enterInitializationMode()
+    started = time.perf_counter()
+    assert raw.status("exitInitializationMode") == 1  # warning: no usable plan
+    assert "integrating the plant under its commands failed" in raw.log[-1][1]
+    assert raw.status("doStep", 0.0, 15.0) == 3
+    assert time.perf_counter() - started < 30
+    assert "attempts used" in raw.log[-1][1]
+
+
+def test_initialization_refuses_a_horizon_that_needs_too_many_steps(raw):
     raw.fmu.setReal([raw.vr["integrator_max_step"]], [1e-6])
     raw.fmu.setupExperiment(startTime=0.0, stopTime=20.0)
     raw.fmu.enterInitializationMode()
-    raw.fmu.exitInitializationMode()
-    started = time.perf_counter()
-    assert raw.status("doStep", 0.0, 5.0) == 3
-    assert time.perf_counter() - started < 30
-    assert "attempts used" in raw.log[-1][1]
+    assert raw.status("exitInitializationMode") == 3
+    assert "verifying the plan over T = 20 s needs more than 10000000 internal steps" in raw.log[-1][1]

@@ -1,0 +1,41 @@
+#include <math.h>
+#include <string.h>
+
+#include "integrator.h"
+#include "verify.h"
+
+typedef struct {
+    const Route *route;
+} Commanded;
+
+static void commanded_plant(void *context, double t, const double *q, double *dq) {
+    const Route *route = ((const Commanded *)context)->route;
+    double z[NH_CHAIN] = {0.0}, v1, v2, u1, u2;
+    nh_route_evaluate_inputs(route, t, z, &v1, &v2);
+    nh_chained_motor_inputs(route->k, z, v1, v2, &u1, &u2);
+    nh_plant_derivative(route->k, q, u1, u2, dq);
+}
+
+double nh_route_plant_error(const Route *route, const double q_start[NH_STATES],
+                            const double q_goal[NH_STATES], double tolerance, double max_step) {
+    double q[NH_STATES];
+    memcpy(q, q_start, sizeof q);
+    Commanded context = {route};
+    AdaptiveStepper stepper = {.tolerance = tolerance, .max_step = max_step};
+    for (int i = 0; i < route->count; i++) {
+        double from = route->offset[i];
+        double to = i + 1 < route->count ? route->offset[i + 1] : route->T;
+        if (!(to > from)) continue;
+        /* A step ends on each joint of two segments: an input kink or jump never sits inside
+         * a step (the last stage there already reads the next segment, as it should). */
+        if (nh_dopri_advance(&stepper, commanded_plant, &context, NH_STATES, from, to - from, q) != 0) {
+            return -1.0;
+        }
+    }
+    double error = 0.0;
+    for (int j = 1; j < NH_STATES; j++) {
+        if (!isfinite(q[j])) return -1.0;
+        error = fmax(error, fabs(q[j] - q_goal[j]));
+    }
+    return error;
+}
