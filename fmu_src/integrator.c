@@ -58,9 +58,9 @@ int nh_dopri_advance(AdaptiveStepper *stepper, DerivativeFunction f, void *conte
     double h = stepper->next_step > 0.0 ? stepper->next_step : fmin(stepper->max_step, 1e-3);
     /* k1 is evaluated afresh at every call: inputs may have changed since the last one. */
     f(context, t, x, k1);
-    long attempts = 0;
+    long attempts = 0, limit = stepper->max_attempts > 0 ? stepper->max_attempts : NH_MAX_STEP_ATTEMPTS;
     while (t < end) {
-        if (++attempts > NH_MAX_STEP_ATTEMPTS) return -1;
+        if (++attempts > limit) return -1;
         h = fmin(h, stepper->max_step);
         int last = (t + h >= end) || (end - (t + h) < 1e-12 * fmax(1.0, fabs(end)));
         double step = last ? end - t : h;

@@ -14,6 +14,7 @@ typedef struct {
     long steps;       /* accepted steps since the last reset */
     long rejected;    /* rejected step attempts since the last reset */
     double reached;   /* the time of the last accepted step */
+    long max_attempts; /* step attempts allowed per call; 0: NH_MAX_STEP_ATTEMPTS */
 } AdaptiveStepper;
 
 /* At most this many step attempts in one call: a path that grazes a singularity (u2 ~ 1 /

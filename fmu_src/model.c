@@ -173,7 +173,22 @@ ModelStatus nh_model_initialize(ModelData *m, double start_time, char *message, 
     for (int i = 0; i < NH_COEFFICIENTS; i++) request.b_initial[i] = m->real[VR_B1_INITIAL + i];
     nh_to_chained(k, m->q, request.z_start);
     nh_to_chained(k, q_goal, request.z_goal);
-    nh_plan_route(&request, &m->plan);
+    /* A start or goal inside the clearance cannot be joined by a path that keeps it: say so
+     * instead of searching. */
+    const char *crowded = NULL;
+    double crowded_angle = 0.0;
+    for (int j = 1; j < NH_JOINTS && !crowded; j++) {
+        if (sin(m->q[j]) < request.min_sin) crowded = nh_variables[VR_THETA1_START + j - 1].name;
+        else if (sin(q_goal[j]) < request.min_sin) crowded = nh_variables[VR_THETA1_GOAL + j - 1].name;
+        if (crowded) crowded_angle = sin(m->q[j]) < request.min_sin ? m->q[j] : q_goal[j];
+    }
+    if (crowded) {
+        memset(&m->plan, 0, sizeof m->plan);
+        m->plan.k = k;
+        m->plan.T = request.T;
+    } else {
+        nh_plan_route(&request, &m->plan);
+    }
 
     const Plan *plan = &m->plan.outcome;
     for (int i = 0; i < NH_COEFFICIENTS; i++) m->real[VR_B1 + i] = plan->b[i];
@@ -204,6 +219,12 @@ ModelStatus nh_model_initialize(ModelData *m, double start_time, char *message, 
 
     const char *consequence = m->integer[VR_INPUT_MODE] != INPUT_MODE_EXTERNAL
                                   ? "; the plant holds still (commands are zero)" : "";
+    if (crowded) {
+        snprintf(message, size, "not planned: %s = %.6g deg is within joint_clearance = %.3g deg of "
+                 "0 or 180 deg, so no path can keep the clearance%s", crowded,
+                 crowded_angle * 180.0 / NH_PI, m->real[VR_JOINT_CLEARANCE] * 180.0 / NH_PI, consequence);
+        return NH_WARNING;
+    }
     if (!plan->converged) {
         snprintf(message, size, "plan did not converge: residual %.3g after %d iterations "
                  "(tolerance %.3g)%s", plan->residual, plan->iterations, request.tolerance,
@@ -261,15 +282,19 @@ ModelStatus nh_model_step(ModelData *m, double h, char *message, size_t size) {
         return NH_ERROR;
     }
     double t = m->time, end = m->time + h;
-    /* The planned commands stop at the horizon: never let an integrator step straddle it. */
-    double horizon = m->start_time + m->plan.T;
-    bool planned = m->integer[VR_INPUT_MODE] != INPUT_MODE_EXTERNAL; /* the plan drives it */
-    ModelStatus status;
-    if (planned && t < horizon && end > horizon) {
-        status = integrate(m, t, horizon - t, message, size);
-        if (status == NH_OK) status = integrate(m, horizon, end - horizon, message, size);
-    } else {
-        status = integrate(m, t, h, message, size);
+    ModelStatus status = NH_OK;
+    /* The planned commands kink where two segments of the route join and stop at the horizon:
+     * no integrator step straddles either, as in the plan's verification. */
+    while (status == NH_OK && t < end) {
+        double next = end;
+        if (m->integer[VR_INPUT_MODE] != INPUT_MODE_EXTERNAL && m->plan_usable) {
+            for (int i = 1; i <= m->plan.count; i++) {
+                double joint = m->start_time + (i < m->plan.count ? m->plan.offset[i] : m->plan.T);
+                if (joint > t && joint < next) next = joint;
+            }
+        }
+        status = integrate(m, t, next - t, message, size);
+        t = next;
     }
     if (status != NH_OK) return status;
     m->time = end;

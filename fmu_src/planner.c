@@ -260,10 +260,11 @@ static void plan_exact(const PlanRequest *request, Plan *plan) {
  * margin scan, and the winner is scanned finely. */
 #define FAMILY_SMALLEST 0.02 /* smallest |s| on the grid, rad */
 #define FAMILY_SPAN 40.0     /* largest |s|: hard pairs need long friction-wheel excursions */
-#define FAMILY_STEPS 40      /* grid values of each sign */
-#define FAMILY_COARSE 101    /* samples of the path while searching */
-#define FAMILY_REFINE 16     /* golden-section steps */
+#define FAMILY_STEPS 24      /* grid values of each sign */
+#define FAMILY_COARSE 61     /* samples of the path while searching */
+#define FAMILY_REFINE 12     /* golden-section steps */
 #define FAMILY_SEEDS (2 * FAMILY_STEPS + 3)
+#define FAMILY_RUNNERS_UP 2  /* best seeds kept for the fine check */
 
 /* The largest squared cosine of th1..th3 over `points` samples of the plan (lower is better:
  * the margin falls as it grows). A coarse pass comes first, since a bad stretch shows in a few
@@ -329,15 +330,22 @@ static void plan_family(const PlanRequest *request, Plan *plan) {
         if (fabs(roots[r]) > 1e-9 && isfinite(roots[r])) seeds[count++] = roots[r];
     }
     qsort(seeds, (size_t)count, sizeof seeds[0], ascending);
-    double best_score = -INFINITY;
-    int best = 0;
+    /* The FAMILY_RUNNERS_UP best seeds, best first: the coarse scan can miss a narrow excursion
+     * out of the domain, and then the next ones are checked finely. A member need only be
+     * scored exactly while it can still enter this list. */
+    double top_score[FAMILY_RUNNERS_UP];
+    int top[FAMILY_RUNNERS_UP];
+    for (int r = 0; r < FAMILY_RUNNERS_UP; r++) top_score[r] = -INFINITY, top[r] = -1;
     for (int i = 0; i < count; i++) {
-        double score = family_member(request, seeds[i], &member, -best_score);
-        if (score > best_score) {
-            best_score = score;
-            best = i;
-        }
+        double score = family_member(request, seeds[i], &member, -top_score[FAMILY_RUNNERS_UP - 1]);
+        int r = FAMILY_RUNNERS_UP;
+        while (r > 0 && score > top_score[r - 1]) r--;
+        if (r == FAMILY_RUNNERS_UP) continue;
+        for (int q = FAMILY_RUNNERS_UP - 1; q > r; q--) top_score[q] = top_score[q - 1], top[q] = top[q - 1];
+        top_score[r] = score, top[r] = i;
     }
+    int best = top[0] >= 0 ? top[0] : 0;
+    double best_score = top_score[0];
     int tried = count;
     const double golden = 0.6180339887498949;
     double low = best > 0 ? seeds[best - 1] : seeds[best] * (seeds[best] < 0 ? 1.5 : 0.5);
@@ -365,6 +373,13 @@ static void plan_family(const PlanRequest *request, Plan *plan) {
     if (fmax(score_a, score_b) > best_score) chosen = score_a > score_b ? a : b;
     family_member(request, chosen, plan, INFINITY);
     evaluate_plan(request, plan, request->domain_points);
+    for (int r = 1; r < FAMILY_RUNNERS_UP && !plan->feasible && top[r] >= 0; r++) {
+        Plan runner_up;
+        if (family_member(request, seeds[top[r]], &runner_up, INFINITY) < -1.0) break; /* misses */
+        evaluate_plan(request, &runner_up, request->domain_points);
+        if (runner_up.feasible) *plan = runner_up;
+        tried++;
+    }
     plan->iterations = tried; /* members of the family tried */
     plan->root_count = real;
 }

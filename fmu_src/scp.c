@@ -13,24 +13,12 @@
 #define UNKNOWNS (SCP_INTERVALS + 1)    /* w at the nodes, scaled: omega = S w = dz2/dsigma */
 #define COLUMNS (UNKNOWNS + 1)          /* column 0: the part fixed by the start */
 #define SYSTEM (UNKNOWNS + ENDS)        /* Gauss-Newton step and end-condition multipliers */
-#ifndef SUBSAMPLES
 #define SUBSAMPLES 3                    /* constraint samples per interval, its end included */
-#endif
-#ifndef MAX_ITERATIONS
 #define MAX_ITERATIONS 8 /* Gauss-Newton steps per excursion: it converges in a few or not at all */
-#endif
-#ifndef EXTRA_CLEARANCE
 #define EXTRA_CLEARANCE 0.017453292519943295 /* aim 1 deg inside the required clearance */
-#endif
-#ifndef PUSH
 #define PUSH 0.01      /* the hinge sits this far past the aim, in cosine */
-#endif
-#ifndef DAMPING
 #define DAMPING 1e-3   /* Levenberg term: steps stay where the linearisation holds */
-#endif
-#ifndef SMOOTHING
 #define SMOOTHING 1e-6 /* small pull toward small w: picks one path among the feasible */
-#endif
 
 /* Excursions S = total phi travel, both signs; hard pairs need long ones (|S| ~ 16 rad). */
 static const double EXCURSIONS[] = {4.0, 6.0, 8.0, 10.0, 12.0, 14.0, 16.0, 20.0, 24.0, 32.0, 40.0};

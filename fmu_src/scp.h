@@ -12,9 +12,7 @@
 
 #include "planner.h"
 
-#ifndef SCP_INTERVALS
 #define SCP_INTERVALS 32
-#endif
 
 #if SCP_INTERVALS > NH_MAX_SEGMENTS
 #error "an scp route needs one segment per interval of w"

@@ -28,7 +28,9 @@ double nh_route_plant_error(const Route *route, const double q_start[NH_STATES],
         if (!(to > from)) continue;
         /* A step ends on each joint of two segments: an input kink or jump never sits inside
          * a step (the last stage there already reads the next segment, as it should). */
-        if (nh_dopri_advance(&stepper, commanded_plant, &context, NH_STATES, from, to - from, q) != 0) {
+        stepper.max_attempts = NH_VERIFY_MAX_ATTEMPTS - (stepper.steps + stepper.rejected);
+        if (stepper.max_attempts <= 0 ||
+            nh_dopri_advance(&stepper, commanded_plant, &context, NH_STATES, from, to - from, q) != 0) {
             return -1.0;
         }
     }

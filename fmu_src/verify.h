@@ -5,9 +5,14 @@
 
 #include "planner.h"
 
+/* Step attempts the verification may use in all: typical plans take a few hundred; a plan
+ * whose commands need far more spikes near a singularity (where u2 ~ 1 / (s1 s2 s3)) between
+ * the samples of the domain check, and no motor could follow it. */
+#define NH_VERIFY_MAX_ATTEMPTS 20000L
+
 /* The largest |theta_j(T) - goal_j| after integrating Eq. 2 from q_start over the route's
  * horizon under its commands, segment by segment (no step straddles a joint of two segments).
- * Returns a negative value when the integrator gives up (commands near a singularity). */
+ * Returns a negative value when the integrator gives up or the attempts run out. */
 double nh_route_plant_error(const Route *route, const double q_start[NH_STATES],
                             const double q_goal[NH_STATES], double tolerance, double max_step);
 
