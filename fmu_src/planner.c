@@ -43,6 +43,13 @@ static void chain_polynomials(const double z_start[NH_CHAIN], const double *b, i
     }
 }
 
+/* How many coefficients z_c's polynomial can have: z1 is linear, z2 has the degree of v2 plus
+ * one, and each later coordinate one more (the rest of poly[c] is zero). */
+static int poly_length(int coefficients, int c) {
+    int length = c == 0 ? 2 : coefficients + c - 1;
+    return length < NH_POLY_LEN ? length : NH_POLY_LEN;
+}
+
 static double horner(const double *coefficients, int length, double t) {
     double value = 0.0;
     for (int p = length - 1; p >= 0; p--) value = value * t + coefficients[p];
@@ -76,7 +83,9 @@ static double end_error(const double z_end[NH_CHAIN], const double z_goal[NH_CHA
 static void evaluate(const Plan *plan, double t, int first, int last, double z[NH_CHAIN], double *v1,
                      double *v2) {
     double clamped = t < 0.0 ? 0.0 : (t > plan->T ? plan->T : t);
-    for (int c = first; c <= last; c++) z[c] = horner(plan->poly[c], NH_POLY_LEN, clamped);
+    for (int c = first; c <= last; c++) {
+        z[c] = horner(plan->poly[c], poly_length(plan->coefficients, c), clamped);
+    }
     if (t < 0.0 || t > plan->T) {
         *v1 = 0.0;
         *v2 = 0.0;
@@ -223,6 +232,8 @@ static bool better(const Plan *candidate, const Plan *best, double tolerance) {
 #error "the closed form (a cubic in s) is derived for four joints"
 #endif
 
+#define EXACT_POLISH_STEPS 4
+
 static void plan_exact(const PlanRequest *request, Plan *plan) {
     double cubic[4], roots[3];
     nh_closed_form_cubic(request->z_start, request->z_goal, cubic);
@@ -235,6 +246,19 @@ static void plan_exact(const PlanRequest *request, Plan *plan) {
         solve_linear_part(request, roots[r] / request->T, NH_COEFFICIENTS, candidate.b);
         candidate.converged = true; /* provisional: decided on the residual below */
         nh_plan_from_coefficients(request, &candidate);
+        if (candidate.residual >= request->tolerance) {
+            /* The root carries the cubic's rounding, amplified for long excursions: a few
+             * Newton steps from the root's coefficients polish it below a tight tolerance. */
+            PlanRequest polish = *request;
+            Plan polished;
+            memcpy(polish.b_initial, candidate.b, sizeof polish.b_initial);
+            polish.max_iterations = EXACT_POLISH_STEPS;
+            plan_newton(&polish, &polished);
+            if (polished.converged) {
+                memcpy(candidate.b, polished.b, sizeof polished.b);
+                nh_plan_from_coefficients(request, &candidate);
+            }
+        }
         if (!have_best || better(&candidate, plan, request->tolerance)) {
             *plan = candidate;
             have_best = true;
@@ -276,7 +300,9 @@ static double path_worst(const Plan *plan, int points, double give_up) {
         for (int i = pass; i < points; i += pass == 0 ? stride : 1) {
             if (pass == 1 && i % stride == 0) continue;
             double t = plan->T * (double)i / (double)(points - 1);
-            for (int c = 1; c < NH_CHAIN - 1; c++) z[c] = horner(plan->poly[c], NH_POLY_LEN, t);
+            for (int c = 1; c < NH_CHAIN - 1; c++) {
+                z[c] = horner(plan->poly[c], poly_length(plan->coefficients, c), t);
+            }
             double here = nh_chained_worst_cos_squared(plan->k, z);
             if (here > worst) {
                 worst = here;
@@ -553,10 +579,14 @@ void nh_plan_route(const PlanRequest *request, Route *route) {
 /* The segment in force at t; -1 for a route not planned yet (an instance that failed before
  * initialization can still be asked for its outputs). */
 static int segment_at(const Route *route, double t) {
-    int i = route->count - 1;
-    if (i < 0) return -1;
-    while (i > 0 && t < route->offset[i]) i--;
-    return i;
+    if (route->count < 1) return -1;
+    int low = 0, high = route->count - 1; /* the last segment whose offset is <= t */
+    while (low < high) {
+        int middle = (low + high + 1) / 2;
+        if (t < route->offset[middle]) high = middle - 1;
+        else low = middle;
+    }
+    return low;
 }
 
 static bool unplanned(int segment, double z[NH_CHAIN], double *v1, double *v2) {
