@@ -84,14 +84,16 @@ def test_shipped_studies_are_valid(name):
 
 
 def test_random_goals_measures_the_open_problem():
-    """NOTES.md: about 15% of random pairs for Newton, 33% for the best root (first 300 pairs here)."""
+    """NOTES.md: about 15% of random pairs for Newton, 33% for the best root; robust closes the
+    gap (first 300 pairs here)."""
     study = load_study(STUDIES / "random_goals.toml")
     pairs = len(study.starts)
-    first_pairs = [c for c in study.cases if c.index % pairs < 300]  # 300 pairs x 2 methods
+    first_pairs = [c for c in study.cases if c.index % pairs < 300]  # 300 pairs x 3 methods
     rows = run_chunk(first_pairs, 0.1).rows
     share = pd.DataFrame(rows).groupby("method")["status"].apply(lambda s: (s == "ok").mean())
     assert 0.08 < share["newton"] < 0.22
     assert 0.25 < share["exact"] < 0.42
+    assert share["robust"] >= 0.99
 
 
 def test_same_csv_for_one_and_two_workers_and_dask(tmp_path):
