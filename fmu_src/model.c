@@ -208,6 +208,7 @@ ModelStatus nh_model_initialize(ModelData *m, double start_time, char *message, 
     m->real[VR_HORIZON_MIN] = scale > 0.0 ? m->real[VR_T] * scale : m->real[VR_T];
     m->integer[VR_PLAN_ITERATIONS] = plan->iterations;
     m->integer[VR_PLAN_ROOT_COUNT] = plan->root_count;
+    m->integer[VR_PLAN_SEGMENTS] = m->plan.count;
     m->boolean[VR_PLAN_CONVERGED] = plan->converged;
     m->boolean[VR_PLAN_FEASIBLE] = plan->feasible;
     m->plan_usable = plan->converged && plan->feasible;

@@ -82,6 +82,7 @@ class PlanOutcome:
     horizon_min: float = float("nan")  # shortest T within the speed limits (T itself without limits)
     end_error: float = float("nan")  # rad: the plant under the plan at T, checked when it was planned
     min_sin: float = float("nan")  # smallest sin th1..th3 along the path
+    segments: int = 1  # polynomial segments of the route (b describes the first)
 
 
 @dataclass
@@ -127,6 +128,7 @@ class CaseResult:
             "domain_margin": self.plan.domain_margin,
             "plan_end_error": self.plan.end_error,
             "min_sin": self.plan.min_sin,
+            "segments": self.plan.segments,
             "k": self.case.k,
             "T": self.case.T,
             "theta_start_deg": [math.degrees(a) for a in self.case.theta_start],

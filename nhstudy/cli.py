@@ -140,7 +140,8 @@ def format_plan(summary: dict[str, Any]) -> str:
                                                   if summary["method"] == "exact" else ""),
         f"residual    {summary['residual']:.3g}   domain margin {summary['domain_margin']:.4g}   "
         f"plant end error {summary['plan_end_error']:.3g} rad",
-        f"b           {b}   (s = b1*T = {summary['s']:.5f})",
+        (f"b           {b}   (s = b1*T = {summary['s']:.5f})" if summary["segments"] == 1 else
+         f"route       {summary['segments']} segments, phi travels s = {summary['s']:.5f} rad; first b {b}"),
         f"max |u|     u1 {summary['max_abs_u'][0]:.5g} rad/s   u2 {summary['max_abs_u'][1]:.5g} rad/s",
         "",
         "joint   start [deg]   goal [deg]   final [deg]   error [deg]",

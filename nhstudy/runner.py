@@ -216,12 +216,13 @@ class Manipulator:
     def _read_plan(self, method: str) -> PlanOutcome:
         reals = self._get("real", ["b1", "b2", "b3", "b4", "plan_s", "plan_residual", "domain_margin",
                                    "u1_max_abs", "u2_max_abs", "horizon_min", "plan_end_error", "plan_min_sin"])
-        iterations, roots = self._get("integer", ["plan_iterations", "plan_root_count"])
+        iterations, roots, segments = self._get("integer", ["plan_iterations", "plan_root_count", "plan_segments"])
         converged, feasible = self._get("boolean", ["plan_converged", "plan_feasible"])
         return PlanOutcome(method=method, converged=bool(converged), feasible=bool(feasible),
                            iterations=int(iterations), residual=reals[5], b=tuple(reals[:4]), s=reals[4],
                            root_count=int(roots), domain_margin=reals[6], max_abs_u=(reals[7], reals[8]),
-                           horizon_min=reals[9], end_error=reals[10], min_sin=reals[11])
+                           horizon_min=reals[9], end_error=reals[10], min_sin=reals[11],
+                           segments=int(segments))
 
     def close(self) -> None:
         if self._fmu is not None:

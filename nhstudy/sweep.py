@@ -33,7 +33,7 @@ from nhstudy.units import trajectory_in_degrees
 RESULT_COLUMNS = [
     "case_index", "case_id", *CASE_COLUMNS,
     "status", "converged", "feasible", "iterations", "residual", "b1", "b2", "b3", "b4", "s", "root_count",
-    "domain_margin", "min_sin", "plan_end_error", "max_abs_u1", "max_abs_u2", "horizon_min",
+    "domain_margin", "min_sin", "plan_end_error", "segments", "max_abs_u1", "max_abs_u2", "horizon_min",
     *[f"final{j}_deg" for j in range(1, JOINTS + 1)], *[f"error{j}_deg" for j in range(1, JOINTS + 1)],
     "max_abs_error_deg",
     # with [motors]: the loops' analysis, tracking, and the co-simulated final errors
@@ -86,7 +86,7 @@ def case_row(planned: PlannedCase, result: CaseResult | None, elapsed: float, me
         "status": status, "converged": plan.converged, "feasible": plan.feasible, "iterations": plan.iterations,
         "residual": plan.residual, "b1": plan.b[0], "b2": plan.b[1], "b3": plan.b[2], "b4": plan.b[3],
         "s": plan.s, "root_count": plan.root_count, "domain_margin": plan.domain_margin,
-        "min_sin": plan.min_sin, "plan_end_error": plan.end_error,
+        "min_sin": plan.min_sin, "plan_end_error": plan.end_error, "segments": plan.segments,
         "max_abs_u1": plan.max_abs_u[0], "max_abs_u2": plan.max_abs_u[1], "horizon_min": plan.horizon_min,
         "max_abs_error_deg": max(abs(e) for e in errors),
         "trajectory": f"trajectories/{planned.case_id}.csv" if planned.keep_trajectory else "",

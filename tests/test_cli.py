@@ -96,3 +96,18 @@ def test_fmu_build_writes_a_loadable_fmu(tmp_path):
         assert math.isclose(float(read_model_description(path).defaultExperiment.stopTime), 20.0)
     only3 = run_cli("fmu", "build", "--out", str(tmp_path / "three"), "--fmi", "3")
     assert only3.stdout.strip().endswith("nhstudy-fmi3.fmu")
+
+
+def test_plan_robust_route_reports_its_segments_and_verification():
+    """A pair on which newton, exact, family and scp all fail: robust goes through a via."""
+    result = run_cli("plan", "--start", "66.8,136.5,154.8,38.4", "--goal", "26.5,169.0,87.2,127.0",
+                     "--method", "robust", "--json")
+    assert result.exit_code == 0, result.output
+    data = json.loads(result.stdout)
+    assert data["feasible"] and data["segments"] > 2
+    assert 0.0 < data["plan_end_error"] <= 1e-8
+    assert max(abs(e) for e in data["error_deg"]) < 1e-6
+    assert data["min_sin"] >= math.sin(math.radians(2.0))
+    table = run_cli("plan", "--start", "66.8,136.5,154.8,38.4", "--goal", "26.5,169.0,87.2,127.0",
+                    "--method", "robust")
+    assert f"route       {data['segments']} segments, phi travels" in table.stdout
