@@ -456,7 +456,7 @@ static bool plan_leg(const PlanRequest *request, Route *leg) {
         single(&plan, leg);
         return true;
     }
-    return nh_plan_scp(request, leg);
+    return nh_plan_scp(request, SCP_LEG_EXCURSIONS, leg);
 }
 
 /* Two legs of half the horizon each, start -> via -> goal, written into route. */
@@ -519,7 +519,7 @@ static bool verify(const PlanRequest *request, Route *route) {
 
 void nh_plan_route(const PlanRequest *request, Route *route) {
     if (request->method == PLANNER_METHOD_SCP) {
-        nh_plan_scp(request, route);
+        nh_plan_scp(request, SCP_ALL_EXCURSIONS, route);
         verify(request, route);
         return;
     }
@@ -542,7 +542,7 @@ void nh_plan_route(const PlanRequest *request, Route *route) {
         route->outcome.iterations = tried;
         return;
     }
-    if (nh_plan_scp(request, route) && verify(request, route)) {
+    if (nh_plan_scp(request, SCP_ALL_EXCURSIONS, route) && verify(request, route)) {
         route->outcome.iterations += tried;
         return;
     }

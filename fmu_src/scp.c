@@ -24,6 +24,8 @@
 static const double EXCURSIONS[] = {4.0, 6.0, 8.0, 10.0, 12.0, 14.0, 16.0, 20.0, 24.0, 32.0, 40.0};
 #define EXCURSION_COUNT ((int)(sizeof EXCURSIONS / sizeof EXCURSIONS[0]))
 #define CANDIDATES (2 * EXCURSION_COUNT)
+/* SCP_ALL_EXCURSIONS must count both signs of every excursion (a compile-time check in C99). */
+typedef char all_excursions_counted[CANDIDATES == SCP_ALL_EXCURSIONS ? 1 : -1];
 
 /* The chain for one excursion, in sigma = s / S in [0, 1] with intervals of length h. Over one
  * interval, with omega linear from a to b, z(tau) = F(tau) z(0) + alpha(tau) a + beta(tau) b. */
@@ -282,7 +284,7 @@ static void route_from(const PlanRequest *request, const Chain *chain, const dou
     route->outcome.s = chain->S;
 }
 
-bool nh_plan_scp(const PlanRequest *request, Route *route) {
+bool nh_plan_scp(const PlanRequest *request, int excursions, Route *route) {
     Chain chain;
     double omega[UNKNOWNS];
     double aim_sin = sin(asin(fmin(1.0, fmax(0.0, request->min_sin))) + EXTRA_CLEARANCE);
@@ -300,7 +302,7 @@ bool nh_plan_scp(const PlanRequest *request, Route *route) {
     }
     qsort(candidates, CANDIDATES, sizeof candidates[0], by_merit);
     int iterations = 0;
-    for (int n = 0; n < CANDIDATES; n++) {
+    for (int n = 0; n < CANDIDATES && n < excursions; n++) {
         if (!isfinite(candidates[n].merit)) break;
         build_chain(request, candidates[n].S, &chain);
         if (!steer(&chain, request->k, aim_cos, omega, &iterations)) continue;

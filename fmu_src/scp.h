@@ -18,10 +18,15 @@
 #error "an scp route needs one segment per interval of w"
 #endif
 
-/* Plan a route of SCP_INTERVALS segments (v1 = S / T, v2 linear in t on each) whose sampled
- * path keeps every |cos th1..th3| at or below sqrt(1 - request->min_sin^2) with room to spare.
+/* Plan a route of SCP_INTERVALS segments (v1 = S / T, v2 linear in t on each), trying the
+ * `excursions` most promising values of S, whose sampled path keeps every |cos th1..th3| at or below sqrt(1 - request->min_sin^2) with room to spare.
  * Returns false, with route->outcome describing the least-violating attempt, when no excursion
  * tried leads there. The route's feasibility is then decided by the caller's finer checks. */
-bool nh_plan_scp(const PlanRequest *request, Route *route);
+bool nh_plan_scp(const PlanRequest *request, int excursions, Route *route);
+
+/* Excursions tried by default (both signs of every size), and by the legs of a via route,
+ * where many legs are tried and each should fail fast. */
+#define SCP_ALL_EXCURSIONS 22
+#define SCP_LEG_EXCURSIONS 6
 
 #endif
