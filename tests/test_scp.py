@@ -103,3 +103,36 @@ def test_start_or_goal_outside_the_open_region_is_refused(manipulator, angles):
     start, goal = angles
     with pytest.raises(FMUError, match=r"theta\d_(start|goal) = .* \(expected an angle in \(0, pi\) rad"):
         manipulator.run(Case.from_degrees(start, goal, method="robust"))
+
+
+def test_speed_limits_scale_an_scp_route_in_time(manipulator):
+    """The route's path depends on phi only, so speeds scale as 1/T: planning again with
+    horizon_min meets the binding limit exactly, on the same path."""
+    limits = {"u1_limit": 0.2, "u2_limit": 0.5}
+    base = Case.from_degrees(*SCP_PAIRS[0], method="scp", **limits)
+    limited = manipulator.run(base, output_interval=20.0).plan
+    ratio = max(limited.max_abs_u[0] / 0.2, limited.max_abs_u[1] / 0.5)
+    assert limited.horizon_min == pytest.approx(20.0 * ratio, rel=1e-12)
+    fastest = manipulator.run(Case.from_degrees(*SCP_PAIRS[0], method="scp", T=limited.horizon_min, **limits),
+                              output_interval=limited.horizon_min).plan
+    assert fastest.feasible and fastest.s == limited.s
+    assert max(fastest.max_abs_u[0] / 0.2, fastest.max_abs_u[1] / 0.5) == pytest.approx(1.0, rel=1e-9)
+
+
+def test_a_route_runs_under_motor_loops(manipulator):
+    """Ideal motors reproduce planned mode through every segment join. Real ones lag, and a route's
+    long phi excursions turn the lag into degrees at T (6.3 deg here at T = 20 s with 20 rad/s
+    loops); time scaling, a longer T for the same path, cuts it."""
+    from nhstudy.cosim import cosimulate
+    from nhstudy.motors import MotorParameters
+
+    case = Case.from_degrees(*VIA_SCP_PAIRS[0], method="robust")
+    planned = manipulator.run(case, output_interval=0.01)
+    ideal = cosimulate(manipulator, case, None, step=0.01)
+    columns = [planned.columns.index(n) for n in ("phi", "theta1", "theta2", "theta3", "theta4")]
+    assert np.max(np.abs(ideal.plant - planned.samples[:, columns])) < 1e-9
+    motors = (MotorParameters(), MotorParameters())
+    errors = [np.max(np.abs(cosimulate(manipulator, Case.from_degrees(*VIA_SCP_PAIRS[0], method="robust", T=T),
+                                       motors, step=0.01).final_error)) for T in (20.0, 80.0)]
+    assert np.radians(1.0) < errors[0] < np.radians(20.0)
+    assert errors[1] < 0.6 * errors[0]
