@@ -80,6 +80,7 @@ int nh_dopri_advance(AdaptiveStepper *stepper, DerivativeFunction f, void *conte
             x[i] = x_new[i];
             k1[i] = k7[i];
         }
+        if (stepper->observer) stepper->observer(context, t, x);
         /* A shortened last step says nothing about the step the solution allows. */
         if (!last || step >= h) h = step * factor;
     }

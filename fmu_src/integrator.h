@@ -15,6 +15,9 @@ typedef struct {
     long rejected;    /* rejected step attempts since the last reset */
     double reached;   /* the time of the last accepted step */
     long max_attempts; /* step attempts allowed per call; 0: NH_MAX_STEP_ATTEMPTS */
+    /* Called with the context after every accepted step, if set: the steps crowd where the
+     * solution moves fast, which is where an observer wants to look. */
+    void (*observer)(void *context, double t, const double *x);
 } AdaptiveStepper;
 
 /* At most this many step attempts in one call: a path that grazes a singularity (u2 ~ 1 /

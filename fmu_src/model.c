@@ -237,7 +237,7 @@ ModelStatus nh_model_initialize(ModelData *m, double start_time, char *message, 
             snprintf(message, size, "plan infeasible: integrating the plant under its commands "
                      "failed (commands too close to a singularity for integrator_tolerance = %.3g)%s",
                      request.integrator_tolerance, consequence);
-        } else if (plan->verified) {
+        } else if (plan->verified && plan->end_error > request.end_error_limit) {
             snprintf(message, size, "plan infeasible: the plant under its commands ends %.3g rad "
                      "from the goal (end_error_limit = %.3g; a smaller newton_tolerance gets closer)%s",
                      plan->end_error, request.end_error_limit, consequence);

@@ -511,9 +511,14 @@ static bool verify(const PlanRequest *request, Route *route) {
     o->end_error = 0.0;
     if (!o->feasible) return false;
     o->verified = true;
+    double plant_min_sin;
     o->end_error = nh_route_plant_error(route, request->q_start, request->q_goal,
-                                        request->integrator_tolerance, request->integrator_max_step);
-    o->feasible = o->end_error >= 0.0 && o->end_error <= request->end_error_limit;
+                                        request->integrator_tolerance, request->integrator_max_step,
+                                        &plant_min_sin);
+    /* The plant's own clearance, between the samples of the domain check too. */
+    o->margin.min_sin = fmin(o->margin.min_sin, plant_min_sin);
+    o->feasible = o->end_error >= 0.0 && o->end_error <= request->end_error_limit &&
+                  o->margin.min_sin >= request->min_sin;
     return o->feasible;
 }
 

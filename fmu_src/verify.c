@@ -6,7 +6,14 @@
 
 typedef struct {
     const Route *route;
+    double min_sin;
 } Commanded;
+
+static void watch_clearance(void *context, double t, const double *q) {
+    (void)t;
+    Commanded *commanded = context;
+    for (int j = 1; j < NH_JOINTS; j++) commanded->min_sin = fmin(commanded->min_sin, sin(q[j]));
+}
 
 static void commanded_plant(void *context, double t, const double *q, double *dq) {
     const Route *route = ((const Commanded *)context)->route;
@@ -17,11 +24,14 @@ static void commanded_plant(void *context, double t, const double *q, double *dq
 }
 
 double nh_route_plant_error(const Route *route, const double q_start[NH_STATES],
-                            const double q_goal[NH_STATES], double tolerance, double max_step) {
+                            const double q_goal[NH_STATES], double tolerance, double max_step,
+                            double *min_sin) {
     double q[NH_STATES];
     memcpy(q, q_start, sizeof q);
-    Commanded context = {route};
-    AdaptiveStepper stepper = {.tolerance = tolerance, .max_step = max_step};
+    Commanded context = {route, 1.0};
+    watch_clearance(&context, 0.0, q);
+    *min_sin = context.min_sin;
+    AdaptiveStepper stepper = {.tolerance = tolerance, .max_step = max_step, .observer = watch_clearance};
     for (int i = 0; i < route->count; i++) {
         double from = route->offset[i];
         double to = i + 1 < route->count ? route->offset[i + 1] : route->T;
@@ -31,9 +41,11 @@ double nh_route_plant_error(const Route *route, const double q_start[NH_STATES],
         stepper.max_attempts = NH_VERIFY_MAX_ATTEMPTS - (stepper.steps + stepper.rejected);
         if (stepper.max_attempts <= 0 ||
             nh_dopri_advance(&stepper, commanded_plant, &context, NH_STATES, from, to - from, q) != 0) {
+            *min_sin = context.min_sin;
             return -1.0;
         }
     }
+    *min_sin = context.min_sin;
     double error = 0.0;
     for (int j = 1; j < NH_STATES; j++) {
         if (!isfinite(q[j])) return -1.0;
