@@ -169,20 +169,18 @@ def run(study_file: Path, outdir: Path | None, jobs: int | None, resume: bool, q
     Angles in study files are degrees; see studies/ for examples.
     """
     from nhstudy.study import load_study
-    from nhstudy.sweep import RESULTS, completed_ids, run_study
+    from nhstudy.sweep import run_study
 
     study = load_study(study_file)
     outdir = outdir or Path("out") / study_file.stem
     show = not quiet and sys.stderr.isatty()
-    done = len(completed_ids(outdir / RESULTS) & {c.case_id for c in study.cases}) if resume else 0
     if not show:
         summary = run_study(study, outdir, jobs=jobs, resume=resume, scheduler=scheduler)
     else:
         with click.progressbar(length=len(study.cases), label=study.name, show_eta=True, show_pos=True,
                                item_show_func=lambda rate: rate, file=sys.stderr) as bar:
-            bar.update(done)
             summary = run_study(study, outdir, jobs=jobs, resume=resume, scheduler=scheduler,
-                                on_progress=_Rate(bar))
+                                on_progress=_Rate(bar), on_resumed=bar.update)
     click.echo(summary.line())
 
 

@@ -299,8 +299,13 @@ def _run_dask(chunks: list[Chunk], sample_interval: float, scheduler: str) -> It
 
 def run_study(study: Study, outdir: Path | str, jobs: int | None = None, resume: bool = False,
               scheduler: str | None = None, chunk_size: int | None = None,
-              on_progress: Callable[[int], None] | None = None, report: bool = True) -> RunSummary:
-    """Run every case of the study not yet in OUTDIR/results.csv; write the results and the report."""
+              on_progress: Callable[[int], None] | None = None, report: bool = True,
+              on_resumed: Callable[[int], None] | None = None) -> RunSummary:
+    """Run every case of the study not yet in OUTDIR/results.csv; write the results and the report.
+
+    on_resumed hears once how many cases an earlier run finished; on_progress, how many each
+    finished chunk adds.
+    """
     from nhstudy.report import write_report
 
     started = time.perf_counter()
@@ -312,6 +317,8 @@ def run_study(study: Study, outdir: Path | str, jobs: int | None = None, resume:
     results = outdir / RESULTS
     done = completed_ids(results)
     pending = [case for case in study.cases if case.case_id not in done]
+    if on_resumed:
+        on_resumed(len(study.cases) - len(pending))
     workers = 1 if scheduler is None and jobs == 1 else max(jobs, 2)
     # Several chunks per worker keep them all busy to the end; bounded so a kill loses little.
     size = chunk_size or max(1, min(256, math.ceil(len(pending) / (4 * workers)) if pending else 1))

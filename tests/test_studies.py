@@ -137,6 +137,20 @@ def test_killed_run_resumes_without_losing_or_repeating(tmp_path):
     pd.testing.assert_frame_equal(resumed, whole)
 
 
+def test_resume_reports_the_earlier_cases_once_then_the_new_ones(tmp_path):
+    """What the progress bar hears: the cases an earlier run finished, then each chunk."""
+    study = load_study(write_study(tmp_path, count=2))  # 16 cases
+    run_study(study, tmp_path / "out", jobs=1)
+    results = tmp_path / "out" / "results.csv"
+    lines = results.read_text().splitlines(keepends=True)
+    results.write_text("".join(lines[:11]))  # header + 10 cases: as if killed
+    resumed, progress = [], []
+    run_study(study, tmp_path / "out", jobs=1, resume=True, chunk_size=2, on_resumed=resumed.append,
+              on_progress=progress.append)
+    assert resumed == [10] and progress == [2, 2, 2]
+    assert len(load_results(tmp_path / "out")) == 16
+
+
 def test_resume_refuses_a_different_study(tmp_path):
     first = write_study(tmp_path, count=2)
     run_study(load_study(first), tmp_path / "out", jobs=1)
