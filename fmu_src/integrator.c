@@ -49,8 +49,8 @@ static double attempt(DerivativeFunction f, void *context, int n, double t, doub
     return sqrt(sum / n);
 }
 
-int nh_dopri_advance(AdaptiveStepper *stepper, DerivativeFunction f, void *context, int n, double t,
-                     double duration, double *x) {
+int nh_dopri_advance(AdaptiveStepper *stepper, DerivativeFunction f, StepObserver observer,
+                     void *context, int n, double t, double duration, double *x) {
     stepper->reached = t;
     if (duration <= 0.0) return 0;
     double k1[NH_MAX_STATES], k7[NH_MAX_STATES], x_new[NH_MAX_STATES];
@@ -58,7 +58,8 @@ int nh_dopri_advance(AdaptiveStepper *stepper, DerivativeFunction f, void *conte
     double h = stepper->next_step > 0.0 ? stepper->next_step : fmin(stepper->max_step, 1e-3);
     /* k1 is evaluated afresh at every call: inputs may have changed since the last one. */
     f(context, t, x, k1);
-    long attempts = 0, limit = stepper->max_attempts > 0 ? stepper->max_attempts : NH_MAX_STEP_ATTEMPTS;
+    long attempts = 0, limit = NH_MAX_STEP_ATTEMPTS;
+    if (stepper->max_attempts > 0 && stepper->max_attempts < limit) limit = stepper->max_attempts;
     while (t < end) {
         if (++attempts > limit) return -1;
         h = fmin(h, stepper->max_step);
@@ -80,7 +81,7 @@ int nh_dopri_advance(AdaptiveStepper *stepper, DerivativeFunction f, void *conte
             x[i] = x_new[i];
             k1[i] = k7[i];
         }
-        if (stepper->observer) stepper->observer(context, t, x);
+        if (observer) observer(context, t, x);
         /* A shortened last step says nothing about the step the solution allows. */
         if (!last || step >= h) h = step * factor;
     }

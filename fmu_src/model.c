@@ -261,7 +261,7 @@ ModelStatus nh_model_initialize(ModelData *m, double start_time, char *message, 
 }
 
 static ModelStatus integrate(ModelData *m, double from, double duration, char *message, size_t size) {
-    if (nh_dopri_advance(&m->stepper, plant_derivative, m, NH_STATES, from, duration, m->q) == 0) {
+    if (nh_dopri_advance(&m->stepper, plant_derivative, NULL, m, NH_STATES, from, duration, m->q) == 0) {
         return NH_OK;
     }
     snprintf(message, size, "the integrator could not advance past t = %.17g (step size collapsed or "

@@ -31,7 +31,7 @@ double nh_route_plant_error(const Route *route, const double q_start[NH_STATES],
     Commanded context = {route, 1.0};
     watch_clearance(&context, 0.0, q);
     *min_sin = context.min_sin;
-    AdaptiveStepper stepper = {.tolerance = tolerance, .max_step = max_step, .observer = watch_clearance};
+    AdaptiveStepper stepper = {.tolerance = tolerance, .max_step = max_step};
     for (int i = 0; i < route->count; i++) {
         double from = route->offset[i];
         double to = i + 1 < route->count ? route->offset[i + 1] : route->T;
@@ -40,7 +40,8 @@ double nh_route_plant_error(const Route *route, const double q_start[NH_STATES],
          * a step (the last stage there already reads the next segment, as it should). */
         stepper.max_attempts = NH_VERIFY_MAX_ATTEMPTS - (stepper.steps + stepper.rejected);
         if (stepper.max_attempts <= 0 ||
-            nh_dopri_advance(&stepper, commanded_plant, &context, NH_STATES, from, to - from, q) != 0) {
+            nh_dopri_advance(&stepper, commanded_plant, watch_clearance, &context, NH_STATES, from,
+                             to - from, q) != 0) {
             *min_sin = context.min_sin;
             return -1.0;
         }
