@@ -551,9 +551,16 @@ static void save(const Instance *instance, SavedState *saved) {
     saved->stop_time = instance->stop_time;
 }
 
+/* A restored state machine must be in exactly one of the states this wrapper defines. */
+static bool one_known_state(int state) {
+    return state > 0 && (state & ANY_STATE) == state && (state & (state - 1)) == 0;
+}
+
 static bool valid_saved(const SavedState *saved) {
     return saved->magic == STATE_MAGIC && saved->size == sizeof *saved &&
-           strncmp(saved->guid, NH_GUID, sizeof saved->guid) == 0;
+           strncmp(saved->guid, NH_GUID, sizeof saved->guid) == 0 &&
+           one_known_state(saved->state) &&
+           (saved->type == fmi2CoSimulation || saved->type == fmi2ModelExchange) && nh_model_consistent(&saved->model);
 }
 
 #define STATE_CALLS (STATE_INSTANTIATED | STATE_INITIALIZATION | STATE_STEP_COMPLETE | \

@@ -446,9 +446,15 @@ typedef struct {
     double stop_time;
 } SavedState;
 
+/* A restored state machine must be in exactly one of the states this wrapper defines. */
+static bool one_known_state(int state) {
+    return state > 0 && (state & ANY_STATE) == state && (state & (state - 1)) == 0;
+}
+
 static bool valid_saved(const SavedState *saved) {
     return saved->magic == STATE_MAGIC && saved->size == sizeof *saved &&
-           strncmp(saved->token, NH_GUID, sizeof saved->token) == 0;
+           strncmp(saved->token, NH_GUID, sizeof saved->token) == 0 &&
+           one_known_state(saved->state) && nh_model_consistent(&saved->model);
 }
 
 fmi3Status fmi3GetFMUState(fmi3Instance handle, fmi3FMUState *state) {

@@ -16,6 +16,25 @@ void nh_model_reset(ModelData *m) {
     }
 }
 
+bool nh_model_consistent(const ModelData *m) {
+    char message[8];
+    const Route *route = &m->plan;
+    if (route->count < 0 || route->count > NH_MAX_SEGMENTS) return false;
+    for (int i = 0; i < route->count; i++) {
+        int coefficients = route->segment[i].coefficients;
+        if (coefficients < 0 || coefficients > NH_MAX_COEFFICIENTS) return false;
+    }
+    if (nh_model_check_integer(VR_PLANNER_METHOD, m->integer[VR_PLANNER_METHOD], message, sizeof message) ||
+        nh_model_check_integer(VR_INPUT_MODE, m->integer[VR_INPUT_MODE], message, sizeof message)) {
+        return false;
+    }
+    if (!isfinite(m->time) || !isfinite(m->start_time)) return false;
+    for (int i = 0; i < NH_STATES; i++) {
+        if (!isfinite(m->q[i])) return false;
+    }
+    return true;
+}
+
 static bool is_joint_angle(ValueReference vr, ValueReference first) {
     /* Joints 1..N-1 enter Eq. 10 through acos and sines: they must lie in (0, pi). */
     return vr >= first && vr < first + (NH_JOINTS - 1);

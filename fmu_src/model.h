@@ -28,6 +28,11 @@ typedef struct {
     AdaptiveStepper stepper;
 } ModelData;
 
+/* Whether restored bytes can be a model at all: counts and indices within their arrays, the
+ * enumerations known, times and the plant state finite. A saved state passes; garbage that
+ * kept the header intact must not make the model read out of bounds. */
+bool nh_model_consistent(const ModelData *m);
+
 /* All values back to their start values from variables.toml. */
 void nh_model_reset(ModelData *m);
 

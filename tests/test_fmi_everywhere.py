@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
+import struct
+
 import numpy as np
 import pytest
 from fmpy import extract, read_model_description, simulate_fmu
@@ -105,6 +108,37 @@ def test_corrupt_serialized_state_is_refused(fmu_file, tmp_path):
         fmu.deSerializeFMUstate(bytes(serialized))
     with pytest.raises(Exception, match="fmi2DeSerializeFMUstate"):
         fmu.deSerializeFMUstate(bytes(serialized[:-1]))
+    fmu.freeInstance()
+
+
+def test_state_bytes_corrupted_anywhere_never_crash(fmu_file, tmp_path):
+    """Bytes that keep the header intact but carry garbage elsewhere (here: every 4-byte word of a
+    route-planning state in turn, set to 0x7fffffff) are refused, or restored and stepped, with a
+    status: never a read out of bounds (CI runs this under ASan) or a step that runs away."""
+    fmu, vr = slave(fmu_file, tmp_path, "garbage")
+    fmu.setInteger([vr["planner_method"]], [4])  # robust: a route of many segments
+    fmu.setReal([vr[f"theta{j}_start"] for j in range(1, 5)], list(np.radians([66.8, 136.5, 154.8, 38.4])))
+    fmu.setReal([vr[f"theta{j}_goal"] for j in range(1, 5)], list(np.radians([26.5, 169.0, 87.2, 127.0])))
+    fmu.setupExperiment(startTime=0.0, stopTime=20.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    fmu.doStep(0.0, 1.0)
+    good = bytes(fmu.serializeFMUstate(fmu.getFMUstate()))
+    refused = restored = 0
+    for offset in range(64, len(good) - 4, 4):  # the header (magic, size, GUID) stays intact
+        corrupted = good[:offset] + struct.pack("<i", 0x7FFFFFFF) + good[offset + 4:]
+        try:
+            state = fmu.deSerializeFMUstate(corrupted)
+        except Exception:  # fmpy raises a plain Exception for fmi2Error
+            refused += 1
+            continue
+        restored += 1
+        with contextlib.suppress(Exception):  # an error status is an answer
+            fmu.setFMUstate(state)
+            fmu.doStep(1.0, 0.5)
+            fmu.getReal([vr["theta1"], vr["u2_command"], vr["z3"]])
+        fmu.freeFMUstate(state)
+    assert refused > 0 and restored > 0
     fmu.freeInstance()
 
 
