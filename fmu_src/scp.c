@@ -49,12 +49,12 @@ static void transition(double S, double h, double tau, double F[ENDS][ENDS], dou
     F[1][0] = S * t1;
     F[2][0] = S2 * t2, F[2][1] = S * t1;
     F[3][0] = S3 * t3, F[3][1] = S2 * t2, F[3][2] = S * t1;
-    /* omega = a + (b - a) tau / h, integrated once into z2 and S-times again down the chain */
-    double once[ENDS + 1] = {t1, t2, t3, t4, t5}, scale = 1.0;
+    /* omega = a (1 - tau / h) + b tau / h. z_{r+2} takes its (r+1)-fold integral times S^r:
+     * tau^(r+1) / (r+1)! from the constant part, tau^(r+2) / (r+2)! / h from the ramp. */
+    double powers[ENDS + 1] = {t1, t2, t3, t4, t5}, scale = 1.0;
     for (int r = 0; r < ENDS; r++) {
-        /* integral^(r+1) of (b - a) tau / h is (r+2)-fold tau-power term / h */
-        double linear = once[r + 1] / h;
-        alpha[r] = scale * (once[r] - linear);
+        double linear = powers[r + 1] / h;
+        alpha[r] = scale * (powers[r] - linear);
         beta[r] = scale * linear;
         scale *= S;
     }
@@ -129,7 +129,7 @@ static void cosines(double k, const double z[3], Cosines *out) {
 }
 
 typedef struct {
-    double merit;   /* sum of squared violations of the aim */
+    double merit;   /* sum of squared hinge residuals: violation of the aim plus PUSH, where > 0 */
     double worst;   /* largest violation of the aim (<= 0: the aim holds at every sample) */
 } Violations;
 
