@@ -560,7 +560,8 @@ static bool valid_saved(const SavedState *saved) {
     return saved->magic == STATE_MAGIC && saved->size == sizeof *saved &&
            strncmp(saved->guid, NH_GUID, sizeof saved->guid) == 0 &&
            one_known_state(saved->state) &&
-           (saved->type == fmi2CoSimulation || saved->type == fmi2ModelExchange) && nh_model_consistent(&saved->model);
+           (saved->type == fmi2CoSimulation || saved->type == fmi2ModelExchange) &&
+           nh_bool_bytes_valid(&saved->stop_time_defined) && nh_model_consistent(&saved->model);
 }
 
 #define STATE_CALLS (STATE_INSTANTIATED | STATE_INITIALIZATION | STATE_STEP_COMPLETE | \

@@ -454,7 +454,8 @@ static bool one_known_state(int state) {
 static bool valid_saved(const SavedState *saved) {
     return saved->magic == STATE_MAGIC && saved->size == sizeof *saved &&
            strncmp(saved->token, NH_GUID, sizeof saved->token) == 0 &&
-           one_known_state(saved->state) && nh_model_consistent(&saved->model);
+           one_known_state(saved->state) && nh_bool_bytes_valid(&saved->stop_time_defined) &&
+           nh_model_consistent(&saved->model);
 }
 
 fmi3Status fmi3GetFMUState(fmi3Instance handle, fmi3FMUState *state) {

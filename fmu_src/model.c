@@ -16,9 +16,27 @@ void nh_model_reset(ModelData *m) {
     }
 }
 
+bool nh_bool_bytes_valid(const bool *flag) {
+    unsigned char byte; /* read as bytes: loading a bool that is neither 0 nor 1 is undefined */
+    memcpy(&byte, flag, 1);
+    return byte <= 1;
+}
+
+static bool plan_flags_valid(const Plan *plan) {
+    return nh_bool_bytes_valid(&plan->converged) && nh_bool_bytes_valid(&plan->feasible) &&
+           nh_bool_bytes_valid(&plan->verified);
+}
+
 bool nh_model_consistent(const ModelData *m) {
     char message[8];
     const Route *route = &m->plan;
+    if (!nh_bool_bytes_valid(&m->plan_usable) || !plan_flags_valid(&route->outcome)) return false;
+    for (int vr = 0; vr < VR_COUNT; vr++) {
+        if (!nh_bool_bytes_valid(&m->boolean[vr])) return false;
+    }
+    for (int i = 0; i < NH_MAX_SEGMENTS; i++) {
+        if (!plan_flags_valid(&route->segment[i])) return false;
+    }
     if (route->count < 0 || route->count > NH_MAX_SEGMENTS) return false;
     for (int i = 0; i < route->count; i++) {
         int coefficients = route->segment[i].coefficients;
