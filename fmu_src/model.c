@@ -215,9 +215,13 @@ ModelStatus nh_model_initialize(ModelData *m, double start_time, char *message, 
     const char *crowded = NULL;
     double crowded_angle = 0.0;
     for (int j = 1; j < NH_JOINTS && !crowded; j++) {
-        if (sin(m->q[j]) < request.min_sin) crowded = nh_variables[VR_THETA1_START + j - 1].name;
-        else if (sin(q_goal[j]) < request.min_sin) crowded = nh_variables[VR_THETA1_GOAL + j - 1].name;
-        if (crowded) crowded_angle = sin(m->q[j]) < request.min_sin ? m->q[j] : q_goal[j];
+        if (sin(m->q[j]) < request.min_sin) {
+            crowded = nh_variables[VR_THETA1_START + j - 1].name;
+            crowded_angle = m->q[j];
+        } else if (sin(q_goal[j]) < request.min_sin) {
+            crowded = nh_variables[VR_THETA1_GOAL + j - 1].name;
+            crowded_angle = q_goal[j];
+        }
     }
     if (crowded) {
         memset(&m->plan, 0, sizeof m->plan);

@@ -132,8 +132,8 @@ static bool within_domain(const PlanRequest *request, const Plan *plan) {
            plan->margin.min_sin >= request->min_sin;
 }
 
-/* Polynomials, residual and the margin over `points` samples, for coefficients in plan->b. */
-static void evaluate_plan(const PlanRequest *request, Plan *plan, int points) {
+/* Polynomials and residual for coefficients in plan->b (no scan of the path). */
+static void fill_path(const PlanRequest *request, Plan *plan) {
     double z_end[NH_CHAIN], F[NH_JOINTS];
     plan->k = request->k;
     plan->T = request->T;
@@ -141,6 +141,11 @@ static void evaluate_plan(const PlanRequest *request, Plan *plan, int points) {
     chain_polynomials(request->z_start, plan->b, plan->coefficients, plan->poly, NULL);
     for (int c = 0; c < NH_CHAIN; c++) z_end[c] = horner(plan->poly[c], NH_POLY_LEN, request->T);
     plan->residual = end_error(z_end, request->z_goal, F);
+}
+
+/* Polynomials, residual and the margin over `points` samples, for coefficients in plan->b. */
+static void evaluate_plan(const PlanRequest *request, Plan *plan, int points) {
+    fill_path(request, plan);
     scan_path(plan, points);
     plan->feasible = within_domain(request, plan);
 }
@@ -318,16 +323,10 @@ static double path_worst(const Plan *plan, int points, double give_up) {
  * every member that reaches it. give_up: a squared cosine past which the exact score does not
  * matter (the search already has a better member). */
 static double family_member(const PlanRequest *request, double s, Plan *member, double give_up) {
-    double z_end[NH_CHAIN], F[NH_JOINTS];
     memset(member, 0, sizeof *member);
     member->coefficients = NH_MAX_COEFFICIENTS;
     solve_linear_part(request, s / request->T, NH_MAX_COEFFICIENTS, member->b);
-    member->k = request->k;
-    member->T = request->T;
-    member->s = s;
-    chain_polynomials(request->z_start, member->b, member->coefficients, member->poly, NULL);
-    for (int c = 0; c < NH_CHAIN; c++) z_end[c] = horner(member->poly[c], NH_POLY_LEN, request->T);
-    member->residual = end_error(z_end, request->z_goal, F);
+    fill_path(request, member);
     member->converged = member->residual < request->tolerance;
     if (!member->converged) return -1e300;
     return -path_worst(member, FAMILY_COARSE, give_up);
@@ -552,10 +551,8 @@ void nh_plan_route(const PlanRequest *request, Route *route) {
         return;
     }
     tried += route->outcome.iterations;
-    /* Start and goal configurations, read back from z (the request carries only z). */
-    double q_start[NH_STATES], q_goal[NH_STATES], order[VIA_COUNT][2];
-    nh_from_chained(request->k, request->z_start, q_start);
-    nh_from_chained(request->k, request->z_goal, q_goal);
+    const double *q_start = request->q_start, *q_goal = request->q_goal;
+    double order[VIA_COUNT][2];
     for (int i = 0; i < VIA_COUNT; i++) {
         double distance = 0.0;
         for (int j = 0; j < 3; j++) {

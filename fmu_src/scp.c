@@ -273,8 +273,7 @@ static void route_from(const PlanRequest *request, const Chain *chain, const dou
         segment->converged = true; /* provisional: the residual decides */
         nh_plan_from_coefficients(&piece, segment);
         segment->converged = segment->residual < request->tolerance;
-        segment->feasible = segment->converged && nh_margin_value(segment->margin) > 0.0 &&
-                            segment->margin.min_sin >= request->min_sin;
+        segment->feasible = segment->feasible && segment->converged; /* domain, clearance: checked */
         route->offset[i] = i * segment_T;
         double z_end[NH_CHAIN], v1, v2;
         nh_plan_evaluate(segment, segment_T, z_end, &v1, &v2);
