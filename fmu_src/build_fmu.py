@@ -33,7 +33,9 @@ C_SOURCES = [  # the model, shared by every FMI wrapper
     "linalg.c",
     "planner.c",
     "scp.c",
+    "gentle.c",
     "verify.c",
+    "tracking.c",
     "integrator.c",
     "model.c",
 ]
@@ -44,7 +46,9 @@ C_HEADERS = [  # plus variables.h, generated
     "linalg.h",
     "planner.h",
     "scp.h",
+    "gentle.h",
     "verify.h",
+    "tracking.h",
     "integrator.h",
     "model.h",
 ]

@@ -46,7 +46,13 @@ bool nh_model_consistent(const ModelData *m) {
         nh_model_check_integer(VR_INPUT_MODE, m->integer[VR_INPUT_MODE], message, sizeof message)) {
         return false;
     }
-    if (!isfinite(m->time) || !isfinite(m->start_time)) return false;
+    if (!nh_bool_bytes_valid(&m->tracker.move.outcome.converged) ||
+        !nh_bool_bytes_valid(&m->tracker.move.outcome.feasible) || !nh_tracker_consistent(&m->tracker)) {
+        return false;
+    }
+    if (!isfinite(m->time) || !isfinite(m->start_time) || !(m->last_step >= 0.0) || !isfinite(m->last_step)) {
+        return false;
+    }
     for (int i = 0; i < NH_STATES; i++) {
         if (!isfinite(m->q[i])) return false;
     }
@@ -64,9 +70,11 @@ ModelStatus nh_model_check_real(ValueReference vr, double value, char *message, 
     if (!isfinite(value)) {
         expected = "a finite number";
     } else if ((vr == VR_K || vr == VR_T || vr == VR_NEWTON_TOLERANCE || vr == VR_END_ERROR_LIMIT ||
-                vr == VR_INTEGRATOR_MAX_STEP || vr == VR_INTEGRATOR_TOLERANCE) && !(value > 0.0)) {
+                vr == VR_INTEGRATOR_MAX_STEP || vr == VR_INTEGRATOR_TOLERANCE || vr == VR_TRACKING_GAIN ||
+                vr == VR_PROGRESS_GAIN || vr == VR_CORRECTION_TIME || vr == VR_RAMP_TIME || vr == VR_GOAL_TOLERANCE) &&
+               !(value > 0.0)) {
         expected = "a number > 0";
-    } else if ((vr == VR_U1_LIMIT || vr == VR_U2_LIMIT) && value < 0.0) {
+    } else if ((vr == VR_U1_LIMIT || vr == VR_U2_LIMIT || vr == VR_MOTOR_LAG) && value < 0.0) {
         expected = "a speed >= 0 (0: no limit)";
     } else if (vr == VR_JOINT_CLEARANCE && !(value >= 0.0 && value < 0.5 * NH_PI)) {
         expected = "an angle in [0, pi/2) rad, i.e. [0, 90) deg";
@@ -86,17 +94,30 @@ ModelStatus nh_model_check_integer(ValueReference vr, int value, char *message, 
         expected = "1 .. 1000000";
     } else if (vr == VR_DOMAIN_CHECK_POINTS && (value < 2 || value > 10000000)) {
         expected = "2 .. 10000000";
-    } else if (vr == VR_PLANNER_METHOD && value != PLANNER_METHOD_NEWTON &&
-               value != PLANNER_METHOD_EXACT && value != PLANNER_METHOD_FAMILY &&
-               value != PLANNER_METHOD_ROBUST && value != PLANNER_METHOD_SCP) {
-        expected = "1 (newton), 2 (exact), 3 (family), 4 (robust) or 5 (scp)";
-    } else if (vr == VR_INPUT_MODE && value != INPUT_MODE_PLANNED && value != INPUT_MODE_EXTERNAL &&
-               value != INPUT_MODE_DEVIATION) {
-        expected = "1 (planned), 2 (external) or 3 (deviation)";
+    } else if (vr == VR_PLANNER_METHOD && (value < PLANNER_METHOD_NEWTON || value > PLANNER_METHOD_GENTLE)) {
+        expected = "1 (newton), 2 (exact), 3 (family), 4 (robust), 5 (scp) or 6 (gentle)";
+    } else if (vr == VR_INPUT_MODE && (value < INPUT_MODE_PLANNED || value > INPUT_MODE_TRACKING_MEASURED)) {
+        expected = "1 (planned), 2 (external), 3 (deviation), 4 (tracking) or 5 (tracking_measured)";
+    } else if (vr == VR_MAX_CORRECTIONS && (value < 0 || value > 1000)) {
+        expected = "0 .. 1000";
+    } else if (vr == VR_ENCODER_COUNTS && value != 0 && (value < 4 || value > 1073741824)) {
+        expected = "0 (exact angles) or 4 .. 1073741824 counts per revolution";
     }
     if (!expected) return NH_OK;
     snprintf(message, size, "invalid value: %s = %d (expected %s)", name, value, expected);
     return NH_ERROR;
+}
+
+/* Whether the plant follows the plan's own commands (planned, deviation) rather than the
+ * speed inputs alone (external and the tracking modes). */
+static bool follows_plan(const ModelData *m) {
+    int mode = m->integer[VR_INPUT_MODE];
+    return mode == INPUT_MODE_PLANNED || mode == INPUT_MODE_DEVIATION;
+}
+
+static bool is_tracking(const ModelData *m) {
+    int mode = m->integer[VR_INPUT_MODE];
+    return mode == INPUT_MODE_TRACKING || mode == INPUT_MODE_TRACKING_MEASURED;
 }
 
 static void planned_speeds(const ModelData *m, double t, double *u1, double *u2) {
@@ -111,7 +132,7 @@ static void planned_speeds(const ModelData *m, double t, double *u1, double *u2)
 
 /* Motor speeds at time t: the plan's commands, or the external inputs. */
 static void motor_speeds(const ModelData *m, double t, double *u1, double *u2) {
-    if (m->integer[VR_INPUT_MODE] == INPUT_MODE_EXTERNAL) {
+    if (!follows_plan(m)) {
         *u1 = m->real[VR_U1_EXTERNAL];
         *u2 = m->real[VR_U2_EXTERNAL];
         return;
@@ -136,7 +157,7 @@ void nh_model_derivatives(const ModelData *m, double dq[NH_STATES]) {
 
 bool nh_model_next_event(const ModelData *m, double *time) {
     double horizon = m->start_time + m->plan.T;
-    if (m->integer[VR_INPUT_MODE] == INPUT_MODE_EXTERNAL || !m->plan_usable || m->time >= horizon) {
+    if (!follows_plan(m) || !m->plan_usable || m->time >= horizon) {
         return false;
     }
     *time = horizon;
@@ -163,6 +184,59 @@ void nh_model_update_outputs(ModelData *m) {
     for (int c = 0; c < NH_CHAIN; c++) m->real[VR_Z1_PLANT + c] = z_plant[c];
     nh_model_derivatives(m, dq);
     for (int i = 0; i < NH_STATES; i++) m->real[VR_DER_PHI + i] = dq[i];
+    const Tracker *tracker = &m->tracker;
+    m->real[VR_U1_REFERENCE] = tracker->reference[0];
+    m->real[VR_U2_REFERENCE] = tracker->reference[1];
+    m->real[VR_PATH_PROGRESS] = tracker->move.T > 0.0 ? tracker->path_time / tracker->move.T : 0.0;
+    m->real[VR_TRACKING_ERROR] = tracker->chained_error;
+    m->real[VR_GOAL_ERROR] = tracker->goal_error;
+    m->real[VR_DONE_TIME] = tracker->done_time;
+    m->boolean[VR_TRACKING_DONE] = tracker->phase == NH_TRACK_DONE;
+    m->integer[VR_TRACKING_CORRECTIONS] = tracker->corrections;
+}
+
+/* The configuration the controller sees: the FMU's own plant or the measured-angle inputs,
+ * through encoders of encoder_counts per revolution where set. */
+static void measured_configuration(const ModelData *m, double q[NH_STATES]) {
+    if (m->integer[VR_INPUT_MODE] == INPUT_MODE_TRACKING_MEASURED) {
+        q[0] = m->real[VR_PHI_MEASURED];
+        for (int j = 0; j < NH_JOINTS; j++) q[j + 1] = m->real[VR_THETA1_MEASURED + j];
+    } else {
+        memcpy(q, m->q, sizeof(double) * NH_STATES);
+    }
+    int counts = m->integer[VR_ENCODER_COUNTS];
+    if (counts > 0) {
+        double resolution = 2.0 * NH_PI / counts;
+        for (int i = 0; i < NH_STATES; i++) q[i] = resolution * floor(q[i] / resolution + 0.5);
+    }
+}
+
+static void tracking_settings(const ModelData *m, TrackingSettings *settings) {
+    settings->gain = m->real[VR_TRACKING_GAIN];
+    settings->progress_gain = m->real[VR_PROGRESS_GAIN];
+    settings->correction_time = m->real[VR_CORRECTION_TIME];
+    settings->ramp_time = m->real[VR_RAMP_TIME];
+    settings->hold = m->last_step;
+    settings->lag = m->real[VR_MOTOR_LAG];
+    settings->max_corrections = m->integer[VR_MAX_CORRECTIONS];
+    settings->goal_tolerance = m->real[VR_GOAL_TOLERANCE];
+    settings->u_limit[0] = m->real[VR_U1_LIMIT];
+    settings->u_limit[1] = m->real[VR_U2_LIMIT];
+    int counts = m->integer[VR_ENCODER_COUNTS];
+    settings->resolution = counts > 0 ? 2.0 * NH_PI / counts : 0.0;
+}
+
+/* The controller samples the measured configuration at the model's time. */
+static void update_tracker(ModelData *m, bool at_start) {
+    if (!is_tracking(m)) return;
+    TrackingSettings settings;
+    double q[NH_STATES];
+    tracking_settings(m, &settings);
+    /* At initialization the measured-angle inputs may not be connected yet: the controller
+     * starts from the configuration it planned from. */
+    if (at_start) memcpy(q, m->q, sizeof q);
+    else measured_configuration(m, q);
+    nh_tracker_update(&m->tracker, &settings, m->time, q);
 }
 
 static ModelStatus check_all(const ModelData *m, char *message, size_t size) {
@@ -198,6 +272,7 @@ ModelStatus nh_model_initialize(ModelData *m, double start_time, char *message, 
         .end_error_limit = m->real[VR_END_ERROR_LIMIT],
         .integrator_tolerance = m->real[VR_INTEGRATOR_TOLERANCE],
         .integrator_max_step = m->real[VR_INTEGRATOR_MAX_STEP],
+        .u_limit = {m->real[VR_U1_LIMIT], m->real[VR_U2_LIMIT]},
     };
     m->q[0] = m->real[VR_PHI_START];
     q_goal[0] = m->real[VR_PHI_START]; /* unused: the planner leaves phi free */
@@ -257,10 +332,18 @@ ModelStatus nh_model_initialize(ModelData *m, double start_time, char *message, 
     m->time = start_time;
     m->stepper = (AdaptiveStepper){.tolerance = m->real[VR_INTEGRATOR_TOLERANCE],
                                    .max_step = m->real[VR_INTEGRATOR_MAX_STEP]};
+    if (m->plan_usable) {
+        nh_tracker_start(&m->tracker, &m->plan, &request, start_time);
+    } else {
+        memset(&m->tracker, 0, sizeof m->tracker);
+        m->tracker.request = request;
+        m->tracker.done_time = -1.0;
+    }
+    update_tracker(m, true);
     nh_model_update_outputs(m);
 
-    const char *consequence = m->integer[VR_INPUT_MODE] != INPUT_MODE_EXTERNAL
-                                  ? "; the plant holds still (commands are zero)" : "";
+    const char *consequence = follows_plan(m) ? "; the plant holds still (commands are zero)"
+                              : is_tracking(m) ? "; the speed references are zero" : "";
     if (crowded) {
         snprintf(message, size, "not planned: %s = %.6g deg is within joint_clearance = %.3g deg of "
                  "0 or 180 deg, so no path can keep the clearance%s", crowded,
@@ -329,7 +412,7 @@ ModelStatus nh_model_step(ModelData *m, double h, char *message, size_t size) {
      * no integrator step straddles either, as in the plan's verification. */
     while (status == NH_OK && t < end) {
         double next = end;
-        if (m->integer[VR_INPUT_MODE] != INPUT_MODE_EXTERNAL && m->plan_usable) {
+        if (follows_plan(m) && m->plan_usable) {
             for (int i = 1; i <= m->plan.count; i++) {
                 double joint = m->start_time + (i < m->plan.count ? m->plan.offset[i] : m->plan.T);
                 if (joint > t && joint < next) next = joint;
@@ -340,6 +423,8 @@ ModelStatus nh_model_step(ModelData *m, double h, char *message, size_t size) {
     }
     if (status != NH_OK) return status;
     m->time = end;
+    m->last_step = h;
+    update_tracker(m, false);
     nh_model_update_outputs(m);
     for (int i = 0; i < NH_STATES; i++) {
         if (!isfinite(m->q[i])) {

@@ -8,6 +8,7 @@
 
 #include "integrator.h"
 #include "planner.h"
+#include "tracking.h"
 
 /* A communication step may need at most this many internal steps of integrator_max_step
  * (guards against a tiny maximum step turning one call into hours). */
@@ -26,6 +27,8 @@ typedef struct {
     Route plan;
     bool plan_usable; /* converged and feasible: planned mode may drive the plant */
     AdaptiveStepper stepper;
+    Tracker tracker; /* closed-loop execution, in the tracking input modes */
+    double last_step; /* the last communication step, s (0 before the first) */
 } ModelData;
 
 /* Whether restored bytes can be a model at all: counts and indices within their arrays, the

@@ -4,6 +4,7 @@
 
 #include "linalg.h"
 #include "planner.h"
+#include "gentle.h"
 #include "scp.h"
 #include "verify.h"
 
@@ -522,6 +523,11 @@ static bool verify(const PlanRequest *request, Route *route) {
 }
 
 void nh_plan_route(const PlanRequest *request, Route *route) {
+    if (request->method == PLANNER_METHOD_GENTLE) {
+        nh_plan_gentle(request, route);
+        verify(request, route);
+        return;
+    }
     if (request->method == PLANNER_METHOD_SCP) {
         nh_plan_scp(request, SCP_ALL_EXCURSIONS, route);
         verify(request, route);

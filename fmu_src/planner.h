@@ -23,7 +23,7 @@ typedef struct {
     double b_initial[NH_COEFFICIENTS];
     double tolerance;
     int max_iterations;
-    int method;        /* PLANNER_METHOD_NEWTON, _EXACT, _FAMILY or _ROBUST */
+    int method;        /* PLANNER_METHOD_NEWTON, _EXACT, _FAMILY, _ROBUST, _SCP or _GENTLE */
     int domain_points; /* samples of the path for the domain check, >= 2 */
     double min_sin;    /* feasible paths keep sin th1..th3 >= this (the joint clearance's sine) */
     /* Verification on the plant (Eq. 2), by the route planner: */
@@ -32,6 +32,7 @@ typedef struct {
     double end_error_limit;      /* a feasible plan brings every joint this close (rad) */
     double integrator_tolerance; /* of the verifying integration */
     double integrator_max_step;
+    double u_limit[2]; /* motor speed limits (rad/s; 0: none): the gentle method's yardstick */
 } PlanRequest;
 
 typedef struct {

@@ -14,7 +14,7 @@ from nhstudy.errors import UsageError
 
 JOINTS = 4
 PAPER_K = 0.5844  # NOTES.md: the value the paper's printed boundary values imply
-METHODS = ("newton", "exact", "family", "scp", "robust")
+METHODS = ("newton", "exact", "family", "scp", "robust", "gentle")
 
 
 def _angles(name: str, values: Any) -> tuple[float, ...]:

@@ -14,10 +14,11 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
+import control
 import numpy as np
 
 from nhstudy.case import JOINTS, Case
-from nhstudy.motors import DiscreteLoop, IdealLoop, MotorParameters
+from nhstudy.motors import DiscreteLoop, IdealLoop, MotorParameters, closed_loop
 from nhstudy.runner import Manipulator
 
 PLANT = ["phi", *[f"theta{j}" for j in range(1, JOINTS + 1)]]
@@ -36,6 +37,9 @@ class CosimResult:
     replans: int          # plans adopted after the first
     horizon_index: int    # the sample at t = T
     final_chained_error: np.ndarray  # z2..z5 of the plant at t = T minus those of the goal
+    control: str = "open"  # "open" or "replan" (the plan's commands), "track" (the FMU's references)
+    done_time: float = math.nan  # track: when the FMU's controller said the motion was done (s)
+    corrections: int = 0  # track: correction moves it made
 
     @property
     def final_error(self) -> np.ndarray:
@@ -111,7 +115,79 @@ def cosimulate(manipulator: Manipulator, case: Case, motors: tuple[MotorParamete
                 for loop, reference in zip(loops, command[k], strict=True):
                     loop.rebase(reference)
     return CosimResult(case=case, times=times, command=command, actual=actual, plant=plant, replans=replans,
-                       horizon_index=horizon_index, final_chained_error=chained - _chained_goal(manipulator, case))
+                       horizon_index=horizon_index, final_chained_error=chained - _chained_goal(manipulator, case),
+                       control="replan" if replan_interval else "open")
+
+
+@dataclass(frozen=True)
+class TrackingSettings:
+    """The FMU's tracking controller (input mode ``tracking``): its parameters, as in variables.toml.
+
+    Defaults are the FMU's; ``motor_lag`` None takes 1 / (closed-loop bandwidth) of the motors.
+    """
+
+    tracking_gain: float = 4.0       # 1/s: poles of the path error, per second of path time
+    progress_gain: float = 2.0       # 1/s: pull of phi towards the scheduled path time
+    ramp_time: float = 3.0           # s: smooth starts and stops
+    correction_time: float = 3.0     # s: each correction move
+    max_corrections: int = 0         # correction moves after the route
+    goal_tolerance: float = 1e-7     # rad: done when every joint is this close
+    encoder_counts: int = 0          # counts per revolution of the angle measurement (0: exact)
+    motor_lag: float | None = None   # s: the feedforward's lead
+
+    def parameters(self, motors: tuple[MotorParameters, MotorParameters] | None) -> dict[str, float | int]:
+        lag = self.motor_lag
+        if lag is None:
+            lag = 0.0 if motors is None else float(np.mean([1.0 / closed_loop_bandwidth(m) for m in motors]))
+        return {"tracking_gain": float(self.tracking_gain), "progress_gain": float(self.progress_gain),
+                "ramp_time": float(self.ramp_time), "correction_time": float(self.correction_time),
+                "max_corrections": int(self.max_corrections), "goal_tolerance": float(self.goal_tolerance),
+                "encoder_counts": int(self.encoder_counts), "motor_lag": float(lag)}
+
+
+def closed_loop_bandwidth(p: MotorParameters) -> float:
+    """-3 dB bandwidth of the motor's speed loop (rad/s), as python-control measures it."""
+    return float(control.bandwidth(closed_loop(p)))
+
+
+def track(manipulator: Manipulator, case: Case, motors: tuple[MotorParameters, MotorParameters] | None,
+          step: float = 0.01, settle: float = 5.0, settings: TrackingSettings | None = None) -> CosimResult:
+    """Closed-loop execution: the FMU (input mode ``tracking``) is the arm's controller.
+
+    At every communication step the FMU's speed references (from its plant, which the motors'
+    actual speeds drive) go to the motor loops, and the motors' mean speeds over the step go back
+    to the FMU as u1_external, u2_external. ``settle``: how long to run after T (the schedule's
+    ramps and the final approach take some of it).
+    """
+    settings = settings or TrackingSettings()
+    loops = [IdealLoop(), IdealLoop()] if motors is None else [DiscreteLoop(m, step) for m in motors]
+    end = case.T + settle
+    steps = max(1, math.ceil(end / step - 1e-9))
+    times = np.minimum(np.arange(steps + 1) * step, end)
+    reference = np.zeros((steps + 1, 2))
+    actual = np.zeros((steps + 1, 2))
+    plant = np.zeros((steps + 1, len(PLANT)))
+    manipulator.start(case, input_mode="tracking", overrides=settings.parameters(motors))
+    horizon_index = int(np.argmin(np.abs(times - case.T)))
+    chained = np.zeros(JOINTS)
+    for k in range(steps + 1):
+        if k == horizon_index:
+            chained = np.array(manipulator.read(CHAINED))
+        values = manipulator.read(["u1_reference", "u2_reference", *PLANT])
+        reference[k] = values[:2]
+        plant[k] = values[2:]
+        actual[k] = [loop.speed(ref) for loop, ref in zip(loops, reference[k], strict=True)]
+        if k == steps:
+            break
+        mean = [loop.advance(ref) for loop, ref in zip(loops, reference[k], strict=True)]
+        manipulator.set_inputs(mean[0], mean[1])
+        manipulator.step(times[k], times[k + 1] - times[k])
+    done_time = manipulator.read(["done_time"])[0]
+    corrections = manipulator.read_integers(["tracking_corrections"])[0]
+    return CosimResult(case=case, times=times, command=reference, actual=actual, plant=plant, replans=0,
+                       horizon_index=horizon_index, final_chained_error=chained - _chained_goal(manipulator, case),
+                       control="track", done_time=done_time if done_time >= 0 else math.nan,
+                       corrections=corrections)
 
 
 REPLAN_TOLERANCE = 1e-12

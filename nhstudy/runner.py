@@ -156,13 +156,18 @@ class Manipulator:
 
     # -- stepping one case by hand, for co-simulation masters ---------------------------------------
 
-    def start(self, case: Case, input_mode: str = "planned", stop_time: float | None = None) -> PlanOutcome:
-        """Reset, set the case's parameters, initialize (the FMU plans): ready to step from t = 0."""
+    def start(self, case: Case, input_mode: str = "planned", stop_time: float | None = None,
+              overrides: dict[str, float | int] | None = None) -> PlanOutcome:
+        """Reset, set the case's parameters, initialize (the FMU plans): ready to step from t = 0.
+
+        overrides: further FMU parameters by name (floats for Reals, ints for Integers), e.g. the
+        tracking controller's.
+        """
         self.messages.clear()
         if not self._fresh:
             self._call("fmi2Reset")
         self._fresh = False
-        self._set(self.parameters_for(case, input_mode))
+        self._set({**self.parameters_for(case, input_mode), **(overrides or {})})
         self._call("fmi2SetupExperiment", 0, 0.0, 0.0, int(stop_time is not None),
                    float(stop_time or 0.0))
         self._call("fmi2EnterInitializationMode")
@@ -175,6 +180,12 @@ class Manipulator:
     def read(self, names: list[str]) -> list[float]:
         """Current values of Real variables."""
         return self._get("real", names)
+
+    def read_integers(self, names: list[str]) -> list[int]:
+        return [int(v) for v in self._get("integer", names)]
+
+    def read_booleans(self, names: list[str]) -> list[bool]:
+        return [bool(v) for v in self._get("boolean", names)]
 
     def set_inputs(self, u1: float, u2: float) -> None:
         self._set({"u1_external": float(u1), "u2_external": float(u2)})

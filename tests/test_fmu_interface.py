@@ -201,7 +201,8 @@ def test_unknown_and_mistyped_references(raw):
     assert "value reference 20 is Integer 'planner_method', not Real" in raw.log[-1][1]
     raw.fmu.reset()
     assert raw.status("setInteger", [raw.vr["planner_method"]], [9]) == 3
-    assert "planner_method = 9 (expected 1 (newton), 2 (exact), 3 (family), 4 (robust) or 5 (scp))" in raw.log[-1][1]
+    expected = "planner_method = 9 (expected 1 (newton), 2 (exact), 3 (family), 4 (robust), 5 (scp) or 6 (gentle))"
+    assert expected in raw.log[-1][1]
 
 
 def test_infeasible_plan_is_flagged_and_finite(raw):

@@ -192,7 +192,8 @@ BAD_STUDIES = [
     ("[sweep]\nk = [0.5, -1]\n", "sweep.k[1] = -1 (expected a number > 0)"),
     ("[sweep]\nT = 0\n", "sweep.T = 0 (expected a number > 0)"),
     ("[sweep]\nk = []\n", "sweep.k = [] (expected a non-empty list)"),
-    ("[sweep]\nmethod = \"magic\"\n", 'sweep.method = "magic" (expected one of newton, exact, family, scp, robust)'),
+    ("[sweep]\nmethod = \"magic\"\n",
+     'sweep.method = "magic" (expected one of newton, exact, family, scp, robust, gentle)'),
     ("[sweep]\nmethod = []\n", "sweep.method = [] (expected a non-empty list)"),
 ]
 SETS = '[starts]\nlist_deg = [[5, 5, 5, 5]]\n[goals]\nlist_deg = [[15, 15, 15, 15]]\n'

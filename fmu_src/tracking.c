@@ -1,0 +1,268 @@
+#include <math.h>
+#include <string.h>
+
+#include "tracking.h"
+
+#if NH_CHAIN != 5
+#error "the path-error feedback places the poles of a chain of four integrators (z2..z5)"
+#endif
+
+/* The progress rate is kept within this many times the plan's own pace: a motor that lags far
+ * behind is not asked to race. */
+#define RATE_MAX 3.0
+/* A move has arrived when, after its time, the pull towards its end has fallen below this rate:
+ * the motors then turn at a few per cent of the plan's speeds. */
+#define ARRIVED_RATE 0.01
+/* The reference is extrapolated at most this fraction of a segment beyond its ends (phi can
+ * overshoot a segment's end while motor 1 reverses at a via configuration). */
+#define EXTRAPOLATION 0.5
+#define NH_TRACK_PI 3.14159265358979323846
+
+static double horner(const double *coefficients, int length, double t) {
+    double value = 0.0;
+    for (int p = length - 1; p >= 0; p--) value = value * t + coefficients[p];
+    return value;
+}
+
+static double slope(const double *coefficients, int length, double t) {
+    double value = 0.0;
+    for (int p = length - 1; p >= 1; p--) value = value * t + p * coefficients[p];
+    return value;
+}
+
+void nh_tracker_start(Tracker *tracker, const Route *route, const PlanRequest *request, double time) {
+    memset(tracker, 0, sizeof *tracker);
+    tracker->phase = route->count > 0 ? NH_TRACK_MOVING : NH_TRACK_IDLE;
+    tracker->move = *route;
+    tracker->request = *request;
+    tracker->move_start = time;
+    tracker->done_time = -1.0;
+    tracker->last_time = NAN;
+}
+
+bool nh_tracker_consistent(const Tracker *tracker) {
+    const Route *move = &tracker->move;
+    if (tracker->phase < NH_TRACK_IDLE || tracker->phase > NH_TRACK_DONE) return false;
+    if (move->count < 0 || move->count > NH_MAX_SEGMENTS) return false;
+    if (tracker->phase != NH_TRACK_IDLE && move->count < 1) return false;
+    if (tracker->segment < 0 || (move->count > 0 && tracker->segment >= move->count)) return false;
+    for (int i = 0; i < move->count; i++) {
+        int coefficients = move->segment[i].coefficients;
+        if (coefficients < 0 || coefficients > NH_MAX_COEFFICIENTS) return false;
+        if (!isfinite(move->segment[i].b[0]) || !isfinite(move->segment[i].T)) return false;
+    }
+    return tracker->corrections >= 0 && isfinite(tracker->move_start) && isfinite(move->T);
+}
+
+/* The largest joint error against the goal (phi is free). */
+static double goal_error(const PlanRequest *request, const double q[NH_STATES]) {
+    double worst = 0.0;
+    for (int j = 1; j < NH_STATES; j++) worst = fmax(worst, fabs(q[j] - request->q_goal[j]));
+    return worst;
+}
+
+/* The corrected input transform v2 = a u1 - d u2 at a configuration. */
+static void transform(double k, const double q[NH_STATES], double *a, double *d) {
+    double c1 = cos(q[1]), c2 = cos(q[2]), c3 = cos(q[3]);
+    double s1 = sin(q[1]), s2 = sin(q[2]), s3 = sin(q[3]);
+    *a = k * k * k * k * c2 * (c1 * c1 * s3 + 3.0 * c1 * s2 * c3 + c2 * c2 * s3);
+    *d = k * k * k * s1 * s2 * s3;
+}
+
+/* Plan a correction from q to the goal with small, slow motions; start it if it is usable. */
+static bool start_correction(Tracker *tracker, const TrackingSettings *settings, double time,
+                             const double q[NH_STATES]) {
+    PlanRequest request = tracker->request;
+    Route route;
+    request.method = PLANNER_METHOD_GENTLE;
+    request.T = settings->correction_time;
+    request.u_limit[0] = settings->u_limit[0];
+    request.u_limit[1] = settings->u_limit[1];
+    memcpy(request.q_start, q, sizeof request.q_start);
+    nh_to_chained(request.k, q, request.z_start);
+    for (int j = 1; j < NH_JOINTS; j++) {
+        if (sin(q[j]) < request.min_sin) return false; /* no path from inside the clearance */
+    }
+    nh_plan_route(&request, &route);
+    if (!(route.outcome.converged && route.outcome.feasible)) return false;
+    int corrections = tracker->corrections + 1;
+    double done_time = tracker->done_time;
+    PlanRequest original = tracker->request;
+    nh_tracker_start(tracker, &route, &original, time);
+    tracker->corrections = corrections;
+    tracker->done_time = done_time;
+    return true;
+}
+
+/* Where the schedule puts the path time after `elapsed` seconds of the move, and its rate. The
+ * arm starts and stops smoothly: at the move's start and end, and where phi reverses (a via
+ * configuration, the turn of an out-and-back correction), the rate ramps between 0 and 1 along
+ * half a cosine over `ramp` seconds (at most half the stretch between stops), so that lagging
+ * motors are never asked for a jump in speed. Each stretch then takes its own path time plus
+ * its ramp. */
+static void schedule(const Route *move, double ramp, double elapsed, double *path_time, double *rate) {
+    double start = 0.0, clock = 0.0;
+    *path_time = 0.0;
+    *rate = 0.0;
+    if (elapsed <= 0.0) return;
+    for (int i = 0; i < move->count; i++) {
+        bool stop = i + 1 == move->count || move->segment[i + 1].b[0] * move->segment[i].b[0] <= 0.0;
+        if (!stop) continue;
+        double end = i + 1 == move->count ? move->T : move->offset[i + 1];
+        double length = end - start, r = fmin(ramp, 0.5 * length);
+        double u = elapsed - clock;
+        if (u < length + r) {
+            if (r <= 0.0) {
+                *path_time = start + u, *rate = 1.0;
+            } else if (u < r) {
+                *path_time = start + 0.5 * u - r / (2.0 * NH_TRACK_PI) * sin(NH_TRACK_PI * u / r);
+                *rate = 0.5 * (1.0 - cos(NH_TRACK_PI * u / r));
+            } else if (u < length) {
+                *path_time = start + u - 0.5 * r, *rate = 1.0;
+            } else {
+                double w = u - length;
+                *path_time = start + length - 0.5 * r + 0.5 * w + r / (2.0 * NH_TRACK_PI) * sin(NH_TRACK_PI * w / r);
+                *rate = 0.5 * (1.0 + cos(NH_TRACK_PI * w / r));
+            }
+            return;
+        }
+        clock += length + r;
+        start = end;
+    }
+    *path_time = move->T;
+}
+
+/* The schedule's whole duration: the route's horizon plus a ramp per stretch. */
+static double scheduled_duration(const Route *move, double ramp) {
+    double start = 0.0, total = 0.0;
+    for (int i = 0; i < move->count; i++) {
+        bool stop = i + 1 == move->count || move->segment[i + 1].b[0] * move->segment[i].b[0] <= 0.0;
+        if (!stop) continue;
+        double end = i + 1 == move->count ? move->T : move->offset[i + 1];
+        total += (end - start) + fmin(ramp, 0.5 * (end - start));
+        start = end;
+    }
+    return total;
+}
+
+/* References for the move in force; fills everything but the phase. */
+static void follow(Tracker *tracker, const TrackingSettings *settings, double time, const double q[NH_STATES]) {
+    const Route *move = &tracker->move;
+    const Plan *segment;
+    double tau;
+    for (;;) { /* the segment in force: the measured phi says how far along it the arm is */
+        segment = &move->segment[tracker->segment];
+        tau = (q[0] - segment->poly[0][0]) / segment->b[0];
+        if (tracker->segment + 1 < move->count && tau >= segment->T) {
+            tracker->segment++;
+        } else {
+            break;
+        }
+    }
+    double b1 = segment->b[0], k = move->k;
+    tracker->path_time = move->offset[tracker->segment] + tau;
+    /* The motors lag their references by about settings->lag: the scheduled rate is taken that
+     * much ahead, and so is the feedforward below (a lead that makes up for the lag). */
+    double scheduled, nominal, scheduled_ahead, nominal_ahead;
+    double elapsed = time - tracker->move_start;
+    schedule(move, settings->ramp_time, elapsed, &scheduled, &nominal);
+    schedule(move, settings->ramp_time, elapsed + settings->lag, &scheduled_ahead, &nominal_ahead);
+    double rate = nominal_ahead + settings->progress_gain * (scheduled - tracker->path_time);
+    rate = fmax(-RATE_MAX, fmin(RATE_MAX, rate));
+    /* Moving backwards along the path (after an overshoot) runs the error dynamics in reverse:
+     * the gains of odd order change sign so that the error still decays in time. */
+    double sigma = rate >= 0.0 ? 1.0 : -1.0;
+    double reach = EXTRAPOLATION * segment->T;
+    double at = fmax(-reach, fmin(segment->T + reach, tau));
+    double z[NH_CHAIN], error[NH_CHAIN];
+    nh_to_chained(k, q, z);
+    int length = NH_POLY_LEN;
+    tracker->chained_error = 0.0;
+    /* Through encoders every chained coordinate, and the reference at the measured phi, is known
+     * only to about a count (each z_c moves at most one angle quantum per quantum of the
+     * angles): errors within two counts are noise, and feeding them back through gains of
+     * order 1 / b1^3 would shake the arm. */
+    double deadband = 2.0 * settings->resolution;
+    for (int c = 1; c < NH_CHAIN; c++) {
+        error[c] = z[c] - horner(segment->poly[c], length, at);
+        tracker->chained_error = fmax(tracker->chained_error, fabs(error[c]));
+        error[c] = copysign(fmax(0.0, fabs(error[c]) - deadband), error[c]);
+    }
+    double lambda = settings->gain;
+    double w = slope(segment->poly[1], length, at) -
+               (4.0 * sigma * lambda * error[1] + 6.0 * lambda * lambda / b1 * error[2] +
+                4.0 * sigma * lambda * lambda * lambda / (b1 * b1) * error[3] +
+                lambda * lambda * lambda * lambda / (b1 * b1 * b1) * error[4]);
+    double a, d;
+    transform(k, q, &a, &d);
+    /* The reference is held over the next communication step (taken as long as the last one):
+     * its feedforward part is the plan's mean speed over that stretch of path (Simpson's rule),
+     * not its value at the step's start, which would leave an error of the order of the step. */
+    double hold_shift = 0.0;
+    if (settings->hold > 0.0 || settings->lag > 0.0) {
+        double ahead = rate * settings->hold, lead = rate * settings->lag;
+        double z_ref[NH_CHAIN], u_ff[4], u1_ff, v1, v2;
+        for (int i = 0; i < 4; i++) { /* at the present path time, then over the held step ahead */
+            double t_ref = fmax(-reach, fmin(segment->T + reach, i == 0 ? at : at + lead + 0.5 * (i - 1) * ahead));
+            for (int c = 0; c < NH_CHAIN; c++) z_ref[c] = horner(segment->poly[c], length, t_ref);
+            v1 = b1;
+            v2 = slope(segment->poly[1], length, t_ref);
+            nh_chained_motor_inputs(k, z_ref, v1, v2, &u1_ff, &u_ff[i]);
+        }
+        hold_shift = (u_ff[1] + 4.0 * u_ff[2] + u_ff[3]) / 6.0 - u_ff[0];
+    }
+    /* Both speeds are proportional to the rate: per unit of it, u1 = b1 and u2 = (a b1 - w) / d.
+     * A limit scales the rate, so the arm slows on the path instead of leaving it. */
+    double per_rate[2] = {b1, d > 0.0 ? (a * b1 - w) / d + hold_shift : 0.0};
+    for (int i = 0; i < 2; i++) {
+        double limit = settings->u_limit[i];
+        if (limit > 0.0 && fabs(rate * per_rate[i]) > limit) rate = copysign(limit / fabs(per_rate[i]), rate);
+    }
+    tracker->rate = rate;
+    tracker->reference[0] = rate * per_rate[0];
+    tracker->reference[1] = rate * per_rate[1];
+    tracker->goal_error = goal_error(&tracker->request, q);
+}
+
+/* The progress rate measured since the last update, less the one encoder count a still arm may
+ * still show (resolution: the angle quantum of the measurement, 0 if exact). */
+static double measured_rate(Tracker *tracker, double time, const double q[NH_STATES], double resolution) {
+    double rate = INFINITY;
+    double b1 = tracker->move.segment[tracker->segment].b[0];
+    if (isfinite(tracker->last_time) && time > tracker->last_time) {
+        double moved = fmax(0.0, fabs(q[0] - tracker->last_phi) - resolution);
+        rate = moved / fabs(b1) / (time - tracker->last_time);
+    }
+    tracker->last_time = time;
+    tracker->last_phi = q[0];
+    return rate;
+}
+
+void nh_tracker_update(Tracker *tracker, const TrackingSettings *settings, double time,
+                       const double q[NH_STATES]) {
+    if (tracker->phase == NH_TRACK_IDLE || tracker->move.count < 1) {
+        tracker->reference[0] = tracker->reference[1] = 0.0;
+        tracker->goal_error = goal_error(&tracker->request, q);
+        return;
+    }
+    follow(tracker, settings, time, q);
+    tracker->measured_rate = measured_rate(tracker, time, q, settings->resolution);
+    if (tracker->phase != NH_TRACK_MOVING) return; /* done: hold the path's end */
+    bool over = time - tracker->move_start >= scheduled_duration(&tracker->move, settings->ramp_time);
+    /* Arrived: the controller asks for almost no motion and the arm has almost stopped (a
+     * lagging motor still turns after its reference has fallen). */
+    bool arrived = over && tracker->segment == tracker->move.count - 1 && fabs(tracker->rate) < ARRIVED_RATE &&
+                   tracker->measured_rate < ARRIVED_RATE;
+    if (!arrived) return;
+    if (tracker->goal_error <= settings->goal_tolerance) {
+        tracker->phase = NH_TRACK_DONE;
+        tracker->done_time = time;
+        return;
+    }
+    if (tracker->corrections < settings->max_corrections && start_correction(tracker, settings, time, q)) {
+        follow(tracker, settings, time, q);
+        return;
+    }
+    tracker->phase = NH_TRACK_DONE; /* no correction left or possible: the goal error says how close */
+    tracker->done_time = time;
+}

@@ -1,0 +1,130 @@
+"""Closed-loop execution: the FMU's tracking controller (input mode ``tracking``) and the gentle planner."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+from conftest import experiment
+
+from nhstudy.case import Case
+from nhstudy.cosim import TrackingSettings, cosimulate, track
+from nhstudy.errors import FMUError
+from nhstudy.motors import MotorParameters
+
+DEFAULT_MOTORS = (MotorParameters(), MotorParameters())
+
+
+def rest_error_deg(result) -> float:
+    return float(np.max(np.abs(np.degrees(result.rest_error))))
+
+
+def seeded_pair(index: int) -> Case:
+    """The index-th of the seeded random pairs in [10, 170] deg^4 that the tuning used."""
+    rng = np.random.default_rng(1)
+    for _ in range(index + 1):
+        start, goal = rng.uniform(10, 170, 4), rng.uniform(10, 170, 4)
+    return Case.from_degrees(start, goal, method="robust")
+
+
+def test_tracking_with_ideal_motors_reproduces_the_plan(manipulator):
+    """Ideal motors: the closed loop follows the plan to the goal (the plan ends within 1e-8 rad)."""
+    result = track(manipulator, experiment(1), None)
+    assert rest_error_deg(result) < 1e-4
+    # It moves along the plan: halfway through the schedule the arm is where the plan is halfway
+    # (the schedule's ramp delays it by half a ramp time at most).
+    assert result.done_time == pytest.approx(experiment(1).T + TrackingSettings().ramp_time, abs=0.05)
+
+
+def test_experiment_1_on_lagging_motors_reaches_the_goal(manipulator):
+    tracked = track(manipulator, experiment(1), DEFAULT_MOTORS)
+    opened = cosimulate(manipulator, experiment(1), DEFAULT_MOTORS, settle=5.0)
+    assert rest_error_deg(tracked) < 1e-4
+    # Open loop is still 0.025 deg off at T; tracking arrives within the planned time plus its ramp.
+    assert float(np.max(np.abs(np.degrees(opened.final_error)))) > 0.02
+    assert tracked.done_time <= experiment(1).T * 1.25
+
+
+def test_tracking_reaches_a_goal_that_open_loop_misses_by_degrees(manipulator):
+    """A hard pair (a 32-segment scp route): open loop ends degrees off, tracking within 1e-3 deg.
+
+    The open-loop miss is the negative control: the same check fails without the controller.
+    """
+    case = seeded_pair(3)
+    opened = cosimulate(manipulator, case, DEFAULT_MOTORS, settle=5.0)
+    tracked = track(manipulator, case, DEFAULT_MOTORS, settle=8.0)
+    assert rest_error_deg(opened) > 0.2
+    assert rest_error_deg(tracked) < 1e-3
+
+
+def test_a_speed_limit_slows_the_path_instead_of_leaving_it(manipulator):
+    case = experiment(1)
+    free = track(manipulator, case, None)
+    peak = float(np.max(np.abs(free.command[:, 1])))
+    limited_case = Case(**{**case.__dict__, "u2_limit": 0.5 * peak})
+    limited = track(manipulator, limited_case, None, settle=30.0)
+    assert float(np.max(np.abs(limited.command[:, 1]))) <= 0.5 * peak * (1 + 1e-9)
+    assert rest_error_deg(limited) < 1e-4  # still on the path to the goal
+    assert limited.done_time > free.done_time + 1.0  # later
+
+
+def test_fmu_state_saved_mid_tracking_continues_bit_identically(manipulator):
+    case = experiment(1)
+    manipulator.start(case, input_mode="tracking", overrides=TrackingSettings().parameters(None))
+    names = ["u1_reference", "u2_reference", "phi", "theta1", "theta2", "theta3", "theta4"]
+
+    def run(start_step: int, steps: int) -> list[list[float]]:
+        rows = []
+        for k in range(start_step, start_step + steps):
+            u1, u2 = manipulator.read(["u1_reference", "u2_reference"])
+            manipulator.set_inputs(0.9 * u1, 1.1 * u2)  # motors that do not quite follow
+            manipulator.step(k * 0.01, 0.01)
+            rows.append(manipulator.read(names))
+        return rows
+
+    run(0, 1000)
+    saved = manipulator.save_state()
+    first = run(1000, 500)
+    manipulator.restore_state(saved)
+    again = run(1000, 500)
+    manipulator.free_state(saved)
+    assert first == again
+    assert first[-1] != first[0]
+
+
+@pytest.mark.parametrize(("name", "value", "expected"), [
+    ("tracking_gain", -1.0, "tracking_gain = -1 (expected a number > 0)"),
+    ("ramp_time", 0.0, "ramp_time = 0 (expected a number > 0)"),
+    ("motor_lag", -0.1, "motor_lag = -0.10000000000000001 (expected"),
+    ("encoder_counts", 2, "encoder_counts = 2 (expected 0 (exact angles) or 4 .. 1073741824"),
+    ("max_corrections", -1, "max_corrections = -1 (expected 0 .. 1000)"),
+])
+def test_bad_tracking_settings_are_refused(manipulator, name, value, expected):
+    with pytest.raises(FMUError, match=re.escape(expected)):
+        manipulator.start(experiment(1), input_mode="tracking", overrides={name: value})
+
+
+def test_gentle_answers_a_small_move_with_a_small_excursion(manipulator):
+    """The issue's example: 0.01 deg on joints 1 and 4. The margin-maximising planners take a
+    14.9 rad excursion; gentle goes out and back by about 1 rad, and the plant reaches the goal."""
+    start, goal = [60, 70, 80, 90], [60.01, 70, 80, 90.01]
+    family = manipulator.run(Case.from_degrees(start, goal, method="family"))
+    gentle = manipulator.run(Case.from_degrees(start, goal, method="gentle"))
+    assert gentle.plan.feasible and gentle.plan.segments == 2
+    assert abs(gentle.plan.s) < 0.25 * abs(family.plan.s)  # s: the wheel's travel, out and back
+    assert max(gentle.plan.max_abs_u) < 0.5 * max(family.plan.max_abs_u)
+    assert float(np.max(np.abs(np.degrees(gentle.error)))) < 1e-6
+
+
+def test_encoder_quantisation_limits_the_accuracy_to_a_few_counts(manipulator):
+    """14-bit encoders on every angle: Experiment 1 still ends within two counts.
+
+    Without the controller's dead band of two counts the quantised errors, fed back through
+    gains of order 1 / b1^3 (b1 = 0.015 rad/s here), shook the arm to divergence.
+    """
+    counts = 16384
+    result = track(manipulator, experiment(1), DEFAULT_MOTORS, settings=TrackingSettings(encoder_counts=counts))
+    assert rest_error_deg(result) < 2 * 360.0 / counts
+    exact = track(manipulator, experiment(1), DEFAULT_MOTORS)
+    assert rest_error_deg(exact) < rest_error_deg(result)  # the quantisation is felt
