@@ -93,10 +93,7 @@ def cosimulate(manipulator: Manipulator, case: Case, motors: tuple[MotorParamete
     for k in range(steps + 1):
         if k == horizon_index:
             chained = np.array(manipulator.read(CHAINED))
-        values = manipulator.read(["u1_command", "u2_command", *PLANT])
-        command[k] = values[:2]
-        plant[k] = values[2:]
-        actual[k] = [loop.speed(ref) for loop, ref in zip(loops, command[k], strict=True)]
+        _sample(manipulator, loops, ("u1_command", "u2_command"), command[k], actual[k], plant[k])
         if k == steps:
             break
         h = times[k + 1] - times[k]
@@ -173,10 +170,7 @@ def track(manipulator: Manipulator, case: Case, motors: tuple[MotorParameters, M
     for k in range(steps + 1):
         if k == horizon_index:
             chained = np.array(manipulator.read(CHAINED))
-        values = manipulator.read(["u1_reference", "u2_reference", *PLANT])
-        reference[k] = values[:2]
-        plant[k] = values[2:]
-        actual[k] = [loop.speed(ref) for loop, ref in zip(loops, reference[k], strict=True)]
+        _sample(manipulator, loops, ("u1_reference", "u2_reference"), reference[k], actual[k], plant[k])
         if k == steps:
             break
         mean = [loop.advance(ref) for loop, ref in zip(loops, reference[k], strict=True)]
@@ -188,6 +182,15 @@ def track(manipulator: Manipulator, case: Case, motors: tuple[MotorParameters, M
                        horizon_index=horizon_index, final_chained_error=chained - _chained_goal(manipulator, case),
                        control="track", done_time=done_time if done_time >= 0 else math.nan,
                        corrections=corrections)
+
+
+def _sample(manipulator: Manipulator, loops: list, speeds: tuple[str, str], command: np.ndarray,
+            actual: np.ndarray, plant: np.ndarray) -> None:
+    """One communication point: the two speed commands named, the loops' speeds, the plant."""
+    values = manipulator.read([*speeds, *PLANT])
+    command[:] = values[:2]
+    plant[:] = values[2:]
+    actual[:] = [loop.speed(ref) for loop, ref in zip(loops, command, strict=True)]
 
 
 REPLAN_TOLERANCE = 1e-12
