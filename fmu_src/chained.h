@@ -1,5 +1,5 @@
 /* Chained form of the four-joint manipulator: coordinates (Eq. 4), their inverse (Eq. 10),
- * and the corrected input transform (Eq. 5 as re-derived in NOTES.md). */
+ * and the corrected input transform (Eq. 5 as re-derived in docs/model.md). */
 #ifndef NH_CHAINED_H
 #define NH_CHAINED_H
 

@@ -13,7 +13,7 @@ import pandas as pd
 from nhstudy.errors import UsageError
 
 JOINTS = 4
-PAPER_K = 0.5844  # NOTES.md: the value the paper's printed boundary values imply
+PAPER_K = 0.5844  # docs/model.md: the value the paper's printed boundary values imply
 METHODS = ("newton", "exact", "family", "scp", "robust", "gentle")
 
 

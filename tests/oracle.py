@@ -1,6 +1,6 @@
 """An independent re-implementation of the plan's motor commands, for checking the FMU.
 
-Written from the paper and NOTES.md in NumPy, sharing no code with the C model: Eq. 8 for
+Written from the paper and docs/model.md in NumPy, sharing no code with the C model: Eq. 8 for
 z(t), Eq. 10 for the joint angles, and the corrected input transform for u2.
 """
 

@@ -1,4 +1,4 @@
-"""The paper's two experiments, reproduced through the FMU (numbers from NOTES.md)."""
+"""The paper's two experiments, reproduced through the FMU (numbers from docs/model.md)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from conftest import experiment, max_error_deg
 
-# NOTES.md, "Reproduced results": re-derived b for k = 0.5844, b(0) = 0.1, e < 1e-6
+# docs/model.md, "Reproduced numbers": re-derived b for k = 0.5844, b(0) = 0.1, e < 1e-6
 EXPERIMENT_1_B = (0.01518351, 7.582247e-4, 7.719416e-5, -6.578771e-7)
 EXPERIMENT_2_B = (-0.01548192, -2.496127e-3, 3.239011e-5, 9.058188e-7)
 
@@ -32,7 +32,7 @@ def test_experiment_reproduces_paper(manipulator, number, iterations, expected_b
 
 
 def test_experiment_2_joint_1_is_the_sensitive_one(manipulator):
-    """NOTES.md: near 10-20 deg a residual in z2 is amplified about 1/(k^3 s1 s2 s3) on joint 1."""
+    """docs/model.md: near 10-20 deg a residual in z2 is amplified about 1/(k^3 s1 s2 s3) on joint 1."""
     errors = np.abs(manipulator.run(experiment(2)).error)
     assert np.argmax(errors) == 0
     assert errors[0] > 10 * errors[1:].max()
@@ -48,7 +48,7 @@ def test_tight_tolerance_reaches_goal_to_1e8_deg(manipulator, number, iterations
 def test_exact_method_finds_the_papers_root(manipulator):
     result = manipulator.run(experiment(1, method="exact"))
     plan = result.plan
-    assert plan.root_count == 3  # NOTES.md: s = 0.30367, -13.040, 14.580
+    assert plan.root_count == 3  # docs/model.md: s = 0.30367, -13.040, 14.580
     assert plan.s == pytest.approx(0.30367, abs=5e-6)
     assert plan.b[0] == pytest.approx(plan.s / 20.0)
     assert plan.feasible and plan.residual < 1e-12
@@ -83,7 +83,7 @@ def test_controllability_determinant_output(manipulator):
 
 
 def test_path_in_z_does_not_depend_on_T(manipulator):
-    """NOTES.md: s = b1 t reparametrises the path, so T only scales the speeds."""
+    """docs/model.md: s = b1 t reparametrises the path, so T only scales the speeds."""
     short = manipulator.run(experiment(1, T=10.0, tolerance=1e-12), output_interval=0.05)
     long = manipulator.run(experiment(1, T=20.0, tolerance=1e-12), output_interval=0.1)
     assert short.plan.s == pytest.approx(long.plan.s, rel=1e-9)

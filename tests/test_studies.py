@@ -84,7 +84,7 @@ def test_shipped_studies_are_valid(name):
 
 
 def test_random_goals_measures_the_open_problem():
-    """NOTES.md: about 15% of random pairs for Newton, 33% for the best root; robust closes the
+    """docs/model.md: about 15% of random pairs for Newton, 33% for the best root; robust closes the
     gap (first 300 pairs here)."""
     study = load_study(STUDIES / "random_goals.toml")
     pairs = len(study.starts)

@@ -22,7 +22,7 @@ def lie(f, vector):
 
 
 def chained_symbolic():
-    """z5 = th4 and each z_{i-1} = L_{p1} z_i (NOTES.md), so that z_{i+1}' = z_i u1."""
+    """z5 = th4 and each z_{i-1} = L_{p1} z_i (docs/model.md), so that z_{i+1}' = z_i u1."""
     z5 = t4
     z4 = lie(z5, p1)          # k cos th3
     z3 = lie(z4, p1)          # -k^2 sin th3 cos th2
