@@ -100,11 +100,32 @@ static void candidate(const PlanRequest *request, double amplitude, int points, 
     out->cost = route->outcome.feasible ? speed_cost(request, &route->outcome) : INFINITY;
 }
 
+/* The index of the smallest finite cost (the first of equals), -1 if none is finite. */
+static int cheapest(const double *costs, int count) {
+    int chosen = -1;
+    for (int i = 0; i < count; i++) {
+        if (isfinite(costs[i]) && (chosen < 0 || costs[i] < costs[chosen])) chosen = i;
+    }
+    return chosen;
+}
+
+typedef struct {
+    const PlanRequest *request;
+    double sign;
+    Candidate *trial;
+} AmplitudeSearch;
+
+static double amplitude_cost(void *context, double magnitude) {
+    AmplitudeSearch *search = context;
+    candidate(search->request, search->sign * magnitude, SEARCH_POINTS, search->trial);
+    return search->trial->cost;
+}
+
 bool nh_plan_gentle(const PlanRequest *request, Route *route) {
     double amplitudes[2 * AMPLITUDE_STEPS], costs[2 * AMPLITUDE_STEPS];
     double ratio = pow(AMPLITUDE_LARGEST / AMPLITUDE_SMALLEST, 1.0 / (AMPLITUDE_STEPS - 1));
     Candidate trial, best;
-    int count = 0, chosen = -1;
+    int count = 0, chosen;
     for (int i = 0; i < AMPLITUDE_STEPS; i++) {
         double a = AMPLITUDE_SMALLEST * pow(ratio, i);
         amplitudes[count++] = a;
@@ -113,8 +134,8 @@ bool nh_plan_gentle(const PlanRequest *request, Route *route) {
     for (int i = 0; i < count; i++) {
         candidate(request, amplitudes[i], SEARCH_POINTS, &trial);
         costs[i] = trial.cost;
-        if (isfinite(costs[i]) && (chosen < 0 || costs[i] < costs[chosen])) chosen = i;
     }
+    chosen = cheapest(costs, count);
     int tried = count;
     if (chosen < 0) { /* report the smallest amplitude's attempt */
         candidate(request, amplitudes[0], request->domain_points, &best);
@@ -126,37 +147,18 @@ bool nh_plan_gentle(const PlanRequest *request, Route *route) {
     /* Golden section on |a| between the grid neighbours of the same sign (the grid alternates
      * signs, so they sit two places away). */
     double a0 = amplitudes[chosen], sign = a0 > 0.0 ? 1.0 : -1.0;
-    double low = fabs(a0) / ratio, high = fabs(a0) * ratio, golden = 0.6180339887498949;
-    double best_a = a0, best_cost = costs[chosen];
-    double a = high - golden * (high - low), b = low + golden * (high - low);
-    candidate(request, sign * a, SEARCH_POINTS, &trial);
-    double cost_a = trial.cost;
-    candidate(request, sign * b, SEARCH_POINTS, &trial);
-    double cost_b = trial.cost;
-    for (int i = 0; i < REFINE_STEPS; i++) {
-        if (cost_a < cost_b) {
-            high = b, b = a, cost_b = cost_a;
-            a = high - golden * (high - low);
-            candidate(request, sign * a, SEARCH_POINTS, &trial);
-            cost_a = trial.cost;
-        } else {
-            low = a, a = b, cost_a = cost_b;
-            b = low + golden * (high - low);
-            candidate(request, sign * b, SEARCH_POINTS, &trial);
-            cost_b = trial.cost;
-        }
-    }
+    double best_a = a0, best_cost = costs[chosen], refined;
+    AmplitudeSearch search = {request, sign, &trial};
+    double refined_cost = nh_golden_minimise(amplitude_cost, &search, fabs(a0) / ratio, fabs(a0) * ratio,
+                                             REFINE_STEPS, &refined);
     tried += 2 + REFINE_STEPS;
-    if (fmin(cost_a, cost_b) < best_cost) best_a = sign * (cost_a < cost_b ? a : b);
+    if (refined_cost < best_cost) best_a = sign * refined;
     /* The fine scan decides; a narrow stretch out of the clearance that the coarse one missed
      * sends the search back to the grid's next cheapest amplitude. */
     candidate(request, best_a, request->domain_points, &best);
     for (int attempt = 0; attempt < 3 && !isfinite(best.cost); attempt++) {
         costs[chosen] = INFINITY;
-        chosen = -1;
-        for (int i = 0; i < count; i++) {
-            if (isfinite(costs[i]) && (chosen < 0 || costs[i] < costs[chosen])) chosen = i;
-        }
+        chosen = cheapest(costs, count);
         if (chosen < 0) break;
         candidate(request, amplitudes[chosen], request->domain_points, &best);
         tried++;

@@ -16,40 +16,17 @@ void nh_model_reset(ModelData *m) {
     }
 }
 
-bool nh_bool_bytes_valid(const bool *flag) {
-    unsigned char byte; /* read as bytes: loading a bool that is neither 0 nor 1 is undefined */
-    memcpy(&byte, flag, 1);
-    return byte <= 1;
-}
-
-static bool plan_flags_valid(const Plan *plan) {
-    return nh_bool_bytes_valid(&plan->converged) && nh_bool_bytes_valid(&plan->feasible) &&
-           nh_bool_bytes_valid(&plan->verified);
-}
-
 bool nh_model_consistent(const ModelData *m) {
     char message[8];
-    const Route *route = &m->plan;
-    if (!nh_bool_bytes_valid(&m->plan_usable) || !plan_flags_valid(&route->outcome)) return false;
+    if (!nh_bool_bytes_valid(&m->plan_usable) || !nh_route_consistent(&m->plan)) return false;
     for (int vr = 0; vr < VR_COUNT; vr++) {
         if (!nh_bool_bytes_valid(&m->boolean[vr])) return false;
-    }
-    for (int i = 0; i < NH_MAX_SEGMENTS; i++) {
-        if (!plan_flags_valid(&route->segment[i])) return false;
-    }
-    if (route->count < 0 || route->count > NH_MAX_SEGMENTS) return false;
-    for (int i = 0; i < route->count; i++) {
-        int coefficients = route->segment[i].coefficients;
-        if (coefficients < 0 || coefficients > NH_MAX_COEFFICIENTS) return false;
     }
     if (nh_model_check_integer(VR_PLANNER_METHOD, m->integer[VR_PLANNER_METHOD], message, sizeof message) ||
         nh_model_check_integer(VR_INPUT_MODE, m->integer[VR_INPUT_MODE], message, sizeof message)) {
         return false;
     }
-    if (!nh_bool_bytes_valid(&m->tracker.move.outcome.converged) ||
-        !nh_bool_bytes_valid(&m->tracker.move.outcome.feasible) || !nh_tracker_consistent(&m->tracker)) {
-        return false;
-    }
+    if (!nh_tracker_consistent(&m->tracker)) return false;
     if (!isfinite(m->time) || !isfinite(m->start_time) || !(m->last_step >= 0.0) || !isfinite(m->last_step)) {
         return false;
     }

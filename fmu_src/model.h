@@ -36,9 +36,6 @@ typedef struct {
  * kept the header intact must not make the model read out of bounds. */
 bool nh_model_consistent(const ModelData *m);
 
-/* Whether the byte behind a bool restored from outside is 0 or 1. */
-bool nh_bool_bytes_valid(const bool *flag);
-
 /* All values back to their start values from variables.toml. */
 void nh_model_reset(ModelData *m);
 

@@ -51,10 +51,60 @@ static int poly_length(int coefficients, int c) {
     return length < NH_POLY_LEN ? length : NH_POLY_LEN;
 }
 
-static double horner(const double *coefficients, int length, double t) {
+double nh_poly_value(const double *coefficients, int length, double t) {
     double value = 0.0;
     for (int p = length - 1; p >= 0; p--) value = value * t + coefficients[p];
     return value;
+}
+
+double nh_poly_slope(const double *coefficients, int length, double t) {
+    double value = 0.0;
+    for (int p = length - 1; p >= 1; p--) value = value * t + p * coefficients[p];
+    return value;
+}
+
+double nh_golden_minimise(double (*cost)(void *context, double x), void *context, double low,
+                          double high, int steps, double *x_best) {
+    const double golden = 0.6180339887498949;
+    double a = high - golden * (high - low), b = low + golden * (high - low);
+    double cost_a = cost(context, a), cost_b = cost(context, b);
+    for (int i = 0; i < steps; i++) {
+        if (cost_a < cost_b) {
+            high = b, b = a, cost_b = cost_a;
+            a = high - golden * (high - low);
+            cost_a = cost(context, a);
+        } else {
+            low = a, a = b, cost_a = cost_b;
+            b = low + golden * (high - low);
+            cost_b = cost(context, b);
+        }
+    }
+    *x_best = cost_a < cost_b ? a : b;
+    return fmin(cost_a, cost_b);
+}
+
+bool nh_bool_bytes_valid(const bool *flag) {
+    unsigned char byte; /* read as bytes: loading a bool that is neither 0 nor 1 is undefined */
+    memcpy(&byte, flag, 1);
+    return byte <= 1;
+}
+
+static bool plan_flags_valid(const Plan *plan) {
+    return nh_bool_bytes_valid(&plan->converged) && nh_bool_bytes_valid(&plan->feasible) &&
+           nh_bool_bytes_valid(&plan->verified);
+}
+
+bool nh_route_consistent(const Route *route) {
+    if (!plan_flags_valid(&route->outcome)) return false;
+    for (int i = 0; i < NH_MAX_SEGMENTS; i++) {
+        if (!plan_flags_valid(&route->segment[i])) return false;
+    }
+    if (route->count < 0 || route->count > NH_MAX_SEGMENTS) return false;
+    for (int i = 0; i < route->count; i++) {
+        int coefficients = route->segment[i].coefficients;
+        if (coefficients < 0 || coefficients > NH_MAX_COEFFICIENTS) return false;
+    }
+    return true;
 }
 
 void nh_chain_end(const double z_start[NH_CHAIN], const double *b, int count, double T,
@@ -62,11 +112,11 @@ void nh_chain_end(const double z_start[NH_CHAIN], const double *b, int count, do
     double poly[NH_CHAIN][NH_POLY_LEN];
     double dpoly[NH_MAX_COEFFICIENTS][NH_CHAIN][NH_POLY_LEN];
     chain_polynomials(z_start, b, count, poly, jacobian ? dpoly : NULL);
-    for (int c = 0; c < NH_CHAIN; c++) z_end[c] = horner(poly[c], NH_POLY_LEN, T);
+    for (int c = 0; c < NH_CHAIN; c++) z_end[c] = nh_poly_value(poly[c], NH_POLY_LEN, T);
     if (!jacobian) return;
     for (int c = 1; c < NH_CHAIN; c++) {
         for (int i = 0; i < count; i++) {
-            jacobian[(c - 1) * count + i] = horner(dpoly[i][c], NH_POLY_LEN, T);
+            jacobian[(c - 1) * count + i] = nh_poly_value(dpoly[i][c], NH_POLY_LEN, T);
         }
     }
 }
@@ -85,7 +135,7 @@ static void evaluate(const Plan *plan, double t, int first, int last, double z[N
                      double *v2) {
     double clamped = t < 0.0 ? 0.0 : (t > plan->T ? plan->T : t);
     for (int c = first; c <= last; c++) {
-        z[c] = horner(plan->poly[c], poly_length(plan->coefficients, c), clamped);
+        z[c] = nh_poly_value(plan->poly[c], poly_length(plan->coefficients, c), clamped);
     }
     if (t < 0.0 || t > plan->T) {
         *v1 = 0.0;
@@ -94,9 +144,7 @@ static void evaluate(const Plan *plan, double t, int first, int last, double z[N
     }
     *v1 = plan->b[0];
     /* v2 = dz2/dt: differentiate z2's polynomial. */
-    double slope = 0.0;
-    for (int p = plan->coefficients - 1; p >= 1; p--) slope = slope * t + p * plan->poly[1][p];
-    *v2 = slope;
+    *v2 = nh_poly_slope(plan->poly[1], plan->coefficients, t);
 }
 
 void nh_plan_evaluate(const Plan *plan, double t, double z[NH_CHAIN], double *v1, double *v2) {
@@ -140,7 +188,7 @@ static void fill_path(const PlanRequest *request, Plan *plan) {
     plan->T = request->T;
     plan->s = plan->b[0] * request->T;
     chain_polynomials(request->z_start, plan->b, plan->coefficients, plan->poly, NULL);
-    for (int c = 0; c < NH_CHAIN; c++) z_end[c] = horner(plan->poly[c], NH_POLY_LEN, request->T);
+    for (int c = 0; c < NH_CHAIN; c++) z_end[c] = nh_poly_value(plan->poly[c], NH_POLY_LEN, request->T);
     plan->residual = end_error(z_end, request->z_goal, F);
 }
 
@@ -307,7 +355,7 @@ static double path_worst(const Plan *plan, int points, double give_up) {
             if (pass == 1 && i % stride == 0) continue;
             double t = plan->T * (double)i / (double)(points - 1);
             for (int c = 1; c < NH_CHAIN - 1; c++) {
-                z[c] = horner(plan->poly[c], poly_length(plan->coefficients, c), t);
+                z[c] = nh_poly_value(plan->poly[c], poly_length(plan->coefficients, c), t);
             }
             double here = nh_chained_worst_cos_squared(plan->k, z);
             if (here > worst) {
@@ -331,6 +379,17 @@ static double family_member(const PlanRequest *request, double s, Plan *member, 
     member->converged = member->residual < request->tolerance;
     if (!member->converged) return -1e300;
     return -path_worst(member, FAMILY_COARSE, give_up);
+}
+
+typedef struct {
+    const PlanRequest *request;
+    Plan *member;
+} FamilySearch;
+
+/* The golden section minimises: the family's cost is minus its score. */
+static double family_cost(void *context, double s) {
+    FamilySearch *search = context;
+    return -family_member(search->request, s, search->member, INFINITY);
 }
 
 static int ascending(const void *a, const void *b) {
@@ -373,30 +432,18 @@ static void plan_family(const PlanRequest *request, Plan *plan) {
     int best = top[0] >= 0 ? top[0] : 0;
     double best_score = top_score[0];
     int tried = count;
-    const double golden = 0.6180339887498949;
     double low = best > 0 ? seeds[best - 1] : seeds[best] * (seeds[best] < 0 ? 1.5 : 0.5);
     double high = best + 1 < count ? seeds[best + 1] : seeds[best] * (seeds[best] < 0 ? 0.5 : 1.5);
     if (low < 0.0 && high > 0.0) { /* never straddle b1 = 0 */
         if (seeds[best] > 0.0) low = 0.5 * seeds[best];
         else high = 0.5 * seeds[best];
     }
-    double a = high - golden * (high - low), b = low + golden * (high - low);
-    double score_a = family_member(request, a, &member, INFINITY), score_b = family_member(request, b, &member, INFINITY);
-    tried += 2;
-    for (int i = 0; i < FAMILY_REFINE; i++) {
-        if (score_a > score_b) {
-            high = b, b = a, score_b = score_a;
-            a = high - golden * (high - low);
-            score_a = family_member(request, a, &member, INFINITY);
-        } else {
-            low = a, a = b, score_a = score_b;
-            b = low + golden * (high - low);
-            score_b = family_member(request, b, &member, INFINITY);
-        }
-        tried++;
-    }
+    FamilySearch search = {request, &member};
+    double refined;
+    double refined_cost = nh_golden_minimise(family_cost, &search, low, high, FAMILY_REFINE, &refined);
+    tried += 2 + FAMILY_REFINE;
     double chosen = seeds[best];
-    if (fmax(score_a, score_b) > best_score) chosen = score_a > score_b ? a : b;
+    if (-refined_cost > best_score) chosen = refined;
     family_member(request, chosen, plan, INFINITY);
     evaluate_plan(request, plan, request->domain_points);
     for (int r = 1; r < FAMILY_RUNNERS_UP && !plan->feasible && top[r] >= 0; r++) {

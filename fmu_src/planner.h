@@ -53,6 +53,19 @@ typedef struct {
     double poly[NH_CHAIN][NH_POLY_LEN]; /* z_c(t) = sum_p poly[c][p] t^p */
 } Plan;
 
+/* sum_p coefficients[p] t^p over `length` coefficients, and its derivative in t. */
+double nh_poly_value(const double *coefficients, int length, double t);
+double nh_poly_slope(const double *coefficients, int length, double t);
+
+/* Golden-section search for the smallest cost(context, x) on [low, high] in `steps` steps
+ * after the first two evaluations. Returns the smallest cost seen among the last pair and
+ * writes its x (on a tie, the upper point of the pair). */
+double nh_golden_minimise(double (*cost)(void *context, double x), void *context, double low,
+                          double high, int steps, double *x_best);
+
+/* Whether the byte behind a bool restored from outside is 0 or 1. */
+bool nh_bool_bytes_valid(const bool *flag);
+
 /* Plan from the request. Never fails: the outcome is in converged, feasible and margin. */
 void nh_plan(const PlanRequest *request, Plan *plan);
 
@@ -73,6 +86,9 @@ typedef struct {
  * the family, else the closed form, else scp, else two family segments through a via
  * configuration. */
 void nh_plan_route(const PlanRequest *request, Route *route);
+
+/* Whether restored bytes can be a route: bools 0 or 1, counts within their arrays. */
+bool nh_route_consistent(const Route *route);
 
 /* Fill route->outcome from the segments: b of the first; s summed; the worst residual and
  * margin; the largest speeds; converged and feasible of all. */

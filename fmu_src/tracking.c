@@ -18,17 +18,6 @@
 #define EXTRAPOLATION 0.5
 #define NH_TRACK_PI 3.14159265358979323846
 
-static double horner(const double *coefficients, int length, double t) {
-    double value = 0.0;
-    for (int p = length - 1; p >= 0; p--) value = value * t + coefficients[p];
-    return value;
-}
-
-static double slope(const double *coefficients, int length, double t) {
-    double value = 0.0;
-    for (int p = length - 1; p >= 1; p--) value = value * t + p * coefficients[p];
-    return value;
-}
 
 void nh_tracker_start(Tracker *tracker, const Route *route, const PlanRequest *request, double time) {
     memset(tracker, 0, sizeof *tracker);
@@ -42,13 +31,11 @@ void nh_tracker_start(Tracker *tracker, const Route *route, const PlanRequest *r
 
 bool nh_tracker_consistent(const Tracker *tracker) {
     const Route *move = &tracker->move;
+    if (!nh_route_consistent(move)) return false;
     if (tracker->phase < NH_TRACK_IDLE || tracker->phase > NH_TRACK_DONE) return false;
-    if (move->count < 0 || move->count > NH_MAX_SEGMENTS) return false;
     if (tracker->phase != NH_TRACK_IDLE && move->count < 1) return false;
     if (tracker->segment < 0 || (move->count > 0 && tracker->segment >= move->count)) return false;
     for (int i = 0; i < move->count; i++) {
-        int coefficients = move->segment[i].coefficients;
-        if (coefficients < 0 || coefficients > NH_MAX_COEFFICIENTS) return false;
         if (!isfinite(move->segment[i].b[0]) || !isfinite(move->segment[i].T)) return false;
     }
     return tracker->corrections >= 0 && isfinite(tracker->move_start) && isfinite(move->T);
@@ -59,14 +46,6 @@ static double goal_error(const PlanRequest *request, const double q[NH_STATES]) 
     double worst = 0.0;
     for (int j = 1; j < NH_STATES; j++) worst = fmax(worst, fabs(q[j] - request->q_goal[j]));
     return worst;
-}
-
-/* The corrected input transform v2 = a u1 - d u2 at a configuration. */
-static void transform(double k, const double q[NH_STATES], double *a, double *d) {
-    double c1 = cos(q[1]), c2 = cos(q[2]), c3 = cos(q[3]);
-    double s1 = sin(q[1]), s2 = sin(q[2]), s3 = sin(q[3]);
-    *a = k * k * k * k * c2 * (c1 * c1 * s3 + 3.0 * c1 * s2 * c3 + c2 * c2 * s3);
-    *d = k * k * k * s1 * s2 * s3;
 }
 
 /* Plan a correction from q to the goal with small, slow motions; start it if it is usable. */
@@ -100,16 +79,25 @@ static bool start_correction(Tracker *tracker, const TrackingSettings *settings,
  * half a cosine over `ramp` seconds (at most half the stretch between stops), so that lagging
  * motors are never asked for a jump in speed. Each stretch then takes its own path time plus
  * its ramp. */
+/* The stretches between stops (the move's start and end, and where phi reverses), as path
+ * times; returns their count. */
+static int stretches(const Route *move, double ends[NH_MAX_SEGMENTS]) {
+    int count = 0;
+    for (int i = 0; i < move->count; i++) {
+        bool stop = i + 1 == move->count || move->segment[i + 1].b[0] * move->segment[i].b[0] <= 0.0;
+        if (stop) ends[count++] = i + 1 == move->count ? move->T : move->offset[i + 1];
+    }
+    return count;
+}
+
 static void schedule(const Route *move, double ramp, double elapsed, double *path_time, double *rate) {
-    double start = 0.0, clock = 0.0;
+    double ends[NH_MAX_SEGMENTS], start = 0.0, clock = 0.0;
+    int count = stretches(move, ends);
     *path_time = 0.0;
     *rate = 0.0;
     if (elapsed <= 0.0) return;
-    for (int i = 0; i < move->count; i++) {
-        bool stop = i + 1 == move->count || move->segment[i + 1].b[0] * move->segment[i].b[0] <= 0.0;
-        if (!stop) continue;
-        double end = i + 1 == move->count ? move->T : move->offset[i + 1];
-        double length = end - start, r = fmin(ramp, 0.5 * length);
+    for (int i = 0; i < count; i++) {
+        double length = ends[i] - start, r = fmin(ramp, 0.5 * length);
         double u = elapsed - clock;
         if (u < length + r) {
             if (r <= 0.0) {
@@ -127,20 +115,18 @@ static void schedule(const Route *move, double ramp, double elapsed, double *pat
             return;
         }
         clock += length + r;
-        start = end;
+        start = ends[i];
     }
     *path_time = move->T;
 }
 
 /* The schedule's whole duration: the route's horizon plus a ramp per stretch. */
 static double scheduled_duration(const Route *move, double ramp) {
-    double start = 0.0, total = 0.0;
-    for (int i = 0; i < move->count; i++) {
-        bool stop = i + 1 == move->count || move->segment[i + 1].b[0] * move->segment[i].b[0] <= 0.0;
-        if (!stop) continue;
-        double end = i + 1 == move->count ? move->T : move->offset[i + 1];
-        total += (end - start) + fmin(ramp, 0.5 * (end - start));
-        start = end;
+    double ends[NH_MAX_SEGMENTS], start = 0.0, total = 0.0;
+    int count = stretches(move, ends);
+    for (int i = 0; i < count; i++) {
+        total += (ends[i] - start) + fmin(ramp, 0.5 * (ends[i] - start));
+        start = ends[i];
     }
     return total;
 }
@@ -184,17 +170,15 @@ static void follow(Tracker *tracker, const TrackingSettings *settings, double ti
      * order 1 / b1^3 would shake the arm. */
     double deadband = 2.0 * settings->resolution;
     for (int c = 1; c < NH_CHAIN; c++) {
-        error[c] = z[c] - horner(segment->poly[c], length, at);
+        error[c] = z[c] - nh_poly_value(segment->poly[c], length, at);
         tracker->chained_error = fmax(tracker->chained_error, fabs(error[c]));
         error[c] = copysign(fmax(0.0, fabs(error[c]) - deadband), error[c]);
     }
     double lambda = settings->gain;
-    double w = slope(segment->poly[1], length, at) -
+    double w = nh_poly_slope(segment->poly[1], length, at) -
                (4.0 * sigma * lambda * error[1] + 6.0 * lambda * lambda / b1 * error[2] +
                 4.0 * sigma * lambda * lambda * lambda / (b1 * b1) * error[3] +
                 lambda * lambda * lambda * lambda / (b1 * b1 * b1) * error[4]);
-    double a, d;
-    transform(k, q, &a, &d);
     /* The reference is held over the next communication step (taken as long as the last one):
      * its feedforward part is the plan's mean speed over that stretch of path (Simpson's rule),
      * not its value at the step's start, which would leave an error of the order of the step. */
@@ -204,16 +188,18 @@ static void follow(Tracker *tracker, const TrackingSettings *settings, double ti
         double z_ref[NH_CHAIN], u_ff[4], u1_ff, v1, v2;
         for (int i = 0; i < 4; i++) { /* at the present path time, then over the held step ahead */
             double t_ref = fmax(-reach, fmin(segment->T + reach, i == 0 ? at : at + lead + 0.5 * (i - 1) * ahead));
-            for (int c = 0; c < NH_CHAIN; c++) z_ref[c] = horner(segment->poly[c], length, t_ref);
+            for (int c = 0; c < NH_CHAIN; c++) z_ref[c] = nh_poly_value(segment->poly[c], length, t_ref);
             v1 = b1;
-            v2 = slope(segment->poly[1], length, t_ref);
+            v2 = nh_poly_slope(segment->poly[1], length, t_ref);
             nh_chained_motor_inputs(k, z_ref, v1, v2, &u1_ff, &u_ff[i]);
         }
         hold_shift = (u_ff[1] + 4.0 * u_ff[2] + u_ff[3]) / 6.0 - u_ff[0];
     }
     /* Both speeds are proportional to the rate: per unit of it, u1 = b1 and u2 = (a b1 - w) / d.
      * A limit scales the rate, so the arm slows on the path instead of leaving it. */
-    double per_rate[2] = {b1, d > 0.0 ? (a * b1 - w) / d + hold_shift : 0.0};
+    double u1_measured, u2_measured; /* the transform at the measured configuration, per unit rate */
+    bool inside = nh_chained_motor_inputs(k, z, b1, w, &u1_measured, &u2_measured) < 1.0;
+    double per_rate[2] = {b1, inside ? u2_measured + hold_shift : 0.0};
     for (int i = 0; i < 2; i++) {
         double limit = settings->u_limit[i];
         if (limit > 0.0 && fabs(rate * per_rate[i]) > limit) rate = copysign(limit / fabs(per_rate[i]), rate);
