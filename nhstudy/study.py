@@ -21,6 +21,7 @@ import pandas as pd
 
 from nhstudy.case import JOINTS, METHODS, PAPER_K, Case
 from nhstudy.errors import UsageError
+from nhstudy.filters import FilterError, select
 from nhstudy.motors import MotorParameters
 
 SCHEMA: dict[str, set[str]] = {
@@ -331,7 +332,7 @@ def load_study(path: Path | str) -> Study:
     if "all" in keep and not isinstance(keep["all"], bool):
         raise check.fail("output.keep_trajectories.all", keep["all"], "true or false")
     if "where" in keep and not isinstance(keep["where"], str):
-        raise check.fail("output.keep_trajectories.where", keep["where"], "a pandas query string")
+        raise check.fail("output.keep_trajectories.where", keep["where"], "a filter string")
 
     motors = _motor_setups(data.get("motors"), check)
     motor_keys = [None if m is None else repr(m) for m in motors]
@@ -384,11 +385,12 @@ def _expand(study: Study, check: _Checker) -> list[PlannedCase]:
         cases.append((len(cases), identifier, case, tuple(map(float, start)), tuple(map(float, goal)), setup))
     keep = study.keep
     if "where" in keep:
+        table = _case_table(cases)
         try:
-            kept = set(_case_table(cases).query(keep["where"])["case_id"])
-        except Exception as error:
+            kept = set(table["case_id"][select(table, keep["where"])])
+        except FilterError as error:
             raise check.fail("output.keep_trajectories.where", keep["where"],
-                             f"a pandas query over {', '.join(CASE_COLUMNS)}: {error}") from None
+                             f"a filter over {', '.join(table.columns)}: {error}") from None
     elif keep.get("all"):
         kept = {entry[1] for entry in cases}
     else:

@@ -211,7 +211,7 @@ SETS = '[starts]\nlist_deg = [[5, 5, 5, 5]]\n[goals]\nlist_deg = [[15, 15, 15, 1
      "starts.random.count = 0 (expected a number > 0)"),
     ('[starts]\nlist_deg = [[5, 5, 5, 5]]\n', "missing table [goals]"),
     ('[output]\nkeep_trajectories = { where = "nonsense ==" }\n' + SETS,
-     'output.keep_trajectories.where = "nonsense ==" (expected a pandas query'),
+     'output.keep_trajectories.where = "nonsense ==" (expected a filter over'),
     ("[sweep\n", "invalid TOML"),
 ])
 def test_bad_study_file_is_one_line_exit_2_nothing_written(tmp_path, text, message):
