@@ -13,12 +13,12 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import Any
 
-import control
 import numpy as np
 
 from nhstudy.case import JOINTS, Case
-from nhstudy.motors import DiscreteLoop, IdealLoop, MotorParameters, closed_loop
+from nhstudy.motors import DigitalLoop, DiscreteLoop, IdealLoop, MotorParameters, group_delay, speed_limit
 from nhstudy.runner import Manipulator
 
 PLANT = ["phi", *[f"theta{j}" for j in range(1, JOINTS + 1)]]
@@ -40,6 +40,8 @@ class CosimResult:
     control: str = "open"  # "open" or "replan" (the plan's commands), "track" (the FMU's references)
     done_time: float = math.nan  # track: when the FMU's controller said the motion was done (s)
     corrections: int = 0  # track: correction moves it made
+    max_voltage: float = math.nan  # V: the largest motor voltage (digital loops)
+    saturated_time: float = math.nan  # s: time either motor's voltage was at its limit (digital loops)
 
     @property
     def final_error(self) -> np.ndarray:
@@ -63,9 +65,24 @@ class CosimResult:
         return np.max(np.abs(self.tracking_error[: self.horizon_index]), axis=0)
 
 
+def _loops(motors: tuple[MotorParameters, MotorParameters] | None, step: float, digital: bool) -> list[Any]:
+    if motors is None:
+        return [IdealLoop(), IdealLoop()]
+    return [DigitalLoop(m, step) if digital else DiscreteLoop(m, step) for m in motors]
+
+
+def _voltage(loops: list[Any]) -> tuple[float, float]:
+    """Largest voltage and total time saturated of digital loops (nan for the others)."""
+    digital = [loop for loop in loops if isinstance(loop, DigitalLoop)]
+    if not digital:
+        return math.nan, math.nan
+    return max(loop.max_voltage for loop in digital), sum(loop.saturated_time for loop in digital)
+
+
 def cosimulate(manipulator: Manipulator, case: Case, motors: tuple[MotorParameters, MotorParameters] | None,
                step: float = 0.01, replan_interval: float | None = None,
-               replan_margin: float = 1.0, settle: float = 0.0, feed: str = "deviation") -> CosimResult:
+               replan_margin: float = 1.0, settle: float = 0.0, feed: str = "deviation",
+               digital: bool = False) -> CosimResult:
     """Run the case with the motor loops in the loop (None: ideal motors).
 
     replan_interval: replan every so many seconds, the last time at least replan_margin seconds
@@ -73,11 +90,13 @@ def cosimulate(manipulator: Manipulator, case: Case, motors: tuple[MotorParamete
     long after T with zero commands, so that the motors come to rest (their lag is recovered).
     feed: "deviation" (the FMU adds the motors' deviation from the plan to its smooth plan) or
     "speed" (input mode external: the FMU gets the motors' mean speeds, held over each step).
+    digital: the motors as digital loops with their supply-voltage limit and mismatch
+    (DigitalLoop) rather than the linear closed loop (DiscreteLoop).
     """
     if feed not in ("deviation", "speed"):
         raise ValueError(f"feed = {feed!r} (expected 'deviation' or 'speed')")
     mode = "deviation" if feed == "deviation" else "external"
-    loops = [IdealLoop(), IdealLoop()] if motors is None else [DiscreteLoop(m, step) for m in motors]
+    loops = _loops(motors, step, digital)
     end = case.T + settle
     steps = max(1, math.ceil(end / step - 1e-9))
     times = np.minimum(np.arange(steps + 1) * step, end)
@@ -113,14 +132,15 @@ def cosimulate(manipulator: Manipulator, case: Case, motors: tuple[MotorParamete
                     loop.rebase(reference)
     return CosimResult(case=case, times=times, command=command, actual=actual, plant=plant, replans=replans,
                        horizon_index=horizon_index, final_chained_error=chained - _chained_goal(manipulator, case),
-                       control="replan" if replan_interval else "open")
+                       control="replan" if replan_interval else "open", max_voltage=_voltage(loops)[0],
+                       saturated_time=_voltage(loops)[1])
 
 
 @dataclass(frozen=True)
 class TrackingSettings:
     """The FMU's tracking controller (input mode ``tracking``): its parameters, as in variables.toml.
 
-    Defaults are the FMU's; ``motor_lag`` None takes 1 / (closed-loop bandwidth) of the motors.
+    Defaults are the FMU's; ``motor_lag`` None takes the motors' group delay (about 1 / bandwidth).
     """
 
     tracking_gain: float = 4.0       # 1/s: poles of the path error, per second of path time
@@ -135,16 +155,11 @@ class TrackingSettings:
     def parameters(self, motors: tuple[MotorParameters, MotorParameters] | None) -> dict[str, float | int]:
         lag = self.motor_lag
         if lag is None:
-            lag = 0.0 if motors is None else float(np.mean([1.0 / closed_loop_bandwidth(m) for m in motors]))
+            lag = 0.0 if motors is None else float(np.mean([group_delay(m) for m in motors]))
         return {"tracking_gain": float(self.tracking_gain), "progress_gain": float(self.progress_gain),
                 "ramp_time": float(self.ramp_time), "correction_time": float(self.correction_time),
                 "max_corrections": int(self.max_corrections), "goal_tolerance": float(self.goal_tolerance),
                 "encoder_counts": int(self.encoder_counts), "motor_lag": float(lag)}
-
-
-def closed_loop_bandwidth(p: MotorParameters) -> float:
-    """-3 dB bandwidth of the motor's speed loop (rad/s), as python-control measures it."""
-    return float(control.bandwidth(closed_loop(p)))
 
 
 def track(manipulator: Manipulator, case: Case, motors: tuple[MotorParameters, MotorParameters] | None,
@@ -154,17 +169,19 @@ def track(manipulator: Manipulator, case: Case, motors: tuple[MotorParameters, M
     At every communication step the FMU's speed references (from its plant, which the motors'
     actual speeds drive) go to the motor loops, and the motors' mean speeds over the step go back
     to the FMU as u1_external, u2_external. ``settle``: how long to run after T (the schedule's
-    ramps and the final approach take some of it).
+    ramps and the final approach take some of it). The motors are digital loops (their supply
+    limit, mismatch); their speed limits (a margin below the no-load speed) are the controller's
+    u1_limit, u2_limit where the case sets none.
     """
     settings = settings or TrackingSettings()
-    loops = [IdealLoop(), IdealLoop()] if motors is None else [DiscreteLoop(m, step) for m in motors]
+    loops = _loops(motors, step, digital=True)
     end = case.T + settle
     steps = max(1, math.ceil(end / step - 1e-9))
     times = np.minimum(np.arange(steps + 1) * step, end)
     reference = np.zeros((steps + 1, 2))
     actual = np.zeros((steps + 1, 2))
     plant = np.zeros((steps + 1, len(PLANT)))
-    manipulator.start(case, input_mode="tracking", overrides=settings.parameters(motors))
+    manipulator.start(case, input_mode="tracking", overrides=tracking_parameters(case, motors, settings))
     horizon_index = int(np.argmin(np.abs(times - case.T)))
     chained = np.zeros(JOINTS)
     for k in range(steps + 1):
@@ -181,7 +198,18 @@ def track(manipulator: Manipulator, case: Case, motors: tuple[MotorParameters, M
     return CosimResult(case=case, times=times, command=reference, actual=actual, plant=plant, replans=0,
                        horizon_index=horizon_index, final_chained_error=chained - _chained_goal(manipulator, case),
                        control="track", done_time=done_time if done_time >= 0 else math.nan,
-                       corrections=corrections)
+                       corrections=corrections, max_voltage=_voltage(loops)[0], saturated_time=_voltage(loops)[1])
+
+
+def tracking_parameters(case: Case, motors: tuple[MotorParameters, MotorParameters] | None,
+                        settings: TrackingSettings) -> dict[str, float | int]:
+    """The FMU parameters of closed-loop execution beyond the case's: the controller's settings and
+    the motors' speed limits where the case has none."""
+    values = settings.parameters(motors)
+    if motors is not None:
+        for index, (name, limit) in enumerate((("u1_limit", case.u1_limit), ("u2_limit", case.u2_limit))):
+            values[name] = float(limit) if limit > 0 else speed_limit(motors[index])
+    return values
 
 
 def _sample(manipulator: Manipulator, loops: list, speeds: tuple[str, str], command: np.ndarray,

@@ -13,7 +13,7 @@ moves the real bandwidth a little; analyse_loop reports the one python-control m
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 
 import control
 import numpy as np
@@ -36,6 +36,10 @@ class MotorParameters:
     ki: float | None = None         # V/rad
     kd: float = 0.0                 # V s^2/rad: a derivative term makes it a PID
     derivative_filter: float = 1000.0  # rad/s, the derivative term's low-pass corner
+    supply_voltage: float | None = 12.0  # V: the drive saturates here (None: no limit); digital loops only
+    mismatch: float = 0.0           # the simulated motor's inertia is (1 + m) and its torque constant
+                                    # (1 - m) times the one the gains were tuned for; digital loops only
+    control_period: float = 1.0e-3  # s: the digital speed controller's sample time
 
     def __post_init__(self) -> None:
         for field in fields(self):
@@ -44,6 +48,10 @@ class MotorParameters:
                 continue
             if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
                 raise UsageError(f"motors.{field.name} = {value!r} (expected a finite number)")
+            if field.name == "mismatch":
+                if not -0.9 <= value <= 0.9:
+                    raise UsageError(f"motors.mismatch = {value!r} (expected a number in [-0.9, 0.9])")
+                continue
             positive = field.name not in ("damping", "inductance", "kd", "ki")
             if (positive and value <= 0) or (not positive and value < 0):
                 raise UsageError(f"motors.{field.name} = {value!r} (expected a number {'>' if positive else '>='} 0)")
@@ -62,6 +70,41 @@ def motor(p: MotorParameters) -> control.TransferFunction:
     mechanical = [p.inertia, p.damping]
     denominator = np.polyadd(np.polymul(electrical, mechanical), [p.torque_constant**2])
     return control.tf([p.torque_constant / p.gear_ratio], denominator)
+
+
+def group_delay(p: MotorParameters) -> float:
+    """How long the speed loop lags a slowly varying reference (s): -G'(0)/G(0) of its closed loop,
+    plus half a control period for the digital controller's sample and hold. With the PI that
+    cancels the motor's pole it is 1 / bandwidth."""
+    loop = closed_loop(p)
+    numerator = np.atleast_1d(np.squeeze(loop.num[0][0]))
+    denominator = np.atleast_1d(np.squeeze(loop.den[0][0]))
+    continuous = denominator[-2] / denominator[-1] - (numerator[-2] / numerator[-1] if numerator.size > 1 else 0.0)
+    return float(continuous + 0.5 * p.control_period)
+
+
+def no_load_speed(p: MotorParameters) -> float:
+    """Output speed (rad/s) the motor reaches at its supply voltage with no load: where the back-emf
+    and the friction take all of it (inf without a supply limit)."""
+    if p.supply_voltage is None:
+        return math.inf
+    return p.supply_voltage * (p.torque_constant / p.gear_ratio) / (p.resistance * p.damping + p.torque_constant**2)
+
+
+SPEED_MARGIN = 0.8  # plans keep this share of the no-load speed, leaving the rest to the speed loop
+
+
+def speed_limit(p: MotorParameters) -> float:
+    """The speed a plan may ask of this motor (rad/s; 0: no limit): a margin below its no-load speed."""
+    speed = no_load_speed(p)
+    return SPEED_MARGIN * speed if math.isfinite(speed) else 0.0
+
+
+def simulated(p: MotorParameters) -> MotorParameters:
+    """The motor actually simulated: the tuned one with its mismatch applied (gains stay as tuned)."""
+    kp, ki, kd = gains(p)
+    return replace(p, inertia=p.inertia * (1.0 + p.mismatch), torque_constant=p.torque_constant * (1.0 - p.mismatch),
+                   kp=kp, ki=ki, kd=kd, mismatch=0.0)
 
 
 def first_order(p: MotorParameters) -> tuple[float, float]:
@@ -185,6 +228,98 @@ class DiscreteLoop:
         measured configuration, which already accounts for that lag: it would be done twice.
         """
         self.x = self._steady * self.speed(reference)
+
+
+@dataclass(frozen=True)
+class DigitalLoopMatrices:
+    """A motor discretised at the control period (zero-order hold on the voltage), as plain arrays.
+
+    State x = [current, motor-shaft speed, output angle] (without inductance: [speed, angle]);
+    x+ = a x + b V; the output speed is speed_row @ x. The same numbers drive the native master.
+    """
+
+    a: np.ndarray
+    b: np.ndarray
+    speed_row: np.ndarray
+    kp: float
+    ki: float
+    kd: float
+    derivative_tau: float  # s: the derivative's filter time constant
+    voltage_limit: float   # V (inf: none)
+    period: float          # s
+    substeps: int          # control periods per communication step
+
+
+def digital_matrices(p: MotorParameters, step: float) -> DigitalLoopMatrices:
+    """The matrices of p's digital loop for a communication step (a whole number of control periods)."""
+    substeps = max(1, round(step / p.control_period))
+    period = step / substeps
+    # (the period is adjusted to divide the step exactly)
+    motor_ = simulated(p)
+    J, b, Kt, R, L, N = (motor_.inertia, motor_.damping, motor_.torque_constant, motor_.resistance,
+                         motor_.inductance, motor_.gear_ratio)
+    if L > 0:
+        a = np.array([[-R / L, -Kt / L, 0.0], [Kt / J, -b / J, 0.0], [0.0, 1.0 / N, 0.0]])
+        bb = np.array([[1.0 / L], [0.0], [0.0]])
+    else:  # the current follows the voltage at once: i = (V - Kt w) / R
+        a = np.array([[-(b + Kt**2 / R) / J, 0.0], [1.0 / N, 0.0]])
+        bb = np.array([[Kt / (R * J)], [0.0]])
+    n = a.shape[0]
+    discrete = control.c2d(control.ss(a, bb, np.eye(n), np.zeros((n, 1))), period, method="zoh")
+    speed_row = np.zeros(n)
+    speed_row[n - 2] = 1.0 / N
+    kp, ki, kd = gains(p)
+    return DigitalLoopMatrices(a=np.asarray(discrete.A), b=np.asarray(discrete.B)[:, 0], speed_row=speed_row,
+                               kp=kp, ki=ki, kd=kd, derivative_tau=1.0 / p.derivative_filter,
+                               voltage_limit=math.inf if p.supply_voltage is None else p.supply_voltage,
+                               period=period, substeps=substeps)
+
+
+class DigitalLoop:
+    """A motor under a digital PI (optionally PID) speed controller that samples at its control
+    period, with a supply-voltage limit and anti-windup (the integral is held while the voltage
+    is saturated in the direction the error pushes). The gains are tuned for the nominal motor;
+    the simulated one carries the mismatch. Records the largest voltage and the time saturated.
+    """
+
+    def __init__(self, p: MotorParameters, step: float, anti_windup: bool = True) -> None:
+        self.m = digital_matrices(p, step)
+        self.anti_windup = anti_windup
+        self.step = step
+        self.x = np.zeros(self.m.a.shape[0])
+        self.integral = 0.0
+        self.derivative = 0.0
+        self.last_error = 0.0
+        self.max_voltage = 0.0
+        self.saturated_time = 0.0
+
+    def speed(self, reference: float) -> float:
+        """Output speed now (rad/s)."""
+        return float(self.m.speed_row @ self.x)
+
+    def advance(self, reference: float) -> float:
+        """Hold `reference` over one communication step; return the mean output speed over it."""
+        m = self.m
+        start = self.x[-1]
+        for _ in range(m.substeps):
+            error = reference - float(m.speed_row @ self.x)
+            self.derivative = (m.derivative_tau * self.derivative + m.kd * (error - self.last_error)) / \
+                (m.derivative_tau + m.period)
+            self.last_error = error
+            unlimited = m.kp * error + self.integral + self.derivative
+            voltage = min(max(unlimited, -m.voltage_limit), m.voltage_limit)
+            saturated = voltage != unlimited
+            if not (saturated and self.anti_windup) or error * unlimited < 0.0:
+                self.integral += m.ki * m.period * error
+            if saturated:
+                self.saturated_time += m.period
+            self.max_voltage = max(self.max_voltage, abs(voltage))
+            self.x = m.a @ self.x + m.b * voltage
+        return float((self.x[-1] - start) / self.step)
+
+    def rebase(self, reference: float) -> None:
+        """Replanning keeps the loop as it is: a digital loop has no closed-form steady state to jump to."""
+        return None
 
 
 class IdealLoop:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
+import re
 
 import control
 import numpy as np
@@ -14,7 +15,18 @@ from conftest import experiment
 
 from nhstudy.cosim import cosimulate
 from nhstudy.errors import UsageError
-from nhstudy.motors import MotorParameters, analyse, analyse_loop, first_order, gains
+from nhstudy.motors import (
+    DigitalLoop,
+    DiscreteLoop,
+    MotorParameters,
+    analyse,
+    analyse_loop,
+    first_order,
+    gains,
+    group_delay,
+    no_load_speed,
+    speed_limit,
+)
 
 THREE_DB = math.sqrt(10 ** (3 / 10) - 1)  # |1 / (1 + j x)| = 10^(-3/20) at x = THREE_DB
 
@@ -206,3 +218,66 @@ def test_speed_feed_is_first_order_in_the_step(manipulator):
         errors.append(np.max(np.abs(ideal.plant - planned.samples[:, columns])))
     assert errors[1] == pytest.approx(errors[0] / 2, rel=0.1)
     assert errors[1] > 1e-5
+
+
+# ---- digital loops: supply limit, anti-windup, mismatch --------------------------------------
+
+
+def _run(loop, references):
+    return np.array([loop.advance(r) for r in references])
+
+
+def test_digital_loop_without_limits_follows_the_linear_loop():
+    """Unsaturated, the 1 kHz digital PI and the continuous loop (discretised exactly) agree."""
+    p = MotorParameters(supply_voltage=None)
+    references = np.sin(np.arange(300) * 0.01 * 2.0) * 2.0
+    digital = _run(DigitalLoop(p, 0.01), references)
+    linear = _run(DiscreteLoop(p, 0.01), references)
+    assert np.max(np.abs(digital - linear)) < 0.01 * np.max(np.abs(linear))
+
+
+def test_supply_voltage_caps_the_speed_at_the_no_load_speed():
+    p = MotorParameters()
+    expected = 12.0 * (p.torque_constant / p.gear_ratio) / (p.resistance * p.damping + p.torque_constant**2)
+    assert no_load_speed(p) == pytest.approx(expected)
+    assert speed_limit(p) == pytest.approx(0.8 * expected)
+    loop = DigitalLoop(p, 0.01)
+    _run(loop, [20.0] * 200)
+    assert loop.speed(20.0) == pytest.approx(expected, rel=1e-6)
+    assert loop.max_voltage == 12.0 and loop.saturated_time > 1.9
+    unlimited = DigitalLoop(MotorParameters(supply_voltage=None), 0.01)
+    _run(unlimited, [20.0] * 200)
+    assert unlimited.speed(20.0) == pytest.approx(20.0, rel=1e-6)  # the negative control
+
+
+def test_anti_windup_keeps_the_overshoot_after_saturation_small():
+    """Saturated for a second, then a reachable reference: with the integral held while saturated
+    the speed barely overshoots; a loop that winds up (the negative control) overshoots far more."""
+    references = [20.0] * 100 + [5.0] * 100
+    held = _run(DigitalLoop(MotorParameters(), 0.01), references)
+    wound = _run(DigitalLoop(MotorParameters(), 0.01, anti_windup=False), references)
+    assert np.max(held[100:]) < 12.0 and np.min(held[150:]) == pytest.approx(5.0, rel=0.01)
+    assert np.max(np.abs(wound[110:] - 5.0)) > 3 * np.max(np.abs(held[110:] - 5.0))
+
+
+def test_mismatch_slows_the_simulated_motor_but_not_its_gains():
+    nominal = _run(DigitalLoop(MotorParameters(supply_voltage=None), 0.01), [1.0] * 20)
+    heavy = _run(DigitalLoop(MotorParameters(supply_voltage=None, mismatch=0.3), 0.01), [1.0] * 20)
+    assert heavy[2] < nominal[2]  # slower to rise: more inertia, less torque per amp
+    assert heavy[-1] == pytest.approx(1.0, abs=0.05)  # the PI still reaches the reference
+
+
+def test_group_delay_is_one_over_the_bandwidth_plus_half_a_control_period():
+    for bandwidth in (5.0, 20.0, 80.0):
+        p = MotorParameters(bandwidth=bandwidth)
+        assert group_delay(p) == pytest.approx(1.0 / bandwidth + 0.5e-3, rel=1e-9)
+
+
+@pytest.mark.parametrize(("field", "value", "message"), [
+    ("mismatch", 0.95, "motors.mismatch = 0.95 (expected a number in [-0.9, 0.9])"),
+    ("supply_voltage", -12.0, "motors.supply_voltage = -12.0 (expected a number > 0)"),
+    ("control_period", 0.0, "motors.control_period = 0.0 (expected a number > 0)"),
+])
+def test_bad_digital_loop_settings_are_refused(field, value, message):
+    with pytest.raises(UsageError, match=re.escape(message)):
+        MotorParameters(**{field: value})
