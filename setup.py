@@ -35,7 +35,7 @@ class BuildWithFMU(build_py):
         try:
             builder.build_fmu(target)
             builder.build_fmu(target3, fmi_version=3)
-            builder.build_loop_library(ROOT / "nhstudy" / "native" / "cosim_loop.c", loop)
+            builder.build_loop_library(sorted((ROOT / "nhstudy" / "native").glob("*.c")), loop)
         except builder.BuildError as error:
             sys.exit(f"error: {error}")
         print(f"nhstudy: built {target}, {target3} and {loop}")

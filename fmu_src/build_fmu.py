@@ -461,10 +461,11 @@ def loop_library_name() -> str:
     return "cosim_loop" + (".dylib" if sys.platform == "darwin" else ".so")
 
 
-def build_loop_library(source: Path, destination: Path) -> Path:
-    """Compile the runner's native stepping loop (nhstudy/native/cosim_loop.c)."""
+def build_loop_library(sources: Path | list[Path], destination: Path) -> Path:
+    """Compile the runner's native co-simulation loops (nhstudy/native/*.c) into one library."""
     destination.parent.mkdir(parents=True, exist_ok=True)
-    command = [*find_compiler(), "-std=c99", "-O2", "-fPIC", "-shared", *WARNINGS, str(source),
+    files = [sources] if isinstance(sources, Path) else list(sources)
+    command = [*find_compiler(), "-std=c99", "-O2", "-fPIC", "-shared", *WARNINGS, *map(str, files),
                "-o", str(destination)]
     result = subprocess.run(command, capture_output=True, text=True)
     if result.returncode != 0:

@@ -18,8 +18,16 @@ from typing import Any
 import numpy as np
 
 from nhstudy.case import JOINTS, Case
-from nhstudy.motors import DigitalLoop, DiscreteLoop, IdealLoop, MotorParameters, group_delay, speed_limit
-from nhstudy.runner import Manipulator
+from nhstudy.motors import (
+    DigitalLoop,
+    DiscreteLoop,
+    IdealLoop,
+    MotorParameters,
+    digital_matrices,
+    group_delay,
+    speed_limit,
+)
+from nhstudy.runner import Manipulator, MotorModel
 
 PLANT = ["phi", *[f"theta{j}" for j in range(1, JOINTS + 1)]]
 CHAINED = [f"z{c}_plant" for c in range(2, JOINTS + 2)]
@@ -163,42 +171,52 @@ class TrackingSettings:
 
 
 def track(manipulator: Manipulator, case: Case, motors: tuple[MotorParameters, MotorParameters] | None,
-          step: float = 0.01, settle: float = 5.0, settings: TrackingSettings | None = None) -> CosimResult:
+          step: float = 0.01, settle: float = 5.0, settings: TrackingSettings | None = None,
+          native: bool = True) -> CosimResult:
     """Closed-loop execution: the FMU (input mode ``tracking``) is the arm's controller.
 
     At every communication step the FMU's speed references (from its plant, which the motors'
     actual speeds drive) go to the motor loops, and the motors' mean speeds over the step go back
     to the FMU as u1_external, u2_external. ``settle``: how long to run after T (the schedule's
-    ramps and the final approach take some of it). The motors are digital loops (their supply
-    limit, mismatch); their speed limits (a margin below the no-load speed) are the controller's
-    u1_limit, u2_limit where the case sets none.
+    ramps and the final approach take some of it; the run ends at the first whole step past
+    T + settle). The motors are digital loops (their supply limit, mismatch); their speed limits
+    (a margin below the no-load speed) are the controller's u1_limit, u2_limit where the case
+    sets none. ``native``: the loop runs in C (nhstudy/native/closed_loop.c); False runs this
+    function's Python loop, the readable reference (ideal motors always do).
     """
     settings = settings or TrackingSettings()
-    loops = _loops(motors, step, digital=True)
-    end = case.T + settle
-    steps = max(1, math.ceil(end / step - 1e-9))
-    times = np.minimum(np.arange(steps + 1) * step, end)
-    reference = np.zeros((steps + 1, 2))
-    actual = np.zeros((steps + 1, 2))
-    plant = np.zeros((steps + 1, len(PLANT)))
+    steps = max(1, math.ceil((case.T + settle) / step - 1e-9))
+    times = np.arange(steps + 1) * step
     manipulator.start(case, input_mode="tracking", overrides=tracking_parameters(case, motors, settings))
     horizon_index = int(np.argmin(np.abs(times - case.T)))
-    chained = np.zeros(JOINTS)
-    for k in range(steps + 1):
-        if k == horizon_index:
-            chained = np.array(manipulator.read(CHAINED))
-        _sample(manipulator, loops, ("u1_reference", "u2_reference"), reference[k], actual[k], plant[k])
-        if k == steps:
-            break
-        mean = [loop.advance(ref) for loop, ref in zip(loops, reference[k], strict=True)]
-        manipulator.set_inputs(mean[0], mean[1])
-        manipulator.step(times[k], times[k + 1] - times[k])
+    if native and motors is not None:
+        models = (MotorModel.from_matrices(digital_matrices(motors[0], step)),
+                  MotorModel.from_matrices(digital_matrices(motors[1], step)))
+        reference, actual, sampled, (max_voltage, saturated_time) = manipulator.closed_loop(
+            models, step, steps, [*PLANT, *CHAINED])
+        plant, chained = sampled[:, : len(PLANT)], sampled[horizon_index, len(PLANT):]
+    else:
+        loops = _loops(motors, step, digital=True)
+        reference = np.zeros((steps + 1, 2))
+        actual = np.zeros((steps + 1, 2))
+        plant = np.zeros((steps + 1, len(PLANT)))
+        chained = np.zeros(JOINTS)
+        for k in range(steps + 1):
+            if k == horizon_index:
+                chained = np.array(manipulator.read(CHAINED))
+            _sample(manipulator, loops, ("u1_reference", "u2_reference"), reference[k], actual[k], plant[k])
+            if k == steps:
+                break
+            mean = [loop.advance(ref) for loop, ref in zip(loops, reference[k], strict=True)]
+            manipulator.set_inputs(mean[0], mean[1])
+            manipulator.step(times[k], step)
+        max_voltage, saturated_time = _voltage(loops)
     done_time = manipulator.read(["done_time"])[0]
     corrections = manipulator.read_integers(["tracking_corrections"])[0]
     return CosimResult(case=case, times=times, command=reference, actual=actual, plant=plant, replans=0,
                        horizon_index=horizon_index, final_chained_error=chained - _chained_goal(manipulator, case),
                        control="track", done_time=done_time if done_time >= 0 else math.nan,
-                       corrections=corrections, max_voltage=_voltage(loops)[0], saturated_time=_voltage(loops)[1])
+                       corrections=corrections, max_voltage=max_voltage, saturated_time=saturated_time)
 
 
 def tracking_parameters(case: Case, motors: tuple[MotorParameters, MotorParameters] | None,

@@ -71,17 +71,17 @@ def fmu_path(fmi_version: int = 2) -> Path:
 @cache
 def loop_library_path() -> Path:
     """The runner's native stepping loop: packaged, else compiled from the checkout once."""
-    source = Path(__file__).resolve().parent / "native" / "cosim_loop.c"
+    sources = sorted((Path(__file__).resolve().parent / "native").glob("*.c"))
     packaged = PACKAGED_FMU.parent / ("cosim_loop" + (".dylib" if sys.platform == "darwin" else ".so"))
     if packaged.is_file():
         return packaged
-    if not (SOURCE_DIR / "build_fmu.py").is_file() or not source.is_file():
+    if not (SOURCE_DIR / "build_fmu.py").is_file() or not sources:
         raise UsageError("the nhstudy stepping loop library is missing: reinstall nhstudy")
     builder = load_builder()
-    digest = hashlib.sha256(source.read_bytes()).hexdigest()[:16]
+    digest = hashlib.sha256(b"".join(source.read_bytes() for source in sources)).hexdigest()[:16]
     target = _cache_dir() / f"cosim_loop-{digest}-{builder.loop_library_name()}"
     if not target.is_file():
-        builder.build_loop_library(source, target)
+        builder.build_loop_library(sources, target)
     return target
 
 

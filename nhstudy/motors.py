@@ -275,6 +275,13 @@ def digital_matrices(p: MotorParameters, step: float) -> DigitalLoopMatrices:
                                period=period, substeps=substeps)
 
 
+def _dot(row: list[float], x: list[float]) -> float:
+    total = 0.0
+    for a, b in zip(row, x, strict=True):
+        total += a * b
+    return total
+
+
 class DigitalLoop:
     """A motor under a digital PI (optionally PID) speed controller that samples at its control
     period, with a supply-voltage limit and anti-windup (the integral is held while the voltage
@@ -286,7 +293,12 @@ class DigitalLoop:
         self.m = digital_matrices(p, step)
         self.anti_windup = anti_windup
         self.step = step
-        self.x = np.zeros(self.m.a.shape[0])
+        # Plain floats summed left to right, as the native master does, so that both agree to the
+        # last bit rather than to numpy's summation order.
+        self._a = [[float(v) for v in row] for row in self.m.a]
+        self._b = [float(v) for v in self.m.b]
+        self._speed_row = [float(v) for v in self.m.speed_row]
+        self.x = [0.0] * len(self._b)
         self.integral = 0.0
         self.derivative = 0.0
         self.last_error = 0.0
@@ -295,14 +307,14 @@ class DigitalLoop:
 
     def speed(self, reference: float) -> float:
         """Output speed now (rad/s)."""
-        return float(self.m.speed_row @ self.x)
+        return _dot(self._speed_row, self.x)
 
     def advance(self, reference: float) -> float:
         """Hold `reference` over one communication step; return the mean output speed over it."""
         m = self.m
         start = self.x[-1]
         for _ in range(m.substeps):
-            error = reference - float(m.speed_row @ self.x)
+            error = reference - _dot(self._speed_row, self.x)
             self.derivative = (m.derivative_tau * self.derivative + m.kd * (error - self.last_error)) / \
                 (m.derivative_tau + m.period)
             self.last_error = error
@@ -314,8 +326,8 @@ class DigitalLoop:
             if saturated:
                 self.saturated_time += m.period
             self.max_voltage = max(self.max_voltage, abs(voltage))
-            self.x = m.a @ self.x + m.b * voltage
-        return float((self.x[-1] - start) / self.step)
+            self.x = [_dot(row, self.x) + b * voltage for row, b in zip(self._a, self._b, strict=True)]
+        return (self.x[-1] - start) / self.step
 
     def rebase(self, reference: float) -> None:
         """Replanning keeps the loop as it is: a digital loop has no closed-form steady state to jump to."""

@@ -13,7 +13,7 @@ import shutil
 import tempfile
 from functools import cache
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from fmpy import extract
@@ -78,9 +78,11 @@ class Manipulator:
         self._get_real.restype = ctypes.c_int
         self._output_vrs = (fmi2ValueReference * len(self.output_names))(
             *[self.vr[name] for name in self.output_names])
+        self._set_real = dll.fmi2SetReal
         self._loop = _native_loop()
         self._loop_functions = (ctypes.cast(self._do_step, ctypes.c_void_p),
-                                ctypes.cast(self._get_real, ctypes.c_void_p))
+                                ctypes.cast(self._get_real, ctypes.c_void_p),
+                                ctypes.cast(self._set_real, ctypes.c_void_p))
 
     # -- FMI calls with errors turned into exceptions that carry the FMU's message -------------
 
@@ -190,6 +192,29 @@ class Manipulator:
     def set_inputs(self, u1: float, u2: float) -> None:
         self._set({"u1_external": float(u1), "u2_external": float(u2)})
 
+    def closed_loop(self, motors: tuple[MotorModel, MotorModel], step: float, steps: int,
+                    samples: list[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[float, float]]:
+        """Step the started FMU (input mode tracking) with two digital motor loops, natively.
+
+        Returns references and motor speeds (steps + 1, 2), the sampled Real outputs
+        (steps + 1, len(samples)) at every k * step, and (largest voltage, time saturated).
+        """
+        references = np.zeros((steps + 1, 2))
+        actual = np.zeros((steps + 1, 2))
+        sampled = np.zeros((steps + 1, len(samples)))
+        stats = np.zeros(2)
+        completed = ctypes.c_size_t(0)
+        vr_array = fmi2ValueReference * 2
+        sample_vr = (fmi2ValueReference * len(samples))(*[self.vr[name] for name in samples])
+        pair = (MotorModel * 2)(*motors)
+        status = _closed_loop()(*self._loop_functions, self._fmu.component, pair, float(step), int(steps),
+                                vr_array(self.vr["u1_reference"], self.vr["u2_reference"]),
+                                vr_array(self.vr["u1_external"], self.vr["u2_external"]), sample_vr,
+                                len(samples), references.ctypes.data, actual.ctypes.data, sampled.ctypes.data,
+                                stats.ctypes.data, ctypes.byref(completed))
+        self._check(status, "fmi2DoStep (native closed loop)")
+        return references, actual, sampled, (float(stats[0]), float(stats[1]))
+
     def save_state(self) -> Any:
         """An FMU state to return to with restore_state (fmi2GetFMUstate)."""
         return self._fmu.getFMUstate()
@@ -206,7 +231,7 @@ class Manipulator:
         completed = ctypes.c_size_t(0)
         points, stride = samples.shape
         times = np.ascontiguousarray(samples[:, 0])
-        status = self._loop(self._loop_functions[0], self._loop_functions[1], self._fmu.component,
+        status = self._loop(*self._loop_functions[:2], self._fmu.component,
                             times.ctypes.data, points, self._output_vrs, stride - 1, samples.ctypes.data,
                             stride, 1, ctypes.byref(completed))
         self._check(status, "fmi2DoStep")
@@ -261,9 +286,53 @@ def _enumeration(name: str) -> dict[str, int]:
     raise KeyError(name)
 
 
+class MotorModel(ctypes.Structure):
+    """nhstudy/native/closed_loop.c's MotorModel: one digital motor loop's matrices and gains."""
+
+    _fields_: ClassVar = [("states", ctypes.c_int), ("a", ctypes.c_double * 9), ("b", ctypes.c_double * 3),
+                          ("speed_row", ctypes.c_double * 3), ("kp", ctypes.c_double), ("ki", ctypes.c_double),
+                          ("kd", ctypes.c_double), ("derivative_tau", ctypes.c_double),
+                          ("voltage_limit", ctypes.c_double), ("period", ctypes.c_double),
+                          ("substeps", ctypes.c_int), ("anti_windup", ctypes.c_int)]
+
+    @classmethod
+    def from_matrices(cls, m: Any, anti_windup: bool = True) -> MotorModel:
+        """From a nhstudy.motors.DigitalLoopMatrices."""
+        n = m.a.shape[0]
+        model = cls()
+        model.states = n
+        for i in range(n):
+            model.b[i] = float(m.b[i])
+            model.speed_row[i] = float(m.speed_row[i])
+            for j in range(n):
+                model.a[i * n + j] = float(m.a[i, j])
+        model.kp, model.ki, model.kd = float(m.kp), float(m.ki), float(m.kd)
+        model.derivative_tau, model.voltage_limit, model.period = (float(m.derivative_tau),
+                                                                   float(m.voltage_limit), float(m.period))
+        model.substeps = int(m.substeps)
+        model.anti_windup = int(anti_windup)
+        return model
+
+
+@cache
+def _library() -> Any:
+    return ctypes.CDLL(str(loop_library_path()))
+
+
+@cache
+def _closed_loop() -> Any:
+    function = _library().nh_closed_loop
+    pointer = ctypes.c_void_p
+    function.argtypes = [pointer, pointer, pointer, pointer, ctypes.POINTER(MotorModel), ctypes.c_double,
+                         ctypes.c_size_t, pointer, pointer, pointer, ctypes.c_size_t, pointer, pointer, pointer,
+                         pointer, ctypes.POINTER(ctypes.c_size_t)]
+    function.restype = ctypes.c_int
+    return function
+
+
 @cache
 def _native_loop() -> Any:
-    library = ctypes.CDLL(str(loop_library_path()))
+    library = _library()
     loop = library.nh_cosim_loop
     loop.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t,
                      ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_size_t,

@@ -128,3 +128,23 @@ def test_encoder_quantisation_limits_the_accuracy_to_a_few_counts(manipulator):
     assert rest_error_deg(result) < 2 * 360.0 / counts
     exact = track(manipulator, experiment(1), DEFAULT_MOTORS)
     assert rest_error_deg(exact) < rest_error_deg(result)  # the quantisation is felt
+
+
+@pytest.mark.parametrize("index", [3, 0])
+def test_native_master_gives_the_python_masters_trajectories(manipulator, index):
+    """The C loop (nhstudy/native/closed_loop.c) against the readable Python loop: same
+    references, motor speeds and plant to 1e-12, same voltage figures. A motor with a supply
+    limit low enough to saturate (the case's own speed limits, above the motor's reach, stop the
+    controller from slowing down for it) exercises the anti-windup branch in both."""
+    case = seeded_pair(index)
+    weak = MotorParameters(supply_voltage=0.5)
+    for motors in (DEFAULT_MOTORS, (weak, MotorParameters(mismatch=0.3, supply_voltage=0.5))):
+        if motors is not DEFAULT_MOTORS:
+            case = Case(**{**case.__dict__, "u1_limit": 5.0, "u2_limit": 5.0})
+        python = track(manipulator, case, motors, settle=3.0, native=False)
+        native = track(manipulator, case, motors, settle=3.0, native=True)
+        for a, b in ((python.plant, native.plant), (python.command, native.command), (python.actual, native.actual)):
+            assert np.max(np.abs(a - b)) <= 1e-12
+        assert native.max_voltage == pytest.approx(python.max_voltage, abs=1e-12)
+        assert native.saturated_time == pytest.approx(python.saturated_time, abs=1e-12)
+    assert native.saturated_time > 0.0  # the weak motor saturated
