@@ -213,8 +213,11 @@ def track(manipulator: Manipulator, case: Case, motors: tuple[MotorParameters, M
         max_voltage, saturated_time = _voltage(loops)
     done_time = manipulator.read(["done_time"])[0]
     corrections = manipulator.read_integers(["tracking_corrections"])[0]
+    # The plan's own z2..z5 after its horizon are the goal's (to the plan's residual): no second
+    # start of the FMU is needed to map the goal to chained coordinates.
+    goal = np.array(manipulator.read([f"z{c}" for c in range(2, JOINTS + 2)]))
     return CosimResult(case=case, times=times, command=reference, actual=actual, plant=plant, replans=0,
-                       horizon_index=horizon_index, final_chained_error=chained - _chained_goal(manipulator, case),
+                       horizon_index=horizon_index, final_chained_error=chained - goal,
                        control="track", done_time=done_time if done_time >= 0 else math.nan,
                        corrections=corrections, max_voltage=max_voltage, saturated_time=saturated_time)
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, fields, replace
+from functools import lru_cache
 
 import control
 import numpy as np
@@ -72,6 +73,7 @@ def motor(p: MotorParameters) -> control.TransferFunction:
     return control.tf([p.torque_constant / p.gear_ratio], denominator)
 
 
+@lru_cache(maxsize=256)
 def group_delay(p: MotorParameters) -> float:
     """How long the speed loop lags a slowly varying reference (s): -G'(0)/G(0) of its closed loop,
     plus half a control period for the digital controller's sample and hold. With the PI that
@@ -250,6 +252,7 @@ class DigitalLoopMatrices:
     substeps: int          # control periods per communication step
 
 
+@lru_cache(maxsize=256)
 def digital_matrices(p: MotorParameters, step: float) -> DigitalLoopMatrices:
     """The matrices of p's digital loop for a communication step (a whole number of control periods)."""
     substeps = max(1, round(step / p.control_period))
