@@ -31,6 +31,7 @@ from nhstudy.runner import Manipulator, MotorModel
 
 PLANT = ["phi", *[f"theta{j}" for j in range(1, JOINTS + 1)]]
 CHAINED = [f"z{c}_plant" for c in range(2, JOINTS + 2)]
+TRACKING = ["path_progress", "tracking_error"]
 
 
 @dataclass
@@ -50,6 +51,8 @@ class CosimResult:
     corrections: int = 0  # track: correction moves it made
     max_voltage: float = math.nan  # V: the largest motor voltage (digital loops)
     saturated_time: float = math.nan  # s: time either motor's voltage was at its limit (digital loops)
+    progress: np.ndarray | None = None    # track: path_progress of the move in force at each sample
+    path_error: np.ndarray | None = None  # track: tracking_error (z2..z5 against the move) at each sample
 
     @property
     def final_error(self) -> np.ndarray:
@@ -193,18 +196,21 @@ def track(manipulator: Manipulator, case: Case, motors: tuple[MotorParameters, M
         models = (MotorModel.from_matrices(digital_matrices(motors[0], step)),
                   MotorModel.from_matrices(digital_matrices(motors[1], step)))
         reference, actual, sampled, (max_voltage, saturated_time) = manipulator.closed_loop(
-            models, step, steps, [*PLANT, *CHAINED])
-        plant, chained = sampled[:, : len(PLANT)], sampled[horizon_index, len(PLANT):]
+            models, step, steps, [*PLANT, *CHAINED, *TRACKING])
+        plant, chained = sampled[:, : len(PLANT)], sampled[horizon_index, len(PLANT): len(PLANT) + JOINTS]
+        progress, path_error = sampled[:, -2], sampled[:, -1]
     else:
         loops = _loops(motors, step, digital=True)
         reference = np.zeros((steps + 1, 2))
         actual = np.zeros((steps + 1, 2))
         plant = np.zeros((steps + 1, len(PLANT)))
         chained = np.zeros(JOINTS)
+        progress, path_error = np.zeros(steps + 1), np.zeros(steps + 1)
         for k in range(steps + 1):
             if k == horizon_index:
                 chained = np.array(manipulator.read(CHAINED))
             _sample(manipulator, loops, ("u1_reference", "u2_reference"), reference[k], actual[k], plant[k])
+            progress[k], path_error[k] = manipulator.read(TRACKING)
             if k == steps:
                 break
             mean = [loop.advance(ref) for loop, ref in zip(loops, reference[k], strict=True)]
@@ -219,7 +225,8 @@ def track(manipulator: Manipulator, case: Case, motors: tuple[MotorParameters, M
     return CosimResult(case=case, times=times, command=reference, actual=actual, plant=plant, replans=0,
                        horizon_index=horizon_index, final_chained_error=chained - goal,
                        control="track", done_time=done_time if done_time >= 0 else math.nan,
-                       corrections=corrections, max_voltage=max_voltage, saturated_time=saturated_time)
+                       corrections=corrections, max_voltage=max_voltage, saturated_time=saturated_time,
+                       progress=progress, path_error=path_error)
 
 
 def tracking_parameters(case: Case, motors: tuple[MotorParameters, MotorParameters] | None,

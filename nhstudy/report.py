@@ -94,6 +94,7 @@ def _distribution_plots(results: pd.DataFrame) -> str:
 def _trajectory_plot(row: pd.Series, trajectory: pd.DataFrame) -> str:
     """The paper's Figs. 5/6: (a) the chained variables, (b) the joints (plant solid, plan dashed)."""
     figure, (left, right) = plt.subplots(1, 2, figsize=(11, 3.8))
+    trajectory = trajectory.dropna(subset=["z2"])  # rows of a co-simulation carry no plan values
     time = trajectory["time_s"]
     for c in range(2, JOINTS + 2):
         column = f"z{c}"
@@ -114,32 +115,68 @@ def _trajectory_plot(row: pd.Series, trajectory: pd.DataFrame) -> str:
 
 
 def _motor_section(results: pd.DataFrame, outdir: Path, kept: pd.DataFrame) -> list[str]:
-    """Loop analysis per bandwidth, Bode plots, final error against bandwidth, speeds tracked."""
+    """Errors per control mode (distribution, against bandwidth), loop analysis, Bode plots, the
+    kept cases' speeds and tracking error."""
     from nhstudy.motors import analyse_loop
     from nhstudy.study import load_study
 
-    motors = results[results["open_error_deg"].notna()]
-    columns = ["m1_kp", "m1_ki", "m1_gain_margin", "m1_phase_margin_deg", "m1_gain_crossover", "m1_closed_bandwidth",
-               "m2_phase_margin_deg", "m2_closed_bandwidth", "tracking_rms_u1", "tracking_rms_u2",
-               "tracking_max_u1", "tracking_max_u2", "open_error_deg", "replan_error_deg", "open_rest_error_deg",
-               "replan_rest_error_deg"]
-    by_bandwidth = motors.groupby("bandwidth")[columns].median() if motors["bandwidth"].notna().any() else None
+    motors = results[pd.to_numeric(results["rest_error_deg"], errors="coerce").notna()].copy()
+    for column in ("rest_error_deg", "error_at_T_deg", "max_voltage_V"):
+        motors[column] = pd.to_numeric(motors[column], errors="coerce")
+    motors["control"] = motors["control"].astype(str)
+    controls = [c for c in ("open", "replan", "track") if c in set(motors["control"])]
     parts = ["<h2>Motor loops</h2>",
-             "<p>Final errors (largest joint, deg) at t = T and after the motors settle; medians over the cases "
-             "of each bandwidth. Open loop: the plan as planned; replan: replanned from the measured "
-             "configuration at the study's interval.</p>"]
-    if by_bandwidth is not None:
-        parts.append(_table(by_bandwidth))
+             "<p>Largest joint error (deg) against the goal at t = T and at rest (after the study's settling "
+             "time), per control mode: <b>open</b> runs the plan's commands, <b>replan</b> replans from the "
+             "measured configuration at the study's interval, <b>track</b> is the FMU's tracking controller "
+             "(closed loop on the measured configuration). Every mode drives the same digital motor loops "
+             "(supply limit, mismatch).</p>"]
+    summary = pd.DataFrame({
+        control: {
+            "cases": len(group), "median at T [deg]": group["error_at_T_deg"].median(),
+            "median at rest [deg]": group["rest_error_deg"].median(),
+            "p90 at rest [deg]": group["rest_error_deg"].quantile(0.9),
+            "max at rest [deg]": group["rest_error_deg"].max(),
+            "within 1e-3 deg": f"{(group['rest_error_deg'] < 1e-3).mean():.0%}",
+            "within 1e-2 deg": f"{(group['rest_error_deg'] < 1e-2).mean():.0%}",
+            "median extra time [s]": pd.to_numeric(group["extra_time_s"], errors="coerce").median(),
+            "max voltage [V]": group["max_voltage_V"].max(),
+        } for control, group in motors.groupby("control", sort=False)}).T.loc[controls]
+    parts.append(_table(summary))
+    errors = {c: np.log10(motors.loc[motors["control"] == c, "rest_error_deg"].astype(float).clip(lower=1e-12))
+              for c in controls}
+    figure, axes = plt.subplots(1, len(controls), figsize=(3.6 * len(controls), 3.2), sharey=True, squeeze=False)
+    low = min(e.min() for e in errors.values())
+    high = max(e.max() for e in errors.values())
+    bins = np.linspace(np.floor(low), np.ceil(high) if np.ceil(high) > np.floor(low) else np.floor(low) + 1, 25)
+    for axis, control in zip(axes[0], controls, strict=True):
+        axis.hist(errors[control], bins=bins, color="tab:blue" if control == "track" else "tab:gray")
+        axis.set_title(control)
+        axis.set_xlabel("log10 error at rest [deg]")
+        axis.yaxis.set_major_locator(plt.MaxNLocator(integer=True))
+    axes[0][0].set_ylabel("cases")
+    figure.suptitle("end error at rest, by control mode", fontsize=10)
+    figure.tight_layout()
+    parts.append(_png(figure))
+    bandwidths = pd.to_numeric(motors["bandwidth"], errors="coerce")
+    if bandwidths.nunique() > 1:
         figure, axes = plt.subplots(figsize=(6.5, 4.2))
-        for column, label in (("open_error_deg", "open loop, at T"), ("replan_error_deg", "replanning, at T"),
-                              ("open_rest_error_deg", "open loop, at rest")):
-            if by_bandwidth[column].notna().any():
-                axes.loglog(by_bandwidth.index, by_bandwidth[column], marker="o", label=label)
+        for control, marker in zip(controls, "osD", strict=False):
+            rows = motors[motors["control"] == control]
+            median = rows.groupby(bandwidths[rows.index])["rest_error_deg"].median()
+            axes.loglog(median.index, median.to_numpy(dtype=float), marker=marker, label=f"{control}, at rest")
+            at_t = rows.groupby(bandwidths[rows.index])["error_at_T_deg"].median()
+            axes.loglog(at_t.index, at_t.to_numpy(dtype=float), marker=marker, ls=":", label=f"{control}, at T")
         axes.set_xlabel("motor loop bandwidth [rad/s]")
-        axes.set_ylabel("largest final joint error [deg]")
-        axes.set_title("final error against bandwidth")
+        axes.set_ylabel("median largest joint error [deg]")
+        axes.set_title("end error against bandwidth")
         axes.legend(fontsize=8)
         parts.append(_png(figure))
+        analysis_columns = ["m1_kp", "m1_ki", "m1_gain_margin", "m1_phase_margin_deg", "m1_gain_crossover",
+                            "m1_closed_bandwidth", "m2_phase_margin_deg", "m2_closed_bandwidth"]
+        parts.append("<p>The loops per bandwidth (python-control: gains, margins, crossover, -3 dB bandwidth; "
+                     "rad/s):</p>")
+        parts.append(_table(motors.groupby(bandwidths)[analysis_columns].median().T))
     study_file = outdir / "study.toml"
     setups = [m for m in load_study(study_file).motors if m is not None] if study_file.is_file() else []
     if setups:
@@ -162,17 +199,26 @@ def _motor_section(results: pd.DataFrame, outdir: Path, kept: pd.DataFrame) -> l
         if not path.is_file():
             continue
         trajectory = pd.read_csv(path)
-        if "u1_actual" not in trajectory:
+        if "u1_actual_rad_s" not in trajectory:
             continue
-        figure, axes = plt.subplots(1, 2, figsize=(11, 3.4))
-        for axis, motor in zip(axes, ("u1", "u2"), strict=True):
-            axis.plot(trajectory["time_s"], trajectory[f"{motor}_reference"], label="reference (plan)")
-            axis.plot(trajectory["time_s"], trajectory[f"{motor}_actual"], ls="--", label="actual")
+        cosim = trajectory.dropna(subset=["u1_actual_rad_s"])
+        tracked = "tracking_error" in cosim and cosim["tracking_error"].notna().any()
+        figure, axes = plt.subplots(1, 3 if tracked else 2, figsize=(15 if tracked else 11, 3.4))
+        for axis, motor in zip(axes, ("u1", "u2"), strict=False):
+            axis.plot(cosim["time_s"], cosim[f"{motor}_reference_rad_s"], label="reference")
+            axis.plot(cosim["time_s"], cosim[f"{motor}_actual_rad_s"], ls="--", label="actual")
             axis.set_xlabel("t [s]")
             axis.set_ylabel(f"{motor} [rad/s]")
             axis.legend(fontsize=8)
-        figure.suptitle(f"case {row['case_index']}: motor speeds at {row['bandwidth']:g} rad/s bandwidth",
-                        fontsize=10)
+        if tracked:
+            axes[2].semilogy(cosim["time_s"], cosim["tracking_error"].clip(lower=1e-16))
+            axes[2].set_xlabel("t [s]")
+            axes[2].set_ylabel("path error max |z - z_ref| (z2..z5)")
+            axes[2].set_title("tracking error along the path", fontsize=9)
+        bandwidth = f"{float(row['bandwidth']):g} rad/s bandwidth" if str(row["bandwidth"]) not in ("", "nan") \
+            else "fixed gains"
+        figure.suptitle(f"case {row['case_index']} ({row['control']}): motor speeds at {bandwidth}", fontsize=10)
+        figure.tight_layout()
         parts.append(_png(figure))
     return parts
 
@@ -211,7 +257,7 @@ def build_report(results: pd.DataFrame, study_text: str, name: str, outdir: Path
     if len(kept) > MAX_TRAJECTORY_PLOTS:
         parts.append(f"<p class='note'>{len(kept) - MAX_TRAJECTORY_PLOTS} more trajectories are in "
                      "trajectories/.</p>")
-    if "open_error_deg" in results and results["open_error_deg"].notna().any():
+    if "rest_error_deg" in results and pd.to_numeric(results["rest_error_deg"], errors="coerce").notna().any():
         parts += _motor_section(results, outdir, kept)
     failed = results[results["status"] != "ok"]
     parts.append("<h2>Cases that did not succeed</h2>")

@@ -26,7 +26,8 @@ from nhstudy.motors import MotorParameters
 
 SCHEMA: dict[str, set[str]] = {
     "": {"study", "sweep", "planner", "starts", "goals", "output", "motors"},
-    "motors": {"bandwidth", "step", "replan_interval", "settle", "motor1", "motor2"},
+    "motors": {"bandwidth", "step", "replan_interval", "settle", "motor1", "motor2", "control", "mismatch",
+               "encoder_counts"},
     "study": {"name", "description"},
     "sweep": {"k", "T", "method", "pairing", "u1_limit", "u2_limit"},
     "planner": {"tolerance", "max_iterations", "b_initial", "integrator_max_step", "integrator_tolerance",
@@ -41,7 +42,8 @@ SCHEMA: dict[str, set[str]] = {
 }
 MAX_AXIS = 100_000
 MAX_CASES = 5_000_000
-CASE_COLUMNS = ["k", "T", "method", "bandwidth", "u1_limit", "u2_limit",
+CONTROLS = ("open", "replan", "track")  # the plan's commands; replanned at an interval; the FMU's tracking
+CASE_COLUMNS = ["k", "T", "method", "bandwidth", "control", "mismatch", "encoder_counts", "u1_limit", "u2_limit",
                 *[f"start{j}_deg" for j in range(1, JOINTS + 1)], *[f"goal{j}_deg" for j in range(1, JOINTS + 1)]]
 
 
@@ -70,8 +72,11 @@ class MotorSetup:
     motor2: MotorParameters
     bandwidth: float | None  # the swept bandwidth (rad/s), None when the gains are fixed
     step: float              # communication step of the co-simulation (s)
-    replan_interval: float   # s; 0: no replanning run
+    replan_interval: float   # s (control "replan")
     settle: float            # s after T, for the motors to come to rest
+    control: str = "open"    # one of CONTROLS
+    mismatch: float = 0.0    # the simulated motors' inertia (1 + m) and torque constant (1 - m) times the tuned
+    encoder_counts: int = 0  # control "track": the controller's encoders, counts per revolution (0: exact)
 
 @dataclass
 class Study:
@@ -216,7 +221,7 @@ def _motor_setups(table: Any, check: _Checker) -> list[MotorSetup | None]:
     check.keys(table, "motors", "motors")
     step = float(check.number(table.get("step", 0.01), "motors.step", positive=True))
     replan = float(check.number(table.get("replan_interval", 0.5), "motors.replan_interval"))
-    settle = float(check.number(table.get("settle", 2.0), "motors.settle"))
+    settle = float(check.number(table.get("settle", 6.0), "motors.settle"))
     for key, value in (("motors.replan_interval", replan), ("motors.settle", settle)):
         if value < 0:
             raise check.fail(key, value, "a number >= 0 (0: none)")
@@ -227,20 +232,52 @@ def _motor_setups(table: Any, check: _Checker) -> list[MotorSetup | None]:
     bandwidths: list[float | None] = [None]
     if "bandwidth" in table:
         bandwidths = list(check.axis(table["bandwidth"], "motors.bandwidth"))
+    controls = _controls(table.get("control", ["open", "replan"] if replan > 0 else ["open"]), replan, check)
+    mismatches = check.axis(table.get("mismatch", 0.0), "motors.mismatch", positive=False)
+    for i, value in enumerate(mismatches):
+        if not -0.9 <= value <= 0.9:
+            raise check.fail("motors.mismatch" + (f"[{i}]" if len(mismatches) > 1 else ""), value,
+                             "a number in [-0.9, 0.9]")
+    encoders = [int(value) for value in check.axis(table.get("encoder_counts", 0), "motors.encoder_counts",
+                                                   positive=False)]
+    for i, value in enumerate(encoders):
+        if value != 0 and not 4 <= value <= 2**30:
+            raise check.fail("motors.encoder_counts" + (f"[{i}]" if len(encoders) > 1 else ""), value,
+                             "0 (exact angles) or 4 .. 1073741824 counts per revolution")
     setups: list[MotorSetup | None] = []
-    for bandwidth in bandwidths:
+    for bandwidth, mismatch in itertools.product(bandwidths, mismatches):
         parameters = []
         for name, fields in motors:
             values = dict(fields)
             if bandwidth is not None:
                 values["bandwidth"] = bandwidth
+            if "mismatch" in table:
+                values["mismatch"] = mismatch
             try:
                 parameters.append(MotorParameters(**values))
             except UsageError as error:  # its message names motors.FIELD; make it motors.motorN.FIELD
                 message = str(error).replace("motors.", f"motors.{name}.", 1)
                 raise StudyError(f"{check.path}: {message}") from None
-        setups.append(MotorSetup(parameters[0], parameters[1], bandwidth, step, replan, settle))
+        for control in controls:
+            # Encoders are the tracking controller's: the open-loop modes do not read the angles.
+            for counts in encoders if control == "track" else [0]:
+                setups.append(MotorSetup(parameters[0], parameters[1], bandwidth, step, replan, settle,
+                                         control, parameters[0].mismatch, counts))
     return setups
+
+
+def _controls(value: Any, replan: float, check: _Checker) -> list[str]:
+    """motors.control: one of CONTROLS or a non-empty list of them; replan needs replan_interval > 0."""
+    values = value if isinstance(value, list) else [value]
+    if not values:
+        raise check.fail("motors.control", value, "a non-empty list")
+    for i, control in enumerate(values):
+        key = f"motors.control[{i}]" if isinstance(value, list) else "motors.control"
+        if control not in CONTROLS:
+            raise check.fail(key, control, f"one of {', '.join(CONTROLS)}")
+        if control == "replan" and replan <= 0:
+            raise check.fail(key, control, "replan_interval > 0 for replanning")
+    return list(dict.fromkeys(values))
 
 
 def load_study(path: Path | str) -> Study:
@@ -405,6 +442,9 @@ def case_inputs(index: int, identifier: str, case: Case, start_deg: tuple[float,
     row: dict[str, Any] = {"case_index": index, "case_id": identifier, "k": case.k, "T": case.T,
                            "method": case.method,
                            "bandwidth": motors.bandwidth if motors and motors.bandwidth is not None else "",
+                           "control": motors.control if motors else "",
+                           "mismatch": motors.mismatch if motors else "",
+                           "encoder_counts": motors.encoder_counts if motors else "",
                            "u1_limit": case.u1_limit, "u2_limit": case.u2_limit}
     for j in range(JOINTS):
         row[f"start{j + 1}_deg"] = start_deg[j]

@@ -39,9 +39,9 @@ RESULT_COLUMNS = [
     # with [motors]: the loops' analysis, tracking, and the co-simulated final errors
     *[f"m{m}_{name}" for m in (1, 2) for name in ("kp", "ki", "gain_margin", "phase_margin_deg", "gain_crossover",
                                                   "closed_bandwidth")],
-    "tracking_rms_u1", "tracking_rms_u2", "tracking_max_u1", "tracking_max_u2",
-    "open_error_deg", "open_rest_error_deg", "open_chained_error", "replan_error_deg", "replan_rest_error_deg",
-    "replans",
+    "tracking_rms_u1_rad_s", "tracking_rms_u2_rad_s", "tracking_max_u1_rad_s", "tracking_max_u2_rad_s",
+    "error_at_T_deg", "rest_error_deg", "chained_error", "extra_time_s", "max_voltage_V", "saturated_s",
+    "replans", "corrections",
     "trajectory", "elapsed_s", "message",
 ]
 TIMING_COLUMNS = ["elapsed_s"]
@@ -149,7 +149,10 @@ def run_cases(chunk: list[PlannedCase], sample_interval: float) -> list[tuple[di
         if planned.motors is not None and result.plan.feasible:
             motor_trajectory = _motor_columns(planned, row)
             if trajectory is not None and motor_trajectory is not None:
-                trajectory = trajectory.merge(motor_trajectory, on="time_s", how="outer")
+                # One time base: the plan's samples fall on co-simulation steps once both are rounded
+                # (0.1 and 10 x 0.01 differ in the last bit).
+                trajectory = trajectory.assign(time_s=np.round(trajectory["time_s"], 9)).merge(
+                    motor_trajectory, on="time_s", how="outer")
             row["elapsed_s"] = time.perf_counter() - started
         out.append((row, trajectory))
     return out
@@ -163,8 +166,13 @@ def _loop_analysis(parameters: Any) -> dict[str, float]:
 
 
 def _motor_columns(planned: PlannedCase, row: dict[str, Any]) -> pd.DataFrame | None:
-    """Co-simulate with the motor loops (open loop, then replanning); fill the motor columns."""
-    from nhstudy.cosim import cosimulate
+    """Co-simulate with the motor loops in the case's control mode; fill the motor columns.
+
+    open: the plan's commands; replan: replanned from the measured configuration at the interval;
+    track: the FMU's tracking controller. All three drive digital motor loops (supply limit,
+    mismatch), so the modes meet the same motors.
+    """
+    from nhstudy.cosim import TrackingSettings, cosimulate, track
 
     setup = planned.motors
     assert setup is not None
@@ -177,26 +185,32 @@ def _motor_columns(planned: PlannedCase, row: dict[str, Any]) -> pd.DataFrame | 
         row[f"m{m}_closed_bandwidth"] = analysis["bandwidth"]
     motors = (setup.motor1, setup.motor2)
     manipulator = _manipulator()
-    open_loop = cosimulate(manipulator, planned.case, motors, step=setup.step, settle=setup.settle)
-    rms, peak = open_loop.tracking_rms(), open_loop.tracking_max()
-    row.update({"tracking_rms_u1": rms[0], "tracking_rms_u2": rms[1], "tracking_max_u1": peak[0],
-                "tracking_max_u2": peak[1],
-                "open_error_deg": float(np.max(np.abs(np.degrees(open_loop.final_error)))),
-                "open_rest_error_deg": float(np.max(np.abs(np.degrees(open_loop.rest_error)))),
-                "open_chained_error": float(np.max(np.abs(open_loop.final_chained_error)))})
-    if setup.replan_interval > 0:
-        replanned = cosimulate(manipulator, planned.case, motors, step=setup.step,
-                               replan_interval=setup.replan_interval, settle=setup.settle)
-        row.update({"replan_error_deg": float(np.max(np.abs(np.degrees(replanned.final_error)))),
-                    "replan_rest_error_deg": float(np.max(np.abs(np.degrees(replanned.rest_error)))),
-                    "replans": replanned.replans})
+    if setup.control == "track":
+        result = track(manipulator, planned.case, motors, step=setup.step, settle=setup.settle,
+                       settings=TrackingSettings(encoder_counts=setup.encoder_counts))
+    else:
+        interval = setup.replan_interval if setup.control == "replan" else None
+        result = cosimulate(manipulator, planned.case, motors, step=setup.step, replan_interval=interval,
+                            settle=setup.settle, digital=True)
+    rms, peak = result.tracking_rms(), result.tracking_max()
+    row.update({"tracking_rms_u1_rad_s": rms[0], "tracking_rms_u2_rad_s": rms[1],
+                "tracking_max_u1_rad_s": peak[0], "tracking_max_u2_rad_s": peak[1],
+                "error_at_T_deg": float(np.max(np.abs(np.degrees(result.final_error)))),
+                "rest_error_deg": float(np.max(np.abs(np.degrees(result.rest_error)))),
+                "chained_error": float(np.max(np.abs(result.final_chained_error))),
+                "extra_time_s": result.done_time - planned.case.T if math.isfinite(result.done_time) else "",
+                "max_voltage_V": result.max_voltage, "saturated_s": result.saturated_time,
+                "replans": result.replans, "corrections": result.corrections})
     if not planned.keep_trajectory:
         return None
-    columns = {"time_s": open_loop.times, "u1_reference": open_loop.command[:, 0],
-               "u1_actual": open_loop.actual[:, 0], "u2_reference": open_loop.command[:, 1],
-               "u2_actual": open_loop.actual[:, 1]}
+    columns = {"time_s": np.round(result.times, 9), "u1_reference_rad_s": result.command[:, 0],
+               "u1_actual_rad_s": result.actual[:, 0], "u2_reference_rad_s": result.command[:, 1],
+               "u2_actual_rad_s": result.actual[:, 1]}
     for j in range(JOINTS):
-        columns[f"theta{j + 1}_motors_deg"] = np.degrees(open_loop.plant[:, j + 1])
+        columns[f"theta{j + 1}_motors_deg"] = np.degrees(result.plant[:, j + 1])
+    if result.path_error is not None:
+        columns["path_progress"] = result.progress
+        columns["tracking_error"] = result.path_error
     return pd.DataFrame(columns)
 
 

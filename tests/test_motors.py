@@ -162,24 +162,65 @@ def test_motor_study_sweeps_bandwidth_and_reports(tmp_path):
     result = CliRunner().invoke(main, ["run", str(path), "-o", str(tmp_path / "out"), "-j", "1"])
     assert result.exit_code == 0, result.output
     results = load_results(tmp_path / "out")
-    assert list(results["bandwidth"]) == [10.0, 40.0]
-    slow, fast = results.iloc[0], results.iloc[1]
-    assert slow["open_error_deg"] > 3 * fast["open_error_deg"]
-    assert slow["replan_error_deg"] < slow["open_error_deg"] and slow["replans"] >= 30
-    assert fast["m1_closed_bandwidth"] == pytest.approx(40.0 * THREE_DB, rel=0.05)
-    assert fast["m1_phase_margin_deg"] > 80 and fast["tracking_rms_u2"] < slow["tracking_rms_u2"]
-    trajectory = pd.read_csv(tmp_path / "out" / slow["trajectory"])
-    assert {"u1_reference", "u1_actual", "u2_reference", "u2_actual", "theta1_motors_deg"} <= set(trajectory)
+    # Every bandwidth in every control mode the study names (open and replan by default)
+    assert list(zip(results["bandwidth"], results["control"], strict=True)) == [
+        (10.0, "open"), (10.0, "replan"), (40.0, "open"), (40.0, "replan")]
+    rows = {(row.bandwidth, row.control): row for row in results.itertuples()}
+    slow, fast = rows[10.0, "open"], rows[40.0, "open"]
+    assert slow.error_at_T_deg > 3 * fast.error_at_T_deg
+    assert rows[10.0, "replan"].error_at_T_deg < slow.error_at_T_deg and rows[10.0, "replan"].replans >= 30
+    assert fast.m1_closed_bandwidth == pytest.approx(40.0 * THREE_DB, rel=0.05)
+    assert fast.m1_phase_margin_deg > 80 and fast.tracking_rms_u2_rad_s < slow.tracking_rms_u2_rad_s
+    assert 0 < slow.max_voltage_V < 12.0 and slow.saturated_s == 0.0
+    trajectory = pd.read_csv(tmp_path / "out" / slow.trajectory)
+    assert {"u1_reference_rad_s", "u1_actual_rad_s", "u2_reference_rad_s", "u2_actual_rad_s",
+            "theta1_motors_deg"} <= set(trajectory)
+    # one time base: the plan's rows are the co-simulation's rows at its sample times
+    both = trajectory.dropna(subset=["theta1_deg", "u1_actual_rad_s"])
+    assert len(both) == len(trajectory.dropna(subset=["theta1_deg"]))
     html = (tmp_path / "out" / "report.html").read_text()
     assert "<h2>Motor loops</h2>" in html
-    # distributions, the kept trajectory, error against bandwidth, Bode plots, the kept speeds
-    assert html.count("data:image/png;base64,") == 5
+    # distributions, the kept trajectory, errors by control, error against bandwidth, Bode plots, kept speeds
+    assert html.count("data:image/png;base64,") == 6
+
+
+def test_motor_study_control_axis_with_tracking_mismatch_and_encoders(tmp_path):
+    from click.testing import CliRunner
+
+    from nhstudy.cli import main
+    from nhstudy.sweep import load_results
+
+    path = tmp_path / "motors.toml"
+    path.write_text(MOTOR_STUDY.format(extra='control = ["open", "track"]\nmismatch = [0.0, 0.3]\n'
+                                             "encoder_counts = [0, 16384]")
+                    .replace("bandwidth = [10.0, 40.0]", "bandwidth = 20.0").replace("first = 1", "all = true"))
+    result = CliRunner().invoke(main, ["run", str(path), "-o", str(tmp_path / "out"), "-j", "1"])
+    assert result.exit_code == 0, result.output
+    results = load_results(tmp_path / "out")
+    # open loop reads no encoders: 2 mismatches x (1 open + 2 track)
+    assert len(results) == 6 and sorted(set(results["control"])) == ["open", "track"]
+    track = results[results["control"] == "track"]
+    opened = results[results["control"] == "open"]
+    assert track["rest_error_deg"].max() < 2 * 360 / 16384  # Experiment 1, within two counts
+    assert track["rest_error_deg"].min() < 1e-4 < opened["error_at_T_deg"].min()
+    assert (pd.to_numeric(track["extra_time_s"]) > 0).all() and (pd.to_numeric(track["extra_time_s"]) < 5).all()
+    kept = pd.read_csv(tmp_path / "out" / track["trajectory"].iloc[0])
+    progress = kept["path_progress"].dropna()
+    assert progress.iloc[0] == 0.0 and progress.iloc[-1] == pytest.approx(1.0, abs=1e-6)
+    assert kept["tracking_error"].dropna().max() > 0
+    html = (tmp_path / "out" / "report.html").read_text()
+    assert "<td>track</td>" in html or ">track<" in html
+    assert "within 1e-3 deg" in html
 
 
 @pytest.mark.parametrize(("extra", "message"), [
     ("[motors.motor1]\ninertia = -1e-6", "motors.motor1.inertia = -1e-06 (expected a number > 0)"),
     ("[motors.motor2]\nresistance = 0", "motors.motor2.resistance = 0 (expected a number > 0)"),
     ("[motors.motor1]\ninertial = 1", "unknown key motors.motor1.inertial"),
+    ('control = "closed"', 'motors.control = "closed" (expected one of open, replan, track)'),
+    ("encoder_counts = 2", "motors.encoder_counts = 2 (expected 0 (exact angles) or 4 .. 1073741824"),
+    ("mismatch = [0.0, 2.0]", "motors.mismatch[1] = 2 (expected a number in [-0.9, 0.9])"),
+    ("[motors.motor2]\nsupply_voltage = 0", "motors.motor2.supply_voltage = 0 (expected a number > 0)"),
 ])
 def test_nonsensical_motor_section_is_exit_2_one_line(tmp_path, extra, message):
     from click.testing import CliRunner
