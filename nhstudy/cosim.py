@@ -93,7 +93,7 @@ def _voltage(loops: list[Any]) -> tuple[float, float]:
 def cosimulate(manipulator: Manipulator, case: Case, motors: tuple[MotorParameters, MotorParameters] | None,
                step: float = 0.01, replan_interval: float | None = None,
                replan_margin: float = 1.0, settle: float = 0.0, feed: str = "deviation",
-               digital: bool = False) -> CosimResult:
+               digital: bool = False, native: bool = False) -> CosimResult:
     """Run the case with the motor loops in the loop (None: ideal motors).
 
     replan_interval: replan every so many seconds, the last time at least replan_margin seconds
@@ -102,15 +102,19 @@ def cosimulate(manipulator: Manipulator, case: Case, motors: tuple[MotorParamete
     feed: "deviation" (the FMU adds the motors' deviation from the plan to its smooth plan) or
     "speed" (input mode external: the FMU gets the motors' mean speeds, held over each step).
     digital: the motors as digital loops with their supply-voltage limit and mismatch
-    (DigitalLoop) rather than the linear closed loop (DiscreteLoop).
+    (DigitalLoop) rather than the linear closed loop (DiscreteLoop). native: digital loops fed
+    by deviation without replanning run in C (nhstudy/native/closed_loop.c), over whole steps.
     """
     if feed not in ("deviation", "speed"):
         raise ValueError(f"feed = {feed!r} (expected 'deviation' or 'speed')")
+    if native and digital and feed == "deviation" and not replan_interval and motors is not None:
+        return _open_loop_native(manipulator, case, motors, step, settle)
     mode = "deviation" if feed == "deviation" else "external"
     loops = _loops(motors, step, digital)
     end = case.T + settle
     steps = max(1, math.ceil(end / step - 1e-9))
-    times = np.minimum(np.arange(steps + 1) * step, end)
+    # Digital loops run whole steps (as the native masters do: the same grid, the same FMU clock).
+    times = np.arange(steps + 1) * step if digital else np.minimum(np.arange(steps + 1) * step, end)
     command = np.zeros((steps + 1, 2))
     actual = np.zeros((steps + 1, 2))
     plant = np.zeros((steps + 1, len(PLANT)))
@@ -126,7 +130,7 @@ def cosimulate(manipulator: Manipulator, case: Case, motors: tuple[MotorParamete
         _sample(manipulator, loops, ("u1_command", "u2_command"), command[k], actual[k], plant[k])
         if k == steps:
             break
-        h = times[k + 1] - times[k]
+        h = step if digital else times[k + 1] - times[k]
         mean = [loop.advance(ref) for loop, ref in zip(loops, command[k], strict=True)]
         if feed == "deviation":
             manipulator.set_inputs(mean[0] - command[k, 0], mean[1] - command[k, 1])
@@ -145,6 +149,23 @@ def cosimulate(manipulator: Manipulator, case: Case, motors: tuple[MotorParamete
                        horizon_index=horizon_index, final_chained_error=chained - _chained_goal(manipulator, case),
                        control="replan" if replan_interval else "open", max_voltage=_voltage(loops)[0],
                        saturated_time=_voltage(loops)[1])
+
+
+def _open_loop_native(manipulator: Manipulator, case: Case, motors: tuple[MotorParameters, MotorParameters],
+                      step: float, settle: float) -> CosimResult:
+    steps = max(1, math.ceil((case.T + settle) / step - 1e-9))
+    times = np.arange(steps + 1) * step
+    manipulator.start(case, input_mode="deviation")
+    horizon_index = int(np.argmin(np.abs(times - case.T)))
+    models = (MotorModel.from_matrices(digital_matrices(motors[0], step)),
+              MotorModel.from_matrices(digital_matrices(motors[1], step)))
+    command, actual, sampled, (max_voltage, saturated_time) = manipulator.closed_loop(
+        models, step, steps, [*PLANT, *CHAINED], references_from=("u1_command", "u2_command"), deviation=True)
+    chained = sampled[horizon_index, len(PLANT):]
+    return CosimResult(case=case, times=times, command=command, actual=actual, plant=sampled[:, : len(PLANT)],
+                       replans=0, horizon_index=horizon_index,
+                       final_chained_error=chained - _chained_goal(manipulator, case), control="open",
+                       max_voltage=max_voltage, saturated_time=saturated_time)
 
 
 @dataclass(frozen=True)

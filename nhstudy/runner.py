@@ -193,11 +193,15 @@ class Manipulator:
         self._set({"u1_external": float(u1), "u2_external": float(u2)})
 
     def closed_loop(self, motors: tuple[MotorModel, MotorModel], step: float, steps: int,
-                    samples: list[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[float, float]]:
-        """Step the started FMU (input mode tracking) with two digital motor loops, natively.
+                    samples: list[str], references_from: tuple[str, str] = ("u1_reference", "u2_reference"),
+                    deviation: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[float, float]]:
+        """Step the started FMU with two digital motor loops, natively.
 
-        Returns references and motor speeds (steps + 1, 2), the sampled Real outputs
-        (steps + 1, len(samples)) at every k * step, and (largest voltage, time saturated).
+        The loops follow the outputs `references_from` (the tracking controller's references, or
+        the plan's u1_command, u2_command with `deviation`: the FMU in input mode deviation then
+        gets the motors' mean speeds less the commands). Returns references and motor speeds
+        (steps + 1, 2), the sampled Real outputs (steps + 1, len(samples)) at every k * step, and
+        (largest voltage, time saturated).
         """
         references = np.zeros((steps + 1, 2))
         actual = np.zeros((steps + 1, 2))
@@ -208,8 +212,8 @@ class Manipulator:
         sample_vr = (fmi2ValueReference * len(samples))(*[self.vr[name] for name in samples])
         pair = (MotorModel * 2)(*motors)
         status = _closed_loop()(*self._loop_functions, self._fmu.component, pair, float(step), int(steps),
-                                vr_array(self.vr["u1_reference"], self.vr["u2_reference"]),
-                                vr_array(self.vr["u1_external"], self.vr["u2_external"]), sample_vr,
+                                vr_array(*[self.vr[name] for name in references_from]),
+                                vr_array(self.vr["u1_external"], self.vr["u2_external"]), int(deviation), sample_vr,
                                 len(samples), references.ctypes.data, actual.ctypes.data, sampled.ctypes.data,
                                 stats.ctypes.data, ctypes.byref(completed))
         self._check(status, "fmi2DoStep (native closed loop)")
@@ -324,8 +328,8 @@ def _closed_loop() -> Any:
     function = _library().nh_closed_loop
     pointer = ctypes.c_void_p
     function.argtypes = [pointer, pointer, pointer, pointer, ctypes.POINTER(MotorModel), ctypes.c_double,
-                         ctypes.c_size_t, pointer, pointer, pointer, ctypes.c_size_t, pointer, pointer, pointer,
-                         pointer, ctypes.POINTER(ctypes.c_size_t)]
+                         ctypes.c_size_t, pointer, pointer, ctypes.c_int, pointer, ctypes.c_size_t, pointer, pointer,
+                         pointer, pointer, ctypes.POINTER(ctypes.c_size_t)]
     function.restype = ctypes.c_int
     return function
 

@@ -191,7 +191,7 @@ def _motor_columns(planned: PlannedCase, row: dict[str, Any]) -> pd.DataFrame | 
     else:
         interval = setup.replan_interval if setup.control == "replan" else None
         result = cosimulate(manipulator, planned.case, motors, step=setup.step, replan_interval=interval,
-                            settle=setup.settle, digital=True)
+                            settle=setup.settle, digital=True, native=True)
     rms, peak = result.tracking_rms(), result.tracking_max()
     row.update({"tracking_rms_u1_rad_s": rms[0], "tracking_rms_u2_rad_s": rms[1],
                 "tracking_max_u1_rad_s": peak[0], "tracking_max_u2_rad_s": peak[1],

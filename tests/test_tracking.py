@@ -148,3 +148,14 @@ def test_native_master_gives_the_python_masters_trajectories(manipulator, index)
         assert native.max_voltage == pytest.approx(python.max_voltage, abs=1e-12)
         assert native.saturated_time == pytest.approx(python.saturated_time, abs=1e-12)
     assert native.saturated_time > 0.0  # the weak motor saturated
+
+
+def test_native_open_loop_gives_the_python_masters_trajectories(manipulator):
+    """Open loop (input mode deviation) in the C loop against the Python loop, digital motors."""
+    case = seeded_pair(3)
+    motors = (MotorParameters(mismatch=0.3), MotorParameters(supply_voltage=0.5))
+    python = cosimulate(manipulator, case, motors, settle=3.0, digital=True)
+    native = cosimulate(manipulator, case, motors, settle=3.0, digital=True, native=True)
+    for a, b in ((python.plant, native.plant), (python.command, native.command), (python.actual, native.actual)):
+        assert a.shape == b.shape and np.max(np.abs(a - b)) <= 1e-12
+    assert native.saturated_time == pytest.approx(python.saturated_time, abs=1e-12) and native.saturated_time > 0

@@ -73,12 +73,14 @@ static double advance(const MotorModel *m, MotorState *s, double reference, doub
 }
 
 /* Run `steps` communication steps of length `step` from time 0. Row k of references, actual
- * (2 columns each) and samples (width columns) holds the values at k * step. stats receives
- * the largest voltage of either motor and their summed time saturated. Returns the worst FMI
- * status, stopping at the first error; *completed counts the rows written. */
+ * (2 columns each) and samples (width columns) holds the values at k * step. The FMU gets the
+ * motors' mean speeds over each step, less the reference when `deviation` is set (open loop:
+ * input mode deviation adds them to its own plan). stats receives the largest voltage of
+ * either motor and their summed time saturated. Returns the worst FMI status, stopping at the
+ * first error; *completed counts the rows written. */
 NH_EXPORT int nh_closed_loop(DoStepFunction do_step, GetRealFunction get_real, SetRealFunction set_real,
                              void *component, const MotorModel motors[2], double step, size_t steps,
-                             const unsigned int reference_vr[2], const unsigned int input_vr[2],
+                             const unsigned int reference_vr[2], const unsigned int input_vr[2], int deviation,
                              const unsigned int *sample_vr, size_t width, double *references,
                              double *actual, double *samples, double stats[2], size_t *completed) {
     MotorState state[2] = {{{0.0}, 0.0, 0.0, 0.0, 0.0, 0.0}, {{0.0}, 0.0, 0.0, 0.0, 0.0, 0.0}};
@@ -100,7 +102,10 @@ NH_EXPORT int nh_closed_loop(DoStepFunction do_step, GetRealFunction get_real, S
         for (int i = 0; i < 2; i++) actual[2 * k + i] = speed(&motors[i], &state[i]);
         *completed = k + 1;
         if (k == steps) break;
-        for (int i = 0; i < 2; i++) mean[i] = advance(&motors[i], &state[i], reference[i], step);
+        for (int i = 0; i < 2; i++) {
+            mean[i] = advance(&motors[i], &state[i], reference[i], step);
+            if (deviation) mean[i] -= reference[i];
+        }
         status = set_real(component, input_vr, 2, mean);
         if (status > worst) worst = status;
         if (status >= FMI2_ERROR) break;
