@@ -168,7 +168,8 @@ void nh_model_update_outputs(ModelData *m) {
     m->real[VR_TRACKING_ERROR] = tracker->chained_error;
     m->real[VR_GOAL_ERROR] = tracker->goal_error;
     m->real[VR_DONE_TIME] = tracker->done_time;
-    m->boolean[VR_TRACKING_DONE] = tracker->phase == NH_TRACK_DONE;
+    m->boolean[VR_TRACKING_DONE] = tracker->phase == NH_TRACK_DONE || tracker->phase == NH_TRACK_LOST;
+    m->boolean[VR_TRACKING_LOST] = tracker->phase == NH_TRACK_LOST;
     m->integer[VR_TRACKING_CORRECTIONS] = tracker->corrections;
 }
 

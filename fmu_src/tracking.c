@@ -17,6 +17,11 @@
  * overshoot a segment's end while motor 1 reverses at a via configuration). */
 #define EXTRAPOLATION 0.5
 #define NH_TRACK_PI 3.14159265358979323846
+/* The path loop's poles stay below this over the motors' lag (1/s times s). */
+#define LAG_GAIN 0.25
+/* Tracking is lost past this path error (z2..z5; the coordinates are at most k^3..k and pi in
+ * size), or when a joint comes within half the clearance of a singular angle. */
+#define LOST_ERROR 0.05
 
 
 void nh_tracker_start(Tracker *tracker, const Route *route, const PlanRequest *request, double time) {
@@ -32,7 +37,7 @@ void nh_tracker_start(Tracker *tracker, const Route *route, const PlanRequest *r
 bool nh_tracker_consistent(const Tracker *tracker) {
     const Route *move = &tracker->move;
     if (!nh_route_consistent(move)) return false;
-    if (tracker->phase < NH_TRACK_IDLE || tracker->phase > NH_TRACK_DONE) return false;
+    if (tracker->phase < NH_TRACK_IDLE || tracker->phase > NH_TRACK_LOST) return false;
     if (tracker->phase != NH_TRACK_IDLE && move->count < 1) return false;
     if (tracker->segment < 0 || (move->count > 0 && tracker->segment >= move->count)) return false;
     for (int i = 0; i < move->count; i++) {
@@ -71,6 +76,22 @@ static bool start_correction(Tracker *tracker, const TrackingSettings *settings,
     tracker->corrections = corrections;
     tracker->done_time = done_time;
     return true;
+}
+
+/* How far each measured z_c, and the reference at the measured phi, can be off when the angles
+ * come through encoders of this resolution (rounding: half a quantum each): the errors within
+ * these bounds are noise, and feeding them back through gains of order 1 / b1^3 would shake
+ * the arm. w = dz2/dphi of the reference. Zero for exact angles. */
+static void quantisation_bounds(double k, const double q[NH_STATES], const double z[NH_CHAIN], double w,
+                                double resolution, double bound[NH_CHAIN]) {
+    double c1 = cos(q[1]), c2 = cos(q[2]), c3 = cos(q[3]), s1 = sin(q[1]), s2 = sin(q[2]), s3 = sin(q[3]);
+    double half = 0.5 * resolution, k2 = k * k, k3 = k2 * k;
+    bound[0] = 0.0;
+    bound[1] = half * (k3 * (fabs(s1 * s2 * s3) + fabs(c1 * c2 * s3 + 2.0 * c2 * s2 * c3) + fabs(c1 * s2 * c3 + c2 * c2 * s3)) +
+                       fabs(w));
+    bound[2] = half * (k2 * (fabs(s2 * s3) + fabs(c2 * c3)) + fabs(z[1]));
+    bound[3] = half * (k * fabs(s3) + fabs(z[2]));
+    bound[4] = half * (1.0 + fabs(z[3]));
 }
 
 /* Where the schedule puts the path time after `elapsed` seconds of the move, and its rate. The
@@ -153,7 +174,9 @@ static void follow(Tracker *tracker, const TrackingSettings *settings, double ti
     double elapsed = time - tracker->move_start;
     schedule(move, settings->ramp_time, elapsed, &scheduled, &nominal);
     schedule(move, settings->ramp_time, elapsed + settings->lag, &scheduled_ahead, &nominal_ahead);
-    double rate = nominal_ahead + settings->progress_gain * (scheduled - tracker->path_time);
+    /* The pull on the progress is a loop through motor 1 as well: the same bound on its gain. */
+    double pull = settings->lag > 0.0 ? fmin(settings->progress_gain, LAG_GAIN / settings->lag) : settings->progress_gain;
+    double rate = nominal_ahead + pull * (scheduled - tracker->path_time);
     rate = fmax(-RATE_MAX, fmin(RATE_MAX, rate));
     /* Moving backwards along the path (after an overshoot) runs the error dynamics in reverse:
      * the gains of odd order change sign so that the error still decays in time. */
@@ -164,17 +187,16 @@ static void follow(Tracker *tracker, const TrackingSettings *settings, double ti
     nh_to_chained(k, q, z);
     int length = NH_POLY_LEN;
     tracker->chained_error = 0.0;
-    /* Through encoders every chained coordinate, and the reference at the measured phi, is known
-     * only to about a count (each z_c moves at most one angle quantum per quantum of the
-     * angles): errors within two counts are noise, and feeding them back through gains of
-     * order 1 / b1^3 would shake the arm. */
-    double deadband = 2.0 * settings->resolution;
+    double deadband[NH_CHAIN];
+    quantisation_bounds(k, q, z, nh_poly_slope(segment->poly[1], length, at) / b1, settings->resolution, deadband);
     for (int c = 1; c < NH_CHAIN; c++) {
         error[c] = z[c] - nh_poly_value(segment->poly[c], length, at);
         tracker->chained_error = fmax(tracker->chained_error, fabs(error[c]));
-        error[c] = copysign(fmax(0.0, fabs(error[c]) - deadband), error[c]);
+        error[c] = copysign(fmax(0.0, fabs(error[c]) - deadband[c]), error[c]);
     }
-    double lambda = settings->gain;
+    /* The motors answer a reference about `lag` later: a path loop faster than a quarter of
+     * that would fight them (at 5 rad/s loops the default gain diverged). */
+    double lambda = settings->lag > 0.0 ? fmin(settings->gain, LAG_GAIN / settings->lag) : settings->gain;
     double w = nh_poly_slope(segment->poly[1], length, at) -
                (4.0 * sigma * lambda * error[1] + 6.0 * lambda * lambda / b1 * error[2] +
                 4.0 * sigma * lambda * lambda * lambda / (b1 * b1) * error[3] +
@@ -226,12 +248,20 @@ static double measured_rate(Tracker *tracker, double time, const double q[NH_STA
 
 void nh_tracker_update(Tracker *tracker, const TrackingSettings *settings, double time,
                        const double q[NH_STATES]) {
-    if (tracker->phase == NH_TRACK_IDLE || tracker->move.count < 1) {
+    if (tracker->phase == NH_TRACK_IDLE || tracker->phase == NH_TRACK_LOST || tracker->move.count < 1) {
         tracker->reference[0] = tracker->reference[1] = 0.0;
         tracker->goal_error = goal_error(&tracker->request, q);
         return;
     }
     follow(tracker, settings, time, q);
+    bool clear = true;
+    for (int j = 1; j < NH_JOINTS; j++) clear = clear && q[j] > 0.0 && q[j] < NH_TRACK_PI && sin(q[j]) >= 0.5 * tracker->request.min_sin;
+    if (!clear || !(tracker->chained_error <= LOST_ERROR)) {
+        tracker->phase = NH_TRACK_LOST;
+        tracker->reference[0] = tracker->reference[1] = 0.0;
+        if (tracker->done_time < 0.0) tracker->done_time = time;
+        return;
+    }
     tracker->measured_rate = measured_rate(tracker, time, q, settings->resolution);
     if (tracker->phase != NH_TRACK_MOVING) return; /* done: hold the path's end */
     bool over = time - tracker->move_start >= scheduled_duration(&tracker->move, settings->ramp_time);

@@ -30,7 +30,9 @@ typedef struct {
     double resolution;      /* angle quantum of the measurement, rad (0: exact) */
 } TrackingSettings;
 
-typedef enum { NH_TRACK_IDLE = 0, NH_TRACK_MOVING, NH_TRACK_DONE } TrackingPhase;
+/* LOST: the arm left the path so far (or the joints' clearance) that the linearised feedback no
+ * longer holds; the controller stops the motors rather than drive on blindly. */
+typedef enum { NH_TRACK_IDLE = 0, NH_TRACK_MOVING, NH_TRACK_DONE, NH_TRACK_LOST } TrackingPhase;
 
 typedef struct {
     int phase;          /* TrackingPhase */

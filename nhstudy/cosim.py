@@ -53,6 +53,7 @@ class CosimResult:
     saturated_time: float = math.nan  # s: time either motor's voltage was at its limit (digital loops)
     progress: np.ndarray | None = None    # track: path_progress of the move in force at each sample
     path_error: np.ndarray | None = None  # track: tracking_error (z2..z5 against the move) at each sample
+    lost: bool = False  # track: the controller lost the path and stopped the motors
 
     @property
     def final_error(self) -> np.ndarray:
@@ -240,6 +241,7 @@ def track(manipulator: Manipulator, case: Case, motors: tuple[MotorParameters, M
         max_voltage, saturated_time = _voltage(loops)
     done_time = manipulator.read(["done_time"])[0]
     corrections = manipulator.read_integers(["tracking_corrections"])[0]
+    lost = manipulator.read_booleans(["tracking_lost"])[0]
     # The plan's own z2..z5 after its horizon are the goal's (to the plan's residual): no second
     # start of the FMU is needed to map the goal to chained coordinates.
     goal = np.array(manipulator.read([f"z{c}" for c in range(2, JOINTS + 2)]))
@@ -247,7 +249,7 @@ def track(manipulator: Manipulator, case: Case, motors: tuple[MotorParameters, M
                        horizon_index=horizon_index, final_chained_error=chained - goal,
                        control="track", done_time=done_time if done_time >= 0 else math.nan,
                        corrections=corrections, max_voltage=max_voltage, saturated_time=saturated_time,
-                       progress=progress, path_error=path_error)
+                       progress=progress, path_error=path_error, lost=lost)
 
 
 def tracking_parameters(case: Case, motors: tuple[MotorParameters, MotorParameters] | None,

@@ -41,7 +41,7 @@ RESULT_COLUMNS = [
                                                   "closed_bandwidth")],
     "tracking_rms_u1_rad_s", "tracking_rms_u2_rad_s", "tracking_max_u1_rad_s", "tracking_max_u2_rad_s",
     "error_at_T_deg", "rest_error_deg", "chained_error", "extra_time_s", "max_voltage_V", "saturated_s",
-    "replans", "corrections",
+    "replans", "corrections", "tracking_lost",
     "trajectory", "elapsed_s", "message",
 ]
 TIMING_COLUMNS = ["elapsed_s"]
@@ -200,7 +200,8 @@ def _motor_columns(planned: PlannedCase, row: dict[str, Any]) -> pd.DataFrame | 
                 "chained_error": float(np.max(np.abs(result.final_chained_error))),
                 "extra_time_s": result.done_time - planned.case.T if math.isfinite(result.done_time) else "",
                 "max_voltage_V": result.max_voltage, "saturated_s": result.saturated_time,
-                "replans": result.replans, "corrections": result.corrections})
+                "replans": result.replans, "corrections": result.corrections,
+                "tracking_lost": result.lost if setup.control == "track" else ""})
     if not planned.keep_trajectory:
         return None
     columns = {"time_s": np.round(result.times, 9), "u1_reference_rad_s": result.command[:, 0],
