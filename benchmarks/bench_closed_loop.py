@@ -1,66 +1,115 @@
-"""Closed-loop execution on real motor loops: open loop against the FMU's tracking controller.
+"""Closed-loop execution on real motor loops: open loop, replanning and the FMU's tracking controller.
 
-Seeded random pairs in [10, 170] deg^4, robust plans, T = 20 s, the default motors (20 rad/s
-speed loops), the Python co-simulation master at 0.01 s steps. Prints the largest joint error
-at rest for each control mode (min / median / p90 / max, and the shares within 1e-3 and 1e-2
-deg), the extra time tracking takes after T, and the cases/s of each.
+Seeded random pairs in [10, 170] deg^4, robust plans, T = 20 s, the default motors (12 V supply,
+digital PI speed loops at 1 kHz), 0.01 s communication steps, 6 s after T. Prints, for each
+setting, the largest joint error at rest (min / median / p90 / max and the shares within 1e-3
+and 1e-2 deg), how many plans stay within the motors' speed limits, the extra time tracking
+takes after T, and the cases/s of the native and the Python masters on the same cases.
 
-    python benchmarks/bench_closed_loop.py --pairs 100 --bandwidth 20
+    python benchmarks/bench_closed_loop.py --pairs 1000 --subset 200 --replan 50
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import time
+from collections.abc import Callable
 
 import numpy as np
 
 from nhstudy.case import Case
-from nhstudy.cosim import cosimulate, track
-from nhstudy.motors import MotorParameters
+from nhstudy.cosim import CosimResult, TrackingSettings, cosimulate, track
+from nhstudy.motors import MotorParameters, speed_limit
 from nhstudy.runner import Manipulator
+
+SETTLE = 6.0
+
+
+def rest_error(result: CosimResult) -> float:
+    return float(np.max(np.abs(np.degrees(result.rest_error))))
+
+
+def row(label: str, errors: list[float], seconds: float, extra: str = "") -> str:
+    e = np.array(errors)
+    return (f"| {label} | {len(e)} | {e.min():.2g} | {np.median(e):.2g} | {np.percentile(e, 90):.2g} | "
+            f"{e.max():.2g} | {np.mean(e < 1e-3):.1%} | {np.mean(e < 1e-2):.1%} | {len(e) / seconds:.0f} |{extra}")
+
+
+def measure(label: str, cases: list[Case], run: Callable[[Case], CosimResult]) -> tuple[str, list[CosimResult]]:
+    results = []
+    begin = time.perf_counter()
+    for i, case in enumerate(cases):
+        results.append(run(case))
+        print(f"\r{label}: {i + 1}/{len(cases)}", end="", flush=True)
+    seconds = time.perf_counter() - begin
+    print("\r" + " " * 60 + "\r", end="")
+    lost = sum(r.lost for r in results)
+    return row(label, [rest_error(r) for r in results], seconds, f" {lost} |" if label.startswith("track") else " |"), \
+        results
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--pairs", type=int, default=100)
+    parser.add_argument("--pairs", type=int, default=1000)
+    parser.add_argument("--subset", type=int, default=200, help="pairs for the bandwidth, mismatch and encoder rows")
+    parser.add_argument("--replan", type=int, default=50, help="pairs for the (Python) replanning row")
+    parser.add_argument("--python", type=int, default=20, help="pairs for the Python masters' rate")
     parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--bandwidth", type=float, default=20.0, help="rad/s of both speed loops")
-    parser.add_argument("--settle", type=float, default=8.0, help="s after T")
     args = parser.parse_args()
     rng = np.random.default_rng(args.seed)
-    motors = (MotorParameters(bandwidth=args.bandwidth), MotorParameters(bandwidth=args.bandwidth))
-    errors: dict[str, list[float]] = {"open": [], "track": []}
-    seconds = {"open": 0.0, "track": 0.0}
-    extra: list[float] = []
-    planned = 0
+    nominal = MotorParameters()
+    motors = (nominal, nominal)
+    limits = (speed_limit(nominal), speed_limit(nominal))
     with Manipulator() as manipulator:
-        for i in range(args.pairs):
+        cases, within = [], 0
+        for _ in range(args.pairs):
             case = Case.from_degrees(rng.uniform(10, 170, 4), rng.uniform(10, 170, 4), method="robust")
-            if not manipulator.start(case).feasible:
-                continue
-            planned += 1
-            begin = time.perf_counter()
-            opened = cosimulate(manipulator, case, motors, settle=args.settle)
-            seconds["open"] += time.perf_counter() - begin
-            begin = time.perf_counter()
-            tracked = track(manipulator, case, motors, settle=args.settle)
-            seconds["track"] += time.perf_counter() - begin
-            errors["open"].append(float(np.max(np.abs(np.degrees(opened.rest_error)))))
-            errors["track"].append(float(np.max(np.abs(np.degrees(tracked.rest_error)))))
-            extra.append(tracked.done_time - case.T)
-            print(f"\r{i + 1}/{args.pairs}", end="", flush=True)
-    print(f"\n{planned} of {args.pairs} pairs planned; bandwidth {args.bandwidth} rad/s; error at rest (deg):")
-    print("| control | min | median | p90 | max | within 1e-3 deg | within 1e-2 deg | cases/s |")
-    print("|---|---|---|---|---|---|---|---|")
-    for mode, values in errors.items():
-        e = np.array(values)
-        print(f"| {mode} | {e.min():.2g} | {np.median(e):.2g} | {np.percentile(e, 90):.2g} | {e.max():.2g} | "
-              f"{np.mean(e < 1e-3):.0%} | {np.mean(e < 1e-2):.0%} | {len(e) / seconds[mode]:.1f} |")
-    finite = np.array([x for x in extra if np.isfinite(x)])
-    if finite.size:
-        print(f"tracking: extra time after T median {np.median(finite):.2f} s, max {finite.max():.2f} s "
-              f"({finite.size} of {len(extra)} said done)")
+            plan = manipulator.start(case)
+            if plan.feasible:
+                cases.append(case)
+                within += plan.max_abs_u[0] <= limits[0] and plan.max_abs_u[1] <= limits[1]
+        print(f"{len(cases)} of {args.pairs} pairs planned; {within} ({within / len(cases):.1%}) within the default "
+              f"motors' speed limits ({limits[0]:.2f} rad/s, 80% of the no-load speed at 12 V); the others are "
+              "slowed by the tracking controller at its limits")
+        print("\n| control, motors | cases | min | median | p90 | max | within 1e-3 deg | within 1e-2 deg | cases/s "
+              "| lost |")
+        print("|---|---|---|---|---|---|---|---|---|---|")
+        line, tracked = measure("track, 20 rad/s", cases, lambda c: track(manipulator, c, motors, settle=SETTLE))
+        print(line)
+        print(measure("open loop, 20 rad/s", cases,
+                      lambda c: cosimulate(manipulator, c, motors, settle=SETTLE, digital=True, native=True))[0])
+        subset = cases[: args.subset]
+        for label, pair, settings in (
+                ("track, 5 rad/s", (MotorParameters(bandwidth=5.0),) * 2, None),
+                ("track, 80 rad/s", (MotorParameters(bandwidth=80.0),) * 2, None),
+                ("track, 20 rad/s, inertia +30%, torque constant -30%", (MotorParameters(mismatch=0.3),) * 2, None),
+                ("track, 20 rad/s, 14-bit encoders", motors, TrackingSettings(encoder_counts=16384))):
+            print(measure(label, subset, lambda c, p=pair, s=settings: track(manipulator, c, p, settle=SETTLE,
+                                                                              settings=s))[0])
+        counts = 360.0 / 16384
+        encoders = [rest_error(track(manipulator, c, motors, settle=SETTLE,
+                                     settings=TrackingSettings(encoder_counts=16384))) for c in subset]
+        print(f"\n14-bit encoders: {np.mean(np.array(encoders) < 2 * counts):.1%} within 2 counts "
+              f"({2 * counts:.4f} deg)")
+        print(measure("replan every 0.5 s, 20 rad/s (Python master)", cases[: args.replan],
+                      lambda c: cosimulate(manipulator, c, motors, settle=SETTLE, digital=True,
+                                           replan_interval=0.5))[0])
+        few = cases[: args.python]
+        line, _ = measure("track, Python master (same cases)", few,
+                          lambda c: track(manipulator, c, motors, settle=SETTLE, native=False))
+        print(line)
+        line, _ = measure("track, native master (same cases)", few,
+                          lambda c: track(manipulator, c, motors, settle=SETTLE))
+        print(line)
+        extra = np.array([r.done_time - r.case.T for r in tracked if math.isfinite(r.done_time)])
+        print(f"\ntracking, 20 rad/s: done {len(extra)} of {len(tracked)}; extra time after T median "
+              f"{np.median(extra):.2f} s, max {extra.max():.2f} s (25% of T = {0.25 * 20:.0f} s); integrator "
+              f"tolerance {cases[0].integrator_tolerance:g}")
+        begin = time.perf_counter()
+        for case in few:
+            manipulator.start(case)
+        print(f"planning alone: {len(few) / (time.perf_counter() - begin):.0f} cases/s on these cases")
 
 
 if __name__ == "__main__":

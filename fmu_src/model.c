@@ -362,8 +362,30 @@ ModelStatus nh_model_initialize(ModelData *m, double start_time, char *message, 
     return NH_OK;
 }
 
+/* One Euler step of the plant: for slivers of a step, whose error (their duration squared times
+ * the commands' rate of change) is far below any tolerance. */
+static void euler(ModelData *m, double from, double duration) {
+    double dq[NH_STATES];
+    plant_derivative(m, from, m->q, dq);
+    for (int i = 0; i < NH_STATES; i++) m->q[i] += duration * dq[i];
+}
+
 static ModelStatus integrate(ModelData *m, double from, double duration, char *message, size_t size) {
+    /* A clock summed over many steps lands a few ulps beside a route joint, and the commands
+     * jump there (a via configuration): what is left of a step that close to its end is a
+     * sliver, not a task for the adaptive integrator, which can collapse on it. */
+    double sliver = NH_JOINT_SNAP * fmax(1.0, fabs(from));
+    if (duration < sliver) {
+        euler(m, from, duration);
+        return NH_OK;
+    }
     if (nh_dopri_advance(&m->stepper, plant_derivative, NULL, m, NH_STATES, from, duration, m->q) == 0) {
+        return NH_OK;
+    }
+    double left = from + duration - m->stepper.reached;
+    if (left >= 0.0 && left < sliver) {
+        euler(m, m->stepper.reached, left);
+        m->stepper.reached = from + duration;
         return NH_OK;
     }
     snprintf(message, size, "the integrator could not advance past t = %.17g (step size collapsed or "

@@ -14,6 +14,9 @@
  * (guards against a tiny maximum step turning one call into hours). */
 #define NH_MAX_SUBSTEPS_PER_CALL 10000000.0
 
+/* Sub-steps shorter than this, relative to the time, take one Euler step (slivers beside a joint). */
+#define NH_JOINT_SNAP 1e-9
+
 typedef enum { NH_OK = 0, NH_WARNING, NH_ERROR } ModelStatus;
 
 typedef struct {

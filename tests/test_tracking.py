@@ -159,3 +159,17 @@ def test_native_open_loop_gives_the_python_masters_trajectories(manipulator):
     for a, b in ((python.plant, native.plant), (python.command, native.command), (python.actual, native.actual)):
         assert a.shape == b.shape and np.max(np.abs(a - b)) <= 1e-12
     assert native.saturated_time == pytest.approx(python.saturated_time, abs=1e-12) and native.saturated_time > 0
+
+
+@pytest.mark.parametrize("interval", [1e-3, 7e-4, 0.013, 0.25])
+def test_any_communication_grid_steps_across_a_via_joint(manipulator, interval):
+    """A via route (joint at T/2 = 10 s, where the commands jump): a grid whose summed clock lands
+    1e-11 s short of the joint used to leave a sliver the integrator collapsed on (issue 11). Every
+    grid now runs to the end and agrees with the default grid's plant within the plan's own
+    accuracy (end_error_limit, 1e-8 rad; measured 0.9-1.8e-9 rad: different step sequences)."""
+    case = Case.from_degrees([140.614, 70.711, 166.600, 104.399], [106.809, 112.079, 118.232, 34.126],
+                             method="robust")
+    reference = manipulator.run(case, output_interval=0.1)
+    assert reference.plan.segments == 2
+    fine = manipulator.run(case, output_interval=interval)
+    assert np.max(np.abs(fine.theta_final - reference.theta_final)) < case.end_error_limit
