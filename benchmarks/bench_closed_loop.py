@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 import time
 from collections.abc import Callable
 
@@ -20,6 +21,7 @@ import numpy as np
 
 from nhstudy.case import Case
 from nhstudy.cosim import CosimResult, TrackingSettings, cosimulate, track
+from nhstudy.errors import FMUError
 from nhstudy.motors import MotorParameters, speed_limit
 from nhstudy.runner import Manipulator
 
@@ -36,14 +38,20 @@ def row(label: str, errors: list[float], seconds: float, extra: str = "") -> str
             f"{e.max():.2g} | {np.mean(e < 1e-3):.1%} | {np.mean(e < 1e-2):.1%} | {len(e) / seconds:.0f} |{extra}")
 
 
+failures: list[str] = []
+
+
 def measure(label: str, cases: list[Case], run: Callable[[Case], CosimResult]) -> tuple[str, list[CosimResult]]:
     results = []
     begin = time.perf_counter()
     for i, case in enumerate(cases):
-        results.append(run(case))
-        print(f"\r{label}: {i + 1}/{len(cases)}", end="", flush=True)
+        try:
+            results.append(run(case))
+        except FMUError as error:  # counted, not hidden: the row says how many
+            failures.append(f"{label}: {error}")
+        print(f"\r{label}: {i + 1}/{len(cases)}", end="", flush=True, file=sys.stderr)
     seconds = time.perf_counter() - begin
-    print("\r" + " " * 60 + "\r", end="")
+    print("\r" + " " * 70 + "\r", end="", file=sys.stderr)
     lost = sum(r.lost for r in results)
     return row(label, [rest_error(r) for r in results], seconds, f" {lost} |" if label.startswith("track") else " |"), \
         results
@@ -110,6 +118,7 @@ def main() -> None:
         for case in few:
             manipulator.start(case)
         print(f"planning alone: {len(few) / (time.perf_counter() - begin):.0f} cases/s on these cases")
+        print(f"{len(failures)} co-simulations failed" + "".join(f"\n  {f}" for f in failures[:5]))
 
 
 if __name__ == "__main__":
