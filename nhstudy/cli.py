@@ -159,28 +159,35 @@ def format_plan(summary: dict[str, Any]) -> str:
 @click.option("-j", "--jobs", type=click.IntRange(min=1), default=None,
               help="Worker processes, each with its own FMU instance (default: one per core).")
 @click.option("--resume", is_flag=True, help="Finish an interrupted run in OUTDIR without repeating a case.")
+@click.option("--overwrite", is_flag=True, help="Clear an earlier run in OUTDIR and run the study again.")
 @click.option("--quiet", is_flag=True, help="No progress bar (it is also off when stderr is not a terminal).")
 @click.option("--scheduler", metavar="ADDRESS",
               help="Run the cases on an existing Dask distributed cluster, e.g. tcp://10.0.0.5:8786.")
-def run(study_file: Path, outdir: Path | None, jobs: int | None, resume: bool, quiet: bool,
+def run(study_file: Path, outdir: Path | None, jobs: int | None, resume: bool, overwrite: bool, quiet: bool,
         scheduler: str | None) -> None:
     """Run a study: every case through the FMU; writes results.csv, trajectories/ and report.html.
 
     Angles in study files are degrees; see studies/ for examples.
     """
     from nhstudy.study import load_study
-    from nhstudy.sweep import run_study
+    from nhstudy.sweep import RunComplete, run_study
 
+    if resume and overwrite:
+        raise UsageError("--resume and --overwrite exclude each other (expected one of them)")
     study = load_study(study_file)
     outdir = outdir or Path("out") / study_file.stem
     show = not quiet and sys.stderr.isatty()
-    if not show:
-        summary = run_study(study, outdir, jobs=jobs, resume=resume, scheduler=scheduler)
-    else:
-        with click.progressbar(length=len(study.cases), label=study.name, show_eta=True, show_pos=True,
-                               item_show_func=lambda rate: rate, file=sys.stderr) as bar:
-            summary = run_study(study, outdir, jobs=jobs, resume=resume, scheduler=scheduler,
-                                on_progress=_Rate(bar), on_resumed=bar.update)
+    try:
+        if not show:
+            summary = run_study(study, outdir, jobs=jobs, resume=resume, scheduler=scheduler, overwrite=overwrite)
+        else:
+            with click.progressbar(length=len(study.cases), label=study.name, show_eta=True, show_pos=True,
+                                   item_show_func=lambda rate: rate, file=sys.stderr) as bar:
+                summary = run_study(study, outdir, jobs=jobs, resume=resume, scheduler=scheduler,
+                                    on_progress=_Rate(bar), on_resumed=bar.update, overwrite=overwrite)
+    except RunComplete as complete:
+        click.echo(str(complete))
+        return
     click.echo(summary.line())
 
 

@@ -229,13 +229,44 @@ def completed_ids(results: Path) -> set[str]:
         return {row["case_id"] for row in csv.DictReader(handle)}
 
 
-def _prepare_outdir(study: Study, outdir: Path, resume: bool) -> None:
+class RunComplete(Exception):  # noqa: N818 (not an error: the run is done)
+    """The output directory already holds the complete run of this very study: nothing to do."""
+
+
+def _read_manifest(path: Path) -> dict[str, Any]:
+    try:
+        manifest = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise UsageError(f"{path} is not a readable nhstudy manifest ({error}); choose another -o") from None
+    missing = [key for key in ("study", "path", "digest", "cases", "complete") if key not in manifest] \
+        if isinstance(manifest, dict) else ["study"]
+    if missing:
+        raise UsageError(f"{path} lacks {', '.join(missing)}: not an nhstudy manifest; choose another -o")
+    return manifest
+
+
+def _clear_run(outdir: Path) -> None:
+    """Remove what a run wrote into outdir (and nothing else)."""
+    import shutil
+
+    for name in (RESULTS, MANIFEST, "study.toml", "report.html", RESULTS + ".tmp"):
+        (outdir / name).unlink(missing_ok=True)
+    shutil.rmtree(outdir / "trajectories", ignore_errors=True)
+
+
+def _prepare_outdir(study: Study, outdir: Path, resume: bool, overwrite: bool = False) -> None:
     manifest_path = outdir / MANIFEST
+    if manifest_path.is_file() and overwrite:
+        _read_manifest(manifest_path)  # only an nhstudy run is cleared
+        _clear_run(outdir)
     if manifest_path.is_file():
-        manifest = json.loads(manifest_path.read_text())
+        manifest = _read_manifest(manifest_path)
+        if manifest["complete"] and manifest["digest"] == study.digest and not resume:
+            raise RunComplete(f"{outdir} already holds the complete run of study '{manifest['study']}' "
+                              f"({manifest['cases']} cases): see {outdir / 'report.html'}; --overwrite runs it again")
         if not resume:
             raise UsageError(f"{outdir} already holds a run of study '{manifest['study']}': pass --resume to "
-                             "finish it, or choose another output directory with -o")
+                             "finish it, --overwrite to start over, or choose another output directory with -o")
         if manifest["digest"] != study.digest:
             raise UsageError(f"refusing to resume: {outdir} holds study '{manifest['study']}' "
                              f"({manifest['path']}), not the study in {study.path} (they differ)")
@@ -315,11 +346,12 @@ def _run_dask(chunks: list[Chunk], sample_interval: float, scheduler: str) -> It
 def run_study(study: Study, outdir: Path | str, jobs: int | None = None, resume: bool = False,
               scheduler: str | None = None, chunk_size: int | None = None,
               on_progress: Callable[[int], None] | None = None, report: bool = True,
-              on_resumed: Callable[[int], None] | None = None) -> RunSummary:
+              on_resumed: Callable[[int], None] | None = None, overwrite: bool = False) -> RunSummary:
     """Run every case of the study not yet in OUTDIR/results.csv; write the results and the report.
 
     on_resumed hears once how many cases an earlier run finished; on_progress, how many each
-    finished chunk adds.
+    finished chunk adds. overwrite: clear an earlier run of OUTDIR first. Raises RunComplete when
+    OUTDIR already holds the complete run of this study.
     """
     from nhstudy.report import write_report
 
@@ -328,7 +360,7 @@ def run_study(study: Study, outdir: Path | str, jobs: int | None = None, resume:
     jobs = jobs or os.cpu_count() or 1
     if jobs < 1:
         raise UsageError(f"-j {jobs} (expected a number of workers >= 1)")
-    _prepare_outdir(study, outdir, resume)
+    _prepare_outdir(study, outdir, resume, overwrite)
     results = outdir / RESULTS
     done = completed_ids(results)
     pending = [case for case in study.cases if case.case_id not in done]

@@ -159,10 +159,32 @@ def test_resume_refuses_a_different_study(tmp_path):
     result = CliRunner().invoke(main, ["run", str(other), "-o", str(tmp_path / "out"), "--resume"])
     assert result.exit_code == 2
     assert "refusing to resume" in result.stderr and "differ" in result.stderr
+    # The same study again on its complete run: one line that says so, exit 0 (the Quick start
+    # typed twice); --resume reports it as resumed; --overwrite runs it again from scratch.
     again = CliRunner().invoke(main, ["run", str(first), "-o", str(tmp_path / "out")])
-    assert again.exit_code == 2 and "pass --resume" in again.stderr
+    assert again.exit_code == 0 and "already holds the complete run" in again.stdout
+    assert len(again.stdout.strip().splitlines()) == 1
     done = CliRunner().invoke(main, ["run", str(first), "-o", str(tmp_path / "out"), "--resume"])
     assert done.exit_code == 0 and "16 cases (16 from the earlier run)" in done.stdout
+    (tmp_path / "out" / "trajectories" / "stale.csv").write_text("x\n")
+    fresh = CliRunner().invoke(main, ["run", str(first), "-o", str(tmp_path / "out"), "--overwrite"])
+    assert fresh.exit_code == 0 and "16 cases" in fresh.stdout and "earlier run" not in fresh.stdout
+    assert not (tmp_path / "out" / "trajectories" / "stale.csv").exists()
+    both = CliRunner().invoke(main, ["run", str(first), "-o", str(tmp_path / "out"), "--overwrite", "--resume"])
+    assert both.exit_code == 2 and "exclude each other" in both.stderr
+
+
+def test_an_interrupted_run_without_resume_is_refused_in_one_line(tmp_path):
+    study = write_study(tmp_path, count=2)
+    run_study(load_study(study), tmp_path / "out", jobs=1)
+    manifest = tmp_path / "out" / "manifest.json"
+    manifest.write_text(manifest.read_text().replace('"complete": true', '"complete": false'))
+    again = CliRunner().invoke(main, ["run", str(study), "-o", str(tmp_path / "out")])
+    assert again.exit_code == 2 and "pass --resume" in again.stderr
+    manifest.write_text("{not json")
+    broken = CliRunner().invoke(main, ["run", str(study), "-o", str(tmp_path / "out")])
+    assert broken.exit_code == 2 and "not a readable nhstudy manifest" in broken.stderr
+    assert len(broken.stderr.strip().splitlines()) == 1
 
 
 def test_failing_case_is_recorded_and_the_sweep_goes_on(tmp_path):
