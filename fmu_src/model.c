@@ -305,6 +305,7 @@ ModelStatus nh_model_initialize(ModelData *m, double start_time, char *message, 
     m->integer[VR_PLAN_SEGMENTS] = m->plan.count;
     m->boolean[VR_PLAN_CONVERGED] = plan->converged;
     m->boolean[VR_PLAN_FEASIBLE] = plan->feasible;
+    m->boolean[VR_PLAN_WITHIN_LIMITS] = nh_route_within_limits(&request, &m->plan);
     m->plan_usable = plan->converged && plan->feasible;
     m->start_time = start_time;
     m->time = start_time;

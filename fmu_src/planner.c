@@ -392,6 +392,37 @@ static double family_cost(void *context, double s) {
     return -family_member(search->request, s, search->member, INFINITY);
 }
 
+/* The largest squared cosine and the largest u2 over `points` samples of a member. */
+static double member_speed(const Plan *plan, int points, double *max_u2) {
+    double worst = 0.0, largest = 0.0, z[NH_CHAIN] = {0.0}, v1, v2, u2_squared;
+    for (int i = 0; i < points; i++) {
+        nh_plan_evaluate_inputs(plan, plan->T * (double)i / (double)(points - 1), z, &v1, &v2);
+        worst = fmax(worst, nh_chained_scan_point(plan->k, z, v1, v2, &u2_squared));
+        largest = fmax(largest, u2_squared);
+    }
+    *max_u2 = sqrt(largest);
+    return worst;
+}
+
+/* The family's chosen member turns motor 2 faster than its limit: the member of the largest
+ * margin among those that keep the limit on the coarse scan, if one is feasible on the fine
+ * scan, replaces it. Returns the members tried. */
+static int within_speed_limit(const PlanRequest *request, const double *seeds, int count, Plan *plan) {
+    Plan member;
+    double best_worst = INFINITY, best_s = 0.0, max_u2;
+    for (int i = 0; i < count; i++) {
+        family_member(request, seeds[i], &member, INFINITY);
+        if (!member.converged) continue;
+        double worst = member_speed(&member, FAMILY_COARSE, &max_u2);
+        if (worst < best_worst && max_u2 <= request->u_limit[1]) best_worst = worst, best_s = seeds[i];
+    }
+    if (!(best_worst < 1.0)) return count;
+    family_member(request, best_s, &member, INFINITY);
+    evaluate_plan(request, &member, request->domain_points);
+    if (member.feasible && member.max_abs_u[1] <= request->u_limit[1]) *plan = member;
+    return count + 1;
+}
+
 static int ascending(const void *a, const void *b) {
     double x = *(const double *)a, y = *(const double *)b;
     return (x > y) - (x < y);
@@ -452,6 +483,9 @@ static void plan_family(const PlanRequest *request, Plan *plan) {
         evaluate_plan(request, &runner_up, request->domain_points);
         if (runner_up.feasible) *plan = runner_up;
         tried++;
+    }
+    if (plan->feasible && request->u_limit[1] > 0.0 && plan->max_abs_u[1] > request->u_limit[1]) {
+        tried += within_speed_limit(request, seeds, count, plan);
     }
     plan->iterations = tried; /* members of the family tried */
     plan->root_count = real;
@@ -569,6 +603,29 @@ static bool verify(const PlanRequest *request, Route *route) {
     return o->feasible;
 }
 
+bool nh_route_within_limits(const PlanRequest *request, const Route *route) {
+    const Plan *o = &route->outcome;
+    return (request->u_limit[0] <= 0.0 || o->max_abs_u[0] <= request->u_limit[0]) &&
+           (request->u_limit[1] <= 0.0 || o->max_abs_u[1] <= request->u_limit[1]);
+}
+
+/* Robust's stages keep going past a verified route that exceeds the motors' speed limits: the
+ * first one within them is taken; failing that, the first verified one (time scaling, or the
+ * tracking controller, can still make it within the limits at a longer horizon). */
+typedef struct {
+    Route route;
+    bool held;
+} Fallback;
+
+static bool accept(const PlanRequest *request, Route *route, Fallback *fallback) {
+    if (nh_route_within_limits(request, route)) return true;
+    if (!fallback->held) {
+        fallback->route = *route;
+        fallback->held = true;
+    }
+    return false;
+}
+
 void nh_plan_route(const PlanRequest *request, Route *route) {
     if (request->method == PLANNER_METHOD_GENTLE) {
         nh_plan_gentle(request, route);
@@ -586,7 +643,10 @@ void nh_plan_route(const PlanRequest *request, Route *route) {
     nh_plan(&direct, &plan);
     single(&plan, route);
     bool done = verify(request, route);
-    if (request->method != PLANNER_METHOD_ROBUST || done) return;
+    if (request->method != PLANNER_METHOD_ROBUST) return;
+    if (done && nh_route_within_limits(request, route)) return;
+    Fallback spare = {.held = false};
+    if (done) accept(request, route, &spare);
     Plan first = route->outcome; /* reported if nothing else serves */
     int tried = plan.iterations;
     /* The family ranks members on a coarse scan; the closed form's best root, scanned finely,
@@ -595,11 +655,11 @@ void nh_plan_route(const PlanRequest *request, Route *route) {
     direct.method = PLANNER_METHOD_EXACT;
     nh_plan(&direct, &closed);
     single(&closed, route);
-    if (verify(request, route)) {
+    if (verify(request, route) && accept(request, route, &spare)) {
         route->outcome.iterations = tried;
         return;
     }
-    if (nh_plan_scp(request, SCP_ALL_EXCURSIONS, route) && verify(request, route)) {
+    if (nh_plan_scp(request, SCP_ALL_EXCURSIONS, route) && verify(request, route) && accept(request, route, &spare)) {
         route->outcome.iterations += tried;
         return;
     }
@@ -621,11 +681,16 @@ void nh_plan_route(const PlanRequest *request, Route *route) {
         int i = (int)order[n][1];
         double q_via[NH_STATES] = {0.0, VIA_ANGLES[i % 3] * NH_DEG, VIA_ANGLES[(i / 3) % 3] * NH_DEG,
                                    VIA_ANGLES[(i / 9) % 3] * NH_DEG, 0.5 * (q_start[4] + q_goal[4])};
-        if (plan_through_via(request, q_via, route) && verify(request, route)) {
+        if (plan_through_via(request, q_via, route) && verify(request, route) && accept(request, route, &spare)) {
             route->outcome.iterations += tried;
             return;
         }
         tried += 1;
+    }
+    if (spare.held) {
+        *route = spare.route;
+        route->outcome.iterations = tried;
+        return;
     }
     single(&first, route); /* none served: report the direct attempt */
     route->outcome.iterations = tried;

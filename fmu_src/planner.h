@@ -87,6 +87,9 @@ typedef struct {
  * configuration. */
 void nh_plan_route(const PlanRequest *request, Route *route);
 
+/* Whether the route's largest speeds keep within request->u_limit (where set). */
+bool nh_route_within_limits(const PlanRequest *request, const Route *route);
+
 /* Whether restored bytes can be a route: bools 0 or 1, counts within their arrays. */
 bool nh_route_consistent(const Route *route);
 

@@ -14,6 +14,7 @@
 #define COLUMNS (UNKNOWNS + 1)          /* column 0: the part fixed by the start */
 #define SYSTEM (UNKNOWNS + ENDS)        /* Gauss-Newton step and end-condition multipliers */
 #define SUBSAMPLES 3                    /* constraint samples per interval, its end included */
+#define OVER_LIMIT_MERIT 1e6 /* added to the merit of excursions beyond motor 1's limit */
 #define MAX_ITERATIONS 8 /* Gauss-Newton steps per excursion: it converges in a few or not at all */
 #define EXTRA_CLEARANCE 0.017453292519943295 /* aim 1 deg inside the required clearance */
 #define PUSH 0.01      /* the hinge sits this far past the aim, in cosine */
@@ -297,6 +298,11 @@ bool nh_plan_scp(const PlanRequest *request, int excursions, Route *route) {
         candidates[n].S = S;
         candidates[n].merit = solved ? scan(&chain, request->k, aim_cos, omega, NULL, NULL).merit
                                      : INFINITY;
+        /* v1 = S / T is motor 1's speed throughout: excursions beyond its limit come after all
+         * those within it (still tried: a route over the limit can be slowed down in time). */
+        if (request->u_limit[0] > 0.0 && fabs(S) / request->T > request->u_limit[0] && isfinite(candidates[n].merit)) {
+            candidates[n].merit += OVER_LIMIT_MERIT;
+        }
         if (!isfinite(candidates[n].merit)) candidates[n].merit = INFINITY;
     }
     qsort(candidates, CANDIDATES, sizeof candidates[0], by_merit);

@@ -22,7 +22,7 @@ import pandas as pd
 from nhstudy.case import JOINTS, METHODS, PAPER_K, Case
 from nhstudy.errors import UsageError
 from nhstudy.filters import FilterError, select
-from nhstudy.motors import MotorParameters
+from nhstudy.motors import MotorParameters, speed_limit
 
 SCHEMA: dict[str, set[str]] = {
     "": {"study", "sweep", "planner", "starts", "goals", "output", "motors"},
@@ -407,6 +407,9 @@ def _expand(study: Study, check: _Checker) -> list[PlannedCase]:
     seen: dict[str, int] = {}
     for setup, k, horizon, (u1_limit, u2_limit), method, (start, goal) in itertools.product(
             study.motors, study.k, study.T, study.limits, study.methods, configurations):
+        if setup is not None:  # with motors, plans keep within what they can turn (unless the sweep says)
+            u1_limit = u1_limit or speed_limit(setup.motor1)
+            u2_limit = u2_limit or speed_limit(setup.motor2)
         case = Case.from_degrees(start, goal, k=k, T=horizon, method=method, b_initial=tuple(planner["b_initial"]),
                                  tolerance=planner["tolerance"], max_iterations=planner["max_iterations"],
                                  integrator_max_step=planner["integrator_max_step"],

@@ -11,7 +11,7 @@ from conftest import experiment
 from nhstudy.case import Case
 from nhstudy.cosim import TrackingSettings, cosimulate, track
 from nhstudy.errors import FMUError
-from nhstudy.motors import MotorParameters
+from nhstudy.motors import MotorParameters, speed_limit
 
 DEFAULT_MOTORS = (MotorParameters(), MotorParameters())
 
@@ -173,3 +173,20 @@ def test_any_communication_grid_steps_across_a_via_joint(manipulator, interval):
     assert reference.plan.segments == 2
     fine = manipulator.run(case, output_interval=interval)
     assert np.max(np.abs(fine.theta_final - reference.theta_final)) < case.end_error_limit
+
+
+def test_robust_plans_within_the_motors_speed_limits(manipulator):
+    """A pair whose margin-best plan needs 24 rad/s of motor 2: with the default motors' limits
+    (9.55 rad/s) robust takes another verified route within them (the negative control: without
+    limits the plan exceeds them, so the check can fail)."""
+    limit = speed_limit(MotorParameters())
+    rng = np.random.default_rng(1)
+    for _ in range(24):
+        start, goal = rng.uniform(10, 170, 4), rng.uniform(10, 170, 4)
+    free = manipulator.run(Case.from_degrees(start, goal, method="robust"), output_interval=20.0)
+    assert free.plan.feasible and free.plan.max_abs_u[1] > 2 * limit
+    limited_case = Case.from_degrees(start, goal, method="robust", u1_limit=limit, u2_limit=limit)
+    limited = manipulator.run(limited_case, output_interval=0.1)
+    assert limited.plan.feasible and max(limited.plan.max_abs_u) <= limit
+    assert manipulator.read_booleans(["plan_within_limits"]) == [True]
+    assert float(np.max(np.abs(np.degrees(limited.error)))) < 1e-6  # verified on the plant as every plan
