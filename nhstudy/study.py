@@ -29,7 +29,7 @@ SCHEMA: dict[str, set[str]] = {
     "motors": {"bandwidth", "step", "replan_interval", "settle", "motor1", "motor2", "control", "mismatch",
                "encoder_counts"},
     "study": {"name", "description"},
-    "sweep": {"k", "T", "method", "pairing", "u1_limit", "u2_limit"},
+    "sweep": {"k", "T", "method", "pairing", "u1_limit", "u2_limit", "stretch"},
     "planner": {"tolerance", "max_iterations", "b_initial", "integrator_max_step", "integrator_tolerance",
                 "domain_check_points", "joint_clearance_deg", "end_error_limit_deg"},
     "starts": {"list_deg", "grid_deg", "random"},
@@ -62,6 +62,7 @@ class PlannedCase:
     start_deg: tuple[float, ...]  # as written in the study file (the case holds them in rad)
     goal_deg: tuple[float, ...]
     motors: MotorSetup | None = None  # co-simulate with these motor loops too
+    stretch: bool = False  # a plan over the speed limits at T runs at the shortest T within them
 
 
 @dataclass(frozen=True)
@@ -97,6 +98,7 @@ class Study:
     text: str
     digest: str
     cases: list[PlannedCase] = field(default_factory=list)
+    stretch: bool = False  # [sweep] stretch: plans over the speed limits run at the shortest T within them
 
     def case_table(self) -> pd.DataFrame:
         """One row per case: index, id and the swept inputs (degrees), for filters and reports."""
@@ -371,15 +373,20 @@ def load_study(path: Path | str) -> Study:
     if "where" in keep and not isinstance(keep["where"], str):
         raise check.fail("output.keep_trajectories.where", keep["where"], "a filter string")
 
+    stretch = sweep.get("stretch", False)
+    if not isinstance(stretch, bool):
+        raise check.fail("sweep.stretch", stretch, "true or false")
     motors = _motor_setups(data.get("motors"), check)
     motor_keys = [None if m is None else repr(m) for m in motors]
     canonical = json.dumps({"motors": motor_keys, "limits": limits, "k": k_values, "T": horizons, "methods": methods,
                             "starts": starts.tolist(), "goals": goals.tolist(), "pairing": pairing, "planner": planner,
-                            "sample_interval": sample_interval, "keep": keep}, sort_keys=True)
+                            "sample_interval": sample_interval, "keep": keep, "stretch": stretch},
+                           sort_keys=True)
     study = Study(path=path, name=name, description=description, k=k_values, T=horizons, limits=limits,
                   methods=methods,
                   starts=starts, goals=goals, pairing=pairing, planner=planner, sample_interval=sample_interval,
-                  keep=keep, motors=motors, text=text, digest=hashlib.sha256(canonical.encode()).hexdigest())
+                  keep=keep, motors=motors, text=text, digest=hashlib.sha256(canonical.encode()).hexdigest(),
+                  stretch=stretch)
     study.cases = _expand(study, check)
     return study
 
@@ -435,7 +442,7 @@ def _expand(study: Study, check: _Checker) -> list[PlannedCase]:
         kept = {entry[1] for entry in cases}
     else:
         kept = {entry[1] for entry in cases if entry[0] < keep.get("first", 0)}
-    return [PlannedCase(index, identifier, case, identifier in kept, start, goal, setup)
+    return [PlannedCase(index, identifier, case, identifier in kept, start, goal, setup, study.stretch)
             for index, identifier, case, start, goal, setup in cases]
 
 

@@ -9,6 +9,7 @@ many workers there were or whether the run was interrupted.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import json
 import math
@@ -35,7 +36,7 @@ RESULT_COLUMNS = [
     "status", "converged", "feasible", "iterations", "residual", "b1", "b2", "b3", "b4", "s", "root_count",
     "domain_margin", "min_sin", "plan_end_error", "segments", "max_abs_u1", "max_abs_u2", "horizon_min",
     *[f"final{j}_deg" for j in range(1, JOINTS + 1)], *[f"error{j}_deg" for j in range(1, JOINTS + 1)],
-    "max_abs_error_deg",
+    "max_abs_error_deg", "T_used_s",
     # with [motors]: the loops' analysis, tracking, and the co-simulated final errors
     *[f"m{m}_{name}" for m in (1, 2) for name in ("kp", "ki", "gain_margin", "phase_margin_deg", "gain_crossover",
                                                   "closed_bandwidth")],
@@ -83,6 +84,7 @@ def case_row(planned: PlannedCase, result: CaseResult | None, elapsed: float, me
     status = "ok" if plan.feasible else ("infeasible" if plan.converged else "not_converged")
     errors = [math.degrees(e) for e in result.error]
     row.update({
+        "T_used_s": result.case.T,
         "status": status, "converged": plan.converged, "feasible": plan.feasible, "iterations": plan.iterations,
         "residual": plan.residual, "b1": plan.b[0], "b2": plan.b[1], "b3": plan.b[2], "b4": plan.b[3],
         "s": plan.s, "root_count": plan.root_count, "domain_margin": plan.domain_margin,
@@ -136,6 +138,12 @@ def run_cases(chunk: list[PlannedCase], sample_interval: float) -> list[tuple[di
         try:
             interval = sample_interval if planned.keep_trajectory else planned.case.T
             result = _manipulator().run(planned.case, output_interval=interval)
+            if planned.stretch and result.plan.feasible and result.plan.horizon_min > planned.case.T:
+                # Over the speed limits at T: the same path fits them at horizon_min (speeds scale
+                # as 1/T), and planning there may find one that fits outright.
+                stretched = dataclasses.replace(planned.case, T=result.plan.horizon_min * (1.0 + 1e-9))
+                interval = sample_interval if planned.keep_trajectory else stretched.T
+                result = _manipulator().run(stretched, output_interval=interval)
         except FMUError as error:
             out.append((case_row(planned, None, time.perf_counter() - started, str(error)), None))
             continue
@@ -147,7 +155,8 @@ def run_cases(chunk: list[PlannedCase], sample_interval: float) -> list[tuple[di
         trajectory = trajectory_in_degrees(result.trajectory) if planned.keep_trajectory else None
         row = case_row(planned, result, time.perf_counter() - started)
         if planned.motors is not None and result.plan.feasible:
-            motor_trajectory = _motor_columns(planned, row)
+            # the co-simulation runs the case as planned (at its stretched horizon, if any)
+            motor_trajectory = _motor_columns(dataclasses.replace(planned, case=result.case), row)
             if trajectory is not None and motor_trajectory is not None:
                 # One time base: the plan's samples fall on co-simulation steps once both are rounded
                 # (0.1 and 10 x 0.01 differ in the last bit).

@@ -300,3 +300,35 @@ def test_progress_bar_on_a_terminal(tmp_path):
     text = output.decode(errors="replace")
     assert process.returncode == 0
     assert "small" in text and "320/320" in text and "cases/s" in text
+
+
+STRETCH = """
+[sweep]
+pairing = "zip"
+method = "robust"
+u1_limit = 2.0
+u2_limit = 2.0
+{stretch}
+[starts]
+random = {{ count = 12, seed = 1, low_deg = 10, high_deg = 170 }}
+[goals]
+random = {{ count = 12, seed = 2, low_deg = 10, high_deg = 170 }}
+"""
+
+
+def test_stretch_runs_plans_over_the_speed_limits_at_the_shortest_horizon_within_them(tmp_path):
+    """[sweep] stretch: a case whose plan needs more than the limits at T runs at its horizon_min;
+    without it (the negative control) some plans exceed the limits."""
+    results = {}
+    for flag in ("", "stretch = true"):
+        path = tmp_path / f"s{len(flag)}.toml"
+        path.write_text(STRETCH.format(stretch=flag))
+        out = tmp_path / f"out{len(flag)}"
+        run_study(load_study(path), out, jobs=1)
+        results[flag] = load_results(out)
+    plain, stretched = results[""], results["stretch = true"]
+    assert (plain[["max_abs_u1", "max_abs_u2"]].max(axis=1) > 2.0 * (1 + 1e-6)).any()
+    assert (stretched[["max_abs_u1", "max_abs_u2"]].max(axis=1) <= 2.0 * (1 + 1e-6)).all()
+    longer = stretched["T_used_s"] > stretched["T"]
+    assert longer.any() and (stretched.loc[~longer, "T_used_s"] == 20.0).all()
+    assert (stretched["status"] == "ok").all()
