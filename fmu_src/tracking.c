@@ -203,19 +203,20 @@ static void follow(Tracker *tracker, const TrackingSettings *settings, double ti
                 lambda * lambda * lambda * lambda / (b1 * b1 * b1) * error[4]);
     /* The reference is held over the next communication step (taken as long as the last one):
      * its feedforward part is the plan's mean speed over that stretch of path (Simpson's rule),
-     * not its value at the step's start, which would leave an error of the order of the step. */
+     * not its value at the step's start, which would leave an error of the order of the step.
+     * The motors lag like a first-order loop of time constant `lag`, whose exact inverse is
+     * u + lag du/dt: over the step that adds lag times the change of u across it, divided by
+     * the step. (Per unit rate; the rate's own ramps are led by taking the schedule `lag` ahead.) */
     double hold_shift = 0.0;
-    if (settings->hold > 0.0 || settings->lag > 0.0) {
-        double ahead = rate * settings->hold, lead = rate * settings->lag;
-        double z_ref[NH_CHAIN], u_ff[4], u1_ff, v1, v2;
-        for (int i = 0; i < 4; i++) { /* at the present path time, then over the held step ahead */
-            double t_ref = fmax(-reach, fmin(segment->T + reach, i == 0 ? at : at + lead + 0.5 * (i - 1) * ahead));
+    if (settings->hold > 0.0) {
+        double ahead = rate * settings->hold, z_ref[NH_CHAIN], u_ff[3], u1_ff;
+        for (int i = 0; i < 3; i++) {
+            double t_ref = fmax(-reach, fmin(segment->T + reach, at + 0.5 * i * ahead));
             for (int c = 0; c < NH_CHAIN; c++) z_ref[c] = nh_poly_value(segment->poly[c], length, t_ref);
-            v1 = b1;
-            v2 = nh_poly_slope(segment->poly[1], length, t_ref);
-            nh_chained_motor_inputs(k, z_ref, v1, v2, &u1_ff, &u_ff[i]);
+            nh_chained_motor_inputs(k, z_ref, b1, nh_poly_slope(segment->poly[1], length, t_ref), &u1_ff, &u_ff[i]);
         }
-        hold_shift = (u_ff[1] + 4.0 * u_ff[2] + u_ff[3]) / 6.0 - u_ff[0];
+        hold_shift = (u_ff[0] + 4.0 * u_ff[1] + u_ff[2]) / 6.0 - u_ff[0] +
+                     settings->lag * (u_ff[2] - u_ff[0]) / settings->hold;
     }
     /* Both speeds are proportional to the rate: per unit of it, u1 = b1 and u2 = (a b1 - w) / d.
      * A limit scales the rate, so the arm slows on the path instead of leaving it. */

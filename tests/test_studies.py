@@ -209,7 +209,8 @@ list_deg = [[15, 15, 15, 15]]
 
 
 BAD_STUDIES = [
-    ("[sweep]\nkk = 0.5\n", "unknown key sweep.kk (expected one of: T, k, method, pairing, u1_limit, u2_limit)"),
+    ("[sweep]\nkk = 0.5\n",
+     "unknown key sweep.kk (expected one of: T, k, method, pairing, stretch, u1_limit, u2_limit)"),
     ("[sweep]\nk = \"big\"\n", 'sweep.k = "big" (expected a number)'),
     ("[sweep]\nk = [0.5, -1]\n", "sweep.k[1] = -1 (expected a number > 0)"),
     ("[sweep]\nT = 0\n", "sweep.T = 0 (expected a number > 0)"),
