@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import re
 
 import numpy as np
@@ -190,3 +191,18 @@ def test_robust_plans_within_the_motors_speed_limits(manipulator):
     assert limited.plan.feasible and max(limited.plan.max_abs_u) <= limit
     assert manipulator.read_booleans(["plan_within_limits"]) == [True]
     assert float(np.max(np.abs(np.degrees(limited.error)))) < 1e-6  # verified on the plant as every plan
+
+
+def test_tracking_lost_stops_the_motors_instead_of_driving_on(manipulator):
+    """5 rad/s loops cannot follow this route at T = 20 s: the path error passes 0.05, the
+    controller says so and stops the motors (before the guard, joint 1 spun on at its speed limit
+    to thousands of degrees in such cases); the joints stay on the branch (0, 180) deg."""
+    slow = (MotorParameters(bandwidth=5.0), MotorParameters(bandwidth=5.0))
+    result = track(manipulator, seeded_pair(6), slow, settle=6.0)
+    assert result.lost and math.isfinite(result.done_time)
+    after = result.times > result.done_time + 0.01
+    assert np.all(result.command[after] == 0.0)
+    assert np.all((result.plant[:, 1:4] > 0) & (result.plant[:, 1:4] < math.pi))
+    assert rest_error_deg(result) < 90.0
+    fast = track(manipulator, seeded_pair(6), DEFAULT_MOTORS, settle=6.0)
+    assert not fast.lost  # the same route on 20 rad/s loops is followed
