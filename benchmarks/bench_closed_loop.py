@@ -12,6 +12,7 @@ takes after T, and the cases/s of the native and the Python masters on the same 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import sys
 import time
@@ -70,16 +71,19 @@ def main() -> None:
     motors = (nominal, nominal)
     limits = (speed_limit(nominal), speed_limit(nominal))
     with Manipulator() as manipulator:
-        cases, within = [], 0
+        cases, within, within_planned = [], 0, 0
         for _ in range(args.pairs):
             case = Case.from_degrees(rng.uniform(10, 170, 4), rng.uniform(10, 170, 4), method="robust")
             plan = manipulator.start(case)
             if plan.feasible:
                 cases.append(case)
                 within += plan.max_abs_u[0] <= limits[0] and plan.max_abs_u[1] <= limits[1]
-        print(f"{len(cases)} of {args.pairs} pairs planned; {within} ({within / len(cases):.1%}) within the default "
-              f"motors' speed limits ({limits[0]:.2f} rad/s, 80% of the no-load speed at 12 V); the others are "
-              "slowed by the tracking controller at its limits")
+                limited = manipulator.start(dataclasses.replace(case, u1_limit=limits[0], u2_limit=limits[1]))
+                within_planned += limited.feasible and max(limited.max_abs_u) <= limits[0]
+        print(f"{len(cases)} of {args.pairs} pairs planned. Within the default motors' speed limits ({limits[0]:.2f} "
+              f"rad/s, 80% of the no-load speed at 12 V): {within} ({within / len(cases):.1%}) planned without "
+              f"them, {within_planned} ({within_planned / len(cases):.1%}) planned with them (as tracking does); "
+              "the tracking controller slows the rest at the limits")
         print("\n| control, motors | cases | min | median | p90 | max | within 1e-3 deg | within 1e-2 deg | cases/s "
               "| lost |")
         print("|---|---|---|---|---|---|---|---|---|---|")
