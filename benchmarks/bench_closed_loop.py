@@ -1,7 +1,7 @@
 """Closed-loop execution on real motor loops: open loop, replanning and the FMU's tracking controller.
 
 Seeded random pairs in [10, 170] deg^4, robust plans, T = 20 s, the default motors (12 V supply,
-digital PI speed loops at 1 kHz), 0.01 s communication steps, 6 s after T. Prints, for each
+digital PI speed loops at 1 kHz), 0.01 s communication steps, 8 s after T. Prints, for each
 setting, the largest joint error at rest (min / median / p90 / max and the shares within 1e-3
 and 1e-2 deg), how many plans stay within the motors' speed limits, the extra time tracking
 takes after T, and the cases/s of the native and the Python masters on the same cases.
@@ -26,7 +26,7 @@ from nhstudy.errors import FMUError
 from nhstudy.motors import MotorParameters, speed_limit
 from nhstudy.runner import Manipulator
 
-SETTLE = 6.0
+SETTLE = 8.0
 
 
 def rest_error(result: CosimResult) -> float:

@@ -17,8 +17,9 @@
  * overshoot a segment's end while motor 1 reverses at a via configuration). */
 #define EXTRAPOLATION 0.5
 #define NH_TRACK_PI 3.14159265358979323846
-/* The path loop's poles stay below this over the motors' lag (1/s times s). */
-#define LAG_GAIN 0.25
+/* The path loop's poles stay below this over the motors' lag (1/s times s): on 300 pairs 0.3
+ * with gain 6 gave the smallest errors without a divergence (0.35 diverged once, 0.25 lost accuracy). */
+#define LAG_GAIN 0.3
 /* Tracking is lost past this path error (z2..z5; the coordinates are at most k^3..k and pi in
  * size), or when a joint comes within half the clearance of a singular angle. */
 #define LOST_ERROR 0.05
@@ -194,8 +195,8 @@ static void follow(Tracker *tracker, const TrackingSettings *settings, double ti
         tracker->chained_error = fmax(tracker->chained_error, fabs(error[c]));
         error[c] = copysign(fmax(0.0, fabs(error[c]) - deadband[c]), error[c]);
     }
-    /* The motors answer a reference about `lag` later: a path loop faster than a quarter of
-     * that would fight them (at 5 rad/s loops the default gain diverged). */
+    /* The motors answer a reference about `lag` later: a path loop much faster than that would
+     * fight them (at 5 rad/s loops the default gain diverged). */
     double lambda = settings->lag > 0.0 ? fmin(settings->gain, LAG_GAIN / settings->lag) : settings->gain;
     double w = nh_poly_slope(segment->poly[1], length, at) -
                (4.0 * sigma * lambda * error[1] + 6.0 * lambda * lambda / b1 * error[2] +

@@ -176,9 +176,9 @@ class TrackingSettings:
     Defaults are the FMU's; ``motor_lag`` None takes the motors' group delay (about 1 / bandwidth).
     """
 
-    tracking_gain: float = 5.0       # 1/s: poles of the path error, per second of path time
+    tracking_gain: float = 6.0       # 1/s: poles of the path error, per second of path time
     progress_gain: float = 2.0       # 1/s: pull of phi towards the scheduled path time
-    ramp_time: float = 3.0           # s: smooth starts and stops
+    ramp_time: float = 4.0           # s: smooth starts and stops
     correction_time: float = 3.0     # s: each correction move
     max_corrections: int = 0         # correction moves after the route
     goal_tolerance: float = 1e-7     # rad: done when every joint is this close

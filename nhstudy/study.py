@@ -223,7 +223,7 @@ def _motor_setups(table: Any, check: _Checker) -> list[MotorSetup | None]:
     check.keys(table, "motors", "motors")
     step = float(check.number(table.get("step", 0.01), "motors.step", positive=True))
     replan = float(check.number(table.get("replan_interval", 0.5), "motors.replan_interval"))
-    settle = float(check.number(table.get("settle", 6.0), "motors.settle"))
+    settle = float(check.number(table.get("settle", 8.0), "motors.settle"))
     for key, value in (("motors.replan_interval", replan), ("motors.settle", settle)):
         if value < 0:
             raise check.fail(key, value, "a number >= 0 (0: none)")
