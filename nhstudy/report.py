@@ -165,8 +165,9 @@ def _motor_section(results: pd.DataFrame, outdir: Path, kept: pd.DataFrame) -> l
             rows = motors[motors["control"] == control]
             median = rows.groupby(bandwidths[rows.index])["rest_error_deg"].median()
             axes.loglog(median.index, median.to_numpy(dtype=float), marker=marker, label=f"{control}, at rest")
-            at_t = rows.groupby(bandwidths[rows.index])["error_at_T_deg"].median()
-            axes.loglog(at_t.index, at_t.to_numpy(dtype=float), marker=marker, ls=":", label=f"{control}, at T")
+            if control != "track":  # tracking is still on its final ramp at T: only its error at rest counts
+                at_t = rows.groupby(bandwidths[rows.index])["error_at_T_deg"].median()
+                axes.loglog(at_t.index, at_t.to_numpy(dtype=float), marker=marker, ls=":", label=f"{control}, at T")
         axes.set_xlabel("motor loop bandwidth [rad/s]")
         axes.set_ylabel("median largest joint error [deg]")
         axes.set_title("end error against bandwidth")
@@ -179,6 +180,8 @@ def _motor_section(results: pd.DataFrame, outdir: Path, kept: pd.DataFrame) -> l
         parts.append(_table(motors.groupby(bandwidths)[analysis_columns].median().T))
     study_file = outdir / "study.toml"
     setups = [m for m in load_study(study_file).motors if m is not None] if study_file.is_file() else []
+    # One Bode curve per distinct loop: control modes and encoders do not change the loops.
+    setups = list({(s.motor1, s.motor2): s for s in setups}.values())
     if setups:
         figure, (magnitude, phase) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
         for setup in setups:
@@ -194,7 +197,10 @@ def _motor_section(results: pd.DataFrame, outdir: Path, kept: pd.DataFrame) -> l
         phase.set_xlabel("omega [rad/s]")
         figure.suptitle("Bode plots of the velocity loops (controller x motor)", fontsize=10)
         parts.append(_png(figure))
-    for _, row in kept.head(MAX_TRAJECTORY_PLOTS).iterrows():
+    # The kept cases' speeds, shared out among the control modes so that each shows.
+    modes = kept.assign(control=kept["control"].astype(str))
+    share = max(1, MAX_TRAJECTORY_PLOTS // max(1, modes["control"].nunique()))
+    for _, row in modes.groupby("control", sort=False).head(share).iterrows():
         path = outdir / row["trajectory"]
         if not path.is_file():
             continue
