@@ -15,6 +15,10 @@ from nhstudy.errors import UsageError
 JOINTS = 4
 PAPER_K = 0.5844  # docs/model.md: the value the paper's printed boundary values imply
 METHODS = ("newton", "exact", "family", "scp", "robust", "gentle")
+# Bounds the FMU enforces (fmu_src/model.c), checked before anything runs:
+MAX_ITERATIONS = 1_000_000       # newton_max_iterations
+MAX_DOMAIN_POINTS = 10_000_000   # domain_check_points
+MAX_SAMPLES = 1_000_000          # trajectory samples of one case (memory: about 200 bytes each)
 
 
 def _angles(name: str, values: Any) -> tuple[float, ...]:

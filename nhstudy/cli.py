@@ -11,7 +11,7 @@ from typing import Any
 
 import click
 
-from nhstudy.case import JOINTS, METHODS, PAPER_K, Case
+from nhstudy.case import JOINTS, MAX_ITERATIONS, MAX_SAMPLES, METHODS, PAPER_K, Case
 from nhstudy.errors import FMUError, UsageError
 from nhstudy.fmu import export_fmu, fmu_path, model_description
 from nhstudy.units import trajectory_in_degrees
@@ -99,7 +99,8 @@ def main() -> None:
               help="Joint clearance in degrees: a feasible path keeps th1..th3 in [c, 180 - c].")
 @click.option("--end-error-limit", type=float, default=math.degrees(1e-8), show_default="1e-8 rad",
               help="Degrees: a feasible plan brings the plant (Eq. 2 under its commands) this close to the goal.")
-@click.option("--max-iterations", type=int, default=50, show_default=True, help="Newton iteration limit.")
+@click.option("--max-iterations", type=click.IntRange(1, MAX_ITERATIONS), default=50, show_default=True,
+              help="Newton iteration limit.")
 @click.option("--interval", type=float, default=0.1, show_default=True,
               help="Output (communication) interval in seconds.")
 @click.option("--csv", "csv_path", type=click.Path(dir_okay=False, path_type=Path),
@@ -111,6 +112,9 @@ def plan(start: tuple[float, ...], goal: tuple[float, ...], k: float, T: float, 
     """Plan a motion from --start to --goal and integrate the plant (Eq. 2) under it."""
     from nhstudy.runner import plan_case
 
+    if not (interval > 0 and math.isfinite(interval) and T / interval <= MAX_SAMPLES):
+        raise UsageError(f"--interval {interval:g}: expected a step > 0 s with at most {MAX_SAMPLES:,} samples "
+                         f"over T = {T:g} s (>= {T / MAX_SAMPLES:.3g} s)")
     case = Case.from_degrees(start, goal, k=k, T=T, method=method, b_initial=b0, tolerance=tolerance,
                              max_iterations=max_iterations, joint_clearance=math.radians(clearance),
                              end_error_limit=math.radians(end_error_limit))

@@ -19,7 +19,15 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from nhstudy.case import JOINTS, METHODS, PAPER_K, Case
+from nhstudy.case import (
+    JOINTS,
+    MAX_DOMAIN_POINTS,
+    MAX_ITERATIONS,
+    MAX_SAMPLES,
+    METHODS,
+    PAPER_K,
+    Case,
+)
 from nhstudy.errors import UsageError
 from nhstudy.filters import FilterError, select
 from nhstudy.motors import MotorParameters, speed_limit
@@ -343,8 +351,15 @@ def load_study(path: Path | str) -> Study:
     if not isinstance(b_initial, list) or len(b_initial) != 4:
         raise check.fail("planner.b_initial", b_initial, "4 numbers")
     planner["b_initial"] = [float(check.number(b, f"planner.b_initial[{i}]")) for i, b in enumerate(b_initial)]
-    if planner["domain_check_points"] < 2:
-        raise check.fail("planner.domain_check_points", planner["domain_check_points"], "an integer >= 2")
+    if not 2 <= planner["domain_check_points"] <= MAX_DOMAIN_POINTS:
+        raise check.fail("planner.domain_check_points", planner["domain_check_points"],
+                         f"an integer in 2 .. {MAX_DOMAIN_POINTS}")
+    if planner["max_iterations"] > MAX_ITERATIONS:
+        raise check.fail("planner.max_iterations", planner["max_iterations"], f"an integer in 1 .. {MAX_ITERATIONS}")
+    if not 0.0 <= planner["joint_clearance"] < 0.5 * math.pi:
+        raise check.fail("planner.joint_clearance_deg", math.degrees(planner["joint_clearance"]),
+                         "an angle in [0, 90) deg")
+
 
     if "starts" not in data or "goals" not in data:
         missing = "starts" if "starts" not in data else "goals"
@@ -360,6 +375,9 @@ def load_study(path: Path | str) -> Study:
 
     output = check.keys(data.get("output", {}), "output", "output")
     sample_interval = float(check.number(output.get("sample_interval", 0.1), "output.sample_interval", True))
+    if max(horizons) / sample_interval > MAX_SAMPLES:
+        raise check.fail("output.sample_interval", sample_interval,
+                         f"at most {MAX_SAMPLES:,} samples over T = {max(horizons):g} s")
     keep = check.keys(output.get("keep_trajectories", {"first": 0}), "keep_trajectories",
                       "output.keep_trajectories")
     if len(keep) != 1:

@@ -58,7 +58,7 @@ def test_plan_table_and_csv_in_degrees(tmp_path):
     (["--start", "5,5,5,5", "--goal", "15,15,15,15", "--k", "abc"], "'abc' is not a valid float"),
     (["--start", "5,5,5,5", "--goal", "15,15,15,15", "--method", "magic"], "'magic' is not one of"),
     (["--start", "5,5,5,5", "--goal", "15,15,15,15", "--max-iterations", "0"],
-     "newton_max_iterations = 0 (expected 1 .. 1000000)"),
+     "Invalid value for '--max-iterations': 0 is not in the range 1<=x<=1000000"),
 ])
 def test_bad_input_is_one_line_and_exit_2(args, message):
     result = run_cli("plan", *args)
@@ -111,3 +111,15 @@ def test_plan_robust_route_reports_its_segments_and_verification():
     table = run_cli("plan", "--start", "66.8,136.5,154.8,38.4", "--goal", "26.5,169.0,87.2,127.0",
                     "--method", "robust")
     assert f"route       {data['segments']} segments, phi travels" in table.stdout
+
+
+@pytest.mark.parametrize(("arguments", "message"), [
+    (["--max-iterations", "4294967298"], "--max-iterations"),  # used to wrap to 2 and exit 0
+    (["--interval", "1e-7"], "--interval 1e-07: expected a step > 0 s with at most 1,000,000 samples"),
+    (["--interval", "0"], "--interval 0: expected a step > 0 s"),
+])
+def test_plan_refuses_out_of_range_numbers_in_one_line(arguments, message):
+    result = CliRunner().invoke(main, ["plan", "--start", "5,5,5,5", "--goal", "15,15,15,15", *arguments])
+    assert result.exit_code == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0], result.stderr

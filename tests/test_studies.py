@@ -236,6 +236,14 @@ SETS = '[starts]\nlist_deg = [[5, 5, 5, 5]]\n[goals]\nlist_deg = [[15, 15, 15, 1
     ('[output]\nkeep_trajectories = { where = "nonsense ==" }\n' + SETS,
      'output.keep_trajectories.where = "nonsense ==" (expected a filter over'),
     ("[sweep\n", "invalid TOML"),
+    # values the FMU would refuse, refused before anything runs (issue 12, findings 7 and 8)
+    ("[planner]\nmax_iterations = 4294967298\n" + SETS,
+     "planner.max_iterations = 4294967298 (expected an integer in 1 .. 1000000)"),
+    ("[planner]\njoint_clearance_deg = 95\n" + SETS, "planner.joint_clearance_deg = 95 (expected an angle in [0, 90)"),
+    ("[planner]\njoint_clearance_deg = -5\n" + SETS, "planner.joint_clearance_deg = -5 (expected an angle in [0, 90)"),
+    ("[planner]\ndomain_check_points = 1000000000\n" + SETS,
+     "planner.domain_check_points = 1000000000 (expected an integer in 2 .. 10000000)"),
+    ("[output]\nsample_interval = 1e-7\n" + SETS, "output.sample_interval = 1e-07 (expected at most 1,000,000 samples"),
 ])
 def test_bad_study_file_is_one_line_exit_2_nothing_written(tmp_path, text, message):
     path = tmp_path / "bad.toml"
