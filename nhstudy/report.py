@@ -160,18 +160,18 @@ def _motor_section(results: pd.DataFrame, outdir: Path, kept: pd.DataFrame) -> l
     parts.append(_png(figure))
     bandwidths = pd.to_numeric(motors["bandwidth"], errors="coerce")
     if bandwidths.nunique() > 1:
-        figure, axes = plt.subplots(figsize=(6.5, 4.2))
+        figure, plot = plt.subplots(figsize=(6.5, 4.2))
         for control, marker in zip(controls, "osD", strict=False):
             rows = motors[motors["control"] == control]
             median = rows.groupby(bandwidths[rows.index])["rest_error_deg"].median()
-            axes.loglog(median.index, median.to_numpy(dtype=float), marker=marker, label=f"{control}, at rest")
+            plot.loglog(median.index, median.to_numpy(dtype=float), marker=marker, label=f"{control}, at rest")
             if control != "track":  # tracking is still on its final ramp at T: only its error at rest counts
                 at_t = rows.groupby(bandwidths[rows.index])["error_at_T_deg"].median()
-                axes.loglog(at_t.index, at_t.to_numpy(dtype=float), marker=marker, ls=":", label=f"{control}, at T")
-        axes.set_xlabel("motor loop bandwidth [rad/s]")
-        axes.set_ylabel("median largest joint error [deg]")
-        axes.set_title("end error against bandwidth")
-        axes.legend(fontsize=8)
+                plot.loglog(at_t.index, at_t.to_numpy(dtype=float), marker=marker, ls=":", label=f"{control}, at T")
+        plot.set_xlabel("motor loop bandwidth [rad/s]")
+        plot.set_ylabel("median largest joint error [deg]")
+        plot.set_title("end error against bandwidth")
+        plot.legend(fontsize=8)
         parts.append(_png(figure))
         analysis_columns = ["m1_kp", "m1_ki", "m1_gain_margin", "m1_phase_margin_deg", "m1_gain_crossover",
                             "m1_closed_bandwidth", "m2_phase_margin_deg", "m2_closed_bandwidth"]

@@ -213,7 +213,7 @@ def _motor_columns(planned: PlannedCase, row: dict[str, Any]) -> pd.DataFrame | 
                 "tracking_lost": result.lost if setup.control == "track" else ""})
     if not planned.keep_trajectory:
         return None
-    columns = {"time_s": np.round(result.times, 9), "u1_reference_rad_s": result.command[:, 0],
+    columns: dict[str, Any] = {"time_s": np.round(result.times, 9), "u1_reference_rad_s": result.command[:, 0],
                "u1_actual_rad_s": result.actual[:, 0], "u2_reference_rad_s": result.command[:, 1],
                "u2_actual_rad_s": result.actual[:, 1]}
     for j in range(JOINTS):
