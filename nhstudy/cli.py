@@ -20,7 +20,7 @@ from nhstudy.units import trajectory_in_degrees
 class OneLineErrors(click.Group):
     """Every error, click's own included, is one line on stderr and exit code 2: no traceback."""
 
-    def main(self, args: Any = None, prog_name: str | None = None, **extra: Any) -> Any:
+    def main(self, args: Any = None, prog_name: str | None = None, **extra: Any) -> Any:  # type: ignore[override]
         try:
             result = super().main(args, prog_name, standalone_mode=False, **extra)
         except click.exceptions.Exit as done:

@@ -139,7 +139,7 @@ def cosimulate(manipulator: Manipulator, case: Case, motors: tuple[MotorParamete
             manipulator.set_inputs(mean[0], mean[1])
         manipulator.step(times[k] - offset, h)
         remaining = case.T - times[k + 1]  # the horizon is the case's, settling aside
-        if times[k + 1] >= next_replan - 1e-9 and remaining >= replan_margin - 1e-9:
+        if replan_interval and times[k + 1] >= next_replan - 1e-9 and remaining >= replan_margin - 1e-9:
             next_replan += replan_interval
             if _replan(manipulator, case, remaining, times[k + 1] - offset, mode):
                 offset = times[k + 1]

@@ -120,6 +120,7 @@ def gains(p: MotorParameters) -> tuple[float, float, float]:
     if p.kp is not None and p.ki is not None:
         return p.kp, p.ki, p.kd
     gain, tau = first_order(p)
+    assert p.bandwidth is not None  # __post_init__: gains or a bandwidth
     kp = p.bandwidth * tau / gain
     return kp, kp / tau, p.kd
 

@@ -105,8 +105,12 @@ class Manipulator:
         """One fmi2SetReal and one fmi2SetInteger for all values: per-call overhead dominates."""
         reals = [(self.vr[n], v) for n, v in values.items() if isinstance(v, float)]
         integers = [(self.vr[n], v) for n, v in values.items() if not isinstance(v, float)]
-        for setter, ctype, pairs in (("fmi2SetReal", fmi2Real, reals),
-                                     ("fmi2SetInteger", ctypes.c_int, integers)):
+        for name, value in values.items():  # ctypes would wrap them silently (2**32 + 2 became 2)
+            if not isinstance(value, float) and not -(2**31) <= value < 2**31:
+                raise FMUError(f"{name} = {value} (expected a 32-bit integer)")
+        setters: tuple[tuple[str, Any, list[tuple[int, Any]]], ...] = (
+            ("fmi2SetReal", fmi2Real, reals), ("fmi2SetInteger", ctypes.c_int, integers))
+        for setter, ctype, pairs in setters:
             if pairs:
                 self._call(setter, (fmi2ValueReference * len(pairs))(*[vr for vr, _ in pairs]),
                            len(pairs), (ctype * len(pairs))(*[v for _, v in pairs]))

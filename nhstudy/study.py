@@ -321,7 +321,7 @@ def load_study(path: Path | str) -> Study:
                 raise check.fail(f"sweep.{limit}" + (f"[{i}]" if len(values) > 1 else ""), value,
                                  "a speed >= 0 in rad/s (0: no limit)")
         speed_limits.append(values)
-    limits = list(itertools.product(*speed_limits))
+    limits = [(u1, u2) for u1, u2 in itertools.product(*speed_limits)]
     methods_raw = sweep.get("method", "robust")  # the paper study names its method: newton
     methods = methods_raw if isinstance(methods_raw, list) else [methods_raw]
     if not methods:
@@ -332,7 +332,7 @@ def load_study(path: Path | str) -> Study:
             raise check.fail(key, method, f"one of {', '.join(METHODS)}")
 
     planner_table = check.keys(data.get("planner", {}), "planner", "planner")
-    planner = {
+    planner: dict[str, Any] = {
         "tolerance": float(check.number(planner_table.get("tolerance", 1e-12), "planner.tolerance", True)),
         "max_iterations": int(check.number(planner_table.get("max_iterations", 50), "planner.max_iterations",
                                            True, integer=True)),
@@ -428,7 +428,7 @@ def _expand(study: Study, check: _Checker) -> list[PlannedCase]:
     else:
         configurations = list(itertools.product(study.starts, study.goals))
     planner = study.planner
-    cases: list[tuple[int, str, Case, tuple[float, ...], tuple[float, ...]]] = []
+    cases: list[tuple[int, str, Case, tuple[float, ...], tuple[float, ...], MotorSetup | None]] = []
     seen: dict[str, int] = {}
     for setup, k, horizon, (u1_limit, u2_limit), method, (start, goal) in itertools.product(
             study.motors, study.k, study.T, study.limits, study.methods, configurations):

@@ -263,3 +263,13 @@ def test_initialization_refuses_a_horizon_that_needs_too_many_steps(raw):
     raw.fmu.enterInitializationMode()
     assert raw.status("exitInitializationMode") == 3
     assert "verifying the plan over T = 20 s needs more than 10000000 internal steps" in raw.log[-1][1]
+
+
+def test_an_integer_beyond_32_bits_is_refused_not_wrapped(manipulator):
+    """ctypes would hand 2**32 + 2 to the FMU as 2 (issue 12, finding 7)."""
+    from conftest import experiment
+
+    from nhstudy.errors import FMUError
+
+    with pytest.raises(FMUError, match=r"newton_max_iterations = 4294967298 \(expected a 32-bit integer\)"):
+        manipulator.start(experiment(1), overrides={"newton_max_iterations": 2**32 + 2})
