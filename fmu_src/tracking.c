@@ -23,6 +23,8 @@
 /* Tracking is lost past this path error (z2..z5; the coordinates are at most k^3..k and pi in
  * size), or when a joint comes within half the clearance of a singular angle. */
 #define LOST_ERROR 0.05
+/* A segment whose b1 (phi's speed) is below this does not move phi: nothing to follow on it. */
+#define MIN_WHEEL_SPEED 1e-12
 
 
 void nh_tracker_start(Tracker *tracker, const Route *route, const PlanRequest *request, double time) {
@@ -169,6 +171,14 @@ static void follow(Tracker *tracker, const TrackingSettings *settings, double ti
         }
     }
     double b1 = segment->b[0], k = move->k;
+    tracker->goal_error = goal_error(&tracker->request, q);
+    if (!(fabs(b1) > MIN_WHEEL_SPEED)) { /* a segment that does not move phi (e.g. start = goal) */
+        tracker->rate = 0.0;
+        tracker->reference[0] = tracker->reference[1] = 0.0;
+        tracker->path_time = move->offset[tracker->segment] + segment->T;
+        tracker->chained_error = 0.0;
+        return;
+    }
     tracker->path_time = move->offset[tracker->segment] + tau;
     /* The motors lag their references by about settings->lag: the scheduled rate is taken that
      * much ahead, and so is the feedforward below (a lead that makes up for the lag). */
@@ -232,7 +242,6 @@ static void follow(Tracker *tracker, const TrackingSettings *settings, double ti
     tracker->rate = rate;
     tracker->reference[0] = rate * per_rate[0];
     tracker->reference[1] = rate * per_rate[1];
-    tracker->goal_error = goal_error(&tracker->request, q);
 }
 
 /* The progress rate measured since the last update, less the one encoder count a still arm may
@@ -240,7 +249,9 @@ static void follow(Tracker *tracker, const TrackingSettings *settings, double ti
 static double measured_rate(Tracker *tracker, double time, const double q[NH_STATES], double resolution) {
     double rate = INFINITY;
     double b1 = tracker->move.segment[tracker->segment].b[0];
-    if (isfinite(tracker->last_time) && time > tracker->last_time) {
+    if (!(fabs(b1) > MIN_WHEEL_SPEED)) {
+        rate = 0.0; /* nothing moves on such a segment */
+    } else if (isfinite(tracker->last_time) && time > tracker->last_time) {
         double moved = fmax(0.0, fabs(q[0] - tracker->last_phi) - resolution);
         rate = moved / fabs(b1) / (time - tracker->last_time);
     }
@@ -257,7 +268,7 @@ void nh_tracker_update(Tracker *tracker, const TrackingSettings *settings, doubl
         return;
     }
     follow(tracker, settings, time, q);
-    bool clear = true;
+    bool clear = isfinite(tracker->reference[0]) && isfinite(tracker->reference[1]);
     for (int j = 1; j < NH_JOINTS; j++) clear = clear && q[j] > 0.0 && q[j] < NH_TRACK_PI && sin(q[j]) >= 0.5 * tracker->request.min_sin;
     if (!clear || !(tracker->chained_error <= LOST_ERROR)) {
         tracker->phase = NH_TRACK_LOST;

@@ -206,3 +206,13 @@ def test_tracking_lost_stops_the_motors_instead_of_driving_on(manipulator):
     assert rest_error_deg(result) < 90.0
     fast = track(manipulator, seeded_pair(6), DEFAULT_MOTORS, settle=6.0)
     assert not fast.lost  # the same route on 20 rad/s loops is followed
+
+
+@pytest.mark.parametrize("method", ["newton", "exact", "family", "robust", "scp", "gentle"])
+def test_tracking_a_goal_equal_to_the_start_is_finite_and_done(manipulator, method):
+    """start = goal: some planners return b1 = 0 (phi does not move), which the tracker divided by
+    (the exact plan's references were NaN and the FMU refused them as inputs)."""
+    case = Case.from_degrees([60, 70, 80, 90], [60, 70, 80, 90], method=method)
+    result = track(manipulator, case, DEFAULT_MOTORS, settle=8.0)
+    assert np.isfinite(result.command).all() and np.isfinite(result.plant).all()
+    assert not result.lost and rest_error_deg(result) < 1e-3
