@@ -221,9 +221,14 @@ static Kind kind_of(const VariableInfo *info) {
     return info->enumeration ? KIND_INT64 : KIND_INT32;
 }
 
-/* Arguments, value references and their types; nValues equals nValueReferences (all scalars). */
-static bool bad_access(Instance *instance, const char *function, const fmi3ValueReference vr[],
-                       size_t nvr, const void *values, size_t nvalues, Kind kind) {
+/* The independent variable `time` (declared in modelDescription.xml, not in variables.toml): FMI
+ * 3.0 lets importers read it (fmusim reads every variable) but not set it. */
+#define TIME_VR 0u
+
+/* Arguments, value references and their types; nValues equals nValueReferences (all scalars).
+ * reading_time: `time` may be among them (fmi3GetFloat64). */
+static bool bad_access_of(Instance *instance, const char *function, const fmi3ValueReference vr[],
+                          size_t nvr, const void *values, size_t nvalues, Kind kind, bool reading_time) {
     if (nvr == 0) return false;
     if (null_argument(instance, function, vr, "valueReferences") ||
         null_argument(instance, function, values, "values")) {
@@ -235,6 +240,12 @@ static bool bad_access(Instance *instance, const char *function, const fmi3Value
         return true;
     }
     for (size_t i = 0; i < nvr; i++) {
+        if (vr[i] == TIME_VR && kind == KIND_FLOAT64) {
+            if (reading_time) continue;
+            fail(instance, "%s: value reference 0 is the independent variable 'time', which cannot be set",
+                 function);
+            return true;
+        }
         if (vr[i] >= VR_COUNT || nh_variables[vr[i]].type == NH_NONE) {
             fail(instance, "%s: unknown value reference %u", function, (unsigned)vr[i]);
             return true;
@@ -246,6 +257,11 @@ static bool bad_access(Instance *instance, const char *function, const fmi3Value
         }
     }
     return false;
+}
+
+static bool bad_access(Instance *instance, const char *function, const fmi3ValueReference vr[],
+                       size_t nvr, const void *values, size_t nvalues, Kind kind) {
+    return bad_access_of(instance, function, vr, nvr, values, nvalues, kind, false);
 }
 
 static bool not_settable(Instance *instance, const char *function, fmi3ValueReference vr) {
@@ -267,8 +283,8 @@ fmi3Status fmi3GetFloat64(fmi3Instance handle, const fmi3ValueReference vr[], si
                           fmi3Float64 values[], size_t nValues) {
     if (invalid_call(handle, "fmi3GetFloat64", READABLE)) return fmi3Error;
     Instance *instance = handle;
-    if (bad_access(instance, "fmi3GetFloat64", vr, nvr, values, nValues, KIND_FLOAT64)) return fmi3Error;
-    for (size_t i = 0; i < nvr; i++) values[i] = instance->model.real[vr[i]];
+    if (bad_access_of(instance, "fmi3GetFloat64", vr, nvr, values, nValues, KIND_FLOAT64, true)) return fmi3Error;
+    for (size_t i = 0; i < nvr; i++) values[i] = vr[i] == TIME_VR ? instance->model.time : instance->model.real[vr[i]];
     return fmi3OK;
 }
 

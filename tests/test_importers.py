@@ -139,3 +139,24 @@ def test_libcosim_reproduces_fmpy(fmu_file, tmp_path):
         np.testing.assert_allclose(values, np.interp(times, reference["time"], reference[name]), rtol=0,
                                    atol=1e-10)
     assert abs(np.degrees(values[-1]) - 15.0) < 1e-8
+
+
+def test_fmi3_every_declared_variable_reads_time_included(fmi3_file, tmp_path):
+    """fmusim reads every variable after initialization, `time` (value reference 0) too: FMI 3.0
+    forbids only setting the independent variable (issue 11, finding 1). Setting it is refused."""
+    from fmpy.fmi3 import FMU3Slave
+
+    md = read_model_description(str(fmi3_file))
+    fmu = FMU3Slave(guid=md.guid, unzipDirectory=extract(str(fmi3_file), str(tmp_path / "u")),
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="reader")
+    fmu.instantiate()
+    fmu.enterInitializationMode(startTime=0.0, stopTime=20.0)
+    fmu.exitInitializationMode()
+    fmu.doStep(0.0, 0.25)
+    floats = [v.valueReference for v in md.modelVariables if v.type == "Float64"]
+    assert 0 in floats
+    values = fmu.getFloat64(floats)
+    assert values[floats.index(0)] == 0.25
+    with pytest.raises(Exception, match="fmi3SetFloat64"):
+        fmu.setFloat64([0], [1.0])
+    fmu.freeInstance()  # after an error status only freeing (or reset) is allowed
