@@ -38,6 +38,7 @@ C_SOURCES = [  # the model, shared by every FMI wrapper
     "tracking.c",
     "integrator.c",
     "model.c",
+    "fmi_core.c",  # the FMI core both wrappers share
 ]
 WRAPPERS = {2: "fmi2.c", 3: "fmi3.c"}
 C_HEADERS = [  # plus variables.h, generated
@@ -51,6 +52,7 @@ C_HEADERS = [  # plus variables.h, generated
     "tracking.h",
     "integrator.h",
     "model.h",
+    "fmi_core.h",
 ]
 GENERATED = ["variables.h", "variables.c"]
 WARNINGS = ["-Wall", "-Wextra", "-Werror"]
@@ -362,7 +364,8 @@ def render_build_description(sources: list[str]) -> str:
 
 
 def render_model_description_3(spec: Spec, token: str) -> str:
-    """FMI 3.0 Co-Simulation modelDescription.xml from the same variables."""
+    """FMI 3.0 Model Exchange and Co-Simulation modelDescription.xml from the same variables."""
+    by_name = spec.by_name()
     kind = {"Real": "Float64", "Integer": "Int32", "Enumeration": "Enumeration", "Boolean": "Boolean"}
     out = [
         '<?xml version="1.0" encoding="UTF-8"?>',
@@ -370,6 +373,8 @@ def render_model_description_3(spec: Spec, token: str) -> str:
         '  description="Parallel-chain four-joint nonholonomic manipulator (two motors): plant Eq. 2, '
         'chained form, polynomial-input planner"',
         f'  generationTool="nhstudy build_fmu.py {VERSION}" version="{VERSION}" variableNamingConvention="flat">',
+        f'  <ModelExchange modelIdentifier="{MODEL_IDENTIFIER}" canGetAndSetFMUState="true" '
+        'canSerializeFMUState="true"/>',
         f'  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" canHandleVariableCommunicationStepSize="true"',
         '    canGetAndSetFMUState="true" canSerializeFMUState="true" hasEventMode="false"/>',
         *unit_definitions(),
@@ -398,12 +403,16 @@ def render_model_description_3(spec: Spec, token: str) -> str:
                       f'variability="{variability}"']
         if v.declared_type:
             attributes.insert(1, f'declaredType="{v.declared_type}"')
+        if v.derivative_of:
+            attributes.append(f'derivative="{by_name[v.derivative_of].vr}"')
         attributes += value_attributes(v)
         attributes.append(f"description={quoteattr(v.description)}")
         out.append(f'    <{kind[v.type]} {" ".join(attributes)}/>')
     out += ["  </ModelVariables>", "  <ModelStructure>"]
     out += [f'    <Output valueReference="{v.vr}"/>' for v in spec.variables if v.causality == "output"]
-    out += [f'    <InitialUnknown valueReference="{v.vr}"/>' for v in spec.variables if v.causality == "output"]
+    out += [f'    <ContinuousStateDerivative valueReference="{v.vr}"/>' for v in spec.variables if v.derivative_of]
+    out += [f'    <InitialUnknown valueReference="{v.vr}"/>' for v in spec.variables
+            if v.causality == "output" or v.derivative_of]
     out += ["  </ModelStructure>", "</fmiModelDescription>", ""]
     return "\n".join(out)
 
@@ -412,7 +421,7 @@ def build_fmu(destination: Path, extra_cflags: list[str] | None = None,
               extra_ldflags: list[str] | None = None, fmi_version: int = 2) -> Path:
     """Build an FMU (binary and sources) at `destination` and return its path.
 
-    fmi_version 2: FMI 2.0 Co-Simulation and Model Exchange in one FMU; 3: FMI 3.0 Co-Simulation.
+    fmi_version 2: FMI 2.0, 3: FMI 3.0; either with Co-Simulation and Model Exchange in one FMU.
     """
     extra_cflags = list(extra_cflags or [])
     extra_ldflags = list(extra_ldflags or [])

@@ -138,13 +138,13 @@ class RawFMU:
 
         self.md = read_model_description(str(fmu_file))
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
-        self.log: list[tuple[int, str]] = []
+        self.log: list[tuple[int, str, str]] = []
         unzip = extract(str(fmu_file), str(tmp_path / "unzip"))
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=unzip,
                              modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName="raw")
         callbacks = fmi2CallbackFunctions()
         callbacks.logger = fmi2CallbackLoggerTYPE(
-            lambda env, name, status, category, message: self.log.append((status, message.decode())))
+            lambda env, name, status, category, message: self.log.append((status, message.decode(), category.decode())))
         self._callbacks = callbacks
         self.fmu.instantiate(callbacks=callbacks)
 
@@ -212,8 +212,10 @@ def test_infeasible_plan_is_flagged_and_finite(raw):
     raw.fmu.setReal([raw.vr[n] for n in names], [*start, *goal])
     raw.fmu.setupExperiment(startTime=0.0, stopTime=20.0)
     raw.fmu.enterInitializationMode()
-    assert raw.status("exitInitializationMode") == 1  # fmi2Warning
-    assert raw.log[-1][0] == 1 and "plan infeasible" in raw.log[-1][1]
+    # A failed plan is a result, not a failed call (importers such as fmusim stop on a warning
+    # status): fmi2OK, with the reason logged as a warning.
+    assert raw.status("exitInitializationMode") == 0
+    assert raw.log[-1][0] == 1 and raw.log[-1][2] == "logStatusWarning" and "plan infeasible" in raw.log[-1][1]
     feasible, = raw.fmu.getBoolean([raw.vr["plan_feasible"]])
     margin, = raw.fmu.getReal([raw.vr["domain_margin"]])
     assert not feasible and margin < 0
@@ -250,7 +252,7 @@ def test_integrator_gives_up_with_a_message_instead_of_running_for_hours(raw):
     raw.fmu.setupExperiment(startTime=0.0, stopTime=20.0)
     raw.fmu.enterInitializationMode()
     started = time.perf_counter()
-    assert raw.status("exitInitializationMode") == 1  # warning: no usable plan
+    assert raw.status("exitInitializationMode") == 0  # no usable plan: a result, logged as a warning
     assert "integrating the plant under its commands failed" in raw.log[-1][1]
     assert raw.status("doStep", 0.0, 15.0) == 3
     assert time.perf_counter() - started < 30
