@@ -17,8 +17,9 @@ import tempfile
 import tomllib
 import uuid
 import zipfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Any
 from xml.sax.saxutils import quoteattr
 
 SOURCE_DIR = Path(__file__).resolve().parent
@@ -27,6 +28,14 @@ JOINTS = 4  # the manipulator's joint count; the C code takes it from the genera
 CHAIN = JOINTS + 1  # chained coordinates z1..z(n+1)
 COEFFICIENTS = 4  # b1..b4 of the paper's polynomial inputs
 VERSION = "0.1.0"
+# The release's date, not the build's, so that identical sources give identical FMUs;
+# SOURCE_DATE_EPOCH (reproducible-builds.org) overrides it.
+RELEASE_DATE = "2026-12-13T00:00:00Z"
+AUTHOR = "nhstudy developers"
+LICENSE = "MIT"
+# Model Exchange accuracy depends on the importer's solver: without a default, fmusim's CVode ends
+# 1e-4 rad off the goal. At this relative tolerance CVode ends within about 1e-8 rad.
+DEFAULT_TOLERANCE = "1e-10"
 C_SOURCES = [  # the model, shared by every FMI wrapper
     "kinematics.c",
     "chained.c",
@@ -63,6 +72,7 @@ UNITS = {  # name -> (base-unit exponents, display unit or None)
     "1/s": ({"s": -1}, None),
     "1/s2": ({"s": -2}, None),
     "1/s3": ({"s": -3}, None),
+    "1/s4": ({"s": -4}, None),
 }
 
 
@@ -73,8 +83,26 @@ COMMON_TAIL = [
     '    <Category name="logStatusWarning" description="Warnings: plans that fail or leave the domain"/>',
     '    <Category name="logPlanner" description="Planner progress (iterations, residuals, roots)"/>',
     "  </LogCategories>",
-    '  <DefaultExperiment startTime="0.0" stopTime="20.0" stepSize="0.1"/>',
+    f'  <DefaultExperiment startTime="0.0" stopTime="20.0" tolerance="{DEFAULT_TOLERANCE}" stepSize="0.1"/>',
 ]
+
+
+def generation_date() -> str:
+    """generationDateAndTime: $SOURCE_DATE_EPOCH if set, else the release date (never the clock)."""
+    epoch = os.environ.get("SOURCE_DATE_EPOCH", "")
+    if epoch.isdigit():
+        import datetime
+
+        moment = datetime.datetime.fromtimestamp(int(epoch), tz=datetime.UTC)
+        return moment.strftime("%Y-%m-%dT%H:%M:%SZ")
+    return RELEASE_DATE
+
+
+def header_attributes() -> str:
+    """Who made the FMU, under which license, and when: the same in FMI 2 and FMI 3."""
+    year = generation_date()[:4]
+    return (f'author="{AUTHOR}" copyright="Copyright (c) {year} {AUTHOR}" license="{LICENSE}" '
+            f'generationTool="nhstudy build_fmu.py {VERSION}" generationDateAndTime="{generation_date()}"')
 
 
 def unit_definitions() -> list[str]:
@@ -105,6 +133,23 @@ class Variable:
     start: float | int | None = None
     declared_type: str = ""
     derivative_of: str = ""
+    # The range the FMU enforces (model.c checks it from the generated table; the model
+    # description declares it as min/max): inclusive unless named in `exclusive`.
+    min: float | None = None
+    max: float | None = None
+    exclusive: tuple[str, ...] = ()
+    expected: str = ""  # what the refusal message says was expected; derived from the range if empty
+
+    @property
+    def expectation(self) -> str:
+        if self.expected:
+            return self.expected
+        if self.type in ("Integer", "Enumeration"):
+            return f"{int(self.min)} .. {int(self.max)}"
+        if self.max is None:
+            return f"a number {'>' if 'min' in self.exclusive else '>='} {self.min:g}"
+        brackets = ("(" if "min" in self.exclusive else "[") + "{:g}, {:g}" + (")" if "max" in self.exclusive else "]")
+        return "a number in " + brackets.format(self.min, self.max)
 
     @property
     def c_name(self) -> str:
@@ -137,8 +182,14 @@ def load_spec(path: Path = SOURCE_DIR / "variables.toml") -> Spec:
                      if entry.pop(flag, False)]
         indices, placeholder = (range(1, templates[0][0] + 1), "{" + templates[0][1] + "}") if templates \
             else ([None], "")
-        if "start_deg" in entry:
-            entry["start"] = math.radians(entry.pop("start_deg"))
+        for key in ("start", "min", "max"):
+            if f"{key}_deg" in entry:
+                entry[key] = math.radians(entry.pop(f"{key}_deg"))
+        entry["exclusive"] = tuple(entry.get("exclusive", ()))
+        # theta_n enters Eq. 10 through no acos: only joints 1..n-1 are bounded.
+        skip_last = entry.pop("bounds_skip_last", False)
+        units = entry.pop("units", None)  # one per index of a template
+        end_units = entry.pop("end_units", "")  # only the first and last of a template have a unit
         for offset, index in enumerate(indices):
             fields = dict(entry)
             if index is not None:
@@ -147,7 +198,24 @@ def load_spec(path: Path = SOURCE_DIR / "variables.toml") -> Spec:
                 if fields.get("derivative_of"):
                     fields["derivative_of"] = fields["derivative_of"].replace(placeholder, str(index))
                 fields["vr"] = entry["vr"] + offset
+                if units:
+                    fields["unit"] = units[offset]
+                if end_units:
+                    fields["unit"] = end_units if offset in (0, len(indices) - 1) else ""
+                if skip_last and offset == len(indices) - 1:
+                    for key in ("min", "max", "exclusive", "expected"):
+                        fields.pop(key, None)
             variables.append(Variable(**fields))
+    enumerations = {e["name"]: e for e in data.get("enumeration", [])}
+    for index, variable in enumerate(variables):
+        if variable.type == "Enumeration":  # the items are the range
+            items = enumerations[variable.declared_type]["items"]
+            values = [item["value"] for item in items]
+            if values != list(range(values[0], values[0] + len(values))):
+                raise BuildError(f"variables.toml: {variable.declared_type}'s values are not consecutive")
+            listed = [f"{item['value']} ({item['name']})" for item in items]
+            variables[index] = replace(variable, min=values[0], max=values[-1],
+                                       expected=", ".join(listed[:-1]) + " or " + listed[-1])
     seen: dict[int, str] = {}
     for variable in variables:
         if variable.vr in seen:
@@ -189,6 +257,10 @@ def render_header(spec: Spec, guid: str) -> str:
         "    VariableCausality causality;",
         "    double start;",
         "    int enumeration; /* an Enumeration (FMI 3: Int64) rather than an Integer (Int32) */",
+        "    /* The range model.c enforces: bounds that exist, which are open, and the message. */",
+        "    unsigned char has_min, has_max, min_open, max_open;",
+        "    double min, max;",
+        "    const char *expected;",
         "} VariableInfo;",
         "",
         "/* Indexed by value reference; entries with type NH_NONE are unused references. */",
@@ -212,9 +284,24 @@ def render_table(spec: Spec) -> str:
         start = repr(float(v.start)) if v.start is not None else "0.0"
         enumeration = 1 if v.type == "Enumeration" else 0
         fields = f'"{v.name}", {v.c_type}, {causality[v.causality]}, {start}, {enumeration}'
+        bounds = [int(v.min is not None), int(v.max is not None), int("min" in v.exclusive),
+                  int("max" in v.exclusive), repr(float(v.min or 0.0)), repr(float(v.max or 0.0))]
+        fields += ", " + ", ".join(map(str, bounds))
+        fields += ", " + (c_string(v.expectation) if v.min is not None or v.max is not None else "0")
         lines.append(f"    [{v.c_name}] = {{{fields}}},")
     lines += ["};", ""]
     return "\n".join(lines)
+
+
+def c_string(text: str) -> str:
+    """A C string literal (the texts are plain ASCII from variables.toml)."""
+    if not text.isascii() or any(c in text for c in '"\\\n'):
+        raise BuildError(f"variables.toml: {text!r} must be plain ASCII without quotes or backslashes")
+    return f'"{text}"'
+
+
+def _format_bound(variable: Variable, value: float) -> str:
+    return str(int(value)) if variable.type in ("Integer", "Enumeration") else repr(float(value))
 
 
 def _format_start(variable: Variable) -> str:
@@ -226,12 +313,16 @@ def _format_start(variable: Variable) -> str:
 
 
 def value_attributes(v: Variable) -> list[str]:
-    """unit, displayUnit and start of a variable, spelt alike in FMI 2 and FMI 3."""
+    """unit, displayUnit, min, max and start of a variable, spelt alike in FMI 2 and FMI 3."""
     attributes = []
     if v.unit:
         attributes.append(f'unit="{v.unit}"')
         if UNITS[v.unit][1]:
             attributes.append(f'displayUnit="{UNITS[v.unit][1][0]}"')
+    if v.min is not None:
+        attributes.append(f'min="{_format_bound(v, v.min)}"')
+    if v.max is not None:
+        attributes.append(f'max="{_format_bound(v, v.max)}"')
     if v.start is not None:
         attributes.append(f'start="{_format_start(v)}"')
     return attributes
@@ -246,7 +337,7 @@ def render_model_description(spec: Spec, guid: str, sources: list[str]) -> str:
         f'  guid="{guid}"',
         '  description="Parallel-chain four-joint nonholonomic manipulator (two motors): plant Eq. 2, '
         'chained form, polynomial-input planner"',
-        f'  generationTool="nhstudy build_fmu.py {VERSION}"',
+        f"  {header_attributes()}",
         f'  version="{VERSION}"',
         '  variableNamingConvention="flat"',
         '  numberOfEventIndicators="0">',
@@ -341,7 +432,7 @@ def platform_folder() -> str:
 def source_digest(flags: list[str] | None = None, fmi_version: int = 2) -> bytes:
     """A hash of everything that goes into a build: equal digests mean identical FMUs."""
     digest = hashlib.sha256()
-    for name in ["variables.toml", "build_fmu.py", *C_SOURCES, *C_HEADERS, WRAPPERS[fmi_version]]:
+    for name in ["variables.toml", "build_fmu.py", "package_docs.py", *C_SOURCES, *C_HEADERS, WRAPPERS[fmi_version]]:
         digest.update((SOURCE_DIR / name).read_bytes())
     digest.update(" ".join([*(flags or []), VERSION, str(fmi_version)]).encode())
     return digest.digest()
@@ -372,7 +463,7 @@ def render_model_description_3(spec: Spec, token: str) -> str:
         f'<fmiModelDescription fmiVersion="3.0" modelName="{MODEL_IDENTIFIER}" instantiationToken="{token}"',
         '  description="Parallel-chain four-joint nonholonomic manipulator (two motors): plant Eq. 2, '
         'chained form, polynomial-input planner"',
-        f'  generationTool="nhstudy build_fmu.py {VERSION}" version="{VERSION}" variableNamingConvention="flat">',
+        f'  {header_attributes()} version="{VERSION}" variableNamingConvention="flat">',
         f'  <ModelExchange modelIdentifier="{MODEL_IDENTIFIER}" canGetAndSetFMUState="true" '
         'canSerializeFMUState="true"/>',
         f'  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" canHandleVariableCommunicationStepSize="true"',
@@ -417,6 +508,31 @@ def render_model_description_3(spec: Spec, token: str) -> str:
     return "\n".join(out)
 
 
+def package_docs() -> Any:
+    """fmu_src/package_docs.py (documentation and icon), loaded by path like this file itself."""
+    import importlib.util
+
+    name = f"nhstudy_package_docs_{abs(hash(str(SOURCE_DIR)))}"
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, SOURCE_DIR / "package_docs.py")
+        assert spec and spec.loader
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+    return sys.modules[name]
+
+
+def write_documentation(root: Path, spec: Spec, fmi_version: int) -> None:
+    """documentation/index.html and the icon (FMI 2: model.png; FMI 3: terminalsAndIcons/icon.png)."""
+    docs = package_docs()
+    (root / "documentation").mkdir()
+    (root / "documentation" / "index.html").write_text(
+        docs.render_documentation(spec.variables, spec.enumerations, VERSION, fmi_version), encoding="utf-8")
+    icon = root / ("model.png" if fmi_version == 2 else "terminalsAndIcons/icon.png")
+    icon.parent.mkdir(exist_ok=True)
+    icon.write_bytes(docs.render_icon())
+
+
 def build_fmu(destination: Path, extra_cflags: list[str] | None = None,
               extra_ldflags: list[str] | None = None, fmi_version: int = 2) -> Path:
     """Build an FMU (binary and sources) at `destination` and return its path.
@@ -450,6 +566,7 @@ def build_fmu(destination: Path, extra_cflags: list[str] | None = None,
             description = render_model_description_3(spec, guid)
             (sources / "buildDescription.xml").write_text(render_build_description(all_sources))
         (root / "modelDescription.xml").write_text(description)
+        write_documentation(root, spec, fmi_version)
         library = binaries / (MODEL_IDENTIFIER + (".dylib" if sys.platform == "darwin" else ".so"))
         command = [*compiler, "-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden",
                    *WARNINGS, *extra_cflags, f"-I{fmi_headers_dir()}", f"-I{sources}",

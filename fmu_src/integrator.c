@@ -1,4 +1,5 @@
 #include <math.h>
+#include <string.h>
 
 #include "integrator.h"
 
@@ -17,57 +18,73 @@ static const double B1 = 35.0 / 384.0, B3 = 500.0 / 1113.0, B4 = 125.0 / 192.0,
 static const double E1 = 71.0 / 57600.0, E3 = -71.0 / 16695.0, E4 = 71.0 / 1920.0,
                     E5 = -17253.0 / 339200.0, E6 = 22.0 / 525.0, E7 = -1.0 / 40.0;
 
-/* One attempted step from (t, x) with derivative k1 there; writes the candidate state and its
- * derivative, and returns the scaled error norm (<= 1: accept). */
+/* Hairer's coefficients of the dense output of RK5(4)7M (a continuous extension of order 4). */
+static const double D1 = -12715105075.0 / 11282082432.0, D3 = 87487479700.0 / 32700410799.0,
+                    D4 = -10690763975.0 / 1880347072.0, D5 = 701980252875.0 / 199316789632.0,
+                    D6 = -1453857185.0 / 822651844.0, D7 = 69997945.0 / 29380423.0;
+
+/* The stages of one attempted step: k[0] = f(t, x) (given), k[1..5], k[6] = f(t + h, x_new). */
+typedef double Stages[7][NH_MAX_STATES];
+
+/* One attempted step from (t, x) with derivative k[0] there; writes the candidate state and the
+ * stages, and returns the scaled error norm (<= 1: accept). */
 static double attempt(DerivativeFunction f, void *context, int n, double t, double h,
-                      const double *x, const double *k1, double tolerance, double *x_new,
-                      double *k7) {
-    double k2[NH_MAX_STATES], k3[NH_MAX_STATES], k4[NH_MAX_STATES], k5[NH_MAX_STATES],
-        k6[NH_MAX_STATES], stage[NH_MAX_STATES];
-    for (int i = 0; i < n; i++) stage[i] = x[i] + h * A21 * k1[i];
-    f(context, t + C2 * h, stage, k2);
-    for (int i = 0; i < n; i++) stage[i] = x[i] + h * (A31 * k1[i] + A32 * k2[i]);
-    f(context, t + C3 * h, stage, k3);
-    for (int i = 0; i < n; i++) stage[i] = x[i] + h * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i]);
-    f(context, t + C4 * h, stage, k4);
+                      const double *x, Stages k, double tolerance, double *x_new) {
+    double stage[NH_MAX_STATES] = {0.0}; /* entries past n are never read; zeroed for the compiler */
+    for (int i = 0; i < n; i++) stage[i] = x[i] + h * A21 * k[0][i];
+    f(context, t + C2 * h, stage, k[1]);
+    for (int i = 0; i < n; i++) stage[i] = x[i] + h * (A31 * k[0][i] + A32 * k[1][i]);
+    f(context, t + C3 * h, stage, k[2]);
+    for (int i = 0; i < n; i++) stage[i] = x[i] + h * (A41 * k[0][i] + A42 * k[1][i] + A43 * k[2][i]);
+    f(context, t + C4 * h, stage, k[3]);
     for (int i = 0; i < n; i++)
-        stage[i] = x[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i]);
-    f(context, t + C5 * h, stage, k5);
+        stage[i] = x[i] + h * (A51 * k[0][i] + A52 * k[1][i] + A53 * k[2][i] + A54 * k[3][i]);
+    f(context, t + C5 * h, stage, k[4]);
     for (int i = 0; i < n; i++)
-        stage[i] = x[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i]);
-    f(context, t + h, stage, k6);
+        stage[i] = x[i] + h * (A61 * k[0][i] + A62 * k[1][i] + A63 * k[2][i] + A64 * k[3][i] + A65 * k[4][i]);
+    f(context, t + h, stage, k[5]);
     for (int i = 0; i < n; i++)
-        x_new[i] = x[i] + h * (B1 * k1[i] + B3 * k3[i] + B4 * k4[i] + B5 * k5[i] + B6 * k6[i]);
-    f(context, t + h, x_new, k7);
+        x_new[i] = x[i] + h * (B1 * k[0][i] + B3 * k[2][i] + B4 * k[3][i] + B5 * k[4][i] + B6 * k[5][i]);
+    f(context, t + h, x_new, k[6]);
     double sum = 0.0;
     for (int i = 0; i < n; i++) {
-        double error = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] +
-                            E7 * k7[i]);
+        double error = h * (E1 * k[0][i] + E3 * k[2][i] + E4 * k[3][i] + E5 * k[4][i] + E6 * k[5][i] +
+                            E7 * k[6][i]);
         double scale = tolerance * (1.0 + fmax(fabs(x[i]), fabs(x_new[i])));
         sum += (error / scale) * (error / scale);
     }
     return sqrt(sum / n);
 }
 
+/* Standard controller: safety 0.9, growth limited to [0.2, 5]. */
+static double step_factor(double error) {
+    return error == 0.0 ? 5.0 : fmin(5.0, fmax(0.2, 0.9 * pow(error, -0.2)));
+}
+
+/* Whether a step of h from t reaches `end` (or ends so close before it that a sliver would be left). */
+static int reaches(double t, double h, double end) {
+    return (t + h >= end) || (end - (t + h) < 1e-12 * fmax(1.0, fabs(end)));
+}
+
 int nh_dopri_advance(AdaptiveStepper *stepper, DerivativeFunction f, StepObserver observer,
                      void *context, int n, double t, double duration, double *x) {
     stepper->reached = t;
     if (duration <= 0.0) return 0;
-    double k1[NH_MAX_STATES], k7[NH_MAX_STATES], x_new[NH_MAX_STATES];
+    Stages k;
+    double x_new[NH_MAX_STATES];
     double end = t + duration;
     double h = stepper->next_step > 0.0 ? stepper->next_step : fmin(stepper->max_step, 1e-3);
     /* k1 is evaluated afresh at every call: inputs may have changed since the last one. */
-    f(context, t, x, k1);
+    f(context, t, x, k[0]);
     long attempts = 0, limit = NH_MAX_STEP_ATTEMPTS;
     if (stepper->max_attempts > 0 && stepper->max_attempts < limit) limit = stepper->max_attempts;
     while (t < end) {
         if (++attempts > limit) return -1;
         h = fmin(h, stepper->max_step);
-        int last = (t + h >= end) || (end - (t + h) < 1e-12 * fmax(1.0, fabs(end)));
+        int last = reaches(t, h, end);
         double step = last ? end - t : h;
-        double error = attempt(f, context, n, t, step, x, k1, stepper->tolerance, x_new, k7);
-        /* Standard controller: safety 0.9, growth limited to [0.2, 5]. */
-        double factor = error == 0.0 ? 5.0 : fmin(5.0, fmax(0.2, 0.9 * pow(error, -0.2)));
+        double error = attempt(f, context, n, t, step, x, k, stepper->tolerance, x_new);
+        double factor = step_factor(error);
         if (!(error <= 1.0)) {
             stepper->rejected++;
             h = step * fmin(factor, 0.9);
@@ -79,7 +96,7 @@ int nh_dopri_advance(AdaptiveStepper *stepper, DerivativeFunction f, StepObserve
         stepper->reached = t;
         for (int i = 0; i < n; i++) {
             x[i] = x_new[i];
-            k1[i] = k7[i];
+            k[0][i] = k[6][i];
         }
         if (observer) observer(context, t, x);
         /* A shortened last step says nothing about the step the solution allows. */
@@ -87,4 +104,63 @@ int nh_dopri_advance(AdaptiveStepper *stepper, DerivativeFunction f, StepObserve
     }
     stepper->next_step = h;
     return 0;
+}
+
+int nh_dopri_step(AdaptiveStepper *stepper, DerivativeFunction f, void *context, int n, double t, double end,
+                  int fresh, double *x, DenseStep *dense) {
+    Stages k;
+    double x_new[NH_MAX_STATES];
+    double h = stepper->next_step > 0.0 ? stepper->next_step : fmin(stepper->max_step, 1e-3);
+    /* As nh_dopri_advance: the derivative afresh where a call of it would start (a segment's
+     * start), else the last step's end derivative (first same as last), so that both take the
+     * same steps to the bit. */
+    if (fresh || !dense->has_end_derivative) f(context, t, x, k[0]);
+    else memcpy(k[0], dense->end_derivative, sizeof(double) * (size_t)n);
+    long limit = NH_MAX_STEP_ATTEMPTS;
+    if (stepper->max_attempts > 0 && stepper->max_attempts < limit) limit = stepper->max_attempts;
+    for (long attempts = 1; attempts <= limit; attempts++) {
+        h = fmin(h, stepper->max_step);
+        int last = reaches(t, h, end);
+        double step = last ? end - t : h;
+        double error = attempt(f, context, n, t, step, x, k, stepper->tolerance, x_new);
+        double factor = step_factor(error);
+        if (!(error <= 1.0)) {
+            stepper->rejected++;
+            h = step * fmin(factor, 0.9);
+            if (h < 1e-14 * fmax(1.0, fabs(t))) return -1;
+            continue;
+        }
+        stepper->steps++;
+        dense->t0 = t;
+        dense->h = step;
+        dense->t1 = last ? end : t + step;
+        dense->n = n;
+        for (int i = 0; i < n; i++) {
+            double difference = x_new[i] - x[i];
+            double slope_gap = step * k[0][i] - difference;
+            dense->coefficients[0][i] = x[i];
+            dense->coefficients[1][i] = difference;
+            dense->coefficients[2][i] = slope_gap;
+            dense->coefficients[3][i] = difference - step * k[6][i] - slope_gap;
+            dense->coefficients[4][i] = step * (D1 * k[0][i] + D3 * k[2][i] + D4 * k[3][i] + D5 * k[4][i] +
+                                                D6 * k[5][i] + D7 * k[6][i]);
+            dense->end_derivative[i] = k[6][i];
+            x[i] = x_new[i];
+        }
+        dense->has_end_derivative = !last; /* past a segment's end the next call starts fresh */
+        stepper->reached = dense->t1;
+        if (!last || step >= h) h = step * factor;
+        stepper->next_step = h;
+        return 0;
+    }
+    return -1;
+}
+
+void nh_dense_evaluate(const DenseStep *dense, double t, double *x) {
+    double theta = (t - dense->t0) / dense->h, rest = 1.0 - theta;
+    for (int i = 0; i < dense->n; i++) {
+        const double c0 = dense->coefficients[0][i], c1 = dense->coefficients[1][i], c2 = dense->coefficients[2][i],
+                     c3 = dense->coefficients[3][i], c4 = dense->coefficients[4][i];
+        x[i] = c0 + theta * (c1 + rest * (c2 + theta * (c3 + rest * c4)));
+    }
 }

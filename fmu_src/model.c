@@ -27,6 +27,16 @@ bool nh_model_consistent(const ModelData *m) {
         return false;
     }
     if (!nh_tracker_consistent(&m->tracker)) return false;
+    if (!nh_bool_bytes_valid(&m->running_ahead)) return false;
+    if (m->running_ahead) {
+        const DenseStep *d = &m->dense;
+        if (!(d->n == 0 || d->n == NH_STATES) || !isfinite(d->t0) || !isfinite(d->t1) || !(d->t1 >= d->t0)) {
+            return false;
+        }
+        for (int i = 0; i < NH_STATES; i++) {
+            if (!isfinite(m->ahead[i])) return false;
+        }
+    }
     if (!isfinite(m->time) || !isfinite(m->start_time) || !(m->last_step >= 0.0) || !isfinite(m->last_step)) {
         return false;
     }
@@ -36,52 +46,28 @@ bool nh_model_consistent(const ModelData *m) {
     return true;
 }
 
-static bool is_joint_angle(ValueReference vr, ValueReference first) {
-    /* Joints 1..N-1 enter Eq. 10 through acos and sines: they must lie in (0, pi). */
-    return vr >= first && vr < first + (NH_JOINTS - 1);
+/* The range from variables.toml (the generated table): the model description declares the same. */
+static bool outside_range(const VariableInfo *info, double value) {
+    if (info->has_min && (value < info->min || (info->min_open && value == info->min))) return true;
+    return info->has_max && (value > info->max || (info->max_open && value == info->max));
 }
 
 ModelStatus nh_model_check_real(ValueReference vr, double value, char *message, size_t size) {
-    const char *name = nh_variables[vr].name;
+    const VariableInfo *info = &nh_variables[vr];
     const char *expected = NULL;
-    if (!isfinite(value)) {
-        expected = "a finite number";
-    } else if ((vr == VR_K || vr == VR_T || vr == VR_NEWTON_TOLERANCE || vr == VR_END_ERROR_LIMIT ||
-                vr == VR_INTEGRATOR_MAX_STEP || vr == VR_INTEGRATOR_TOLERANCE || vr == VR_TRACKING_GAIN ||
-                vr == VR_PROGRESS_GAIN || vr == VR_CORRECTION_TIME || vr == VR_RAMP_TIME || vr == VR_GOAL_TOLERANCE) &&
-               !(value > 0.0)) {
-        expected = "a number > 0";
-    } else if ((vr == VR_U1_LIMIT || vr == VR_U2_LIMIT || vr == VR_MOTOR_LAG) && value < 0.0) {
-        expected = "a speed >= 0 (0: no limit)";
-    } else if (vr == VR_JOINT_CLEARANCE && !(value >= 0.0 && value < 0.5 * NH_PI)) {
-        expected = "an angle in [0, pi/2) rad, i.e. [0, 90) deg";
-    } else if ((is_joint_angle(vr, VR_THETA1_START) || is_joint_angle(vr, VR_THETA1_GOAL)) &&
-               !(value > 0.0 && value < NH_PI)) {
-        expected = "an angle in (0, pi) rad, i.e. (0, 180) deg: Eq. 10 is defined there only";
-    }
+    if (!isfinite(value)) expected = "a finite number";
+    else if (outside_range(info, value)) expected = info->expected;
     if (!expected) return NH_OK;
-    snprintf(message, size, "invalid value: %s = %.17g (expected %s)", name, value, expected);
+    snprintf(message, size, "invalid value: %s = %.17g (expected %s)", info->name, value, expected);
     return NH_ERROR;
 }
 
 ModelStatus nh_model_check_integer(ValueReference vr, int value, char *message, size_t size) {
-    const char *name = nh_variables[vr].name;
-    const char *expected = NULL;
-    if (vr == VR_NEWTON_MAX_ITERATIONS && (value < 1 || value > 1000000)) {
-        expected = "1 .. 1000000";
-    } else if (vr == VR_DOMAIN_CHECK_POINTS && (value < 2 || value > 10000000)) {
-        expected = "2 .. 10000000";
-    } else if (vr == VR_PLANNER_METHOD && (value < PLANNER_METHOD_NEWTON || value > PLANNER_METHOD_GENTLE)) {
-        expected = "1 (newton), 2 (exact), 3 (family), 4 (robust), 5 (scp) or 6 (gentle)";
-    } else if (vr == VR_INPUT_MODE && (value < INPUT_MODE_PLANNED || value > INPUT_MODE_TRACKING_MEASURED)) {
-        expected = "1 (planned), 2 (external), 3 (deviation), 4 (tracking) or 5 (tracking_measured)";
-    } else if (vr == VR_MAX_CORRECTIONS && (value < 0 || value > 1000)) {
-        expected = "0 .. 1000";
-    } else if (vr == VR_ENCODER_COUNTS && value != 0 && (value < 4 || value > 1073741824)) {
-        expected = "0 (exact angles) or 4 .. 1073741824 counts per revolution";
-    }
-    if (!expected) return NH_OK;
-    snprintf(message, size, "invalid value: %s = %d (expected %s)", name, value, expected);
+    const VariableInfo *info = &nh_variables[vr];
+    /* An encoder with 1 to 3 counts per revolution cannot tell a quadrant: refused as well. */
+    bool refused = outside_range(info, value) || (vr == VR_ENCODER_COUNTS && value > 0 && value < 4);
+    if (!refused) return NH_OK;
+    snprintf(message, size, "invalid value: %s = %d (expected %s)", info->name, value, info->expected);
     return NH_ERROR;
 }
 
@@ -232,6 +218,9 @@ static ModelStatus check_all(const ModelData *m, char *message, size_t size) {
 ModelStatus nh_model_initialize(ModelData *m, double start_time, char *message, size_t size) {
     ModelStatus status = check_all(m, message, size);
     if (status != NH_OK) return status;
+    /* The Integer stand-ins for importers without enumerations win where set. */
+    if (m->integer[VR_PLANNER_METHOD_NUMBER]) m->integer[VR_PLANNER_METHOD] = m->integer[VR_PLANNER_METHOD_NUMBER];
+    if (m->integer[VR_INPUT_MODE_NUMBER]) m->integer[VR_INPUT_MODE] = m->integer[VR_INPUT_MODE_NUMBER];
     if (m->real[VR_T] / m->real[VR_INTEGRATOR_MAX_STEP] > NH_MAX_SUBSTEPS_PER_CALL) {
         snprintf(message, size, "verifying the plan over T = %.17g s needs more than %.0f internal steps "
                  "of integrator_max_step = %.17g s", m->real[VR_T], NH_MAX_SUBSTEPS_PER_CALL,
@@ -396,6 +385,49 @@ static ModelStatus integrate(ModelData *m, double from, double duration, char *m
     return NH_ERROR;
 }
 
+/* The end of the route segment that the plant is in at t (strictly after t): the plan's steps
+ * end on every joint and on the horizon. */
+static double segment_end(const ModelData *m, double t) {
+    double end = m->start_time + m->plan.T;
+    for (int i = 1; i < m->plan.count; i++) {
+        double joint = m->start_time + m->plan.offset[i];
+        if (joint > t && joint < end) end = joint;
+    }
+    return end;
+}
+
+/* Planned mode: step the plant on its own steps until they pass `end`, then sample it there. */
+static ModelStatus run_ahead_to(ModelData *m, double end, char *message, size_t size) {
+    if (!m->running_ahead) {
+        m->running_ahead = true;
+        memset(&m->dense, 0, sizeof m->dense);
+        m->dense.t0 = m->dense.t1 = m->time;
+        memcpy(m->ahead, m->q, sizeof m->ahead);
+    }
+    double horizon = m->start_time + m->plan.T;
+    long attempts_before = m->stepper.steps + m->stepper.rejected;
+    while (m->dense.t1 < end && m->dense.t1 < horizon) {
+        double from = m->dense.t1;
+        int fresh = !m->dense.has_end_derivative; /* at the start or on a joint */
+        m->stepper.max_attempts = NH_MAX_STEP_ATTEMPTS - (m->stepper.steps + m->stepper.rejected - attempts_before);
+        if (nh_dopri_step(&m->stepper, plant_derivative, m, NH_STATES, from, segment_end(m, from), fresh, m->ahead,
+                          &m->dense) != 0) {
+            snprintf(message, size, "the integrator could not advance past t = %.17g (step size collapsed or "
+                     "%ld attempts used: integrator_tolerance = %.3g is too tight for the motion there)", from,
+                     NH_MAX_STEP_ATTEMPTS, m->stepper.tolerance);
+            return NH_ERROR;
+        }
+    }
+    m->stepper.max_attempts = 0;
+    /* A master's summed clock lands a few ulps beside the joint it means: the joint it is. */
+    double joint = segment_end(m, m->dense.t0);
+    if (fabs(end - joint) <= NH_JOINT_SNAP * fmax(1.0, fabs(joint)) && m->dense.t1 == joint) end = joint;
+    /* Past the horizon the commands are zero: the plant holds the state it reached there. */
+    if (end >= m->dense.t1) memcpy(m->q, m->ahead, sizeof m->q);
+    else nh_dense_evaluate(&m->dense, fmax(end, m->dense.t0), m->q);
+    return NH_OK;
+}
+
 ModelStatus nh_model_step(ModelData *m, double h, char *message, size_t size) {
     if (!(h > 0.0) || !isfinite(h)) {
         snprintf(message, size, "invalid communication step size %.17g (expected > 0)", h);
@@ -409,6 +441,10 @@ ModelStatus nh_model_step(ModelData *m, double h, char *message, size_t size) {
     }
     double t = m->time, end = m->time + h;
     ModelStatus status = NH_OK;
+    if (m->integer[VR_INPUT_MODE] == INPUT_MODE_PLANNED && m->plan_usable) {
+        status = run_ahead_to(m, end, message, size);
+        t = end;
+    }
     /* The planned commands kink where two segments of the route join and stop at the horizon:
      * no integrator step straddles either, as in the plan's verification. */
     while (status == NH_OK && t < end) {

@@ -31,6 +31,12 @@ typedef struct {
     bool plan_usable; /* converged and feasible: planned mode may drive the plant */
     AdaptiveStepper stepper;
     Tracker tracker; /* closed-loop execution, in the tracking input modes */
+    /* Planned mode: the plant runs ahead on its own integrator steps (those of the plan's
+     * verification) and is sampled at the communication points by dense output, so every
+     * communication grid sees the same trajectory. ahead is the state at dense.t1. */
+    bool running_ahead;
+    DenseStep dense;
+    double ahead[NH_STATES];
     double last_step; /* the last communication step, s (0 before the first) */
 } ModelData;
 

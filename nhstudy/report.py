@@ -97,9 +97,12 @@ def _trajectory_plot(row: pd.Series, trajectory: pd.DataFrame) -> str:
     trajectory = trajectory.dropna(subset=["z2"])  # rows of a co-simulation carry no plan values
     time = trajectory["time_s"]
     for c in range(2, JOINTS + 2):
-        column = f"z{c}"
-        left.plot(time, trajectory[column], label=column)
+        # The last chained coordinate is an angle (z5 = th4), stored in degrees like every angle;
+        # the paper plots it in rad beside the dimensionless z2..z4.
+        values = trajectory[f"z{c}"] if f"z{c}" in trajectory else np.radians(trajectory[f"z{c}_deg"])
+        left.plot(time, values, label=f"z{c}")
     left.set_xlabel("t [s]")
+    left.set_ylabel(f"z (z{JOINTS + 1} = θ{JOINTS} in rad; the others dimensionless)")
     left.set_title("a) chained variables z2..z5")
     left.legend(fontsize=8)
     for j in range(1, JOINTS + 1):
