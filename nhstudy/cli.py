@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import json
 import math
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -174,25 +176,69 @@ def run(study_file: Path, outdir: Path | None, jobs: int | None, resume: bool, o
     Angles in study files are degrees; see studies/ for examples.
     """
     from nhstudy.study import load_study
-    from nhstudy.sweep import RunComplete, run_study
+    from nhstudy.sweep import Interrupted, RunComplete, run_study
 
     if resume and overwrite:
         raise UsageError("--resume and --overwrite exclude each other (expected one of them)")
     study = load_study(study_file)
     outdir = outdir or Path("out") / study_file.stem
     show = not quiet and sys.stderr.isatty()
+    done = _Count()
+    stop, received = threading.Event(), list[int]()
+
+    def interrupt(number: int, _frame: Any) -> None:
+        """SIGINT and SIGTERM alike: the run stops after the chunk in hand; the journal keeps it."""
+        received.append(number)
+        stop.set()
+
+    previous = {number: signal.signal(number, interrupt) for number in (signal.SIGINT, signal.SIGTERM)}
     try:
         if not show:
-            summary = run_study(study, outdir, jobs=jobs, resume=resume, scheduler=scheduler, overwrite=overwrite)
+            summary = run_study(study, outdir, jobs=jobs, resume=resume, scheduler=scheduler, overwrite=overwrite,
+                                on_progress=done, on_resumed=done, on_message=_note, stop=stop)
         else:
             with click.progressbar(length=len(study.cases), label=study.name, show_eta=True, show_pos=True,
                                    item_show_func=lambda rate: rate, file=sys.stderr) as bar:
+                rate = _Rate(bar)
+
+                def progressed(count: int) -> None:
+                    done(count)
+                    rate(count)
+
+                def resumed(count: int) -> None:
+                    done(count)
+                    bar.update(count)
+
                 summary = run_study(study, outdir, jobs=jobs, resume=resume, scheduler=scheduler,
-                                    on_progress=_Rate(bar), on_resumed=bar.update, overwrite=overwrite)
+                                    on_progress=progressed, on_resumed=resumed, overwrite=overwrite, on_message=_note,
+                                    stop=stop)
     except RunComplete as complete:
         click.echo(str(complete))
         return
+    except Interrupted:
+        number = received[0] if received else signal.SIGINT
+        name = signal.Signals(number).name
+        click.echo(f"{chr(10) if show else ''}{name}: stopped with {done.count:,} of {len(study.cases):,} cases in {outdir / 'results.csv'}; "
+                   f"'nhstudy run {study_file} -o {outdir} --resume' finishes the run", err=True)
+        sys.exit(128 + number)
+    finally:
+        for number, handler in previous.items():
+            signal.signal(number, handler)
     click.echo(summary.line())
+
+
+def _note(line: str) -> None:
+    click.echo(line, err=True)
+
+
+class _Count:
+    """How many cases the run's journal holds (resumed ones included)."""
+
+    def __init__(self) -> None:
+        self.count = 0
+
+    def __call__(self, count: int) -> None:
+        self.count += count
 
 
 class _Rate:
@@ -213,7 +259,7 @@ def report(outdir: Path) -> None:
     """Rebuild OUTDIR/report.html from OUTDIR/results.csv without rerunning any case."""
     from nhstudy.report import write_report
 
-    click.echo(write_report(outdir))
+    click.echo(write_report(outdir, on_message=_note))
 
 
 @main.group()

@@ -5,9 +5,8 @@ from __future__ import annotations
 import base64
 import html
 import io
-import json
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
 import matplotlib
 
@@ -19,6 +18,7 @@ import pandas as pd
 
 from nhstudy.case import JOINTS
 from nhstudy.errors import UsageError
+from nhstudy.results import MANIFEST, load_results, read_manifest
 
 MAX_TRAJECTORY_PLOTS = 24
 STYLE = """
@@ -53,8 +53,8 @@ def group_summary(results: pd.DataFrame, by: str) -> pd.DataFrame:
     by_feasible = feasible.groupby(by)
     summary["median_error_deg"] = by_feasible["max_abs_error_deg"].median()
     summary["max_error_deg"] = by_feasible["max_abs_error_deg"].max()
-    summary["max_abs_u1"] = by_feasible["max_abs_u1"].max()
-    summary["max_abs_u2"] = by_feasible["max_abs_u2"].max()
+    summary["max_abs_u1_rad_s"] = by_feasible["max_abs_u1_rad_s"].max()
+    summary["max_abs_u2_rad_s"] = by_feasible["max_abs_u2_rad_s"].max()
     return summary
 
 
@@ -176,8 +176,8 @@ def _motor_section(results: pd.DataFrame, outdir: Path, kept: pd.DataFrame) -> l
         plot.set_title("end error against bandwidth")
         plot.legend(fontsize=8)
         parts.append(_png(figure))
-        analysis_columns = ["m1_kp", "m1_ki", "m1_gain_margin", "m1_phase_margin_deg", "m1_gain_crossover",
-                            "m1_closed_bandwidth", "m2_phase_margin_deg", "m2_closed_bandwidth"]
+        analysis_columns = ["m1_kp", "m1_ki", "m1_gain_margin", "m1_phase_margin_deg", "m1_gain_crossover_rad_s",
+                            "m1_closed_bandwidth_rad_s", "m2_phase_margin_deg", "m2_closed_bandwidth_rad_s"]
         parts.append("<p>The loops per bandwidth (python-control: gains, margins, crossover, -3 dB bandwidth; "
                      "rad/s):</p>")
         parts.append(_table(motors.groupby(bandwidths)[analysis_columns].median().T))
@@ -279,18 +279,18 @@ def build_report(results: pd.DataFrame, study_text: str, name: str, outdir: Path
     return "\n".join(parts)
 
 
-def write_report(outdir: Path | str) -> Path:
-    """Build OUTDIR/report.html from OUTDIR/results.csv (no case is rerun)."""
-    from nhstudy.sweep import MANIFEST, load_results
-
+def write_report(outdir: Path | str, on_message: Callable[[str], None] | None = None) -> Path:
+    """Build OUTDIR/report.html from OUTDIR/results.csv (no case is rerun). on_message hears one
+    line if damaged or duplicate rows were left out."""
     outdir = Path(outdir)
-    results = load_results(outdir)
-    manifest: dict[str, Any] = {}
-    if (outdir / MANIFEST).is_file():
-        manifest = json.loads((outdir / MANIFEST).read_text())
-    study_text = (outdir / "study.toml").read_text() if (outdir / "study.toml").is_file() else ""
+    results = load_results(outdir, on_dropped=on_message)
+    manifest = read_manifest(outdir / MANIFEST) if (outdir / MANIFEST).is_file() else {}
+    study_text = (outdir / "study.toml").read_text(errors="replace") if (outdir / "study.toml").is_file() else ""
     if results.empty:
         raise UsageError(f"{outdir}: results.csv has no cases yet")
     path = outdir / "report.html"
-    path.write_text(build_report(results, study_text, manifest.get("study", outdir.name), outdir))
+    try:
+        path.write_text(build_report(results, study_text, manifest.get("study", outdir.name), outdir))
+    except OSError as error:
+        raise UsageError(f"{path}: cannot write the report ({error.strerror})") from None
     return path

@@ -1,23 +1,19 @@
 """Run a study's cases through the FMU, in parallel, appending results as they complete.
 
-results.csv doubles as the journal: every completed case is a row, flushed as its chunk
-finishes, so a killed run loses at most the cases in flight and --resume runs only the rest.
-When the run completes, the rows are put in case order, so the file does not depend on how
-many workers there were or whether the run was interrupted.
+The files of a run (the journal results.csv, the manifest, the lock) belong to nhstudy.results:
+a killed run loses at most the cases in flight, and --resume runs only the rest.
 """
 
 from __future__ import annotations
 
-import csv
+import contextlib
 import dataclasses
-import io
-import json
 import math
 import os
 import threading
 import time
 from collections.abc import Callable, Iterable, Iterator
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -28,27 +24,23 @@ import pandas as pd
 
 from nhstudy.case import JOINTS, CaseResult
 from nhstudy.errors import FMUError, UsageError
-from nhstudy.study import CASE_COLUMNS, PlannedCase, Study, case_inputs
+from nhstudy.results import (
+    DATA_COLUMNS,
+    MANIFEST,
+    RESULT_COLUMNS,
+    RESULTS,
+    TIMING_COLUMNS,
+    RunLock,
+    format_rows,
+    load_results,
+    read_manifest,
+    scan_journal,
+    sort_journal,
+    start_journal,
+    write_manifest,
+)
+from nhstudy.study import PlannedCase, Study, case_inputs
 from nhstudy.units import trajectory_in_degrees
-
-RESULT_COLUMNS = [
-    "case_index", "case_id", *CASE_COLUMNS,
-    "status", "converged", "feasible", "iterations", "residual", "b1", "b2", "b3", "b4", "s", "root_count",
-    "domain_margin", "min_sin", "plan_end_error", "segments", "max_abs_u1", "max_abs_u2", "horizon_min",
-    *[f"final{j}_deg" for j in range(1, JOINTS + 1)], *[f"error{j}_deg" for j in range(1, JOINTS + 1)],
-    "max_abs_error_deg", "T_used_s",
-    # with [motors]: the loops' analysis, tracking, and the co-simulated final errors
-    *[f"m{m}_{name}" for m in (1, 2) for name in ("kp", "ki", "gain_margin", "phase_margin_deg", "gain_crossover",
-                                                  "closed_bandwidth")],
-    "tracking_rms_u1_rad_s", "tracking_rms_u2_rad_s", "tracking_max_u1_rad_s", "tracking_max_u2_rad_s",
-    "error_at_T_deg", "rest_error_deg", "chained_error", "extra_time_s", "max_voltage_V", "saturated_s",
-    "replans", "corrections", "tracking_lost",
-    "trajectory", "elapsed_s", "message",
-]
-TIMING_COLUMNS = ["elapsed_s"]
-TEXT_COLUMNS = ["case_id", "method", "status", "trajectory", "message"]
-RESULTS = "results.csv"
-MANIFEST = "manifest.json"
 
 
 @dataclass
@@ -79,17 +71,18 @@ def case_row(planned: PlannedCase, result: CaseResult | None, elapsed: float, me
                       planned.motors)
     if result is None:
         row.update({"status": "error", "message": message, "elapsed_s": elapsed})
-        return {column: row.get(column, "") for column in RESULT_COLUMNS}
+        return {column: row.get(column, "") for column in DATA_COLUMNS}
     plan = result.plan
     status = "ok" if plan.feasible else ("infeasible" if plan.converged else "not_converged")
     errors = [math.degrees(e) for e in result.error]
     row.update({
         "T_used_s": result.case.T,
         "status": status, "converged": plan.converged, "feasible": plan.feasible, "iterations": plan.iterations,
-        "residual": plan.residual, "b1": plan.b[0], "b2": plan.b[1], "b3": plan.b[2], "b4": plan.b[3],
-        "s": plan.s, "root_count": plan.root_count, "domain_margin": plan.domain_margin,
-        "min_sin": plan.min_sin, "plan_end_error": plan.end_error, "segments": plan.segments,
-        "max_abs_u1": plan.max_abs_u[0], "max_abs_u2": plan.max_abs_u[1], "horizon_min": plan.horizon_min,
+        "residual": plan.residual, "b1_rad_s": plan.b[0], "b2_per_s": plan.b[1], "b3_per_s2": plan.b[2],
+        "b4_per_s3": plan.b[3], "s_rad": plan.s, "root_count": plan.root_count, "domain_margin": plan.domain_margin,
+        "min_sin": plan.min_sin, "plan_end_error_rad": plan.end_error, "segments": plan.segments,
+        "max_abs_u1_rad_s": plan.max_abs_u[0], "max_abs_u2_rad_s": plan.max_abs_u[1],
+        "horizon_min_s": plan.horizon_min,
         "max_abs_error_deg": max(abs(e) for e in errors),
         "trajectory": f"trajectories/{planned.case_id}.csv" if planned.keep_trajectory else "",
         "elapsed_s": elapsed,
@@ -116,18 +109,17 @@ def _manipulator() -> Any:
 class ChunkResult:
     """A chunk's rows, already as CSV text (formatting is done by the workers, in parallel)."""
 
-    rows: list[dict[str, Any]]
-    csv_text: str
+    count: int
+    csv_text: str  # journal lines, with their checksums
     trajectories: dict[str, pd.DataFrame]  # relative path -> trajectory in degrees
 
 
 def run_chunk(chunk: list[PlannedCase], sample_interval: float) -> ChunkResult:
     """Run cases on this worker's FMU instance; a failing case becomes an error row, the rest go on."""
     outcomes = run_cases(chunk, sample_interval)
-    buffer = io.StringIO()
-    csv.DictWriter(buffer, fieldnames=RESULT_COLUMNS, lineterminator="\n").writerows(row for row, _ in outcomes)
     trajectories = {row["trajectory"]: trajectory for row, trajectory in outcomes if trajectory is not None}
-    return ChunkResult(rows=[row for row, _ in outcomes], csv_text=buffer.getvalue(), trajectories=trajectories)
+    return ChunkResult(count=len(outcomes), csv_text=format_rows(row for row, _ in outcomes),
+                       trajectories=trajectories)
 
 
 def run_cases(chunk: list[PlannedCase], sample_interval: float) -> list[tuple[dict[str, Any], pd.DataFrame | None]]:
@@ -190,8 +182,8 @@ def _motor_columns(planned: PlannedCase, row: dict[str, Any]) -> pd.DataFrame | 
         row[f"m{m}_kp"], row[f"m{m}_ki"] = analysis["kp"], analysis["ki"]
         row[f"m{m}_gain_margin"] = analysis["gain_margin"]
         row[f"m{m}_phase_margin_deg"] = analysis["phase_margin_deg"]
-        row[f"m{m}_gain_crossover"] = analysis["gain_crossover"]
-        row[f"m{m}_closed_bandwidth"] = analysis["bandwidth"]
+        row[f"m{m}_gain_crossover_rad_s"] = analysis["gain_crossover"]
+        row[f"m{m}_closed_bandwidth_rad_s"] = analysis["bandwidth"]
     motors = (setup.motor1, setup.motor2)
     manipulator = _manipulator()
     if setup.control == "track":
@@ -224,41 +216,17 @@ def _motor_columns(planned: PlannedCase, row: dict[str, Any]) -> pd.DataFrame | 
     return pd.DataFrame(columns)
 
 
-# -- the journal ------------------------------------------------------------------------------------
-
-def completed_ids(results: Path) -> set[str]:
-    """Ids of the cases results.csv already holds; a half-written last line (a kill) is cut off."""
-    if not results.is_file():
-        return set()
-    with open(results, "rb+") as handle:
-        data = handle.read()
-        if data and not data.endswith(b"\n"):
-            handle.truncate(data.rfind(b"\n") + 1)
-    with open(results, newline="") as handle:
-        return {row["case_id"] for row in csv.DictReader(handle)}
-
+# -- the output directory ---------------------------------------------------------------------------
 
 class RunComplete(Exception):  # noqa: N818 (not an error: the run is done)
     """The output directory already holds the complete run of this very study: nothing to do."""
-
-
-def _read_manifest(path: Path) -> dict[str, Any]:
-    try:
-        manifest = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
-        raise UsageError(f"{path} is not a readable nhstudy manifest ({error}); choose another -o") from None
-    missing = [key for key in ("study", "path", "digest", "cases", "complete") if key not in manifest] \
-        if isinstance(manifest, dict) else ["study"]
-    if missing:
-        raise UsageError(f"{path} lacks {', '.join(missing)}: not an nhstudy manifest; choose another -o")
-    return manifest
 
 
 def _clear_run(outdir: Path) -> None:
     """Remove what a run wrote into outdir (and nothing else)."""
     import shutil
 
-    for name in (RESULTS, MANIFEST, "study.toml", "report.html", RESULTS + ".tmp"):
+    for name in (RESULTS, MANIFEST, "study.toml", "report.html", RESULTS + ".tmp", RESULTS[:-4] + ".csv.repair"):
         (outdir / name).unlink(missing_ok=True)
     shutil.rmtree(outdir / "trajectories", ignore_errors=True)
 
@@ -266,10 +234,10 @@ def _clear_run(outdir: Path) -> None:
 def _prepare_outdir(study: Study, outdir: Path, resume: bool, overwrite: bool = False) -> None:
     manifest_path = outdir / MANIFEST
     if manifest_path.is_file() and overwrite:
-        _read_manifest(manifest_path)  # only an nhstudy run is cleared
+        read_manifest(manifest_path)  # only an nhstudy run is cleared
         _clear_run(outdir)
     if manifest_path.is_file():
-        manifest = _read_manifest(manifest_path)
+        manifest = read_manifest(manifest_path)
         if manifest["complete"] and manifest["digest"] == study.digest and not resume:
             raise RunComplete(f"{outdir} already holds the complete run of study '{manifest['study']}' "
                               f"({manifest['cases']} cases): see {outdir / 'report.html'}; --overwrite runs it again")
@@ -282,36 +250,18 @@ def _prepare_outdir(study: Study, outdir: Path, resume: bool, overwrite: bool = 
         return
     if (outdir / RESULTS).exists():
         raise UsageError(f"{outdir / RESULTS} exists without {MANIFEST}: not an nhstudy run; choose another -o")
-    outdir.mkdir(parents=True, exist_ok=True)
     (outdir / "study.toml").write_text(study.text)
-    manifest = {"study": study.name, "path": str(study.path), "digest": study.digest, "cases": len(study.cases),
-                "complete": False}
-    _write_atomic(manifest_path, json.dumps(manifest, indent=2) + "\n")
-
-
-def _write_atomic(path: Path, text: str) -> None:
-    temporary = path.with_suffix(path.suffix + ".tmp")
-    temporary.write_text(text)
-    os.replace(temporary, path)
+    write_manifest(manifest_path, {"study": study.name, "path": str(study.path), "digest": study.digest,
+                                   "cases": len(study.cases), "complete": False})
 
 
 def _finish(outdir: Path) -> pd.DataFrame:
     """Put the journal's rows in case order, atomically, and mark the run complete."""
-    results = outdir / RESULTS
-    with open(results, newline="") as handle:
-        rows = list(csv.reader(handle))
-    header, body = rows[0], rows[1:]
-    body.sort(key=lambda row: int(row[0]))
-    temporary = results.with_suffix(".csv.tmp")
-    with open(temporary, "w", newline="") as handle:
-        writer = csv.writer(handle, lineterminator="\n")
-        writer.writerow(header)
-        writer.writerows(body)
-    os.replace(temporary, results)
+    sort_journal(outdir / RESULTS)
     manifest_path = outdir / MANIFEST
-    manifest = json.loads(manifest_path.read_text())
+    manifest = read_manifest(manifest_path)
     manifest["complete"] = True
-    _write_atomic(manifest_path, json.dumps(manifest, indent=2) + "\n")
+    write_manifest(manifest_path, manifest)
     return load_results(outdir)
 
 
@@ -321,22 +271,77 @@ Chunk = list[PlannedCase]
 Outcome = ChunkResult
 
 
-def _chunks(cases: list[PlannedCase], size: int) -> list[Chunk]:
-    return [cases[i:i + size] for i in range(0, len(cases), size)]
+def _chunks(cases: list[PlannedCase], size: int) -> Iterator[Chunk]:
+    for start in range(0, len(cases), size):
+        yield cases[start:start + size]
 
 
-def _run_local(chunks: list[Chunk], sample_interval: float, jobs: int) -> Iterator[Outcome]:
+def _die_with_parent(parent: int) -> None:
+    """In each worker: end when the main process ends, however it ends (kill -9 included), so no
+    worker goes on holding the output files and the caller's stdout. Linux tells the worker at
+    once (PR_SET_PDEATHSIG); elsewhere a thread notices that the parent has changed."""
+    import signal
+    import sys
+
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        with contextlib.suppress(OSError, AttributeError):  # no prctl: the thread below still watches
+            ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the main process handles ^C for the run
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True).start()
+
+
+class Interrupted(Exception):  # noqa: N818 (a request to stop, not an error)
+    """The run stopped because its stop event was set (a signal); the journal holds what finished."""
+
+
+def _check(stop: threading.Event | None) -> None:
+    if stop is not None and stop.is_set():
+        raise Interrupted
+
+
+def _run_local(chunks: Iterator[Chunk], sample_interval: float, jobs: int,
+               stop: threading.Event | None = None) -> Iterator[Outcome]:
     if jobs == 1:
         for chunk in chunks:
+            _check(stop)
             yield run_chunk(chunk, sample_interval)
         return
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
-        futures = [pool.submit(run_chunk, chunk, sample_interval) for chunk in chunks]
-        for future in as_completed(futures):
-            yield future.result()
+    # A bounded window of chunks in flight: finished results are handed on and dropped, so the main
+    # process's memory does not grow with the study.
+    pool = ProcessPoolExecutor(max_workers=jobs, initializer=_die_with_parent, initargs=(os.getpid(),))
+    pending: set[Any] = set()
+    try:
+        # The stop event is looked at between short waits: a signal handler only sets it, so no
+        # exception ever lands inside the executor's own locking.
+        for chunk in chunks:
+            pending.add(pool.submit(run_chunk, chunk, sample_interval))
+            while len(pending) >= 2 * jobs:
+                _check(stop)
+                finished, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+                for future in finished:
+                    yield future.result()
+        while pending:
+            _check(stop)
+            finished, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+            for future in finished:
+                yield future.result()
+        pool.shutdown(wait=True)
+    finally:
+        if pending:  # interrupted: what is running now is lost anyway, and resumes later
+            for process in list(getattr(pool, "_processes", {}).values()):
+                process.kill()
+            pool.shutdown(wait=False, cancel_futures=True)
 
 
-def _run_dask(chunks: list[Chunk], sample_interval: float, scheduler: str) -> Iterator[Outcome]:
+def _run_dask(chunks: Iterator[Chunk], sample_interval: float, scheduler: str) -> Iterator[Outcome]:
     try:
         from distributed import Client
         from distributed import as_completed as dask_completed
@@ -347,32 +352,54 @@ def _run_dask(chunks: list[Chunk], sample_interval: float, scheduler: str) -> It
     except OSError as error:
         raise UsageError(f"--scheduler {scheduler}: cannot reach a Dask scheduler there ({error})") from None
     with client:
-        futures = client.map(run_chunk, chunks, sample_interval=sample_interval, pure=False)
+        futures = client.map(run_chunk, list(chunks), sample_interval=sample_interval, pure=False)
         for future in dask_completed(futures):
             yield future.result()
+            future.release()
 
 
 def run_study(study: Study, outdir: Path | str, jobs: int | None = None, resume: bool = False,
               scheduler: str | None = None, chunk_size: int | None = None,
               on_progress: Callable[[int], None] | None = None, report: bool = True,
-              on_resumed: Callable[[int], None] | None = None, overwrite: bool = False) -> RunSummary:
+              on_resumed: Callable[[int], None] | None = None, overwrite: bool = False,
+              on_message: Callable[[str], None] | None = None, stop: threading.Event | None = None) -> RunSummary:
     """Run every case of the study not yet in OUTDIR/results.csv; write the results and the report.
 
     on_resumed hears once how many cases an earlier run finished; on_progress, how many each
-    finished chunk adds. overwrite: clear an earlier run of OUTDIR first. Raises RunComplete when
-    OUTDIR already holds the complete run of this study.
+    finished chunk adds; on_message, one line about journal rows dropped on resume. overwrite:
+    clear an earlier run of OUTDIR first. stop: when set (e.g. by a signal handler), the run
+    ends after the chunk in hand with Interrupted; the journal keeps every finished case. Raises
+    RunComplete when OUTDIR already holds the complete run of this study; UsageError when
+    another run is writing OUTDIR.
     """
-    from nhstudy.report import write_report
-
     started = time.perf_counter()
     outdir = Path(outdir)
     jobs = jobs or os.cpu_count() or 1
     if jobs < 1:
         raise UsageError(f"-j {jobs} (expected a number of workers >= 1)")
+    try:
+        outdir.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise UsageError(f"-o {outdir}: cannot create the output directory ({error.strerror})") from None
+    with RunLock(outdir):
+        return _run_locked(study, outdir, jobs, resume, scheduler, chunk_size, on_progress, report, on_resumed,
+                           overwrite, on_message, stop, started)
+
+
+def _run_locked(study: Study, outdir: Path, jobs: int, resume: bool, scheduler: str | None,
+                chunk_size: int | None, on_progress: Callable[[int], None] | None, report: bool,
+                on_resumed: Callable[[int], None] | None, overwrite: bool,
+                on_message: Callable[[str], None] | None, stop: threading.Event | None,
+                started: float) -> RunSummary:
+    from nhstudy.report import write_report
+
     _prepare_outdir(study, outdir, resume, overwrite)
     results = outdir / RESULTS
-    done = completed_ids(results)
-    pending = [case for case in study.cases if case.case_id not in done]
+    ids = {case.case_id for case in study.cases}
+    scan = scan_journal(results, known=ids.__contains__, repair=True)
+    if scan.dropped and on_message:
+        on_message(scan.line(results))
+    pending = [case for case in study.cases if case.case_id not in scan.ids]
     if on_resumed:
         on_resumed(len(study.cases) - len(pending))
     workers = 1 if scheduler is None and jobs == 1 else max(jobs, 2)
@@ -380,40 +407,32 @@ def run_study(study: Study, outdir: Path | str, jobs: int | None = None, resume:
     size = chunk_size or max(1, min(256, math.ceil(len(pending) / (4 * workers)) if pending else 1))
     chunks = _chunks(pending, size)
     source: Iterable[Outcome] = (_run_dask(chunks, study.sample_interval, scheduler) if scheduler
-                                 else _run_local(chunks, study.sample_interval, jobs))
-    (outdir / "trajectories").mkdir(exist_ok=True)
-    new_file = not results.is_file() or results.stat().st_size == 0
-    with open(results, "a", newline="") as handle:
-        if new_file:
-            csv.writer(handle, lineterminator="\n").writerow(RESULT_COLUMNS)
-            handle.flush()
-        for outcome in source:
-            for relative, trajectory in outcome.trajectories.items():
-                path = outdir / relative  # the trajectory first: a row promises its file exists
-                trajectory.to_csv(path.with_suffix(".tmp"), index=False)
-                os.replace(path.with_suffix(".tmp"), path)
-            handle.write(outcome.csv_text)
-            handle.flush()
-            if on_progress:
-                on_progress(len(outcome.rows))
-    table = _finish(outdir)
-    if report:
-        write_report(outdir)
+                                 else _run_local(chunks, study.sample_interval, jobs, stop))
+    try:
+        (outdir / "trajectories").mkdir(exist_ok=True)
+        start_journal(results)
+        with open(results, "a", newline="") as handle:
+            for outcome in source:
+                for relative, trajectory in outcome.trajectories.items():
+                    path = outdir / relative  # the trajectory first: a row promises its file exists
+                    trajectory.to_csv(path.with_suffix(".tmp"), index=False)
+                    os.replace(path.with_suffix(".tmp"), path)
+                handle.write(outcome.csv_text)
+                handle.flush()
+                if on_progress:
+                    on_progress(outcome.count)
+        table = _finish(outdir)
+        if report:
+            write_report(outdir)
+    except OSError as error:  # a full disk, a folder made read-only underneath
+        where = f" ({error.filename})" if error.filename else ""
+        raise UsageError(f"cannot write the results in {outdir}{where}: {error.strerror or error}; once that is "
+                         "fixed, 'nhstudy run ... --resume' finishes the run") from None
     counts = table["status"].value_counts().to_dict()
     return RunSummary(study=study.name, outdir=outdir, total=len(study.cases), ran=len(pending),
-                      resumed_from=len(done), counts={str(k): int(v) for k, v in counts.items()},
+                      resumed_from=len(scan.ids), counts={str(k): int(v) for k, v in counts.items()},
                       seconds=time.perf_counter() - started)
 
 
-def load_results(outdir: Path | str) -> pd.DataFrame:
-    """results.csv of a run: text columns as strings ("" when empty), empty numbers as NaN."""
-    path = Path(outdir) / RESULTS
-    if not path.is_file():
-        raise UsageError(f"{outdir}: no {RESULTS} here (expected the output directory of 'nhstudy run')")
-    frame = pd.read_csv(path, keep_default_na=False, na_values=[""], dtype={c: str for c in TEXT_COLUMNS})
-    for column in TEXT_COLUMNS:
-        frame[column] = frame[column].fillna("")
-    return frame
-
-
-__all__ = ["RESULT_COLUMNS", "TIMING_COLUMNS", "RunSummary", "completed_ids", "load_results", "run_study"]
+__all__ = ["RESULT_COLUMNS", "TIMING_COLUMNS", "Interrupted", "RunComplete", "RunSummary", "load_results",
+           "run_study"]

@@ -118,5 +118,5 @@ def test_study_sweeps_speed_limits(tmp_path):
     run_study(load_study(path), tmp_path / "out", jobs=1)
     results = load_results(tmp_path / "out")
     assert list(results["u2_limit"]) == [0.0, 0.02, 0.01]
-    none, loose, tight = results["horizon_min"]
+    none, loose, tight = results["horizon_min_s"]
     assert none == pytest.approx(20.0) and tight == pytest.approx(2 * loose) and loose > 20.0

@@ -169,7 +169,7 @@ def test_motor_study_sweeps_bandwidth_and_reports(tmp_path):
     slow, fast = rows[10.0, "open"], rows[40.0, "open"]
     assert slow.error_at_T_deg > 3 * fast.error_at_T_deg
     assert rows[10.0, "replan"].error_at_T_deg < slow.error_at_T_deg and rows[10.0, "replan"].replans >= 30
-    assert fast.m1_closed_bandwidth == pytest.approx(40.0 * THREE_DB, rel=0.05)
+    assert fast.m1_closed_bandwidth_rad_s == pytest.approx(40.0 * THREE_DB, rel=0.05)
     assert fast.m1_phase_margin_deg > 80 and fast.tracking_rms_u2_rad_s < slow.tracking_rms_u2_rad_s
     assert 0 < slow.max_voltage_V < 12.0 and slow.saturated_s == 0.0
     trajectory = pd.read_csv(tmp_path / "out" / slow.trajectory)

@@ -19,7 +19,7 @@ from conftest import REPO
 
 from nhstudy.cli import main
 from nhstudy.study import load_study
-from nhstudy.sweep import TIMING_COLUMNS, load_results, run_chunk, run_study
+from nhstudy.sweep import TIMING_COLUMNS, load_results, run_cases, run_study
 
 STUDIES = REPO / "studies"
 SWEEP = """
@@ -60,14 +60,14 @@ def test_paper_study_reproduces_the_experiments(tmp_path):
     first, second = results.iloc[0], results.iloc[1]
     assert (first["start1_deg"], first["goal1_deg"], second["start1_deg"], second["goal1_deg"]) == (5, 15, 20, 10)
     assert (first["iterations"], second["iterations"]) == (9, 8)
-    assert first["b1"] == pytest.approx(0.01518351, rel=1e-3)
-    assert first["b2"] == pytest.approx(7.582247e-4, rel=1e-3)
-    assert first["b3"] == pytest.approx(7.719416e-5, rel=1e-3)
-    assert abs(first["b4"] - -6.578771e-7) < 1e-8
-    assert second["b1"] == pytest.approx(-0.01548192, rel=1e-3)
-    assert second["b2"] == pytest.approx(-2.496127e-3, rel=1e-3)
-    assert second["b3"] == pytest.approx(3.239011e-5, rel=1e-3)
-    assert abs(second["b4"] - 9.058188e-7) < 1e-8
+    assert first["b1_rad_s"] == pytest.approx(0.01518351, rel=1e-3)
+    assert first["b2_per_s"] == pytest.approx(7.582247e-4, rel=1e-3)
+    assert first["b3_per_s2"] == pytest.approx(7.719416e-5, rel=1e-3)
+    assert abs(first["b4_per_s3"] - -6.578771e-7) < 1e-8
+    assert second["b1_rad_s"] == pytest.approx(-0.01548192, rel=1e-3)
+    assert second["b2_per_s"] == pytest.approx(-2.496127e-3, rel=1e-3)
+    assert second["b3_per_s2"] == pytest.approx(3.239011e-5, rel=1e-3)
+    assert abs(second["b4_per_s3"] - 9.058188e-7) < 1e-8
     assert first["max_abs_error_deg"] < 1e-5
     assert second["max_abs_error_deg"] < 1e-3
     for row in (first, second):  # both trajectories kept, in degrees, ending at the goal
@@ -89,7 +89,7 @@ def test_random_goals_measures_the_open_problem():
     study = load_study(STUDIES / "random_goals.toml")
     pairs = len(study.starts)
     first_pairs = [c for c in study.cases if c.index % pairs < 300]  # 300 pairs x 3 methods
-    rows = run_chunk(first_pairs, 0.1).rows
+    rows = [row for row, _ in run_cases(first_pairs, 0.1)]
     share = pd.DataFrame(rows).groupby("method")["status"].apply(lambda s: (s == "ok").mean())
     assert 0.08 < share["newton"] < 0.22
     assert 0.25 < share["exact"] < 0.42
@@ -336,8 +336,8 @@ def test_stretch_runs_plans_over_the_speed_limits_at_the_shortest_horizon_within
         run_study(load_study(path), out, jobs=1)
         results[flag] = load_results(out)
     plain, stretched = results[""], results["stretch = true"]
-    assert (plain[["max_abs_u1", "max_abs_u2"]].max(axis=1) > 2.0 * (1 + 1e-6)).any()
-    assert (stretched[["max_abs_u1", "max_abs_u2"]].max(axis=1) <= 2.0 * (1 + 1e-6)).all()
+    assert (plain[["max_abs_u1_rad_s", "max_abs_u2_rad_s"]].max(axis=1) > 2.0 * (1 + 1e-6)).any()
+    assert (stretched[["max_abs_u1_rad_s", "max_abs_u2_rad_s"]].max(axis=1) <= 2.0 * (1 + 1e-6)).all()
     longer = stretched["T_used_s"] > stretched["T"]
     assert longer.any() and (stretched.loc[~longer, "T_used_s"] == 20.0).all()
     assert (stretched["status"] == "ok").all()

@@ -1,0 +1,296 @@
+"""The files of a run in its output directory: results.csv (the journal), manifest.json and the lock.
+
+results.csv doubles as the journal: every completed case is a row, appended as its chunk
+finishes, so a killed run loses at most the cases in flight. Each row ends with the CRC-32 of
+the rest of its line, so a row cut by a kill, garbled, repeated or from another study is
+recognised and dropped (its case runs again) instead of being counted as done. When the run
+completes, the rows are put in case order by streaming the file, so the file does not depend on
+how many workers there were or whether the run was interrupted.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import socket
+import zlib
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from nhstudy.case import JOINTS
+from nhstudy.errors import UsageError
+from nhstudy.study import CASE_COLUMNS
+
+CHECK_COLUMN = "row_crc32"
+DATA_COLUMNS = [
+    "case_index", "case_id", *CASE_COLUMNS,
+    "status", "converged", "feasible", "iterations", "residual", "b1_rad_s", "b2_per_s", "b3_per_s2", "b4_per_s3",
+    "s_rad", "root_count",
+    "domain_margin", "min_sin", "plan_end_error_rad", "segments", "max_abs_u1_rad_s", "max_abs_u2_rad_s",
+    "horizon_min_s",
+    *[f"final{j}_deg" for j in range(1, JOINTS + 1)], *[f"error{j}_deg" for j in range(1, JOINTS + 1)],
+    "max_abs_error_deg", "T_used_s",
+    # with [motors]: the loops' analysis, tracking, and the co-simulated final errors
+    *[f"m{m}_{name}" for m in (1, 2) for name in ("kp", "ki", "gain_margin", "phase_margin_deg",
+                                                  "gain_crossover_rad_s", "closed_bandwidth_rad_s")],
+    "tracking_rms_u1_rad_s", "tracking_rms_u2_rad_s", "tracking_max_u1_rad_s", "tracking_max_u2_rad_s",
+    "error_at_T_deg", "rest_error_deg", "chained_error", "extra_time_s", "max_voltage_V", "saturated_s",
+    "replans", "corrections", "tracking_lost",
+    "trajectory", "elapsed_s", "message",
+]
+RESULT_COLUMNS = [*DATA_COLUMNS, CHECK_COLUMN]
+TIMING_COLUMNS = ["elapsed_s"]
+TEXT_COLUMNS = ["case_id", "method", "status", "trajectory", "message"]
+RESULTS = "results.csv"
+MANIFEST = "manifest.json"
+LOCK = ".nhstudy.lock"
+HEADER = ",".join(RESULT_COLUMNS) + "\n"
+_ID_FIELD = DATA_COLUMNS.index("case_id")
+_INDEX_FIELD = DATA_COLUMNS.index("case_index")
+
+
+# -- rows ---------------------------------------------------------------------------------------------
+
+def _cell(value: Any) -> Any:
+    # One row, one line: a message never breaks the journal's line structure.
+    return value.replace("\r", " ").replace("\n", " ") if isinstance(value, str) else value
+
+
+def format_rows(rows: Iterable[dict[str, Any]]) -> str:
+    """Journal lines for these rows (RESULT_COLUMNS; missing values empty), each with its checksum."""
+    lines = []
+    for row in rows:
+        buffer = io.StringIO()
+        csv.writer(buffer, lineterminator="").writerow([_cell(row.get(column, "")) for column in DATA_COLUMNS])
+        body = buffer.getvalue()
+        lines.append(f"{body},{zlib.crc32(body.encode()):08x}\n")
+    return "".join(lines)
+
+
+def _parse(line: bytes) -> list[str] | None:
+    """The fields of a journal line, or None if it is damaged (checksum, encoding, field count)."""
+    if not line.endswith(b"\n"):
+        return None  # cut short: the run was killed while writing it
+    body, _, check = line[:-1].rpartition(b",")
+    if len(check) != 8 or f"{zlib.crc32(body):08x}".encode() != check:
+        return None
+    try:
+        fields = next(csv.reader([body.decode("utf-8")]))
+    except (UnicodeDecodeError, csv.Error, StopIteration):
+        return None
+    return fields if len(fields) == len(DATA_COLUMNS) else None
+
+
+@dataclass
+class JournalScan:
+    """What a journal holds: the ids of its good rows, and how many rows were dropped, by cause."""
+
+    ids: set[str]
+    damaged: int = 0
+    duplicate: int = 0
+    foreign: int = 0
+
+    @property
+    def dropped(self) -> int:
+        return self.damaged + self.duplicate + self.foreign
+
+    def line(self, path: Path) -> str:
+        return (f"{path}: dropped {self.dropped} journal rows ({self.damaged} damaged, {self.duplicate} "
+                f"duplicate, {self.foreign} not of this study); their cases run again")
+
+
+def _lines(path: Path) -> Iterator[bytes]:
+    with open(path, "rb") as handle:
+        yield from handle
+
+
+def _check_header(path: Path, first: bytes) -> None:
+    if first != HEADER.encode():
+        raise UsageError(f"{path}: the header is not that of this nhstudy version's results (expected "
+                         f"{len(RESULT_COLUMNS)} columns ending in {CHECK_COLUMN}); choose another -o or --overwrite")
+
+
+def scan_journal(path: Path, known: Callable[[str], bool] | None = None, repair: bool = False,
+                 keep: Callable[[bytes], None] | None = None) -> JournalScan:
+    """Check every row of a journal. known: whether a case id belongs to the study (else the row is
+    foreign). repair: rewrite the file without the dropped rows (atomically, streaming). keep: hears
+    every good line."""
+    scan = JournalScan(ids=set())
+    if not path.is_file() or path.stat().st_size == 0:
+        return scan
+    lines = _lines(path)
+    _check_header(path, next(lines, b""))
+    temporary = path.with_suffix(".csv.repair")
+    out = open(temporary, "wb") if repair else None  # noqa: SIM115 (closed below, in finally)
+    try:
+        if out:
+            out.write(HEADER.encode())
+        for line in lines:
+            fields = _parse(line)
+            if fields is None:
+                scan.damaged += 1
+            elif fields[_ID_FIELD] in scan.ids:
+                scan.duplicate += 1
+            elif known is not None and not known(fields[_ID_FIELD]):
+                scan.foreign += 1
+            else:
+                scan.ids.add(fields[_ID_FIELD])
+                if out:
+                    out.write(line)
+                if keep:
+                    keep(line)
+    finally:
+        if out:
+            out.close()
+    if repair:
+        if scan.dropped:
+            os.replace(temporary, path)
+        else:
+            temporary.unlink()
+    return scan
+
+
+def start_journal(path: Path) -> None:
+    """An empty journal with its header, unless one exists."""
+    if not path.is_file() or path.stat().st_size == 0:
+        path.write_text(HEADER)
+
+
+def sort_journal(path: Path) -> None:
+    """Put the rows in case order, streaming: an offset per row in memory, not the rows."""
+    entries: list[tuple[int, int, int]] = []
+    with open(path, "rb") as handle:
+        handle.readline()
+        offset = handle.tell()
+        for line in handle:
+            fields = _parse(line)
+            if fields is not None:
+                entries.append((int(fields[_INDEX_FIELD]), offset, len(line)))
+            offset += len(line)
+    entries.sort()
+    temporary = path.with_suffix(".csv.tmp")
+    with open(path, "rb") as source, open(temporary, "wb") as out:
+        out.write(HEADER.encode())
+        for _, offset, length in entries:
+            source.seek(offset)
+            out.write(source.read(length))
+    os.replace(temporary, path)
+
+
+def load_results(outdir: Path | str, on_dropped: Callable[[str], None] | None = None) -> pd.DataFrame:
+    """results.csv of a run: text columns as strings ("" when empty), empty numbers as NaN. Damaged
+    and duplicate rows are left out (on_dropped hears one line saying how many)."""
+    path = Path(outdir) / RESULTS
+    if not path.is_file():
+        raise UsageError(f"{outdir}: no {RESULTS} here (expected the output directory of 'nhstudy run')")
+    kept: list[bytes] = [HEADER.encode()]
+    scan = scan_journal(path, keep=kept.append)
+    if scan.dropped and on_dropped:
+        on_dropped(f"{path}: left out {scan.dropped} damaged or duplicate rows")
+    frame = pd.read_csv(io.BytesIO(b"".join(kept)), keep_default_na=False, na_values=[""],
+                        dtype={c: str for c in TEXT_COLUMNS})
+    for column in TEXT_COLUMNS:
+        frame[column] = frame[column].fillna("")
+    return frame.drop(columns=[CHECK_COLUMN])
+
+
+# -- the manifest ---------------------------------------------------------------------------------------
+
+MANIFEST_KEYS = {"study": str, "path": str, "digest": str, "cases": int, "complete": bool}
+
+
+def read_manifest(path: Path) -> dict[str, Any]:
+    """manifest.json, checked: a damaged one is refused in one line."""
+    try:
+        manifest = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise UsageError(f"{path} is not a readable nhstudy manifest ({error}); choose another -o") from None
+    if not isinstance(manifest, dict):
+        raise UsageError(f"{path} is not an nhstudy manifest (expected a JSON object); choose another -o")
+    for key, kind in MANIFEST_KEYS.items():
+        if not isinstance(manifest.get(key), kind) or (kind is int and isinstance(manifest[key], bool)):
+            raise UsageError(f"{path}: '{key}' is missing or not a {kind.__name__}: not an nhstudy manifest; "
+                             "choose another -o")
+    return manifest
+
+
+def write_atomic(path: Path, text: str) -> None:
+    temporary = path.with_suffix(path.suffix + ".tmp")
+    temporary.write_text(text)
+    os.replace(temporary, path)
+
+
+def write_manifest(path: Path, manifest: dict[str, Any]) -> None:
+    write_atomic(path, json.dumps(manifest, indent=2) + "\n")
+
+
+# -- the lock ---------------------------------------------------------------------------------------------
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True  # someone else's process
+    return True
+
+
+class RunLock:
+    """OUTDIR/.nhstudy.lock while a run writes OUTDIR: the owner's pid and host. A second run is
+    refused in one line; a lock whose process is gone (a crash, kill -9) is stale and taken over."""
+
+    def __init__(self, outdir: Path) -> None:
+        self.path = outdir / LOCK
+        self.held = False
+
+    def acquire(self) -> None:
+        me = f"{os.getpid()} {socket.gethostname()}\n"
+        for _ in range(3):
+            try:
+                descriptor = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+            except FileExistsError:
+                pass
+            except OSError as error:
+                raise UsageError(f"-o {self.path.parent}: cannot write there ({error.strerror})") from None
+            else:
+                with os.fdopen(descriptor, "w") as handle:
+                    handle.write(me)
+                self.held = True
+                return
+            # The lock exists: whose is it?
+            owner = self._owner()
+            if owner is not None:
+                raise UsageError(f"{self.path.parent} is being written by another nhstudy run (pid {owner}); "
+                                 "wait for it to finish, or choose another -o")
+            self.path.unlink(missing_ok=True)  # stale: its process is gone
+        raise UsageError(f"{self.path}: cannot take the lock (it keeps reappearing); choose another -o")
+
+    def _owner(self) -> int | None:
+        """The pid of a live owner on this host, else None (stale or unreadable)."""
+        try:
+            pid_text, _, host = self.path.read_text().partition(" ")
+            pid = int(pid_text)
+        except (OSError, ValueError):
+            return None
+        if host.strip() != socket.gethostname():
+            return pid  # another machine's run (a shared disk): cannot tell, so respect it
+        return pid if pid != os.getpid() and _alive(pid) else None
+
+    def release(self) -> None:
+        if self.held:
+            self.path.unlink(missing_ok=True)
+            self.held = False
+
+    def __enter__(self) -> RunLock:
+        self.acquire()
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        self.release()

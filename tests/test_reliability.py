@@ -1,0 +1,204 @@
+"""Issue 12's findings, each reproduced against the run's files and processes: the output
+folder's lock, workers that die with the main process, SIGTERM and SIGINT, a journal that checks
+itself, bad output folders in one line."""
+
+from __future__ import annotations
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from click.testing import CliRunner
+
+from nhstudy.cli import main
+from nhstudy.errors import UsageError
+from nhstudy.results import DATA_COLUMNS, LOCK, RESULTS, RunLock, format_rows, load_results
+from nhstudy.study import load_study
+from nhstudy.sweep import TIMING_COLUMNS, run_study
+from test_studies import write_study
+
+COMMAND = [sys.executable, "-m", "nhstudy.cli", "run"]
+
+
+def comparable(outdir: Path) -> pd.DataFrame:
+    return load_results(outdir).drop(columns=TIMING_COLUMNS)
+
+
+def wait_for_rows(results: Path, rows: int, timeout: float = 120.0) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if results.is_file() and results.read_bytes().count(b"\n") > rows:
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"{results} did not reach {rows} rows")
+
+
+def children_of(pid: int) -> list[int]:
+    """Processes whose parent is pid (Linux /proc)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                status = (entry / "status").read_text()
+            except OSError:
+                continue
+            if f"\nPPid:\t{pid}\n" in status:
+                found.append(int(entry.name))
+    return found
+
+
+def alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return False
+    return "\nState:\tZ" not in state
+
+
+def test_a_second_run_into_the_same_folder_is_refused_naming_the_owner(tmp_path):
+    """Finding 2: the lock holds the owner's pid; a live owner refuses the second run in one line,
+    a dead one (kill -9) leaves a stale lock that the next run takes over."""
+    study = write_study(tmp_path, count=2)
+    out = tmp_path / "out"
+    out.mkdir()
+    owner = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        (out / LOCK).write_text(f"{owner.pid} {os.uname().nodename}\n")
+        refused = CliRunner().invoke(main, ["run", str(study), "-o", str(out)])
+        assert refused.exit_code == 2
+        assert f"being written by another nhstudy run (pid {owner.pid})" in refused.stderr
+        assert len(refused.stderr.strip().splitlines()) == 1 and not (out / RESULTS).exists()
+    finally:
+        owner.kill()
+        owner.wait()
+    taken = CliRunner().invoke(main, ["run", str(study), "-o", str(out)])  # the owner is gone: stale
+    assert taken.exit_code == 0, taken.output
+    assert not (out / LOCK).exists()  # released at the end
+
+
+def test_lock_is_released_when_the_run_fails(tmp_path):
+    lock = RunLock(tmp_path)
+    with pytest.raises(RuntimeError), lock:
+        assert (tmp_path / LOCK).is_file()
+        raise RuntimeError("boom")
+    assert not (tmp_path / LOCK).exists()
+    with RunLock(tmp_path), pytest.raises(UsageError, match="another nhstudy run"):
+        # a lock held by a live process (this one, as seen from a second lock of another pid)
+        (tmp_path / LOCK).write_text(f"{os.getppid()} {os.uname().nodename}\n")
+        RunLock(tmp_path).acquire()
+
+
+@pytest.mark.parametrize("how", ["SIGKILL", "SIGTERM"])
+def test_workers_die_with_the_main_process(tmp_path, how):
+    """Finding 3: after kill -9 (or SIGTERM) of the main process no worker stays alive."""
+    path = write_study(tmp_path, count=400)
+    out = tmp_path / "out"
+    process = subprocess.Popen([*COMMAND, str(path), "-o", str(out), "-j", "2", "--quiet"],
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    wait_for_rows(out / RESULTS, 100)
+    workers = children_of(process.pid)
+    assert workers, "the run should have worker processes"
+    process.send_signal(getattr(signal, how))
+    process.wait(timeout=30)
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and any(alive(pid) for pid in workers):
+        time.sleep(0.1)
+    assert not any(alive(pid) for pid in workers)
+
+
+@pytest.mark.parametrize("how, code", [("SIGTERM", 143), ("SIGINT", 130)])
+def test_a_signal_stops_the_run_in_one_line_and_resume_finishes_it(tmp_path, how, code):
+    """Finding 10: SIGTERM is handled like SIGINT: the journal keeps the finished cases, one line
+    says how many and how to finish, exit 128 + signal; --resume then gives the whole run."""
+    path = write_study(tmp_path, count=300)
+    out = tmp_path / "out"
+    process = subprocess.Popen([*COMMAND, str(path), "-o", str(out), "-j", "2", "--quiet"],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    wait_for_rows(out / RESULTS, 100)
+    process.send_signal(getattr(signal, how))
+    stdout, stderr = process.communicate(timeout=60)
+    assert process.returncode == code, stderr
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in stderr
+    assert lines[0].startswith(f"{how}: stopped with ") and f"-o {out} --resume' finishes the run" in lines[0]
+    done = int(lines[0].split("stopped with ")[1].split(" of ")[0].replace(",", ""))
+    assert 0 < done < 2400 and load_results(out).shape[0] >= done
+    assert not (out / LOCK).exists()
+    subprocess.run([*COMMAND, str(path), "-o", str(out), "--resume", "--quiet"], check=True, capture_output=True)
+    subprocess.run([*COMMAND, str(path), "-o", str(tmp_path / "whole"), "--quiet"], check=True,
+                   capture_output=True)
+    pd.testing.assert_frame_equal(comparable(out), comparable(tmp_path / "whole"))
+
+
+def test_damaged_duplicate_and_foreign_journal_rows_are_dropped_and_run_again(tmp_path):
+    """Finding 4: a row cut in half, a garbled row, a repeated row and a row of another study
+    count as not done: --resume says how many it dropped and runs those cases again."""
+    study_path = write_study(tmp_path, count=4)  # 32 cases
+    out = tmp_path / "out"
+    run_study(load_study(study_path), out, jobs=1)
+    whole = comparable(out)
+    results = out / RESULTS
+    lines = results.read_text().splitlines(keepends=True)
+    header, rows = lines[0], lines[1:]
+    garbled = rows[5].replace(",ok,", ",infeasible,", 1)
+    fields = next(csv.reader([rows[6]]))[:-1]
+    foreign = format_rows([{**dict(zip(DATA_COLUMNS, fields, strict=True)), "case_id": "0" * 16}])  # checksum ok
+    damaged = [header, *rows[:5], garbled, foreign, rows[0], *rows[8:20], rows[20][: len(rows[20]) // 2]]
+    results.write_text("".join(damaged))
+    manifest = out / "manifest.json"
+    manifest.write_text(manifest.read_text().replace('"complete": true', '"complete": false'))
+    resumed = CliRunner().invoke(main, ["run", str(study_path), "-o", str(out), "--resume"])
+    assert resumed.exit_code == 0, resumed.output
+    assert "dropped 4 journal rows (2 damaged, 1 duplicate, 1 not of this study)" in resumed.stderr
+    pd.testing.assert_frame_equal(comparable(out), whole)
+    # The negative control: without the checksums a garbled row would have counted as done.
+    assert garbled != rows[5]
+
+
+def test_report_leaves_out_damaged_rows_and_says_so(tmp_path):
+    out = tmp_path / "out"
+    run_study(load_study(write_study(tmp_path, count=2)), out, jobs=1)
+    results = out / RESULTS
+    results.write_text(results.read_text() + "garbage,line\n" + "\n")
+    made = CliRunner().invoke(main, ["report", str(out)])
+    assert made.exit_code == 0, made.output
+    assert "left out 2 damaged or duplicate rows" in made.stderr
+    assert len(load_results(out)) == 16
+
+
+@pytest.mark.parametrize("damage", ["{not json", "[]", '{"study": "x"}', '{"study": "x", "path": "p", "digest": '
+                                    '"d", "cases": "many", "complete": false}'])
+def test_a_damaged_manifest_is_refused_in_one_line(tmp_path, damage):
+    study = write_study(tmp_path, count=2)
+    out = tmp_path / "out"
+    run_study(load_study(study), out, jobs=1)
+    (out / "manifest.json").write_text(damage)
+    result = CliRunner().invoke(main, ["run", str(study), "-o", str(out), "--resume"])
+    assert result.exit_code == 2 and "manifest" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+
+
+def test_an_unwritable_output_folder_is_one_line(tmp_path):
+    study = write_study(tmp_path, count=2)
+    locked = tmp_path / "readonly"
+    locked.mkdir()
+    locked.chmod(0o500)
+    try:
+        if os.access(locked, os.W_OK):
+            pytest.skip("running as a user who can write anywhere (root): nothing to refuse")
+        result = CliRunner().invoke(main, ["run", str(study), "-o", str(locked)])
+        assert result.exit_code == 2 and "cannot write there" in result.stderr
+        inside = CliRunner().invoke(main, ["run", str(study), "-o", str(locked / "sub")])
+        assert inside.exit_code == 2 and "cannot create the output directory" in inside.stderr
+    finally:
+        locked.chmod(0o700)
+    blocked = tmp_path / "file"
+    blocked.write_text("not a folder")
+    result = CliRunner().invoke(main, ["run", str(study), "-o", str(blocked / "sub")])
+    assert result.exit_code == 2 and "-o" in result.stderr and "Traceback" not in result.output
