@@ -15,13 +15,13 @@ from pathlib import Path
 import pandas as pd
 import pytest
 from click.testing import CliRunner
+from test_studies import write_study
 
 from nhstudy.cli import main
 from nhstudy.errors import UsageError
 from nhstudy.results import DATA_COLUMNS, LOCK, RESULTS, RunLock, format_rows, load_results
 from nhstudy.study import load_study
 from nhstudy.sweep import TIMING_COLUMNS, run_study
-from test_studies import write_study
 
 COMMAND = [sys.executable, "-m", "nhstudy.cli", "run"]
 
@@ -122,7 +122,7 @@ def test_a_signal_stops_the_run_in_one_line_and_resume_finishes_it(tmp_path, how
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     wait_for_rows(out / RESULTS, 100)
     process.send_signal(getattr(signal, how))
-    stdout, stderr = process.communicate(timeout=60)
+    _, stderr = process.communicate(timeout=60)
     assert process.returncode == code, stderr
     lines = stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in stderr
