@@ -219,7 +219,8 @@ def run(study_file: Path, outdir: Path | None, jobs: int | None, resume: bool, o
         number = received[0] if received else signal.SIGINT
         name = signal.Signals(number).name
         where = outdir / "results.csv"
-        click.echo(f"{chr(10) if show else ''}{name}: stopped with {done.count:,} of {len(study.cases):,} cases in {where}; "
+        newline = "\n" if show else ""  # past the progress bar
+        click.echo(f"{newline}{name}: stopped with {done.count:,} of {len(study.cases):,} cases in {where}; "
                    f"'nhstudy run {study_file} -o {outdir} --resume' finishes the run", err=True)
         sys.exit(128 + number)
     finally:
