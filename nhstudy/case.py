@@ -19,6 +19,7 @@ METHODS = ("newton", "exact", "family", "scp", "robust", "gentle")
 MAX_ITERATIONS = 1_000_000       # newton_max_iterations
 MAX_DOMAIN_POINTS = 10_000_000   # domain_check_points
 MAX_SAMPLES = 1_000_000          # trajectory samples of one case (memory: about 200 bytes each)
+MAX_CASES = 10_000_000  # a study of more is refused unless the caller raises the limit
 
 
 def _angles(name: str, values: Any) -> tuple[float, ...]:

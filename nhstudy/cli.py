@@ -13,7 +13,7 @@ from typing import Any
 
 import click
 
-from nhstudy.case import JOINTS, MAX_ITERATIONS, MAX_SAMPLES, METHODS, PAPER_K, Case
+from nhstudy.case import JOINTS, MAX_CASES, MAX_ITERATIONS, MAX_SAMPLES, METHODS, PAPER_K, Case
 from nhstudy.errors import FMUError, UsageError
 from nhstudy.fmu import export_fmu, fmu_path, model_description
 from nhstudy.units import trajectory_in_degrees
@@ -169,8 +169,10 @@ def format_plan(summary: dict[str, Any]) -> str:
 @click.option("--quiet", is_flag=True, help="No progress bar (it is also off when stderr is not a terminal).")
 @click.option("--scheduler", metavar="ADDRESS",
               help="Run the cases on an existing Dask distributed cluster, e.g. tcp://10.0.0.5:8786.")
+@click.option("--max-cases", type=click.IntRange(min=1), default=MAX_CASES, show_default=True,
+              help="Refuse studies with more cases than this (counted from the axes before any is built).")
 def run(study_file: Path, outdir: Path | None, jobs: int | None, resume: bool, overwrite: bool, quiet: bool,
-        scheduler: str | None) -> None:
+        scheduler: str | None, max_cases: int) -> None:
     """Run a study: every case through the FMU; writes results.csv, trajectories/ and report.html.
 
     Angles in study files are degrees; see studies/ for examples.
@@ -180,7 +182,7 @@ def run(study_file: Path, outdir: Path | None, jobs: int | None, resume: bool, o
 
     if resume and overwrite:
         raise UsageError("--resume and --overwrite exclude each other (expected one of them)")
-    study = load_study(study_file)
+    study = load_study(study_file, max_cases=max_cases)
     outdir = outdir or Path("out") / study_file.stem
     show = not quiet and sys.stderr.isatty()
     done = _Count()
@@ -197,7 +199,7 @@ def run(study_file: Path, outdir: Path | None, jobs: int | None, resume: bool, o
             summary = run_study(study, outdir, jobs=jobs, resume=resume, scheduler=scheduler, overwrite=overwrite,
                                 on_progress=done, on_resumed=done, on_message=_note, stop=stop)
         else:
-            with click.progressbar(length=len(study.cases), label=study.name, show_eta=True, show_pos=True,
+            with click.progressbar(length=study.case_count, label=study.name, show_eta=True, show_pos=True,
                                    item_show_func=lambda rate: rate, file=sys.stderr) as bar:
                 rate = _Rate(bar)
 
@@ -220,7 +222,7 @@ def run(study_file: Path, outdir: Path | None, jobs: int | None, resume: bool, o
         name = signal.Signals(number).name
         where = outdir / "results.csv"
         newline = "\n" if show else ""  # past the progress bar
-        click.echo(f"{newline}{name}: stopped with {done.count:,} of {len(study.cases):,} cases in {where}; "
+        click.echo(f"{newline}{name}: stopped with {done.count:,} of {study.case_count:,} cases in {where}; "
                    f"'nhstudy run {study_file} -o {outdir} --resume' finishes the run", err=True)
         sys.exit(128 + number)
     finally:

@@ -16,11 +16,13 @@ import json
 import os
 import socket
 import zlib
+from array import array
 from collections.abc import Callable, Iterable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from nhstudy.case import JOINTS
@@ -53,24 +55,34 @@ LOCK = ".nhstudy.lock"
 HEADER = ",".join(RESULT_COLUMNS) + "\n"
 _ID_FIELD = DATA_COLUMNS.index("case_id")
 _INDEX_FIELD = DATA_COLUMNS.index("case_index")
+_STATUS_FIELD = DATA_COLUMNS.index("status")
+_MESSAGE_FIELD = DATA_COLUMNS.index("message")
 
 
 # -- rows ---------------------------------------------------------------------------------------------
 
-def _cell(value: Any) -> Any:
-    # One row, one line: a message never breaks the journal's line structure.
-    return value.replace("\r", " ").replace("\n", " ") if isinstance(value, str) else value
+class _Lines:
+    """A file-like target for csv.writer that keeps each written row as one string."""
+
+    def __init__(self) -> None:
+        self.lines: list[str] = []
+
+    def write(self, text: str) -> None:
+        self.lines.append(text)
 
 
 def format_rows(rows: Iterable[dict[str, Any]]) -> str:
     """Journal lines for these rows (RESULT_COLUMNS; missing values empty), each with its checksum."""
-    lines = []
+    target = _Lines()
+    writer = csv.writer(target, lineterminator="")
     for row in rows:
-        buffer = io.StringIO()
-        csv.writer(buffer, lineterminator="").writerow([_cell(row.get(column, "")) for column in DATA_COLUMNS])
-        body = buffer.getvalue()
-        lines.append(f"{body},{zlib.crc32(body.encode()):08x}\n")
-    return "".join(lines)
+        values = [row.get(column, "") for column in DATA_COLUMNS]
+        message = values[_MESSAGE_FIELD]
+        if isinstance(message, str) and ("\n" in message or "\r" in message):
+            # One row, one line: a message never breaks the journal's line structure.
+            values[_MESSAGE_FIELD] = message.replace("\r", " ").replace("\n", " ")
+        writer.writerow(values)
+    return "".join(f"{body},{zlib.crc32(body.encode()):08x}\n" for body in target.lines)
 
 
 def _parse(line: bytes) -> list[str] | None:
@@ -92,6 +104,7 @@ class JournalScan:
     """What a journal holds: the ids of its good rows, and how many rows were dropped, by cause."""
 
     ids: set[str]
+    indices: set[int] = field(default_factory=set)
     damaged: int = 0
     duplicate: int = 0
     foreign: int = 0
@@ -116,11 +129,11 @@ def _check_header(path: Path, first: bytes) -> None:
                          f"{len(RESULT_COLUMNS)} columns ending in {CHECK_COLUMN}); choose another -o or --overwrite")
 
 
-def scan_journal(path: Path, known: Callable[[str], bool] | None = None, repair: bool = False,
+def scan_journal(path: Path, known: Callable[[int, str], bool] | None = None, repair: bool = False,
                  keep: Callable[[bytes], None] | None = None) -> JournalScan:
-    """Check every row of a journal. known: whether a case id belongs to the study (else the row is
-    foreign). repair: rewrite the file without the dropped rows (atomically, streaming). keep: hears
-    every good line."""
+    """Check every row of a journal. known: whether a (case index, case id) belongs to the study
+    (else the row is foreign). repair: rewrite the file without the dropped rows (atomically,
+    streaming). keep: hears every good line."""
     scan = JournalScan(ids=set())
     if not path.is_file() or path.stat().st_size == 0:
         return scan
@@ -137,10 +150,13 @@ def scan_journal(path: Path, known: Callable[[str], bool] | None = None, repair:
                 scan.damaged += 1
             elif fields[_ID_FIELD] in scan.ids:
                 scan.duplicate += 1
-            elif known is not None and not known(fields[_ID_FIELD]):
+            elif known is not None and not (fields[_INDEX_FIELD].isdigit()
+                                            and known(int(fields[_INDEX_FIELD]), fields[_ID_FIELD])):
                 scan.foreign += 1
             else:
                 scan.ids.add(fields[_ID_FIELD])
+                if fields[_INDEX_FIELD].isdigit():
+                    scan.indices.add(int(fields[_INDEX_FIELD]))
                 if out:
                     out.write(line)
                 if keep:
@@ -162,42 +178,56 @@ def start_journal(path: Path) -> None:
         path.write_text(HEADER)
 
 
-def sort_journal(path: Path) -> None:
-    """Put the rows in case order, streaming: an offset per row in memory, not the rows."""
-    entries: list[tuple[int, int, int]] = []
+def sort_journal(path: Path) -> dict[str, int]:
+    """Put the rows in case order, streaming (an offset per row in memory, not the rows); returns
+    the number of rows of each status."""
+    # 24 bytes a row in typed arrays (a list of tuples would take about 100).
+    indices, offsets, lengths = array("q"), array("q"), array("q")
+    counts: dict[str, int] = {}
     with open(path, "rb") as handle:
         handle.readline()
         offset = handle.tell()
         for line in handle:
             fields = _parse(line)
             if fields is not None:
-                entries.append((int(fields[_INDEX_FIELD]), offset, len(line)))
+                indices.append(int(fields[_INDEX_FIELD]))
+                offsets.append(offset)
+                lengths.append(len(line))
+                counts[fields[_STATUS_FIELD]] = counts.get(fields[_STATUS_FIELD], 0) + 1
             offset += len(line)
-    entries.sort()
+    order = np.argsort(np.frombuffer(indices, dtype=np.int64), kind="stable") if indices else []
     temporary = path.with_suffix(".csv.tmp")
     with open(path, "rb") as source, open(temporary, "wb") as out:
         out.write(HEADER.encode())
-        for _, offset, length in entries:
-            source.seek(offset)
-            out.write(source.read(length))
+        for row in order:
+            source.seek(offsets[row])
+            out.write(source.read(lengths[row]))
     os.replace(temporary, path)
+    return counts
 
 
-def load_results(outdir: Path | str, on_dropped: Callable[[str], None] | None = None) -> pd.DataFrame:
+def load_results(outdir: Path | str, on_dropped: Callable[[str], None] | None = None,
+                 columns: list[str] | None = None) -> pd.DataFrame:
     """results.csv of a run: text columns as strings ("" when empty), empty numbers as NaN. Damaged
-    and duplicate rows are left out (on_dropped hears one line saying how many)."""
+    and duplicate rows are left out (on_dropped hears one line saying how many). columns: only
+    these (and the text columns)."""
     path = Path(outdir) / RESULTS
     if not path.is_file():
         raise UsageError(f"{outdir}: no {RESULTS} here (expected the output directory of 'nhstudy run')")
-    kept: list[bytes] = [HEADER.encode()]
-    scan = scan_journal(path, keep=kept.append)
-    if scan.dropped and on_dropped:
-        on_dropped(f"{path}: left out {scan.dropped} damaged or duplicate rows")
-    frame = pd.read_csv(io.BytesIO(b"".join(kept)), keep_default_na=False, na_values=[""],
+    scan = scan_journal(path)
+    source: Path | io.BytesIO = path
+    if scan.dropped:  # only then a filtered copy (in memory: damage is rare and small)
+        kept: list[bytes] = [HEADER.encode()]
+        scan_journal(path, keep=kept.append)
+        source = io.BytesIO(b"".join(kept))
+        if on_dropped:
+            on_dropped(f"{path}: left out {scan.dropped} damaged or duplicate rows")
+    wanted = None if columns is None else [*columns, *(c for c in TEXT_COLUMNS if c not in columns)]
+    frame = pd.read_csv(source, keep_default_na=False, na_values=[""], usecols=wanted,
                         dtype={c: str for c in TEXT_COLUMNS})
     for column in TEXT_COLUMNS:
         frame[column] = frame[column].fillna("")
-    return frame.drop(columns=[CHECK_COLUMN])
+    return frame.drop(columns=[CHECK_COLUMN], errors="ignore")
 
 
 # -- the manifest ---------------------------------------------------------------------------------------

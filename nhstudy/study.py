@@ -11,7 +11,8 @@ import itertools
 import json
 import math
 import tomllib
-from dataclasses import dataclass, field
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
 from dataclasses import fields as dataclass_fields
 from pathlib import Path
 from typing import Any
@@ -21,6 +22,7 @@ import pandas as pd
 
 from nhstudy.case import (
     JOINTS,
+    MAX_CASES,
     MAX_DOMAIN_POINTS,
     MAX_ITERATIONS,
     MAX_SAMPLES,
@@ -49,7 +51,7 @@ SCHEMA: dict[str, set[str]] = {
     "motor": {f.name for f in dataclass_fields(MotorParameters)},
 }
 MAX_AXIS = 100_000
-MAX_CASES = 5_000_000
+MAX_CONFIGURATIONS = 1_000_000  # starts or goals of one study, checked before any is generated
 CONTROLS = ("open", "replan", "track")  # the plan's commands; replanned at an interval; the FMU's tracking
 CASE_COLUMNS = ["k", "T", "method", "bandwidth", "control", "mismatch", "encoder_counts", "u1_limit", "u2_limit",
                 *[f"start{j}_deg" for j in range(1, JOINTS + 1)], *[f"goal{j}_deg" for j in range(1, JOINTS + 1)]]
@@ -105,8 +107,77 @@ class Study:
     motors: list[MotorSetup | None]
     text: str
     digest: str
-    cases: list[PlannedCase] = field(default_factory=list)
     stretch: bool = False  # [sweep] stretch: plans over the speed limits run at the shortest T within them
+    case_count: int = 0  # from the axes, before any case is built
+
+    # Cases are built on demand from their index (a mixed-radix number over the axes, the
+    # configurations varying fastest): loading a study of millions of cases builds none, and a
+    # run builds each in the worker that runs it.
+
+    def _sizes(self) -> list[int]:
+        pairs = len(self.starts) if self.pairing == "zip" else len(self.starts) * len(self.goals)
+        return [len(self.motors), len(self.k), len(self.T), len(self.limits), len(self.methods), pairs]
+
+    def _entry(self, index: int) -> tuple[int, str, Case, tuple[float, ...], tuple[float, ...], MotorSetup | None]:
+        if not 0 <= index < self.case_count:
+            raise IndexError(f"case {index} of a study of {self.case_count}")
+        digits = []
+        rest = index
+        for size in reversed(self._sizes()):
+            rest, digit = divmod(rest, size)
+            digits.append(digit)
+        pair, method, limits, horizon, k, setup = digits
+        if self.pairing == "zip":
+            start, goal = self.starts[pair], self.goals[pair]
+        else:
+            start, goal = self.starts[pair // len(self.goals)], self.goals[pair % len(self.goals)]
+        motors = self.motors[setup]
+        u1_limit, u2_limit = self.limits[limits]
+        if motors is not None:  # with motors, plans keep within what they can turn (unless the sweep says)
+            u1_limit = u1_limit or speed_limit(motors.motor1)
+            u2_limit = u2_limit or speed_limit(motors.motor2)
+        planner = self.planner
+        case = Case.from_degrees(start, goal, k=self.k[k], T=self.T[horizon], method=self.methods[method],
+                                 b_initial=tuple(planner["b_initial"]), tolerance=planner["tolerance"],
+                                 max_iterations=planner["max_iterations"],
+                                 integrator_max_step=planner["integrator_max_step"],
+                                 integrator_tolerance=planner["integrator_tolerance"],
+                                 u1_limit=u1_limit, u2_limit=u2_limit,
+                                 domain_check_points=planner["domain_check_points"],
+                                 joint_clearance=planner["joint_clearance"],
+                                 end_error_limit=planner["end_error_limit"])
+        return (index, case_id(case, motors), case, tuple(map(float, start)), tuple(map(float, goal)), motors)
+
+    def cases_for(self, indices: Iterable[int]) -> list[PlannedCase]:
+        """The cases at these indices, with whether the study keeps their trajectories."""
+        entries = [self._entry(index) for index in indices]
+        keep = self.keep
+        if "where" in keep and entries:
+            chosen = select(_case_table(entries), keep["where"]).to_numpy()
+        elif keep.get("all"):
+            chosen = np.ones(len(entries), dtype=bool)
+        else:
+            chosen = np.array([entry[0] < keep.get("first", 0) for entry in entries], dtype=bool)
+        return [PlannedCase(index, identifier, case, bool(kept), start, goal, setup, self.stretch)
+                for (index, identifier, case, start, goal, setup), kept in zip(entries, chosen, strict=True)]
+
+    def case_at(self, index: int) -> PlannedCase:
+        return self.cases_for([index])[0]
+
+    def case_id_at(self, index: int) -> str:
+        """The id of the case at this index (without deciding whether its trajectory is kept)."""
+        return self._entry(index)[1]
+
+    def iter_cases(self, indices: Iterable[int] | None = None, block: int = 2048) -> Iterator[PlannedCase]:
+        """The cases in order (or those at `indices`), built a block at a time."""
+        source = iter(range(self.case_count) if indices is None else indices)
+        while batch := list(itertools.islice(source, block)):
+            yield from self.cases_for(batch)
+
+    @property
+    def cases(self) -> list[PlannedCase]:
+        """Every case, built now: for small studies and tests (a run iterates instead)."""
+        return list(self.iter_cases())
 
     def case_table(self) -> pd.DataFrame:
         """One row per case: index, id and the swept inputs (degrees), for filters and reports."""
@@ -153,16 +224,21 @@ class _Checker:
                 raise self.fail(key, value, "a range {from, to, count} or {from, to, step}")
             low = self.number(value["from"], f"{key}.from", positive)
             high = self.number(value["to"], f"{key}.to", positive)
+            # The size first: a range is refused before any of its values exists.
             if "count" in value:
                 count = int(self.number(value["count"], f"{key}.count", positive=True, integer=True))
+                if count > MAX_AXIS:
+                    raise self.fail(f"{key}.count", count, f"at most {MAX_AXIS:,} values")
                 values = np.linspace(low, high, count).tolist() if count > 1 else [low]
             else:
                 step = self.number(value["step"], f"{key}.step", positive=True)
                 if high < low:
                     raise self.fail(f"{key}.to", high, f"a number >= from = {low} with a step")
-                values = [low + i * step for i in range(math.floor((high - low) / step + 1e-9) + 1)]
-            if len(values) > MAX_AXIS:
-                raise self.fail(key, value, f"a range of at most {MAX_AXIS} values")
+                count = math.floor((high - low) / step + 1e-9) + 1
+                if count > MAX_AXIS:
+                    raise self.fail(f"{key}.step", step, f"a step giving at most {MAX_AXIS:,} values from "
+                                                         f"{low:g} to {high:g} (this one gives {count:,})")
+                values = [low + i * step for i in range(count)]
             return [float(v) for v in values]
         values = value if isinstance(value, list) else [value]
         if not values:
@@ -208,13 +284,21 @@ class _Checker:
             for j, axis in enumerate(value):
                 values = self.axis(axis, f"{where}[{j}]", positive=False)
                 axes.append([self.angle(v, f"{where}[{j}]", j + 1) for v in values])
+            size = math.prod(len(axis) for axis in axes)
+            if size > MAX_CONFIGURATIONS:
+                raise self.fail(where, f"{' x '.join(str(len(a)) for a in axes)} = {size:,} configurations",
+                                f"at most {MAX_CONFIGURATIONS:,}")
             return np.array(list(itertools.product(*axes)))
         self.keys(value, "random", where)
         for needed in ("count", "seed"):
             if needed not in value:
                 raise StudyError(f"{self.path}: missing key {where}.{needed} (expected an integer)")
         count = int(self.number(value["count"], f"{where}.count", positive=True, integer=True))
+        if count > MAX_CONFIGURATIONS:
+            raise self.fail(f"{where}.count", count, f"at most {MAX_CONFIGURATIONS:,} configurations")
         seed = int(self.number(value["seed"], f"{where}.seed", integer=True))
+        if not 0 <= seed < 2**63:
+            raise self.fail(f"{where}.seed", seed, "an integer in 0 .. 2**63 - 1")
         low = self.per_joint(value.get("low_deg", 10.0), f"{where}.low_deg")
         high = self.per_joint(value.get("high_deg", 170.0), f"{where}.high_deg")
         for j in range(JOINTS):
@@ -290,8 +374,12 @@ def _controls(value: Any, replan: float, check: _Checker) -> list[str]:
     return list(dict.fromkeys(values))
 
 
-def load_study(path: Path | str) -> Study:
-    """Read and validate a study file; raise StudyError (one line) if anything is wrong."""
+def load_study(path: Path | str, max_cases: int | None = None) -> Study:
+    """Read and validate a study file; raise StudyError (one line) if anything is wrong.
+
+    Builds no case: Study.iter_cases and Study.cases_for build them on demand. max_cases:
+    studies with more cases are refused (default MAX_CASES)."""
+    max_cases = MAX_CASES if max_cases is None else max_cases
     path = Path(path)
     check = _Checker(path)
     try:
@@ -367,11 +455,19 @@ def load_study(path: Path | str) -> Study:
     starts = check.configuration_set(data["starts"], "starts")
     goals = check.configuration_set(data["goals"], "goals")
     pairing = sweep.get("pairing", "product")
+    # Repeated values are one case each (a case id is its parameters), kept where they first appear.
+    k_values, horizons, methods = (list(dict.fromkeys(values)) for values in (k_values, horizons, methods))
+    limits = list(dict.fromkeys(limits))
     if pairing not in ("product", "zip"):
         raise check.fail("sweep.pairing", pairing, '"product" (every start with every goal) or "zip" (i-th with i-th)')
     if pairing == "zip" and len(starts) != len(goals):
         raise check.fail("sweep.pairing", pairing,
                          f"as many starts as goals for zip (have {len(starts)} and {len(goals)})")
+    if pairing == "zip":
+        pairs = _unique_rows(np.hstack([starts, goals]))
+        starts, goals = pairs[:, :JOINTS], pairs[:, JOINTS:]
+    else:
+        starts, goals = _unique_rows(starts), _unique_rows(goals)
 
     output = check.keys(data.get("output", {}), "output", "output")
     sample_interval = float(check.number(output.get("sample_interval", 0.1), "output.sample_interval", True))
@@ -394,7 +490,11 @@ def load_study(path: Path | str) -> Study:
     stretch = sweep.get("stretch", False)
     if not isinstance(stretch, bool):
         raise check.fail("sweep.stretch", stretch, "true or false")
-    motors = _motor_setups(data.get("motors"), check)
+    motors = list({repr(setup): setup for setup in _motor_setups(data.get("motors"), check)}.values())
+    for setup in motors:
+        if setup is not None and (max(horizons) + setup.settle) / setup.step > MAX_SAMPLES:
+            raise check.fail("motors.step", setup.step, f"a step giving at most {MAX_SAMPLES:,} co-simulation steps "
+                                                        f"over T + settle = {max(horizons) + setup.settle:g} s")
     motor_keys = [None if m is None else repr(m) for m in motors]
     canonical = json.dumps({"motors": motor_keys, "limits": limits, "k": k_values, "T": horizons, "methods": methods,
                             "starts": starts.tolist(), "goals": goals.tolist(), "pairing": pairing, "planner": planner,
@@ -405,7 +505,8 @@ def load_study(path: Path | str) -> Study:
                   starts=starts, goals=goals, pairing=pairing, planner=planner, sample_interval=sample_interval,
                   keep=keep, motors=motors, text=text, digest=hashlib.sha256(canonical.encode()).hexdigest(),
                   stretch=stretch)
-    study.cases = _expand(study, check)
+    study.case_count = _count_cases(study, check, max_cases)
+    _check_filter(study, check)
     return study
 
 
@@ -418,50 +519,33 @@ def case_id(case: Case, motors: MotorSetup | None = None) -> str:
     return hashlib.sha1(payload.encode()).hexdigest()[:12]
 
 
-def _expand(study: Study, check: _Checker) -> list[PlannedCase]:
-    pairs = len(study.starts) if study.pairing == "zip" else len(study.starts) * len(study.goals)
-    total = pairs * len(study.k) * len(study.T) * len(study.methods) * len(study.motors) * len(study.limits)
-    if total > MAX_CASES:
-        raise check.fail("sweep", f"{total} cases", f"at most {MAX_CASES} cases in one study (split it)")
-    if study.pairing == "zip":
-        configurations = list(zip(study.starts, study.goals, strict=True))
-    else:
-        configurations = list(itertools.product(study.starts, study.goals))
-    planner = study.planner
-    cases: list[tuple[int, str, Case, tuple[float, ...], tuple[float, ...], MotorSetup | None]] = []
-    seen: dict[str, int] = {}
-    for setup, k, horizon, (u1_limit, u2_limit), method, (start, goal) in itertools.product(
-            study.motors, study.k, study.T, study.limits, study.methods, configurations):
-        if setup is not None:  # with motors, plans keep within what they can turn (unless the sweep says)
-            u1_limit = u1_limit or speed_limit(setup.motor1)
-            u2_limit = u2_limit or speed_limit(setup.motor2)
-        case = Case.from_degrees(start, goal, k=k, T=horizon, method=method, b_initial=tuple(planner["b_initial"]),
-                                 tolerance=planner["tolerance"], max_iterations=planner["max_iterations"],
-                                 integrator_max_step=planner["integrator_max_step"],
-                                 integrator_tolerance=planner["integrator_tolerance"],
-                                 u1_limit=u1_limit, u2_limit=u2_limit,
-                                 domain_check_points=planner["domain_check_points"],
-                                 joint_clearance=planner["joint_clearance"],
-                                 end_error_limit=planner["end_error_limit"])
-        identifier = case_id(case, setup)
-        if identifier in seen:
-            continue  # the same case twice (e.g. a repeated configuration) would only run twice
-        seen[identifier] = len(cases)
-        cases.append((len(cases), identifier, case, tuple(map(float, start)), tuple(map(float, goal)), setup))
-    keep = study.keep
-    if "where" in keep:
-        table = _case_table(cases)
-        try:
-            kept = set(table["case_id"][select(table, keep["where"])])
-        except FilterError as error:
-            raise check.fail("output.keep_trajectories.where", keep["where"],
-                             f"a filter over {', '.join(table.columns)}: {error}") from None
-    elif keep.get("all"):
-        kept = {entry[1] for entry in cases}
-    else:
-        kept = {entry[1] for entry in cases if entry[0] < keep.get("first", 0)}
-    return [PlannedCase(index, identifier, case, identifier in kept, start, goal, setup, study.stretch)
-            for index, identifier, case, start, goal, setup in cases]
+def _count_cases(study: Study, check: _Checker, max_cases: int) -> int:
+    """The number of cases, from the axes alone, refused above max_cases before anything is built."""
+    total = math.prod(study._sizes())
+    if total > max_cases:
+        raise check.fail("sweep", f"{total} cases", f"at most {max_cases:,} cases in one study (split it, or raise "
+                                                     "the limit with --max-cases)")
+    return total
+
+
+def _check_filter(study: Study, check: _Checker) -> None:
+    """A `where` filter is parsed and tried on the first case now, so a bad one fails before the run."""
+    if "where" not in study.keep or study.case_count == 0:
+        return
+    table = _case_table([study._entry(0)])
+    try:
+        select(table, study.keep["where"])
+    except FilterError as error:
+        raise check.fail("output.keep_trajectories.where", study.keep["where"],
+                         f"a filter over {', '.join(table.columns)}: {error}") from None
+
+
+def _unique_rows(rows: np.ndarray) -> np.ndarray:
+    """Rows in their order of first appearance, each once (a repeated configuration is one case)."""
+    if len(rows) == 0:
+        return rows
+    _, first = np.unique(rows, axis=0, return_index=True)
+    return rows[np.sort(first)]
 
 
 def case_inputs(index: int, identifier: str, case: Case, start_deg: tuple[float, ...],

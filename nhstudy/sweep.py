@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import itertools
 import math
 import os
 import threading
@@ -252,17 +253,18 @@ def _prepare_outdir(study: Study, outdir: Path, resume: bool, overwrite: bool = 
         raise UsageError(f"{outdir / RESULTS} exists without {MANIFEST}: not an nhstudy run; choose another -o")
     (outdir / "study.toml").write_text(study.text)
     write_manifest(manifest_path, {"study": study.name, "path": str(study.path), "digest": study.digest,
-                                   "cases": len(study.cases), "complete": False})
+                                   "cases": study.case_count, "complete": False})
 
 
-def _finish(outdir: Path) -> pd.DataFrame:
-    """Put the journal's rows in case order, atomically, and mark the run complete."""
-    sort_journal(outdir / RESULTS)
+def _finish(outdir: Path) -> dict[str, int]:
+    """Put the journal's rows in case order, atomically, and mark the run complete; the counts of
+    each status (the rows are streamed, never all in memory)."""
+    counts = sort_journal(outdir / RESULTS)
     manifest_path = outdir / MANIFEST
     manifest = read_manifest(manifest_path)
     manifest["complete"] = True
     write_manifest(manifest_path, manifest)
-    return load_results(outdir)
+    return counts
 
 
 # -- executing chunks ---------------------------------------------------------------------------------
@@ -271,9 +273,26 @@ Chunk = list[PlannedCase]
 Outcome = ChunkResult
 
 
-def _chunks(cases: list[PlannedCase], size: int) -> Iterator[Chunk]:
-    for start in range(0, len(cases), size):
-        yield cases[start:start + size]
+def _chunks(indices: Iterator[int], size: int) -> Iterator[list[int]]:
+    while chunk := list(itertools.islice(indices, size)):
+        yield chunk
+
+
+_worker: dict[str, Study] = {}  # in each worker process: the study it runs cases of (set once, at start)
+
+
+def run_indices(study: Study, indices: list[int], sample_interval: float) -> ChunkResult:
+    """Build the cases at these indices (here, in the worker) and run them."""
+    return run_chunk(study.cases_for(indices), sample_interval)
+
+
+def _run_in_worker(indices: list[int], sample_interval: float) -> ChunkResult:
+    return run_indices(_worker["study"], indices, sample_interval)
+
+
+def _start_worker(parent: int, study: Study) -> None:
+    _worker["study"] = study
+    _die_with_parent(parent)
 
 
 def _die_with_parent(parent: int) -> None:
@@ -307,22 +326,23 @@ def _check(stop: threading.Event | None) -> None:
         raise Interrupted
 
 
-def _run_local(chunks: Iterator[Chunk], sample_interval: float, jobs: int,
+def _run_local(study: Study, chunks: Iterator[list[int]], sample_interval: float, jobs: int,
                stop: threading.Event | None = None) -> Iterator[Outcome]:
     if jobs == 1:
         for chunk in chunks:
             _check(stop)
-            yield run_chunk(chunk, sample_interval)
+            yield run_indices(study, chunk, sample_interval)
         return
     # A bounded window of chunks in flight: finished results are handed on and dropped, so the main
-    # process's memory does not grow with the study.
-    pool = ProcessPoolExecutor(max_workers=jobs, initializer=_die_with_parent, initargs=(os.getpid(),))
+    # process's memory does not grow with the study. Each worker gets the study once and builds
+    # the cases of the index chunks it is sent.
+    pool = ProcessPoolExecutor(max_workers=jobs, initializer=_start_worker, initargs=(os.getpid(), study))
     pending: set[Any] = set()
     try:
         # The stop event is looked at between short waits: a signal handler only sets it, so no
         # exception ever lands inside the executor's own locking.
         for chunk in chunks:
-            pending.add(pool.submit(run_chunk, chunk, sample_interval))
+            pending.add(pool.submit(_run_in_worker, chunk, sample_interval))
             while len(pending) >= 2 * jobs:
                 _check(stop)
                 finished, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
@@ -341,7 +361,7 @@ def _run_local(chunks: Iterator[Chunk], sample_interval: float, jobs: int,
             pool.shutdown(wait=False, cancel_futures=True)
 
 
-def _run_dask(chunks: Iterator[Chunk], sample_interval: float, scheduler: str) -> Iterator[Outcome]:
+def _run_dask(study: Study, chunks: Iterator[list[int]], sample_interval: float, scheduler: str) -> Iterator[Outcome]:
     try:
         from distributed import Client
         from distributed import as_completed as dask_completed
@@ -352,7 +372,10 @@ def _run_dask(chunks: Iterator[Chunk], sample_interval: float, scheduler: str) -
     except OSError as error:
         raise UsageError(f"--scheduler {scheduler}: cannot reach a Dask scheduler there ({error})") from None
     with client:
-        futures = client.map(run_chunk, list(chunks), sample_interval=sample_interval, pure=False)
+        shared = client.scatter(study, broadcast=True)  # once to every worker, not once per chunk
+        chunk_list = list(chunks)
+        futures = client.map(run_indices, [shared] * len(chunk_list), chunk_list, sample_interval=sample_interval,
+                             pure=False)
         for future in dask_completed(futures):
             yield future.result()
             future.release()
@@ -395,19 +418,23 @@ def _run_locked(study: Study, outdir: Path, jobs: int, resume: bool, scheduler: 
 
     _prepare_outdir(study, outdir, resume, overwrite)
     results = outdir / RESULTS
-    ids = {case.case_id for case in study.cases}
-    scan = scan_journal(results, known=ids.__contains__, repair=True)
+
+    def known(index: int, identifier: str) -> bool:  # a row of this study: its index gives its id
+        return 0 <= index < study.case_count and study.case_id_at(index) == identifier
+
+    scan = scan_journal(results, known=known, repair=True)
     if scan.dropped and on_message:
         on_message(scan.line(results))
-    pending = [case for case in study.cases if case.case_id not in scan.ids]
+    done = scan.indices
+    remaining = study.case_count - len(done)
     if on_resumed:
-        on_resumed(len(study.cases) - len(pending))
+        on_resumed(len(done))
     workers = 1 if scheduler is None and jobs == 1 else max(jobs, 2)
     # Several chunks per worker keep them all busy to the end; bounded so a kill loses little.
-    size = chunk_size or max(1, min(256, math.ceil(len(pending) / (4 * workers)) if pending else 1))
-    chunks = _chunks(pending, size)
-    source: Iterable[Outcome] = (_run_dask(chunks, study.sample_interval, scheduler) if scheduler
-                                 else _run_local(chunks, study.sample_interval, jobs, stop))
+    size = chunk_size or max(1, min(256, math.ceil(remaining / (4 * workers)) if remaining else 1))
+    chunks = _chunks((index for index in range(study.case_count) if index not in done), size)
+    source: Iterable[Outcome] = (_run_dask(study, chunks, study.sample_interval, scheduler) if scheduler
+                                 else _run_local(study, chunks, study.sample_interval, jobs, stop))
     try:
         (outdir / "trajectories").mkdir(exist_ok=True)
         start_journal(results)
@@ -421,16 +448,15 @@ def _run_locked(study: Study, outdir: Path, jobs: int, resume: bool, scheduler: 
                 handle.flush()
                 if on_progress:
                     on_progress(outcome.count)
-        table = _finish(outdir)
+        counts = _finish(outdir)
         if report:
             write_report(outdir)
     except OSError as error:  # a full disk, a folder made read-only underneath
         where = f" ({error.filename})" if error.filename else ""
         raise UsageError(f"cannot write the results in {outdir}{where}: {error.strerror or error}; once that is "
                          "fixed, 'nhstudy run ... --resume' finishes the run") from None
-    counts = table["status"].value_counts().to_dict()
-    return RunSummary(study=study.name, outdir=outdir, total=len(study.cases), ran=len(pending),
-                      resumed_from=len(scan.ids), counts={str(k): int(v) for k, v in counts.items()},
+    return RunSummary(study=study.name, outdir=outdir, total=study.case_count, ran=remaining,
+                      resumed_from=len(done), counts=counts,
                       seconds=time.perf_counter() - started)
 
 
