@@ -36,6 +36,10 @@ class OneLineErrors(click.Group):
         except (UsageError, FMUError) as error:
             click.echo(f"Error: {error}", err=True)
             sys.exit(2)
+        except OSError as error:  # a file or folder the command was told to use (full, missing, not writable)
+            where = f"{error.filename}: " if error.filename else ""
+            click.echo(f"Error: {where}{error.strerror or error}", err=True)
+            sys.exit(2)
         except click.Abort:
             click.echo("Aborted!", err=True)
             sys.exit(1)
@@ -114,6 +118,9 @@ def plan(start: tuple[float, ...], goal: tuple[float, ...], k: float, T: float, 
     """Plan a motion from --start to --goal and integrate the plant (Eq. 2) under it."""
     from nhstudy.runner import plan_case
 
+    if csv_path is not None and not csv_path.parent.is_dir():
+        raise UsageError(f"--csv {csv_path}: the folder {csv_path.parent} does not exist (expected a file in an "
+                         "existing folder)")
     if not (interval > 0 and math.isfinite(interval) and T / interval <= MAX_SAMPLES):
         raise UsageError(f"--interval {interval:g}: expected a step > 0 s with at most {MAX_SAMPLES:,} samples "
                          f"over T = {T:g} s (>= {T / MAX_SAMPLES:.3g} s)")

@@ -51,6 +51,7 @@ SCHEMA: dict[str, set[str]] = {
     "motor": {f.name for f in dataclass_fields(MotorParameters)},
 }
 MAX_AXIS = 100_000
+MAX_STUDY_BYTES = 10_000_000  # a study file is configuration, not data
 MAX_CONFIGURATIONS = 1_000_000  # starts or goals of one study, checked before any is generated
 CONTROLS = ("open", "replan", "track")  # the plan's commands; replanned at an interval; the FMU's tracking
 CASE_COLUMNS = ["k", "T", "method", "bandwidth", "control", "mismatch", "encoder_counts", "u1_limit", "u2_limit",
@@ -383,9 +384,14 @@ def load_study(path: Path | str, max_cases: int | None = None) -> Study:
     path = Path(path)
     check = _Checker(path)
     try:
-        text = path.read_text()
+        size = path.stat().st_size
+        if size > MAX_STUDY_BYTES:
+            raise StudyError(f"{path}: {size:,} bytes (expected a study file of at most {MAX_STUDY_BYTES:,} bytes)")
+        text = path.read_bytes().decode("utf-8")
     except OSError as error:
         raise StudyError(f"{path}: cannot read the study file ({error.strerror})") from None
+    except UnicodeDecodeError as error:
+        raise StudyError(f"{path}: byte {error.start} is not UTF-8 (expected a UTF-8 TOML file)") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:

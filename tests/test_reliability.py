@@ -202,3 +202,35 @@ def test_an_unwritable_output_folder_is_one_line(tmp_path):
     blocked.write_text("not a folder")
     result = CliRunner().invoke(main, ["run", str(study), "-o", str(blocked / "sub")])
     assert result.exit_code == 2 and "-o" in result.stderr and "Traceback" not in result.output
+
+
+def test_kill_and_resume_loop_ends_with_the_uninterrupted_results(tmp_path):
+    """SIGKILL of the main process at seeded random moments, then --resume, three times over, then
+    to the end: results.csv equals an uninterrupted run's (timing apart), and no process of the
+    run is left alive after any kill."""
+    import random
+
+    path = write_study(tmp_path, count=300)  # 2400 cases
+    out = tmp_path / "killed"
+    moments = random.Random(12).sample(range(50, 1500), 3)
+    for rows in sorted(moments):
+        process = subprocess.Popen([*COMMAND, str(path), "-o", str(out), "-j", "2", "--quiet", "--resume"],
+                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        try:
+            wait_for_rows(out / RESULTS, rows)
+        except AssertionError:
+            pass  # the run got further than that already: kill it wherever it is
+        workers = children_of(process.pid)
+        process.kill()
+        process.wait()
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline and any(alive(pid) for pid in workers):
+            time.sleep(0.1)
+        assert not any(alive(pid) for pid in workers)
+    finished = subprocess.run([*COMMAND, str(path), "-o", str(out), "--resume", "--quiet"], capture_output=True,
+                              text=True)
+    assert finished.returncode == 0, finished.stderr
+    subprocess.run([*COMMAND, str(path), "-o", str(tmp_path / "whole"), "--quiet"], check=True, capture_output=True)
+    resumed = comparable(out)
+    assert len(resumed) == 2400 and resumed["case_id"].is_unique
+    pd.testing.assert_frame_equal(resumed, comparable(tmp_path / "whole"))
