@@ -33,7 +33,7 @@ SCALARS = st.one_of(
 VALUES = st.recursive(SCALARS, lambda inner: st.one_of(
     st.lists(inner, max_size=5),
     st.dictionaries(st.sampled_from(KEYS), inner, max_size=5)), max_leaves=25)
-SECTIONS = st.dictionaries(st.sampled_from(sorted(SCHEMA[""]) + ["other"]),
+SECTIONS = st.dictionaries(st.sampled_from([*sorted(SCHEMA[""]), "other"]),
                            st.dictionaries(st.sampled_from(KEYS), VALUES, max_size=6), max_size=7)
 # A start every case can plan, so that valid files run (a few cases, capped by --max-cases).
 BASE = {"starts": {"list_deg": [[5, 5, 5, 5]]}, "goals": {"list_deg": [[15, 15, 15, 15]]}}

@@ -4,6 +4,7 @@ itself, bad output folders in one line."""
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import os
 import signal
@@ -216,10 +217,8 @@ def test_kill_and_resume_loop_ends_with_the_uninterrupted_results(tmp_path):
     for rows in sorted(moments):
         process = subprocess.Popen([*COMMAND, str(path), "-o", str(out), "-j", "2", "--quiet", "--resume"],
                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        try:
+        with contextlib.suppress(AssertionError):  # the run got further already: kill it wherever it is
             wait_for_rows(out / RESULTS, rows)
-        except AssertionError:
-            pass  # the run got further than that already: kill it wherever it is
         workers = children_of(process.pid)
         process.kill()
         process.wait()
