@@ -11,9 +11,11 @@ import numpy as np
 import pandas as pd
 
 from nhstudy.errors import UsageError
+from nhstudy.parameters import PAPER_K, default
+
+__all__ = ["JOINTS", "MAX_CASES", "METHODS", "PAPER_K", "Case", "CaseResult", "PlanOutcome"]
 
 JOINTS = 4
-PAPER_K = 0.5844  # docs/model.md: the value the paper's printed boundary values imply
 METHODS = ("newton", "exact", "family", "scp", "robust", "gentle")
 # Bounds the FMU enforces (fmu_src/model.c), checked before anything runs:
 MAX_ITERATIONS = 1_000_000       # newton_max_iterations
@@ -39,20 +41,21 @@ class Case:
 
     theta_start: tuple[float, ...]
     theta_goal: tuple[float, ...]
-    k: float = PAPER_K
-    T: float = 20.0
+    # Defaults from the parameter table (nhstudy.parameters), which a test holds against the FMU.
+    k: float = default("k")
+    T: float = default("T")
     method: str = "newton"
     b_initial: tuple[float, ...] = (0.1, 0.1, 0.1, 0.1)
-    tolerance: float = 1e-12  # the paper stops Newton at 1e-6: its plans then miss end_error_limit
-    max_iterations: int = 50
-    phi_start: float = 0.0
-    integrator_max_step: float = 0.5
-    integrator_tolerance: float = 1e-12
-    domain_check_points: int = 1001
-    u1_limit: float = 0.0  # rad/s, 0: none (the plan reports the shortest horizon within the limits)
-    u2_limit: float = 0.0
-    joint_clearance: float = math.radians(2.0)  # feasible paths keep th1..th3 in [c, pi - c]
-    end_error_limit: float = 1e-8  # rad: the plant under the plan must end this close at every joint
+    tolerance: float = default("tolerance")  # the paper stops Newton at 1e-6: its plans then miss end_error_limit
+    max_iterations: int = default("max_iterations")
+    phi_start: float = default("phi_start")
+    integrator_max_step: float = default("integrator_max_step")
+    integrator_tolerance: float = default("integrator_tolerance")
+    domain_check_points: int = default("domain_check_points")
+    u1_limit: float = default("u1_limit")  # rad/s, 0: none (the plan reports the shortest horizon within them)
+    u2_limit: float = default("u2_limit")
+    joint_clearance: float = default("joint_clearance")  # feasible paths keep th1..th3 in [c, pi - c]
+    end_error_limit: float = default("end_error_limit")  # rad: the plant must end this close at every joint
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "theta_start", _angles("theta_start", self.theta_start))

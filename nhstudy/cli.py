@@ -8,14 +8,16 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import click
 
-from nhstudy.case import JOINTS, MAX_CASES, MAX_ITERATIONS, MAX_SAMPLES, METHODS, PAPER_K, Case
+from nhstudy.case import JOINTS, MAX_CASES, MAX_SAMPLES, METHODS, Case
 from nhstudy.errors import FMUError, UsageError
 from nhstudy.fmu import export_fmu, fmu_path, model_description
+from nhstudy.parameters import BY_OPTION
 from nhstudy.units import trajectory_in_degrees
 
 
@@ -75,6 +77,22 @@ def parse_numbers(ctx: click.Context, param: click.Parameter, value: str) -> tup
     return numbers
 
 
+def table_option(option: str) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+    """A `plan` option from the parameter table: its default, help and range (in display units),
+    refused in one line naming the option, as the FMU would refuse the value."""
+    parameter = BY_OPTION[option]
+
+    def check(ctx: click.Context, param: click.Parameter, value: Any) -> Any:
+        refusal = parameter.refusal(value)
+        if refusal:
+            raise click.BadParameter(f"{value:g} (expected {refusal})")
+        return value
+
+    return click.option(option, option.lstrip("-").replace("-", "_"), type=int if parameter.integer else float,
+                        default=parameter.default_display, show_default=True, callback=check,
+                        help=f"{parameter.help} Expected: {parameter.expectation()}.")
+
+
 @click.group(cls=OneLineErrors, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="nhstudy")
 def main() -> None:
@@ -90,23 +108,18 @@ def main() -> None:
               help="Start joint angles th1..th4 in degrees; th1..th3 in (0, 180).")
 @click.option("--goal", required=True, callback=parse_angles, metavar="DEG,DEG,DEG,DEG",
               help="Goal joint angles th1..th4 in degrees; th1..th3 in (0, 180).")
-@click.option("--k", "k", type=float, default=PAPER_K, show_default=True,
-              help="Friction ratio r/R (> 0).")
-@click.option("--T", "T", type=float, default=20.0, show_default=True, help="Horizon in seconds (> 0).")
+@table_option("--k")
+@table_option("--T")
 @click.option("--method", type=click.Choice(METHODS), default="newton", show_default=True,
               help="newton: the paper's iteration from --b0; exact: every real root of the closed form; "
                    "family: v2 cubic, b1 searched; scp: convex steps with phi as the independent variable; "
                    "robust: family, exact, scp, then via a configuration.")
 @click.option("--b0", callback=parse_numbers, default="0.1,0.1,0.1,0.1", show_default=True,
               metavar="B1,B2,B3,B4", help="Newton starting guess b(0).")
-@click.option("--tolerance", type=float, default=1e-12, show_default=True,
-              help="Newton stops when the end error e in z2..z5 is below this (the paper: 1e-6).")
-@click.option("--clearance", type=float, default=2.0, show_default=True,
-              help="Joint clearance in degrees: a feasible path keeps th1..th3 in [c, 180 - c].")
-@click.option("--end-error-limit", type=float, default=math.degrees(1e-8), show_default="1e-8 rad",
-              help="Degrees: a feasible plan brings the plant (Eq. 2 under its commands) this close to the goal.")
-@click.option("--max-iterations", type=click.IntRange(1, MAX_ITERATIONS), default=50, show_default=True,
-              help="Newton iteration limit.")
+@table_option("--tolerance")
+@table_option("--clearance")
+@table_option("--end-error-limit")
+@table_option("--max-iterations")
 @click.option("--interval", type=float, default=0.1, show_default=True,
               help="Output (communication) interval in seconds.")
 @click.option("--csv", "csv_path", type=click.Path(dir_okay=False, path_type=Path),

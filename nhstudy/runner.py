@@ -31,6 +31,7 @@ from fmpy.fmi2 import (
 from nhstudy.case import JOINTS, METHODS, Case, CaseResult, PlanOutcome
 from nhstudy.errors import FMUError
 from nhstudy.fmu import fmu_path, loop_library_path, model_description
+from nhstudy.parameters import fmu_values
 
 FMI2_ERROR = 3
 _STATUS = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
@@ -125,13 +126,7 @@ class Manipulator:
     def parameters_for(case: Case, input_mode: str = "planned") -> dict[str, float | int]:
         """The FMU parameter values for a case, enumerations by their modelDescription values."""
         values: dict[str, float | int] = {
-            "k": float(case.k), "T": float(case.T), "phi_start": float(case.phi_start),
-            "newton_tolerance": float(case.tolerance), "integrator_max_step": float(case.integrator_max_step),
-            "integrator_tolerance": float(case.integrator_tolerance),
-            "newton_max_iterations": int(case.max_iterations),
-            "domain_check_points": int(case.domain_check_points),
-            "u1_limit": float(case.u1_limit), "u2_limit": float(case.u2_limit),
-            "joint_clearance": float(case.joint_clearance), "end_error_limit": float(case.end_error_limit),
+            **fmu_values(case),  # the scalar settings, by the parameter table
             "planner_method": _enumeration("PlannerMethod")[case.method],
             "input_mode": _enumeration("InputMode")[input_mode],
         }

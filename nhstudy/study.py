@@ -23,25 +23,24 @@ import pandas as pd
 from nhstudy.case import (
     JOINTS,
     MAX_CASES,
-    MAX_DOMAIN_POINTS,
-    MAX_ITERATIONS,
     MAX_SAMPLES,
     METHODS,
-    PAPER_K,
     Case,
 )
 from nhstudy.errors import UsageError
 from nhstudy.filters import FilterError, select
 from nhstudy.motors import MotorParameters, speed_limit
+from nhstudy.parameters import BY_STUDY_KEY, Parameter
 
 SCHEMA: dict[str, set[str]] = {
     "": {"study", "sweep", "planner", "starts", "goals", "output", "motors"},
     "motors": {"bandwidth", "step", "replan_interval", "settle", "motor1", "motor2", "control", "mismatch",
                "encoder_counts"},
     "study": {"name", "description"},
-    "sweep": {"k", "T", "method", "pairing", "u1_limit", "u2_limit", "stretch"},
-    "planner": {"tolerance", "max_iterations", "b_initial", "integrator_max_step", "integrator_tolerance",
-                "domain_check_points", "joint_clearance_deg", "end_error_limit_deg"},
+    # the table's parameters, where study files set them, and the keys that are not parameters
+    "sweep": {key.split(".")[1] for key in BY_STUDY_KEY if key.startswith("sweep.")} | {"method", "pairing",
+                                                                                       "stretch"},
+    "planner": {key.split(".")[1] for key in BY_STUDY_KEY if key.startswith("planner.")} | {"b_initial"},
     "starts": {"list_deg", "grid_deg", "random"},
     "goals": {"list_deg", "grid_deg", "random"},
     "random": {"count", "seed", "low_deg", "high_deg"},
@@ -51,6 +50,7 @@ SCHEMA: dict[str, set[str]] = {
     "motor": {f.name for f in dataclass_fields(MotorParameters)},
 }
 MAX_AXIS = 100_000
+MAX_VERIFY_STEPS = 1e7  # the FMU's NH_MAX_SUBSTEPS_PER_CALL: steps of integrator_max_step over T
 MAX_STUDY_BYTES = 10_000_000  # a study file is configuration, not data
 MAX_CONFIGURATIONS = 1_000_000  # starts or goals of one study, checked before any is generated
 CONTROLS = ("open", "replan", "track")  # the plan's commands; replanned at an interval; the FMU's tracking
@@ -192,7 +192,7 @@ class _Checker:
         self.path = path
 
     def fail(self, key: str, value: Any, expected: str) -> StudyError:
-        if isinstance(value, float) and value.is_integer():
+        if isinstance(value, float) and value.is_integer() and abs(value) < 1e15:
             value = int(value)  # values pass through float(); show 0, not 0.0, for what was written 0
         shown = json.dumps(value) if isinstance(value, str | int | float | bool | list) else repr(value)
         return StudyError(f"{self.path}: {key} = {shown} (expected {expected})")
@@ -246,6 +246,17 @@ class _Checker:
             raise self.fail(key, value, "a non-empty list")
         return [float(self.number(v, f"{key}[{i}]" if isinstance(value, list) else key, positive))
                 for i, v in enumerate(values)]
+
+    def swept(self, table: dict[str, Any], parameter: Parameter) -> list[float]:
+        """A sweep axis of a table parameter: its values, each checked against the table's range."""
+        key = parameter.study_key or parameter.field
+        raw = table.get(key.split(".")[-1], parameter.default_display)
+        values = self.axis(raw, key, positive=False)
+        for i, value in enumerate(values):
+            refusal = parameter.refusal(value)
+            if refusal:
+                raise self.fail(key + (f"[{i}]" if isinstance(raw, list) else ""), value, refusal)
+        return [parameter.to_si(value) for value in values]
 
     def angle(self, value: Any, key: str, joint: int) -> float:
         angle = float(self.number(value, key))
@@ -405,16 +416,9 @@ def load_study(path: Path | str, max_cases: int | None = None) -> Study:
             raise check.fail(key, value, "a string")
 
     sweep = check.keys(data.get("sweep", {}), "sweep", "sweep")
-    k_values = check.axis(sweep.get("k", PAPER_K), "sweep.k")
-    horizons = check.axis(sweep.get("T", 20.0), "sweep.T")
-    speed_limits = []
-    for limit in ("u1_limit", "u2_limit"):
-        values = check.axis(sweep.get(limit, 0.0), f"sweep.{limit}", positive=False)
-        for i, value in enumerate(values):
-            if value < 0:
-                raise check.fail(f"sweep.{limit}" + (f"[{i}]" if len(values) > 1 else ""), value,
-                                 "a speed >= 0 in rad/s (0: no limit)")
-        speed_limits.append(values)
+    k_values = check.swept(sweep, BY_STUDY_KEY["sweep.k"])
+    horizons = check.swept(sweep, BY_STUDY_KEY["sweep.T"])
+    speed_limits = [check.swept(sweep, BY_STUDY_KEY[f"sweep.{limit}"]) for limit in ("u1_limit", "u2_limit")]
     limits = [(u1, u2) for u1, u2 in itertools.product(*speed_limits)]
     methods_raw = sweep.get("method", "robust")  # the paper study names its method: newton
     methods = methods_raw if isinstance(methods_raw, list) else [methods_raw]
@@ -426,34 +430,25 @@ def load_study(path: Path | str, max_cases: int | None = None) -> Study:
             raise check.fail(key, method, f"one of {', '.join(METHODS)}")
 
     planner_table = check.keys(data.get("planner", {}), "planner", "planner")
-    planner: dict[str, Any] = {
-        "tolerance": float(check.number(planner_table.get("tolerance", 1e-12), "planner.tolerance", True)),
-        "max_iterations": int(check.number(planner_table.get("max_iterations", 50), "planner.max_iterations",
-                                           True, integer=True)),
-        "integrator_max_step": float(check.number(planner_table.get("integrator_max_step", 0.5),
-                                                  "planner.integrator_max_step", True)),
-        "integrator_tolerance": float(check.number(planner_table.get("integrator_tolerance", 1e-12),
-                                                   "planner.integrator_tolerance", True)),
-        "domain_check_points": int(check.number(planner_table.get("domain_check_points", 1001),
-                                                "planner.domain_check_points", True, integer=True)),
-        "joint_clearance": math.radians(float(check.number(planner_table.get("joint_clearance_deg", 2.0),
-                                                           "planner.joint_clearance_deg"))),
-        "end_error_limit": math.radians(float(check.number(
-            planner_table.get("end_error_limit_deg", math.degrees(1e-8)), "planner.end_error_limit_deg", True))),
-    }
+    planner: dict[str, Any] = {}
+    for study_key, parameter in BY_STUDY_KEY.items():  # ranges and defaults from the parameter table
+        section, key = study_key.split(".")
+        if section != "planner":
+            continue
+        value = planner_table.get(key, parameter.default_display)
+        refusal = parameter.refusal(value)
+        if refusal:
+            raise check.fail(study_key, value, refusal)
+        planner[parameter.field] = int(value) if parameter.integer else parameter.to_si(float(value))
     b_initial = planner_table.get("b_initial", [0.1] * 4)
     if not isinstance(b_initial, list) or len(b_initial) != 4:
         raise check.fail("planner.b_initial", b_initial, "4 numbers")
     planner["b_initial"] = [float(check.number(b, f"planner.b_initial[{i}]")) for i, b in enumerate(b_initial)]
-    if not 2 <= planner["domain_check_points"] <= MAX_DOMAIN_POINTS:
-        raise check.fail("planner.domain_check_points", planner["domain_check_points"],
-                         f"an integer in 2 .. {MAX_DOMAIN_POINTS}")
-    if planner["max_iterations"] > MAX_ITERATIONS:
-        raise check.fail("planner.max_iterations", planner["max_iterations"], f"an integer in 1 .. {MAX_ITERATIONS}")
-    if not 0.0 <= planner["joint_clearance"] < 0.5 * math.pi:
-        raise check.fail("planner.joint_clearance_deg", math.degrees(planner["joint_clearance"]),
-                         "an angle in [0, 90) deg")
-
+    # The FMU refuses a horizon whose verification would need too many integrator steps: so do we.
+    steps = max(horizons) / planner["integrator_max_step"]
+    if steps > MAX_VERIFY_STEPS:
+        raise check.fail("sweep.T", max(horizons), f"a horizon of at most {MAX_VERIFY_STEPS:,.0f} x "
+                         f"planner.integrator_max_step = {MAX_VERIFY_STEPS * planner['integrator_max_step']:g} s")
 
     if "starts" not in data or "goals" not in data:
         missing = "starts" if "starts" not in data else "goals"

@@ -53,12 +53,16 @@ def test_plan_table_and_csv_in_degrees(tmp_path):
     (["--start", "5,5,x,5", "--goal", "15,15,15,15"], "is not 4 comma-separated numbers"),
     (["--start", "5,5,5,5", "--goal", "15,180,15,15"], "joint 2 = 180 deg is outside (0, 180) deg"),
     (["--start", "0,5,5,5", "--goal", "15,15,15,15"], "joint 1 = 0 deg is outside (0, 180) deg"),
-    (["--start", "5,5,5,5", "--goal", "15,15,15,15", "--k", "-1"], "k = -1 (expected a number > 0)"),
-    (["--start", "5,5,5,5", "--goal", "15,15,15,15", "--T", "0"], "T = 0 (expected a number > 0)"),
+    # The option named, not the FMU variable (issue 14, finding 5): ranges from the parameter table.
+    (["--start", "5,5,5,5", "--goal", "15,15,15,15", "--k", "-1"], "'--k': -1 (expected a number > 0)"),
+    (["--start", "5,5,5,5", "--goal", "15,15,15,15", "--T", "0"], "'--T': 0 (expected a number > 0)"),
+    (["--start", "5,5,5,5", "--goal", "15,15,15,15", "--clearance", "95"],
+     "'--clearance': 95 (expected an angle in [0, 90) deg)"),
+    (["--start", "5,5,5,5", "--goal", "15,15,15,15", "--tolerance", "nan"], "'--tolerance': nan (expected a finite"),
     (["--start", "5,5,5,5", "--goal", "15,15,15,15", "--k", "abc"], "'abc' is not a valid float"),
     (["--start", "5,5,5,5", "--goal", "15,15,15,15", "--method", "magic"], "'magic' is not one of"),
     (["--start", "5,5,5,5", "--goal", "15,15,15,15", "--max-iterations", "0"],
-     "Invalid value for '--max-iterations': 0 is not in the range 1<=x<=1000000"),
+     "Invalid value for '--max-iterations': 0 (expected an integer in 1 .. 1000000)"),
 ])
 def test_bad_input_is_one_line_and_exit_2(args, message):
     result = run_cli("plan", *args)

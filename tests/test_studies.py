@@ -187,14 +187,27 @@ def test_an_interrupted_run_without_resume_is_refused_in_one_line(tmp_path):
     assert len(broken.stderr.strip().splitlines()) == 1
 
 
-def test_failing_case_is_recorded_and_the_sweep_goes_on(tmp_path):
-    """One case whose integrator step would need more than the FMU's per-call step limit."""
+def test_failing_case_is_recorded_and_the_sweep_goes_on(tmp_path, monkeypatch):
+    """A case whose FMU call fails, and one that fails unexpectedly, are error rows; the rest runs.
+    (Every input the FMU would refuse is refused when the study loads, so the failures are made
+    here: they stand for a crashing importer, a full /tmp, a bug.)"""
+    from nhstudy.errors import FMUError
+    from nhstudy.runner import Manipulator
+
+    real_run = Manipulator.run
+
+    def run(self, case, *args, **kwargs):
+        if case.T == 30.0:
+            raise FMUError("fmi2DoStep: the integrator could not advance past t = 3 (made up)")
+        if case.T == 40.0:
+            raise ZeroDivisionError("made up")
+        return real_run(self, case, *args, **kwargs)
+
+    monkeypatch.setattr(Manipulator, "run", run)
     path = tmp_path / "failing.toml"
     path.write_text("""
 [sweep]
-T = [20.0, 1e5]
-[planner]
-integrator_max_step = 0.001
+T = [20.0, 30.0, 40.0]
 [starts]
 list_deg = [[5, 5, 5, 5]]
 [goals]
@@ -202,13 +215,17 @@ list_deg = [[15, 15, 15, 15]]
 """)
     result = CliRunner().invoke(main, ["run", str(path), "-o", str(tmp_path / "out"), "-j", "1"])
     assert result.exit_code == 0, result.output
-    assert "1 ok" in result.stdout and "1 error" in result.stdout
-    results = load_results(tmp_path / "out")
-    failed = results[results["status"] == "error"].iloc[0]
-    assert failed["T"] == 1e5 and "internal steps" in failed["message"]
+    assert "1 ok" in result.stdout and "2 error" in result.stdout
+    results = load_results(tmp_path / "out").set_index("T")
+    assert "could not advance" in results.loc[30.0, "message"]
+    assert results.loc[40.0, "message"] == "ZeroDivisionError: made up"
+    assert results.loc[20.0, "status"] == "ok"
 
 
 BAD_STUDIES = [
+    ("[sweep]\nT = 1e5\n[planner]\nintegrator_max_step = 0.001\n",
+     "sweep.T = 100000 (expected a horizon of at most 10,000,000 x planner.integrator_max_step = 10000 s)"),
+    ("[sweep]\nT = 1e300\n", "sweep.T = 1e+300 (expected a horizon of at most"),
     ("[sweep]\nkk = 0.5\n",
      "unknown key sweep.kk (expected one of: T, k, method, pairing, stretch, u1_limit, u2_limit)"),
     ("[sweep]\nk = \"big\"\n", 'sweep.k = "big" (expected a number)'),
