@@ -110,10 +110,11 @@ def main() -> None:
               help="Goal joint angles th1..th4 in degrees; th1..th3 in (0, 180).")
 @table_option("--k")
 @table_option("--T")
-@click.option("--method", type=click.Choice(METHODS), default="newton", show_default=True,
-              help="newton: the paper's iteration from --b0; exact: every real root of the closed form; "
-                   "family: v2 cubic, b1 searched; scp: convex steps with phi as the independent variable; "
-                   "robust: family, exact, scp, then via a configuration.")
+@click.option("--method", type=click.Choice(METHODS), default="robust", show_default=True,
+              help="robust: family, exact, scp, then via a configuration (plans every reachable goal); "
+                   "newton: the paper's iteration from --b0 (studies/paper.toml uses it); exact: every real "
+                   "root of the closed form; family: v2 cubic, b1 searched; scp: convex steps with phi as the "
+                   "independent variable; gentle: the family member with the slowest motors.")
 @click.option("--b0", callback=parse_numbers, default="0.1,0.1,0.1,0.1", show_default=True,
               metavar="B1,B2,B3,B4", help="Newton starting guess b(0).")
 @table_option("--tolerance")
@@ -128,7 +129,12 @@ def main() -> None:
 def plan(start: tuple[float, ...], goal: tuple[float, ...], k: float, T: float, method: str,
          b0: tuple[float, ...], tolerance: float, clearance: float, end_error_limit: float,
          max_iterations: int, interval: float, csv_path: Path | None, as_json: bool) -> None:
-    """Plan a motion from --start to --goal and integrate the plant (Eq. 2) under it."""
+    """Plan a motion from --start to --goal and check it on the plant.
+
+    The plan is verified by integrating the plant (the paper's Eq. 2) under its commands. Exit
+    code 0 for a feasible plan, 1 for one that is not (with its reason, and the method that
+    would plan it where there is one), 2 for bad input.
+    """
     from nhstudy.runner import plan_case
 
     if csv_path is not None and not csv_path.parent.is_dir():
@@ -146,13 +152,30 @@ def plan(start: tuple[float, ...], goal: tuple[float, ...], k: float, T: float, 
     summary = result.summary()
     if as_json:
         click.echo(json.dumps(summary))
+        if not summary["feasible"]:
+            sys.exit(1)
         return
     click.echo(format_plan(summary))
-    for message in result.messages:
-        if message.startswith("Warning"):
-            click.echo(message, err=True)
     if csv_path is not None:
         click.echo(f"trajectory: {csv_path}")
+    if not summary["feasible"]:
+        reason = next((m for m in result.messages if m.startswith("Warning")), "Warning: the plan is not feasible")
+        click.echo(f"not feasible ({reason.removeprefix('Warning: ')}){_alternative(case)}", err=True)
+        sys.exit(1)
+
+
+def _alternative(case: Case) -> str:
+    """Where the method asked for fails, whether another one plans the case: robust, else exact."""
+    import dataclasses
+
+    from nhstudy.runner import plan_case
+
+    for method in ("robust", "exact"):
+        if method == case.method:
+            continue
+        if plan_case(dataclasses.replace(case, method=method), output_interval=case.T).plan.feasible:
+            return f"; --method {method} plans it"
+    return "; no other method plans it at these settings (try a longer --T or a smaller --clearance)"
 
 
 def format_plan(summary: dict[str, Any]) -> str:
@@ -193,9 +216,10 @@ def format_plan(summary: dict[str, Any]) -> str:
               help="Refuse studies with more cases than this (counted from the axes before any is built).")
 def run(study_file: Path, outdir: Path | None, jobs: int | None, resume: bool, overwrite: bool, quiet: bool,
         scheduler: str | None, max_cases: int) -> None:
-    """Run a study: every case through the FMU; writes results.csv, trajectories/ and report.html.
+    """Run a study file: every case through the FMU, in parallel.
 
-    Angles in study files are degrees; see studies/ for examples.
+    Writes OUTDIR/results.csv, trajectories/ and report.html. Angles in study files are degrees;
+    `nhstudy studies` lists the shipped ones.
     """
     from nhstudy.study import load_study
     from nhstudy.sweep import Interrupted, RunComplete, run_study
@@ -280,7 +304,10 @@ class _Rate:
 @main.command()
 @click.argument("outdir", type=click.Path(file_okay=False, path_type=Path))
 def report(outdir: Path) -> None:
-    """Rebuild OUTDIR/report.html from OUTDIR/results.csv without rerunning any case."""
+    """Rebuild the HTML report of a run from its results.
+
+    Reads OUTDIR/results.csv and writes OUTDIR/report.html; no case runs again.
+    """
     from nhstudy.report import write_report
 
     click.echo(write_report(outdir, on_message=_note))
@@ -288,42 +315,65 @@ def report(outdir: Path) -> None:
 
 @main.group()
 def fmu() -> None:
-    """The packaged FMU (FMI 2.0 Co-Simulation, built from C at install)."""
+    """The packaged FMUs (FMI 2.0 and 3.0, built from C).
+
+    Each has Co-Simulation and Model Exchange.
+    """
 
 
 @fmu.command("build")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), required=True,
               help="Directory to write the FMUs into (created if missing).")
 @click.option("--fmi", "versions", type=click.Choice(["2", "3", "all"]), default="all", show_default=True,
-              help="2: nhstudy.fmu (FMI 2.0 Co-Simulation and Model Exchange); 3: nhstudy-fmi3.fmu "
-                   "(FMI 3.0 Co-Simulation).")
+              help="2: nhstudy.fmu (FMI 2.0); 3: nhstudy-fmi3.fmu (FMI 3.0); each with Co-Simulation and "
+                   "Model Exchange.")
 def fmu_build(out_dir: Path, versions: str) -> None:
-    """Write the FMUs (binary and C sources) for use in other tools; prints their paths."""
+    """Write the FMUs for use in other tools.
+
+    Each carries its binary, its C sources and its documentation; prints their paths.
+    """
     for version in (2, 3) if versions == "all" else (int(versions),):
         click.echo(export_fmu(out_dir, version))
 
 
 @fmu.command("info")
 def fmu_info() -> None:
-    """Describe the packaged FMU: identity, experiment and variables (start values in display units)."""
+    """Describe the packaged FMU: its identity, experiment and variables.
+
+    Start values and ranges are shown in the CLI's units (degrees), enumerations by name.
+    """
     path = fmu_path()
     md = model_description(path)
-    units = {unit.name: unit for unit in md.unitDefinitions}
+    interfaces = [name for name, present in (("Co-Simulation", md.coSimulation), ("Model Exchange", md.modelExchange))
+                  if present]
     click.echo(f"path        {path}")
-    click.echo(f"FMI         {md.fmiVersion} Co-Simulation, model identifier {md.coSimulation.modelIdentifier}")
+    click.echo(f"FMI         {md.fmiVersion} {' and '.join(interfaces)}, model identifier "
+               f"{md.coSimulation.modelIdentifier}")
     click.echo(f"GUID        {md.guid}")
-    click.echo(f"generated   {md.generationTool}")
+    click.echo(f"generated   {md.generationTool}, {md.generationDateAndTime}; {md.copyright}, license {md.license}")
     experiment = md.defaultExperiment
-    click.echo(f"experiment  {experiment.startTime} .. {experiment.stopTime} s, step {experiment.stepSize} s")
+    click.echo(f"experiment  {experiment.startTime} .. {experiment.stopTime} s, step {experiment.stepSize} s, "
+               f"tolerance {experiment.tolerance}")
     click.echo("")
-    click.echo(f"{'name':<22} {'causality':<10} {'type':<11} {'start':>12} {'unit':<6} description")
+    click.echo(f"{'name':<22} {'causality':<10} {'type':<11} {'start':>16} {'range':<18} {'unit':<6} description")
     for variable in md.modelVariables:
-        start, unit = variable.start, variable.unit or ""
-        if start is not None and variable.displayUnit and unit in units:
-            factor = next((d.factor for d in units[unit].displayUnits if d.name == variable.displayUnit), 1.0)
-            start, unit = f"{float(start) * factor:.6g}", variable.displayUnit
+        start, unit, low, high = variable.start, variable.unit or "", variable.min, variable.max
+        # Angles in degrees, as the CLI takes them; other units as the FMU has them (--b0 is SI).
+        to_cli = (lambda v: f"{math.degrees(float(v)):.6g}") if unit == "rad" else (lambda v: f"{float(v):.6g}")
+        if unit == "rad":
+            unit = "deg"
+        if variable.type == "Enumeration" and start is not None and variable.declaredType is not None:
+            names = {int(item.value): item.name for item in variable.declaredType.items}
+            start = names.get(int(start), start)
+            low, high = None, None
+            shown_range = "|".join(names.values())
+        else:
+            if start is not None and variable.type in ("Real", "Float64"):
+                start = to_cli(start)
+            shown_range = "" if low is None and high is None else \
+                f"{'' if low is None else to_cli(low)} .. {'' if high is None else to_cli(high)}"
         click.echo(f"{variable.name:<22} {variable.causality:<10} {variable.type:<11} "
-                   f"{'' if start is None else str(start):>12} {unit:<6} {variable.description}")
+                   f"{'' if start is None else str(start):>16} {shown_range:<18} {unit:<6} {variable.description}")
 
 
 if __name__ == "__main__":  # pragma: no cover

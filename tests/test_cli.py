@@ -21,8 +21,8 @@ def run_cli(*args: str):
 
 
 def test_plan_json_experiment_1():
-    result = run_cli("plan", "--start", "5,5,5,5", "--goal", "15,15,15,15", "--tolerance", "1e-6",
-                     "--end-error-limit", "1e-3", "--json")
+    result = run_cli("plan", "--start", "5,5,5,5", "--goal", "15,15,15,15", "--method", "newton",
+                     "--tolerance", "1e-6", "--end-error-limit", "1e-3", "--json")
     assert result.exit_code == 0, result.output
     data = json.loads(result.stdout)
     assert set(data) >= JSON_KEYS
@@ -127,3 +127,33 @@ def test_plan_refuses_out_of_range_numbers_in_one_line(arguments, message):
     assert result.exit_code == 2
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and message in lines[0], result.stderr
+
+
+def test_plan_defaults_to_robust_and_an_infeasible_plan_exits_1_with_a_way_out():
+    """Issue 14, finding 5: the tool's default plans every reachable goal; a plan that is not
+    feasible exits 1 (it used to exit 0), says why, and names the method that plans it."""
+    default = run_cli("plan", "--start", "60,70,80,90", "--goal", "60.01,70,80,90.01", "--json")
+    assert default.exit_code == 0 and json.loads(default.stdout)["method"] == "robust"
+    newton = run_cli("plan", "--start", "60,70,80,90", "--goal", "60.01,70,80,90.01", "--method", "newton")
+    assert newton.exit_code == 1
+    assert "method      newton (converged, infeasible)" in newton.stdout
+    last = newton.stderr.strip().splitlines()[-1]
+    assert last.startswith("not feasible (plan infeasible") and last.endswith("--method robust plans it")
+
+
+def test_help_texts_are_whole_sentences():
+    """Click cut summaries at the first period ("integrate the plant (Eq."): every command's
+    summary now ends where its sentence does."""
+    for command in ([], ["fmu"]):
+        listing = run_cli(*command, "--help").stdout
+        lines = listing.split("Commands:")[1].strip().splitlines()
+        assert lines and all(not line.rstrip().endswith(("...", "(Eq.")) for line in lines), listing
+
+
+def test_fmu_info_speaks_the_clis_units_and_names():
+    info = run_cli("fmu", "info").stdout
+    rows = {line.split()[0]: line for line in info.splitlines()[7:] if line.strip()}
+    assert " newton " in rows["planner_method"] and "gentle" in rows["planner_method"]  # names, not numbers
+    assert " 0.1 " in rows["b1_initial"] and "rad/s" in rows["b1_initial"]  # as --b0 takes it
+    assert " 2 0 .. 90 " in rows["joint_clearance"] and " deg " in rows["joint_clearance"]
+    assert "Model Exchange" in info.splitlines()[1]
