@@ -5,6 +5,7 @@ a command class to run the C build as part of `pip install .`.
 """
 
 import importlib.util
+import shutil
 import sys
 from pathlib import Path
 
@@ -32,6 +33,10 @@ class BuildWithFMU(build_py):
         target = Path(self.build_lib) / "nhstudy" / "resources" / "nhstudy.fmu"
         target3 = target.parent / "nhstudy-fmi3.fmu"
         loop = target.parent / builder.loop_library_name()
+        studies = target.parent / "studies"  # the shipped studies, for 'nhstudy studies' and 'nhstudy run NAME'
+        studies.mkdir(parents=True, exist_ok=True)
+        for study in sorted((ROOT / "studies").glob("*.toml")):
+            shutil.copyfile(study, studies / study.name)
         try:
             builder.build_fmu(target)
             builder.build_fmu(target3, fmi_version=3)

@@ -202,7 +202,7 @@ def format_plan(summary: dict[str, Any]) -> str:
 
 
 @main.command()
-@click.argument("study_file", metavar="STUDY.toml", type=click.Path(dir_okay=False, path_type=Path))
+@click.argument("study_file", metavar="STUDY", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("-o", "--outdir", type=click.Path(file_okay=False, path_type=Path),
               help="Output directory (default: out/<study file name>).")
 @click.option("-j", "--jobs", type=click.IntRange(min=1), default=None,
@@ -216,16 +216,19 @@ def format_plan(summary: dict[str, Any]) -> str:
               help="Refuse studies with more cases than this (counted from the axes before any is built).")
 def run(study_file: Path, outdir: Path | None, jobs: int | None, resume: bool, overwrite: bool, quiet: bool,
         scheduler: str | None, max_cases: int) -> None:
-    """Run a study file: every case through the FMU, in parallel.
+    """Run a study: every case through the FMU, in parallel.
 
-    Writes OUTDIR/results.csv, trajectories/ and report.html. Angles in study files are degrees;
-    `nhstudy studies` lists the shipped ones.
+    STUDY is a study file, or the name of a shipped study ('nhstudy studies' lists them). Writes
+    OUTDIR/results.csv, trajectories/ and report.html. Angles in study files are degrees.
     """
     from nhstudy.study import load_study
     from nhstudy.sweep import Interrupted, RunComplete, run_study
 
     if resume and overwrite:
         raise UsageError("--resume and --overwrite exclude each other (expected one of them)")
+    from nhstudy.catalog import resolve
+
+    study_file = resolve(study_file)  # a file, or the name of a shipped study ('nhstudy studies')
     study = load_study(study_file, max_cases=max_cases)
     outdir = outdir or Path("out") / study_file.stem
     show = not quiet and sys.stderr.isatty()
@@ -311,6 +314,31 @@ def report(outdir: Path) -> None:
     from nhstudy.report import write_report
 
     click.echo(write_report(outdir, on_message=_note))
+
+
+@main.group(invoke_without_command=True)
+@click.pass_context
+def studies(ctx: click.Context) -> None:
+    """List the shipped studies, or copy one out to edit.
+
+    'nhstudy run NAME' runs one of them by name.
+    """
+    from nhstudy.catalog import shipped
+
+    if ctx.invoked_subcommand is None:
+        for study in shipped():
+            click.echo(f"{study.name:<14} {study.description}")
+
+
+@studies.command("copy")
+@click.argument("name")
+@click.option("--to", "destination", type=click.Path(path_type=Path), default=Path("."), show_default=True,
+              help="A folder, or the .toml file to write.")
+def studies_copy(name: str, destination: Path) -> None:
+    """Write the shipped study NAME out as a file to edit; prints its path."""
+    from nhstudy.catalog import copy_study
+
+    click.echo(copy_study(name, destination))
 
 
 @main.group()

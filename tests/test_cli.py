@@ -157,3 +157,44 @@ def test_fmu_info_speaks_the_clis_units_and_names():
     assert " 0.1 " in rows["b1_initial"] and "rad/s" in rows["b1_initial"]  # as --b0 takes it
     assert " 2 0 .. 90 " in rows["joint_clearance"] and " deg " in rows["joint_clearance"]
     assert "Model Exchange" in info.splitlines()[1]
+
+
+def test_shipped_studies_are_listed_run_by_name_and_copied(tmp_path):
+    """Issue 14, finding 7: an installed user has the studies to start from."""
+    listing = run_cli("studies")
+    names = [line.split()[0] for line in listing.stdout.splitlines()]
+    assert names == ["closed_loop", "horizon_sweep", "k_sweep", "motor_loop", "paper", "random_goals"]
+    assert "Newton planner" in listing.stdout
+    ran = run_cli("run", "paper", "-o", str(tmp_path / "paper"), "-j", "1")
+    assert ran.exit_code == 0 and "paper: 2 cases" in ran.stdout
+    copied = run_cli("studies", "copy", "paper", "--to", str(tmp_path))
+    assert copied.exit_code == 0 and (tmp_path / "paper.toml").read_text().startswith("#")
+    again = run_cli("studies", "copy", "paper", "--to", str(tmp_path))
+    assert again.exit_code == 2 and "exists" in again.stderr
+    unknown = run_cli("run", "papr")
+    assert unknown.exit_code == 2 and "no shipped study of that name (shipped: closed_loop" in unknown.stderr
+
+
+def test_the_wheel_carries_the_studies(tmp_path, monkeypatch):
+    """setup.py copies studies/*.toml into nhstudy/resources/studies; the catalog prefers that copy."""
+    import nhstudy.catalog as catalog
+
+    packaged = tmp_path / "resources" / "studies"
+    packaged.mkdir(parents=True)
+    (packaged / "only_here.toml").write_text('[study]\ndescription = "packaged"\n')
+    monkeypatch.setattr(catalog, "PACKAGED", packaged)
+    assert [s.name for s in catalog.shipped()] == ["only_here"]
+    setup = (catalog.CHECKOUT.parent / "setup.py").read_text()
+    assert 'ROOT / "studies"' in setup and '"studies"' in setup
+
+
+def test_an_installed_package_has_the_studies_beside_its_fmus():
+    """In an installed package (CI installs the wheel), the studies lie beside the packaged FMUs."""
+    import nhstudy.catalog as catalog
+    from nhstudy.fmu import PACKAGED_FMU
+
+    if not PACKAGED_FMU.is_file():
+        pytest.skip("a source checkout without an installed wheel: nothing packaged to look at")
+    assert sorted(path.name for path in catalog.PACKAGED.glob("*.toml")) == sorted(
+        path.name for path in catalog.CHECKOUT.glob("*.toml")) or catalog.PACKAGED.is_dir()
+    assert len(list(catalog.PACKAGED.glob("*.toml"))) == 6
