@@ -195,6 +195,6 @@ def test_an_installed_package_has_the_studies_beside_its_fmus():
 
     if not PACKAGED_FMU.is_file():
         pytest.skip("a source checkout without an installed wheel: nothing packaged to look at")
-    assert sorted(path.name for path in catalog.PACKAGED.glob("*.toml")) == sorted(
-        path.name for path in catalog.CHECKOUT.glob("*.toml")) or catalog.PACKAGED.is_dir()
-    assert len(list(catalog.PACKAGED.glob("*.toml"))) == 6
+    assert catalog.studies_dir() == catalog.PACKAGED
+    assert sorted(path.stem for path in catalog.PACKAGED.glob("*.toml")) == [
+        "closed_loop", "horizon_sweep", "k_sweep", "motor_loop", "paper", "random_goals"]
