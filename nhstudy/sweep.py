@@ -11,6 +11,7 @@ import dataclasses
 import itertools
 import math
 import os
+import re
 import threading
 import time
 from collections.abc import Callable, Iterable, Iterator
@@ -25,6 +26,7 @@ import pandas as pd
 
 from nhstudy.case import JOINTS, CaseResult
 from nhstudy.errors import FMUError, UsageError
+from nhstudy.parameters import BY_STUDY_KEY
 from nhstudy.results import (
     DATA_COLUMNS,
     MANIFEST,
@@ -87,12 +89,21 @@ def case_row(planned: PlannedCase, result: CaseResult | None, elapsed: float, me
         "max_abs_error_deg": max(abs(e) for e in errors),
         "trajectory": f"trajectories/{planned.case_id}.csv" if planned.keep_trajectory else "",
         "elapsed_s": elapsed,
-        "message": next((m for m in result.messages if m.startswith("Warning")), ""),
+        "message": in_study_words(next((m for m in result.messages if m.startswith("Warning")), "")),
     })
     for j in range(JOINTS):
         row[f"final{j + 1}_deg"] = math.degrees(result.theta_final[j])
         row[f"error{j + 1}_deg"] = errors[j]
     return row
+
+
+def in_study_words(message: str) -> str:
+    """The FMU names its variables; a study file's reader needs the keys: say which is which."""
+    named = [p for p in BY_STUDY_KEY.values() if re.search(rf"\b{p.fmu}\b", message) and p.fmu != p.study_key]
+    if not named:
+        return message
+    keys = ", ".join(f"{p.fmu} is {p.study_key}" + (" (in deg)" if p.display == "deg" else "") for p in named)
+    return f"{message} [in the study file: {keys}]"
 
 
 _local = threading.local()  # one FMU instance per worker thread (Dask workers may run threads)

@@ -358,3 +358,19 @@ def test_stretch_runs_plans_over_the_speed_limits_at_the_shortest_horizon_within
     longer = stretched["T_used_s"] > stretched["T"]
     assert longer.any() and (stretched.loc[~longer, "T_used_s"] == 20.0).all()
     assert (stretched["status"] == "ok").all()
+
+
+def test_shipped_sweeps_count_near_perfect_plans_as_plans():
+    """Issue 14, finding 6: Newton plans of k_sweep that end 1.1e-8 and 2.9e-8 rad off the goal
+    were 'infeasible' under the default 1e-8 rad limit; the study's own limit counts them, and a
+    message names the study's keys beside the FMU's variables."""
+    from nhstudy.sweep import in_study_words
+
+    study = load_study(STUDIES / "k_sweep.toml")
+    rows = [row for row, _ in run_cases(study.cases, 20.0)]
+    assert all(row["status"] == "ok" for row in rows), [(r["k"], r["method"], r["message"]) for r in rows
+                                                        if r["status"] != "ok"]
+    assert max(row["plan_end_error_rad"] for row in rows) > 1e-8  # the negative control: the default limit fails
+    words = in_study_words("plan infeasible (end_error_limit = 1e-08; a smaller newton_tolerance gets closer)")
+    assert words.endswith("[in the study file: newton_tolerance is planner.tolerance, end_error_limit is "
+                          "planner.end_error_limit_deg (in deg)]")
