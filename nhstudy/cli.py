@@ -124,7 +124,7 @@ def main() -> None:
 @click.option("--interval", type=float, default=0.1, show_default=True,
               help="Output (communication) interval in seconds.")
 @click.option("--csv", "csv_path", type=click.Path(dir_okay=False, path_type=Path),
-              help="Write the trajectory here (angles in degrees, speeds in deg/s).")
+              help="Write the trajectory here (angles in degrees, speeds in rad/s, each column named with its unit).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of the table.")
 def plan(start: tuple[float, ...], goal: tuple[float, ...], k: float, T: float, method: str,
          b0: tuple[float, ...], tolerance: float, clearance: float, end_error_limit: float,

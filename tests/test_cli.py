@@ -42,7 +42,7 @@ def test_plan_table_and_csv_in_degrees(tmp_path):
     assert "method      exact (feasible)" in result.stdout
     assert "real roots 3" in result.stdout
     table = pd.read_csv(csv)
-    assert {"time_s", "theta1_deg", "theta1_plan_deg", "u2_command_deg_s", "z2"} <= set(table.columns)
+    assert {"time_s", "theta1_deg", "theta1_plan_deg", "u2_command_rad_s", "z2", "z5_deg"} <= set(table.columns)
     assert table["theta1_deg"].iloc[0] == pytest.approx(20.0)
     assert table["theta2_deg"].iloc[-1] == pytest.approx(10.0, abs=1e-6)
     assert len(table) == 201
