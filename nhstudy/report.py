@@ -61,7 +61,7 @@ def group_summary(results: pd.DataFrame, by: str) -> pd.DataFrame:
 def feasibility_map(results: pd.DataFrame) -> pd.DataFrame:
     """Feasible share of the cases at each (k, T)."""
     return results.assign(feasible_case=(results["status"] == "ok").astype(float)).pivot_table(
-        index="k", columns="T", values="feasible_case", aggfunc="mean")
+        index="k", columns="T_s", values="feasible_case", aggfunc="mean")
 
 
 def _feasibility_plot(grid: pd.DataFrame) -> str:
@@ -113,7 +113,7 @@ def _trajectory_plot(row: pd.Series, trajectory: pd.DataFrame) -> str:
     right.set_title("b) joints (plant solid, plan dashed)")
     right.legend(fontsize=8)
     figure.suptitle(f"case {row['case_index']} ({row['case_id']}): {row['method']}, k = {row['k']:g}, "
-                    f"T = {row['T']:g} s, {row['status']}", fontsize=10)
+                    f"T = {row['T_s']:g} s, {row['status']}", fontsize=10)
     return _png(figure)
 
 
@@ -161,7 +161,7 @@ def _motor_section(results: pd.DataFrame, outdir: Path, kept: pd.DataFrame) -> l
     figure.suptitle("end error at rest, by control mode", fontsize=10)
     figure.tight_layout()
     parts.append(_png(figure))
-    bandwidths = pd.to_numeric(motors["bandwidth"], errors="coerce")
+    bandwidths = pd.to_numeric(motors["bandwidth_rad_s"], errors="coerce")
     if bandwidths.nunique() > 1:
         figure, plot = plt.subplots(figsize=(6.5, 4.2))
         for control, marker in zip(controls, "osD", strict=False):
@@ -176,8 +176,9 @@ def _motor_section(results: pd.DataFrame, outdir: Path, kept: pd.DataFrame) -> l
         plot.set_title("end error against bandwidth")
         plot.legend(fontsize=8)
         parts.append(_png(figure))
-        analysis_columns = ["m1_kp", "m1_ki", "m1_gain_margin", "m1_phase_margin_deg", "m1_gain_crossover_rad_s",
-                            "m1_closed_bandwidth_rad_s", "m2_phase_margin_deg", "m2_closed_bandwidth_rad_s"]
+        analysis_columns = ["m1_kp_V_s_per_rad", "m1_ki_V_per_rad", "m1_gain_margin", "m1_phase_margin_deg",
+                            "m1_gain_crossover_rad_s", "m1_closed_bandwidth_rad_s", "m2_phase_margin_deg",
+                            "m2_closed_bandwidth_rad_s"]
         parts.append("<p>The loops per bandwidth (python-control: gains, margins, crossover, -3 dB bandwidth; "
                      "rad/s):</p>")
         parts.append(_table(motors.groupby(bandwidths)[analysis_columns].median().T))
@@ -224,8 +225,8 @@ def _motor_section(results: pd.DataFrame, outdir: Path, kept: pd.DataFrame) -> l
             axes[2].set_xlabel("t [s]")
             axes[2].set_ylabel("path error max |z - z_ref| (z2..z5)")
             axes[2].set_title("tracking error along the path", fontsize=9)
-        bandwidth = f"{float(row['bandwidth']):g} rad/s bandwidth" if str(row["bandwidth"]) not in ("", "nan") \
-            else "fixed gains"
+        swept = str(row["bandwidth_rad_s"]) not in ("", "nan")
+        bandwidth = f"{float(row['bandwidth_rad_s']):g} rad/s bandwidth" if swept else "fixed gains"
         figure.suptitle(f"case {row['case_index']} ({row['control']}): motor speeds at {bandwidth}", fontsize=10)
         figure.tight_layout()
         parts.append(_png(figure))
@@ -246,7 +247,7 @@ def build_report(results: pd.DataFrame, study_text: str, name: str, outdir: Path
         f"<p>{len(results)} cases; feasible share {share:.4g}. Angles in degrees, speeds in rad/s.</p>",
         "<h2>Outcome</h2>", _table(outcome),
         "<h2>By friction ratio k</h2>", _table(group_summary(results, "k")),
-        "<h2>By horizon T</h2>", _table(group_summary(results, "T")),
+        "<h2>By horizon T</h2>", _table(group_summary(results, "T_s")),
         "<h2>By method</h2>", _table(group_summary(results, "method")),
     ]
     grid = feasibility_map(results)
@@ -273,7 +274,7 @@ def build_report(results: pd.DataFrame, study_text: str, name: str, outdir: Path
     if failed.empty:
         parts.append("<p>None.</p>")
     else:
-        columns = ["case_index", "case_id", "method", "k", "T", "status", "domain_margin", "residual", "message"]
+        columns = ["case_index", "case_id", "method", "k", "T_s", "status", "domain_margin", "residual", "message"]
         parts.append(_table(failed[columns].head(100), index=False))
     parts += ["<h2>Study file</h2>", f"<pre>{html.escape(study_text)}</pre>", "</body></html>"]
     return "\n".join(parts)

@@ -39,8 +39,9 @@ DATA_COLUMNS = [
     *[f"final{j}_deg" for j in range(1, JOINTS + 1)], *[f"error{j}_deg" for j in range(1, JOINTS + 1)],
     "max_abs_error_deg", "T_used_s",
     # with [motors]: the loops' analysis, tracking, and the co-simulated final errors
-    *[f"m{m}_{name}" for m in (1, 2) for name in ("kp", "ki", "gain_margin", "phase_margin_deg",
-                                                  "gain_crossover_rad_s", "closed_bandwidth_rad_s")],
+    *[f"m{m}_{name}" for m in (1, 2) for name in ("kp_V_s_per_rad", "ki_V_per_rad", "gain_margin",
+                                                  "phase_margin_deg", "gain_crossover_rad_s",
+                                                  "closed_bandwidth_rad_s")],
     "tracking_rms_u1_rad_s", "tracking_rms_u2_rad_s", "tracking_max_u1_rad_s", "tracking_max_u2_rad_s",
     "error_at_T_deg", "rest_error_deg", "chained_error", "extra_time_s", "max_voltage_V", "saturated_s",
     "replans", "corrections", "tracking_lost",

@@ -54,7 +54,8 @@ MAX_VERIFY_STEPS = 1e7  # the FMU's NH_MAX_SUBSTEPS_PER_CALL: steps of integrato
 MAX_STUDY_BYTES = 10_000_000  # a study file is configuration, not data
 MAX_CONFIGURATIONS = 1_000_000  # starts or goals of one study, checked before any is generated
 CONTROLS = ("open", "replan", "track")  # the plan's commands; replanned at an interval; the FMU's tracking
-CASE_COLUMNS = ["k", "T", "method", "bandwidth", "control", "mismatch", "encoder_counts", "u1_limit", "u2_limit",
+CASE_COLUMNS = ["k", "T_s", "method", "bandwidth_rad_s", "control", "mismatch", "encoder_counts", "u1_limit_rad_s",
+                "u2_limit_rad_s",
                 *[f"start{j}_deg" for j in range(1, JOINTS + 1)], *[f"goal{j}_deg" for j in range(1, JOINTS + 1)]]
 
 
@@ -552,13 +553,13 @@ def _unique_rows(rows: np.ndarray) -> np.ndarray:
 def case_inputs(index: int, identifier: str, case: Case, start_deg: tuple[float, ...],
                 goal_deg: tuple[float, ...], motors: MotorSetup | None = None) -> dict[str, Any]:
     """The input columns of a case, as results.csv and the case table show them."""
-    row: dict[str, Any] = {"case_index": index, "case_id": identifier, "k": case.k, "T": case.T,
+    row: dict[str, Any] = {"case_index": index, "case_id": identifier, "k": case.k, "T_s": case.T,
                            "method": case.method,
-                           "bandwidth": motors.bandwidth if motors and motors.bandwidth is not None else "",
+                           "bandwidth_rad_s": motors.bandwidth if motors and motors.bandwidth is not None else "",
                            "control": motors.control if motors else "",
                            "mismatch": motors.mismatch if motors else "",
                            "encoder_counts": motors.encoder_counts if motors else "",
-                           "u1_limit": case.u1_limit, "u2_limit": case.u2_limit}
+                           "u1_limit_rad_s": case.u1_limit, "u2_limit_rad_s": case.u2_limit}
     for j in range(JOINTS):
         row[f"start{j + 1}_deg"] = start_deg[j]
         row[f"goal{j + 1}_deg"] = goal_deg[j]

@@ -191,7 +191,7 @@ def _motor_columns(planned: PlannedCase, row: dict[str, Any]) -> pd.DataFrame | 
     assert setup is not None
     for m, parameters in ((1, setup.motor1), (2, setup.motor2)):
         analysis = _loop_analysis(parameters)
-        row[f"m{m}_kp"], row[f"m{m}_ki"] = analysis["kp"], analysis["ki"]
+        row[f"m{m}_kp_V_s_per_rad"], row[f"m{m}_ki_V_per_rad"] = analysis["kp"], analysis["ki"]
         row[f"m{m}_gain_margin"] = analysis["gain_margin"]
         row[f"m{m}_phase_margin_deg"] = analysis["phase_margin_deg"]
         row[f"m{m}_gain_crossover_rad_s"] = analysis["gain_crossover"]

@@ -117,6 +117,6 @@ def test_study_sweeps_speed_limits(tmp_path):
                     '[starts]\nlist_deg = [[5, 5, 5, 5]]\n[goals]\nlist_deg = [[15, 15, 15, 15]]\n')
     run_study(load_study(path), tmp_path / "out", jobs=1)
     results = load_results(tmp_path / "out")
-    assert list(results["u2_limit"]) == [0.0, 0.02, 0.01]
+    assert list(results["u2_limit_rad_s"]) == [0.0, 0.02, 0.01]
     none, loose, tight = results["horizon_min_s"]
     assert none == pytest.approx(20.0) and tight == pytest.approx(2 * loose) and loose > 20.0

@@ -163,9 +163,9 @@ def test_motor_study_sweeps_bandwidth_and_reports(tmp_path):
     assert result.exit_code == 0, result.output
     results = load_results(tmp_path / "out")
     # Every bandwidth in every control mode the study names (open and replan by default)
-    assert list(zip(results["bandwidth"], results["control"], strict=True)) == [
+    assert list(zip(results["bandwidth_rad_s"], results["control"], strict=True)) == [
         (10.0, "open"), (10.0, "replan"), (40.0, "open"), (40.0, "replan")]
-    rows = {(row.bandwidth, row.control): row for row in results.itertuples()}
+    rows = {(row.bandwidth_rad_s, row.control): row for row in results.itertuples()}
     slow, fast = rows[10.0, "open"], rows[40.0, "open"]
     assert slow.error_at_T_deg > 3 * fast.error_at_T_deg
     assert rows[10.0, "replan"].error_at_T_deg < slow.error_at_T_deg and rows[10.0, "replan"].replans >= 30

@@ -216,7 +216,7 @@ list_deg = [[15, 15, 15, 15]]
     result = CliRunner().invoke(main, ["run", str(path), "-o", str(tmp_path / "out"), "-j", "1"])
     assert result.exit_code == 0, result.output
     assert "1 ok" in result.stdout and "2 error" in result.stdout
-    results = load_results(tmp_path / "out").set_index("T")
+    results = load_results(tmp_path / "out").set_index("T_s")
     assert "could not advance" in results.loc[30.0, "message"]
     assert results.loc[40.0, "message"] == "ZeroDivisionError: made up"
     assert results.loc[20.0, "status"] == "ok"
@@ -355,7 +355,7 @@ def test_stretch_runs_plans_over_the_speed_limits_at_the_shortest_horizon_within
     plain, stretched = results[""], results["stretch = true"]
     assert (plain[["max_abs_u1_rad_s", "max_abs_u2_rad_s"]].max(axis=1) > 2.0 * (1 + 1e-6)).any()
     assert (stretched[["max_abs_u1_rad_s", "max_abs_u2_rad_s"]].max(axis=1) <= 2.0 * (1 + 1e-6)).all()
-    longer = stretched["T_used_s"] > stretched["T"]
+    longer = stretched["T_used_s"] > stretched["T_s"]
     assert longer.any() and (stretched.loc[~longer, "T_used_s"] == 20.0).all()
     assert (stretched["status"] == "ok").all()
 
@@ -374,3 +374,28 @@ def test_shipped_sweeps_count_near_perfect_plans_as_plans():
     words = in_study_words("plan infeasible (end_error_limit = 1e-08; a smaller newton_tolerance gets closer)")
     assert words.endswith("[in the study file: newton_tolerance is planner.tolerance, end_error_limit is "
                           "planner.end_error_limit_deg (in deg)]")
+
+
+def test_readme_lists_every_results_column():
+    """Issue 14, finding 4: the README's table of columns is the code's, no more, no less."""
+    import re
+
+    from nhstudy.results import RESULT_COLUMNS
+
+    text = (REPO / "README.md").read_text()
+    table = text.split("<!-- columns -->")[1].split("<!-- /columns -->")[0]
+    listed = []
+    for line in table.splitlines()[2:]:
+        for name in re.findall(r"`([^`]+)`", line.split("|")[1]):
+            listed += [name.format(j=j, m=m) for j in range(1, 5) for m in (1, 2)] if "{" in name else [name]
+    assert set(listed) == set(RESULT_COLUMNS)
+    units = {"_deg", "_rad", "_rad_s", "_s", "_V", "_per_s", "_per_s2", "_per_s3", "_per_rad"}
+    assert all(any(c.endswith(u) for u in units) or c in DIMENSIONLESS for c in RESULT_COLUMNS), [
+        c for c in RESULT_COLUMNS if not any(c.endswith(u) for u in units) and c not in DIMENSIONLESS]
+
+
+# Columns without a unit: counts, flags, ratios and text.
+DIMENSIONLESS = {"case_index", "case_id", "k", "method", "control", "mismatch", "encoder_counts", "status", "converged",
+                 "feasible", "iterations", "residual", "root_count", "domain_margin", "min_sin", "segments",
+                 "m1_gain_margin", "m2_gain_margin", "chained_error", "replans", "corrections", "tracking_lost",
+                 "trajectory", "message", "row_crc32"}
