@@ -21,6 +21,7 @@ from nhstudy.errors import UsageError
 from nhstudy.results import MANIFEST, load_results, read_manifest
 
 MAX_TRAJECTORY_PLOTS = 24
+MAX_FAILURE_ROWS = 30  # the rest are in results.csv; the table says how many it shows
 STYLE = """
 body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1100px; color: #222; }
 h1 { margin-bottom: 0.2em; } h2 { border-bottom: 1px solid #ccc; padding-bottom: 0.2em; margin-top: 1.6em; }
@@ -28,6 +29,7 @@ table { border-collapse: collapse; margin: 0.6em 0; font-size: 0.9em; }
 th, td { border: 1px solid #ddd; padding: 0.25em 0.6em; text-align: right; }
 th { background: #f3f3f3; } pre { background: #f7f7f7; padding: 0.8em; overflow-x: auto; }
 img { max-width: 100%; } .note { color: #666; font-size: 0.9em; }
+.wide { max-width: 100%; overflow-x: auto; }
 """
 
 
@@ -39,7 +41,9 @@ def _png(figure: plt.Figure) -> str:
 
 
 def _table(frame: pd.DataFrame, index: bool = True) -> str:
-    return frame.to_html(index=index, float_format=lambda v: f"{v:.6g}", border=0, na_rep="")
+    """An HTML table that scrolls sideways inside the page rather than widen it."""
+    table = frame.to_html(index=index, float_format=lambda v: f"{v:.6g}", border=0, na_rep="")
+    return f"<div class='wide'>{table}</div>"
 
 
 def group_summary(results: pd.DataFrame, by: str) -> pd.DataFrame:
@@ -56,6 +60,66 @@ def group_summary(results: pd.DataFrame, by: str) -> pd.DataFrame:
     summary["max_abs_u1_rad_s"] = by_feasible["max_abs_u1_rad_s"].max()
     summary["max_abs_u2_rad_s"] = by_feasible["max_abs_u2_rad_s"].max()
     return summary
+
+
+# The swept inputs a study can have, and how to label them.
+AXES = {"k": "friction ratio k", "T_s": "horizon T [s]", "u1_limit_rad_s": "motor 1 speed limit [rad/s]",
+        "u2_limit_rad_s": "motor 2 speed limit [rad/s]", "mismatch": "motor mismatch",
+        "encoder_counts": "encoder counts per revolution"}
+# What is shown against each axis: (column, label, aggregate over the cases at one value, log scale).
+AGAINST = [("feasible", "feasible share", "mean", False),
+           ("max_abs_error_deg", "median end error [deg]", "median", True),
+           ("s_rad", "median |S|, friction wheel travel [rad]", "median", True),
+           ("max_abs_u1_rad_s", "largest motor 1 speed [rad/s]", "max", True),
+           ("max_abs_u2_rad_s", "largest motor 2 speed [rad/s]", "max", True),
+           ("elapsed_s", "median time per case [s]", "median", True)]
+
+
+# Against the motors' own axes, what the motors change: the co-simulated outcome.
+AGAINST_MOTORS = [("rest_error_deg", "median error at rest [deg]", "median", True),
+                  ("error_at_T_deg", "median error at T [deg]", "median", True),
+                  ("extra_time_s", "median time past T until done [s]", "median", False),
+                  ("max_voltage_V", "largest motor voltage [V]", "max", False),
+                  ("saturated_s", "median time at the supply limit [s]", "median", False),
+                  ("elapsed_s", "median time per case [s]", "median", True)]
+MOTOR_AXES = {"mismatch", "encoder_counts"}
+
+
+def swept_axes(results: pd.DataFrame) -> list[str]:
+    """The axes of the study with more than one value."""
+    return [axis for axis in AXES if axis in results and pd.to_numeric(results[axis], errors="coerce").nunique() > 1]
+
+
+def _against_plot(results: pd.DataFrame, axis: str) -> str:
+    """Every outcome against one swept axis, a line per method (per control mode where there are motors)."""
+    frame = results.assign(feasible=(results["status"] == "ok").astype(float),
+                           s_rad=pd.to_numeric(results["s_rad"], errors="coerce").abs())
+    frame[axis] = pd.to_numeric(frame[axis], errors="coerce")
+    series = ["method", "control"] if frame["control"].astype(str).str.len().gt(0).any() else ["method"]
+    figure, panels = plt.subplots(2, 3, figsize=(12, 6.4))
+    shown_against = AGAINST_MOTORS if axis in MOTOR_AXES else AGAINST
+    for panel, (column, label, how, log) in zip(panels.flat, shown_against, strict=True):
+        for number, (key, group) in enumerate(frame.groupby(series)):
+            values = group if column == "feasible" else group[group["status"] == "ok"]
+            line = pd.to_numeric(values[column], errors="coerce").groupby(values[axis]).agg(how).dropna()
+            name = key if isinstance(key, str) else ", ".join(str(k) for k in key)
+            panel.plot(line.index, line.to_numpy(), marker="osD^v<>"[number % 7],
+                       ls=("-", "--", ":", "-.")[number % 4], label=name)
+        panel.set_xlabel(AXES[axis])
+        panel.set_ylabel(label, fontsize=9)
+        shown = pd.to_numeric(frame[column], errors="coerce")
+        shown = shown[shown > 0]
+        if log and len(shown) and shown.max() > 20 * shown.min():  # log only where values span decades
+            panel.set_yscale("log")
+        else:
+            panel.ticklabel_format(axis="y", style="sci", scilimits=(-3, 4), useOffset=False)
+        if column == "feasible":
+            panel.set_ylim(-0.05, 1.05)
+    panels.flat[0].legend(fontsize=8)
+    what = "co-simulated with the motor loops" if axis in MOTOR_AXES else "feasible cases, but for the share"
+    figure.suptitle(f"against {AXES[axis]} ({what})", fontsize=10)
+    figure.tight_layout()
+    return _png(figure)
 
 
 def feasibility_map(results: pd.DataFrame) -> pd.DataFrame:
@@ -83,11 +147,15 @@ def _distribution_plots(results: pd.DataFrame) -> str:
         left.hist(np.log10(np.maximum(errors, 1e-16)), bins=30, color="#4477aa")
     left.set_xlabel("log10 largest final joint error [deg] (feasible cases)")
     left.set_ylabel("cases")
+    for axis in (left, right):
+        axis.yaxis.set_major_locator(plt.MaxNLocator(integer=True))  # cases are whole
+        axis.xaxis.set_major_locator(plt.MaxNLocator(8))  # tick labels that do not collide
     margins = results["domain_margin"].dropna().astype(float)
     if len(margins):
         right.hist(np.clip(margins, -1.0, 1.0), bins=30, color="#aa7744")
     right.axvline(0.0, color="k", lw=1)
     right.set_xlabel("domain margin (clipped to [-1, 1]; < 0 leaves Eq. 10's domain)")
+    right.set_ylabel("cases")
     return _png(figure)
 
 
@@ -105,12 +173,23 @@ def _trajectory_plot(row: pd.Series, trajectory: pd.DataFrame) -> str:
     left.set_ylabel(f"z (z{JOINTS + 1} = θ{JOINTS} in rad; the others dimensionless)")
     left.set_title("a) chained variables z2..z5")
     left.legend(fontsize=8)
+    markers = "os^D"  # curves that lie on one another (equal joints) stay apart by their markers
+    every = max(1, len(time) // 12)
     for j in range(1, JOINTS + 1):
-        line, = right.plot(time, trajectory[f"theta{j}_deg"], label=f"θ{j}")
+        line, = right.plot(time, trajectory[f"theta{j}_deg"], label=f"θ{j}", marker=markers[j - 1],
+                           markevery=(j * every // JOINTS, every), markersize=5, lw=1.6)
         right.plot(time, trajectory[f"theta{j}_plan_deg"], ls="--", color=line.get_color(), lw=1)
+    plant = trajectory[[f"theta{j}_deg" for j in range(1, JOINTS + 1)]].to_numpy()
+    plan = trajectory[[f"theta{j}_plan_deg" for j in range(1, JOINTS + 1)]].to_numpy()
+    title = "b) joints (plant solid, plan dashed)"
+    if np.nanmax(np.abs(plan)) > 2 * max(360.0, np.nanmax(np.abs(plant))):
+        # an infeasible plan's path can run off to 1e5 deg: keep the plant readable
+        low, high = np.nanmin(plant), np.nanmax(plant)
+        right.set_ylim(low - 0.1 * (high - low + 10), high + 0.1 * (high - low + 10))
+        title += "; the plan leaves the plot"
     right.set_xlabel("t [s]")
-    right.set_ylabel("deg")
-    right.set_title("b) joints (plant solid, plan dashed)")
+    right.set_ylabel("joint angle [deg]")
+    right.set_title(title, fontsize=10)
     right.legend(fontsize=8)
     figure.suptitle(f"case {row['case_index']} ({row['case_id']}): {row['method']}, k = {row['k']:g}, "
                     f"T = {row['T_s']:g} s, {row['status']}", fontsize=10)
@@ -246,14 +325,20 @@ def build_report(results: pd.DataFrame, study_text: str, name: str, outdir: Path
         f"<h1>Study {html.escape(name)}</h1>",
         f"<p>{len(results)} cases; feasible share {share:.4g}. Angles in degrees, speeds in rad/s.</p>",
         "<h2>Outcome</h2>", _table(outcome),
-        "<h2>By friction ratio k</h2>", _table(group_summary(results, "k")),
-        "<h2>By horizon T</h2>", _table(group_summary(results, "T_s")),
         "<h2>By method</h2>", _table(group_summary(results, "method")),
     ]
-    grid = feasibility_map(results)
-    parts += ["<h2>Feasibility map over k × T</h2>", _table(grid)]
-    if grid.size > 1:
-        parts.append(_feasibility_plot(grid))
+    axes = swept_axes(results)
+    for axis in axes:  # what the study asked: every outcome against each axis it sweeps
+        parts += [f"<h2>Against {html.escape(AXES[axis])}</h2>", _against_plot(results, axis)]
+        if axis not in MOTOR_AXES:  # the plans do not depend on the motors' axes: no table of them
+            summary = group_summary(results, axis)
+            summary.index = [f"{value:.6g}" if isinstance(value, float) else str(value) for value in summary.index]
+            parts.append(_table(summary.T))
+    if not axes:
+        parts.append("<p class='note'>The study sweeps no axis (one k, one T): no plots against them.</p>")
+    if "k" in axes and "T_s" in axes:
+        grid = feasibility_map(results)
+        parts += ["<h2>Feasibility map over k × T</h2>", _feasibility_plot(grid)]
     parts += ["<h2>Error distributions</h2>", _distribution_plots(results)]
     kept = results[results["trajectory"] != ""]
     parts.append("<h2>Trajectories</h2>")
@@ -275,7 +360,10 @@ def build_report(results: pd.DataFrame, study_text: str, name: str, outdir: Path
         parts.append("<p>None.</p>")
     else:
         columns = ["case_index", "case_id", "method", "k", "T_s", "status", "domain_margin", "residual", "message"]
-        parts.append(_table(failed[columns].head(100), index=False))
+        shown = failed[columns].head(MAX_FAILURE_ROWS)
+        parts.append(f"<p>{len(shown):,} of {len(failed):,} shown" + ("; every one is in results.csv"
+                                                                     if len(failed) > len(shown) else "") + ".</p>")
+        parts.append(_table(shown, index=False))
     parts += ["<h2>Study file</h2>", f"<pre>{html.escape(study_text)}</pre>", "</body></html>"]
     return "\n".join(parts)
 

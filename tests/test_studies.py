@@ -278,16 +278,20 @@ def test_report_is_one_file_with_the_tables_and_plots(tmp_path):
     study = load_study(write_study(tmp_path, count=6))
     run_study(study, tmp_path / "out", jobs=1)
     html = (tmp_path / "out" / "report.html").read_text()
-    for heading in ("Outcome", "By friction ratio k", "By horizon T", "Feasibility map over k × T",
-                    "Error distributions", "Trajectories", "Cases that did not succeed", "Study file"):
+    # What the study asked (issue 14, finding 2): each swept axis gets its plots (k and T here).
+    for heading in ("Outcome", "By method", "Against friction ratio k", "Against horizon T [s]",
+                    "Feasibility map over k × T", "Error distributions", "Trajectories", "Cases that did not succeed",
+                    "Study file"):
         assert f"<h2>{heading}</h2>" in html
     images = re.findall(r'<img alt="plot" src="data:image/png;base64,([A-Za-z0-9+/=]+)"', html)
-    assert len(images) == 1 + 1 + 3  # feasibility map, distributions, three kept trajectories
+    assert len(images) == 2 + 1 + 1 + 3  # against k and T, feasibility map, distributions, three trajectories
     assert all(len(image) > 2000 for image in images)
     assert not re.search(r'(src|href)="(https?:|//|file:)', html)  # self-contained
     results = load_results(tmp_path / "out")
     share = (results.loc[results["k"] == 0.5, "status"] == "ok").mean()
     assert f"<td>{share:.6g}</td>" in html
+    failed = int((results["status"] != "ok").sum())
+    assert f"{min(failed, 30):,} of {failed:,} shown" in html  # the failure table says what it shows
     (tmp_path / "out" / "report.html").unlink()
     rebuilt = CliRunner().invoke(main, ["report", str(tmp_path / "out")])
     assert rebuilt.exit_code == 0
