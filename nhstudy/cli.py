@@ -126,9 +126,13 @@ def main() -> None:
 @click.option("--csv", "csv_path", type=click.Path(dir_okay=False, path_type=Path),
               help="Write the trajectory here (angles in degrees, speeds in rad/s, each column named with its unit).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of the table.")
+@click.option("--report", "report_path", type=click.Path(dir_okay=False, path_type=Path),
+              help="Write a one-plan HTML report here: the outcome, the paper's Figs. 5 and 6 for this plan, "
+                   "its motor speeds and margins.")
 def plan(start: tuple[float, ...], goal: tuple[float, ...], k: float, T: float, method: str,
          b0: tuple[float, ...], tolerance: float, clearance: float, end_error_limit: float,
-         max_iterations: int, interval: float, csv_path: Path | None, as_json: bool) -> None:
+         max_iterations: int, interval: float, csv_path: Path | None, as_json: bool,
+         report_path: Path | None) -> None:
     """Plan a motion from --start to --goal and check it on the plant.
 
     The plan is verified by integrating the plant (the paper's Eq. 2) under its commands. Exit
@@ -137,9 +141,10 @@ def plan(start: tuple[float, ...], goal: tuple[float, ...], k: float, T: float, 
     """
     from nhstudy.runner import plan_case
 
-    if csv_path is not None and not csv_path.parent.is_dir():
-        raise UsageError(f"--csv {csv_path}: the folder {csv_path.parent} does not exist (expected a file in an "
-                         "existing folder)")
+    for option, target in (("--csv", csv_path), ("--report", report_path)):
+        if target is not None and not target.parent.is_dir():
+            raise UsageError(f"{option} {target}: the folder {target.parent} does not exist (expected a file in "
+                             "an existing folder)")
     if not (interval > 0 and math.isfinite(interval) and T / interval <= MAX_SAMPLES):
         raise UsageError(f"--interval {interval:g}: expected a step > 0 s with at most {MAX_SAMPLES:,} samples "
                          f"over T = {T:g} s (>= {T / MAX_SAMPLES:.3g} s)")
@@ -150,6 +155,11 @@ def plan(start: tuple[float, ...], goal: tuple[float, ...], k: float, T: float, 
     if csv_path is not None:
         trajectory_in_degrees(result.trajectory).to_csv(csv_path, index=False)
     summary = result.summary()
+    if report_path is not None:
+        from nhstudy.report import build_plan_report
+
+        report_path.write_text(build_plan_report(summary, trajectory_in_degrees(result.trajectory),
+                                                 format_plan(summary)))
     if as_json:
         click.echo(json.dumps(summary))
         if not summary["feasible"]:
@@ -158,6 +168,8 @@ def plan(start: tuple[float, ...], goal: tuple[float, ...], k: float, T: float, 
     click.echo(format_plan(summary))
     if csv_path is not None:
         click.echo(f"trajectory: {csv_path}")
+    if report_path is not None:
+        click.echo(f"report: {report_path}")
     if not summary["feasible"]:
         reason = next((m for m in result.messages if m.startswith("Warning")), "Warning: the plan is not feasible")
         click.echo(f"not feasible ({reason.removeprefix('Warning: ')}){_alternative(case)}", err=True)

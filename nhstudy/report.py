@@ -7,6 +7,7 @@ import html
 import io
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -365,6 +366,39 @@ def build_report(results: pd.DataFrame, study_text: str, name: str, outdir: Path
                                                                      if len(failed) > len(shown) else "") + ".</p>")
         parts.append(_table(shown, index=False))
     parts += ["<h2>Study file</h2>", f"<pre>{html.escape(study_text)}</pre>", "</body></html>"]
+    return "\n".join(parts)
+
+
+def _speeds_plot(trajectory: pd.DataFrame) -> str:
+    """The plan's motor speeds over time (what motors would have to turn)."""
+    figure, axes = plt.subplots(figsize=(11, 3.2))
+    for name, style in (("u1_command_rad_s", "-"), ("u2_command_rad_s", "--")):
+        axes.plot(trajectory["time_s"], trajectory[name], ls=style, label=name.removesuffix("_rad_s"))
+    axes.set_xlabel("t [s]")
+    axes.set_ylabel("motor speed [rad/s]")
+    axes.set_title("c) the plan's motor speeds u1 (friction wheel), u2 (joint 1)", fontsize=10)
+    axes.legend(fontsize=8)
+    return _png(figure)
+
+
+def build_plan_report(summary: dict[str, Any], trajectory: pd.DataFrame, text: str) -> str:
+    """One plan as a page: its outcome, the paper's Figs. 5 and 6 for it, its speeds and margins.
+
+    summary: CaseResult.summary(); trajectory: trajectory_in_degrees() of its outputs; text: the
+    table `nhstudy plan` prints."""
+    verdict = "feasible" if summary["feasible"] else "not feasible"
+    row = pd.Series({"case_index": 0, "case_id": "plan", "method": summary["method"], "k": summary["k"],
+                     "T_s": summary["T"], "status": verdict})
+    margins = pd.DataFrame({"value": [summary["domain_margin"], summary["min_sin"], summary["plan_end_error"],
+                                      summary["max_abs_u"][0], summary["max_abs_u"][1]]},
+                           index=["domain margin (> 0: inside Eq. 10's domain)", "smallest sin th1..th3",
+                                  "plant end error [rad]", "largest |u1| [rad/s]", "largest |u2| [rad/s]"])
+    parts = ["<!DOCTYPE html><html><head><meta charset='utf-8'>",
+             f"<title>nhstudy plan: {html.escape(summary['method'])}</title><style>{STYLE}</style></head><body>",
+             f"<h1>Plan: {html.escape(summary['method'])}, {verdict}</h1>",
+             f"<pre>{html.escape(text)}</pre>", "<h2>Margins and speeds</h2>", _table(margins),
+             "<h2>The path (the paper's Figs. 5 and 6)</h2>", _trajectory_plot(row, trajectory),
+             "<h2>Motor speeds</h2>", _speeds_plot(trajectory), "</body></html>"]
     return "\n".join(parts)
 
 

@@ -198,3 +198,20 @@ def test_an_installed_package_has_the_studies_beside_its_fmus():
     assert catalog.studies_dir() == catalog.PACKAGED
     assert sorted(path.stem for path in catalog.PACKAGED.glob("*.toml")) == [
         "closed_loop", "horizon_sweep", "k_sweep", "motor_loop", "paper", "random_goals"]
+
+
+def test_plan_writes_a_one_plan_report(tmp_path):
+    """Issue 14, finding 5: `plan --report` writes the paper's Figs. 5 and 6 for that plan, its
+    speeds and margins, self-contained."""
+    import re
+
+    page = tmp_path / "plan.html"
+    result = run_cli("plan", "--start", "20,20,20,20", "--goal", "10,10,10,10", "--report", str(page))
+    assert result.exit_code == 0 and f"report: {page}" in result.stdout
+    html = page.read_text()
+    for heading in ("Margins and speeds", "The path (the paper's Figs. 5 and 6)", "Motor speeds"):
+        assert f"<h2>{heading}</h2>" in html
+    assert len(re.findall(r'<img alt="plot" src="data:image/png;base64,', html)) == 2
+    assert "robust (feasible)" in html
+    missing = run_cli("plan", "--start", "20,20,20,20", "--goal", "10,10,10,10", "--report", "/nonexistent/p.html")
+    assert missing.exit_code == 2 and "--report /nonexistent/p.html" in missing.stderr
