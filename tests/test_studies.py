@@ -403,3 +403,22 @@ DIMENSIONLESS = {"case_index", "case_id", "k", "method", "control", "mismatch", 
                  "feasible", "iterations", "residual", "root_count", "domain_margin", "min_sin", "segments",
                  "m1_gain_margin", "m2_gain_margin", "chained_error", "replans", "corrections", "tracking_lost",
                  "trajectory", "message", "row_crc32"}
+
+
+def test_readme_table_of_shipped_studies_is_what_they_give():
+    """Issue 14, finding 8: the README's numbers are the shipped studies' own (run here, in full)."""
+    import collections
+
+    text = (REPO / "README.md").read_text()
+    table = text.split("<!-- shipped -->")[1].split("<!-- /shipped -->")[0].strip().splitlines()[2:]
+    claimed = {}
+    for line in table:
+        study, method, cases, feasible = (cell.strip() for cell in line.strip("|").split("|"))
+        claimed[study, method] = (int(cases), int(feasible))
+    measured: dict[tuple[str, str], list[int]] = collections.defaultdict(lambda: [0, 0])
+    for name in sorted({study for study, _ in claimed}):
+        study = load_study(STUDIES / f"{name}.toml")
+        for row, _ in run_cases(study.cases_for(range(study.case_count)), 1e9):
+            measured[name, row["method"]][0] += 1
+            measured[name, row["method"]][1] += row["status"] == "ok"
+    assert {key: tuple(value) for key, value in measured.items()} == claimed
