@@ -50,7 +50,7 @@ class Parameter:
         if self.expected:
             return self.expected
         kind = "an integer" if self.integer else ("an angle" if self.display == "deg" else "a number")
-        unit = " deg" if self.display == "deg" else ""
+        unit = " deg" if self.display == "deg" else (f" {self.unit}" if self.unit else "")
         low = None if self.low is None else self.from_si(self.low)
         high = None if self.high is None else self.from_si(self.high)
         if high is None and low is not None:

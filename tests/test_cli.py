@@ -55,7 +55,7 @@ def test_plan_table_and_csv_in_degrees(tmp_path):
     (["--start", "0,5,5,5", "--goal", "15,15,15,15"], "joint 1 = 0 deg is outside (0, 180) deg"),
     # The option named, not the FMU variable (issue 14, finding 5): ranges from the parameter table.
     (["--start", "5,5,5,5", "--goal", "15,15,15,15", "--k", "-1"], "'--k': -1 (expected a number > 0)"),
-    (["--start", "5,5,5,5", "--goal", "15,15,15,15", "--T", "0"], "'--T': 0 (expected a number > 0)"),
+    (["--start", "5,5,5,5", "--goal", "15,15,15,15", "--T", "0"], "'--T': 0 (expected a number > 0 s)"),
     (["--start", "5,5,5,5", "--goal", "15,15,15,15", "--clearance", "95"],
      "'--clearance': 95 (expected an angle in [0, 90) deg)"),
     (["--start", "5,5,5,5", "--goal", "15,15,15,15", "--tolerance", "nan"], "'--tolerance': nan (expected a finite"),

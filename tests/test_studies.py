@@ -230,7 +230,7 @@ BAD_STUDIES = [
      "unknown key sweep.kk (expected one of: T, k, method, pairing, stretch, u1_limit, u2_limit)"),
     ("[sweep]\nk = \"big\"\n", 'sweep.k = "big" (expected a number)'),
     ("[sweep]\nk = [0.5, -1]\n", "sweep.k[1] = -1 (expected a number > 0)"),
-    ("[sweep]\nT = 0\n", "sweep.T = 0 (expected a number > 0)"),
+    ("[sweep]\nT = 0\n", "sweep.T = 0 (expected a number > 0 s)"),
     ("[sweep]\nk = []\n", "sweep.k = [] (expected a non-empty list)"),
     ("[sweep]\nmethod = \"magic\"\n",
      'sweep.method = "magic" (expected one of newton, exact, family, scp, robust, gentle)'),
