@@ -405,6 +405,12 @@ static ModelStatus run_ahead_to(ModelData *m, double end, char *message, size_t 
         memcpy(m->ahead, m->q, sizeof m->ahead);
     }
     double horizon = m->start_time + m->plan.T;
+    if (m->dense.t1 == m->time && m->time == m->start_time && end >= horizon && m->plan.outcome.verified) {
+        /* One step over the whole plan (a summary-only run): the verification took exactly the
+         * steps this would take and kept where they end, so the plant is there already. */
+        memcpy(m->ahead, m->plan.outcome.q_end, sizeof m->ahead);
+        m->dense.t0 = m->dense.t1 = horizon;
+    }
     long attempts_before = m->stepper.steps + m->stepper.rejected;
     while (m->dense.t1 < end && m->dense.t1 < horizon) {
         double from = m->dense.t1;

@@ -595,7 +595,7 @@ static bool verify(const PlanRequest *request, Route *route) {
     double plant_min_sin;
     o->end_error = nh_route_plant_error(route, request->q_start, request->q_goal,
                                         request->integrator_tolerance, request->integrator_max_step,
-                                        &plant_min_sin);
+                                        &plant_min_sin, o->q_end);
     /* The plant's own clearance, between the samples of the domain check too. */
     o->margin.min_sin = fmin(o->margin.min_sin, plant_min_sin);
     o->feasible = o->end_error >= 0.0 && o->end_error <= request->end_error_limit &&

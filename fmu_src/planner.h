@@ -48,6 +48,7 @@ typedef struct {
     bool feasible;
     bool verified;    /* the plant was integrated under the plan (only plans inside the domain) */
     double end_error; /* then: its largest joint error at T (rad); negative: integration failed */
+    double q_end[NH_STATES]; /* then: the plant at T under the plan */
     DomainMargin margin;
     double max_abs_u[2]; /* largest |u1|, |u2| over the sampled path (inside the domain) */
     double poly[NH_CHAIN][NH_POLY_LEN]; /* z_c(t) = sum_p poly[c][p] t^p */

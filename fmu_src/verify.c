@@ -25,7 +25,7 @@ static void commanded_plant(void *context, double t, const double *q, double *dq
 
 double nh_route_plant_error(const Route *route, const double q_start[NH_STATES],
                             const double q_goal[NH_STATES], double tolerance, double max_step,
-                            double *min_sin) {
+                            double *min_sin, double q_end[NH_STATES]) {
     double q[NH_STATES];
     memcpy(q, q_start, sizeof q);
     Commanded context = {route, 1.0};
@@ -47,6 +47,7 @@ double nh_route_plant_error(const Route *route, const double q_start[NH_STATES],
         }
     }
     *min_sin = context.min_sin;
+    memcpy(q_end, q, sizeof q);
     double error = 0.0;
     for (int j = 1; j < NH_STATES; j++) {
         if (!isfinite(q[j])) return -1.0;

@@ -14,9 +14,10 @@
  * horizon under its commands, segment by segment (no step straddles a joint of two segments).
  * Returns a negative value when the integrator gives up or the attempts run out. min_sin: the
  * smallest sin th1..th3 of the plant at the integrator's accepted steps, which crowd where the
- * path nears a singularity (u2 ~ 1 / (s1 s2 s3)): a check between the domain samples. */
+ * path nears a singularity (u2 ~ 1 / (s1 s2 s3)): a check between the domain samples. q_end: the
+ * plant at T (stepping in planned mode takes the same steps, so it reaches the same state). */
 double nh_route_plant_error(const Route *route, const double q_start[NH_STATES],
                             const double q_goal[NH_STATES], double tolerance, double max_step,
-                            double *min_sin);
+                            double *min_sin, double q_end[NH_STATES]);
 
 #endif

@@ -205,7 +205,7 @@ def grid_cases():
     return cases
 
 
-@pytest.mark.parametrize("interval", [1e-4, 1e-3, 7e-4, 0.013, 0.25, 1.0, 10.0 - 1e-11, 10.0 + 1e-11, 20.0 / 3.0])
+@pytest.mark.parametrize("interval", [1e-4, 1e-3, 7e-4, 0.013, 0.25, 1.0, 10.0 - 1e-11, 10.0 + 1e-11, 20.0 / 3.0, 20.0])
 def test_any_communication_grid_gives_the_same_plant(manipulator, interval):
     """Planned mode steps the plant on its own steps and samples it by dense output: every grid,
     including one whose summed clock lands just short of or just past the via joint at 10 s, sees
