@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -184,7 +185,7 @@ def test_the_wheel_carries_the_studies(tmp_path, monkeypatch):
     (packaged / "only_here.toml").write_text('[study]\ndescription = "packaged"\n')
     monkeypatch.setattr(catalog, "PACKAGED", packaged)
     assert [s.name for s in catalog.shipped()] == ["only_here"]
-    setup = (catalog.CHECKOUT.parent / "setup.py").read_text()
+    setup = (Path(__file__).resolve().parent.parent / "setup.py").read_text()
     assert 'ROOT / "studies"' in setup and '"studies"' in setup
 
 
