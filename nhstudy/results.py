@@ -196,7 +196,7 @@ def sort_journal(path: Path) -> dict[str, int]:
                 lengths.append(len(line))
                 counts[fields[_STATUS_FIELD]] = counts.get(fields[_STATUS_FIELD], 0) + 1
             offset += len(line)
-    order = np.argsort(np.frombuffer(indices, dtype=np.int64), kind="stable") if indices else []
+    order: Iterable[int] = np.argsort(np.frombuffer(indices, dtype=np.int64), kind="stable") if indices else []
     temporary = path.with_suffix(".csv.tmp")
     with open(path, "rb") as source, open(temporary, "wb") as out:
         out.write(HEADER.encode())
