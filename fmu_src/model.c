@@ -339,9 +339,17 @@ ModelStatus nh_model_initialize(ModelData *m, double start_time, char *message, 
                      asin(fmin(1.0, plan->margin.min_sin)) * 180.0 / NH_PI, plan->margin.min_sin,
                      m->real[VR_JOINT_CLEARANCE] * 180.0 / NH_PI, consequence);
         } else {
-            snprintf(message, size, "plan infeasible: the path leaves Eq. 10's domain (margin %.3g: "
-                     "min sin %.3g, min acos slack %.3g)%s", nh_margin_value(plan->margin),
-                     plan->margin.min_sin, plan->margin.min_slack, consequence);
+            /* The sines are not sampled past where the path leaves the domain: show them only
+             * when they were (a 0 there would read as a singular joint). */
+            if (plan->margin.min_sin > 0.0) {
+                snprintf(message, size, "plan infeasible: the path leaves Eq. 10's domain (margin %.3g: "
+                         "min sin %.3g, min acos slack %.3g)%s", nh_margin_value(plan->margin),
+                         plan->margin.min_sin, plan->margin.min_slack, consequence);
+            } else {
+                snprintf(message, size, "plan infeasible: the path leaves Eq. 10's domain (margin %.3g, "
+                         "the acos argument of Eq. 10 off [-1, 1] by %.3g)%s", nh_margin_value(plan->margin),
+                         -plan->margin.min_slack, consequence);
+            }
         }
         return NH_WARNING;
     }

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import signal
 import sys
 import threading
@@ -17,7 +18,7 @@ import click
 from nhstudy.case import JOINTS, MAX_CASES, MAX_SAMPLES, METHODS, Case
 from nhstudy.errors import FMUError, UsageError
 from nhstudy.fmu import export_fmu, fmu_path, model_description
-from nhstudy.parameters import BY_OPTION
+from nhstudy.parameters import BY_OPTION, in_users_words
 from nhstudy.units import trajectory_in_degrees
 
 
@@ -38,6 +39,14 @@ class OneLineErrors(click.Group):
         except (UsageError, FMUError) as error:
             click.echo(f"Error: {error}", err=True)
             sys.exit(2)
+        except ValueError as error:
+            if "null byte" not in str(error):
+                raise
+            click.echo("Error: a file name holds a NUL byte (expected a path)", err=True)  # the OS refuses those
+            sys.exit(2)
+        except BrokenPipeError:  # `nhstudy fmu info | head`: the reader has what it wanted
+            sys.stdout = open(os.devnull, "w")  # noqa: SIM115 (for the interpreter's final flush)
+            sys.exit(0)
         except OSError as error:  # a file or folder the command was told to use (full, missing, not writable)
             where = f"{error.filename}: " if error.filename else ""
             click.echo(f"Error: {where}{error.strerror or error}", err=True)
@@ -155,11 +164,16 @@ def plan(start: tuple[float, ...], goal: tuple[float, ...], k: float, T: float, 
     if csv_path is not None:
         trajectory_in_degrees(result.trajectory).to_csv(csv_path, index=False)
     summary = result.summary()
+    verdict = ""
+    if not summary["feasible"]:
+        reason = next((m for m in result.messages if m.startswith("Warning")), "Warning: the plan is not feasible")
+        reason = in_users_words(reason.removeprefix("Warning: "), "cli")
+        verdict = f"not feasible ({reason}){_alternative(case)}"
     if report_path is not None:
         from nhstudy.report import build_plan_report
 
         report_path.write_text(build_plan_report(summary, trajectory_in_degrees(result.trajectory),
-                                                 format_plan(summary)))
+                                                 format_plan(summary), verdict))
     if as_json:
         click.echo(json.dumps(summary))
         if not summary["feasible"]:
@@ -171,8 +185,7 @@ def plan(start: tuple[float, ...], goal: tuple[float, ...], k: float, T: float, 
     if report_path is not None:
         click.echo(f"report: {report_path}")
     if not summary["feasible"]:
-        reason = next((m for m in result.messages if m.startswith("Warning")), "Warning: the plan is not feasible")
-        click.echo(f"not feasible ({reason.removeprefix('Warning: ')}){_alternative(case)}", err=True)
+        click.echo(verdict, err=True)
         sys.exit(1)
 
 
@@ -200,7 +213,8 @@ def format_plan(summary: dict[str, Any]) -> str:
         f"iterations  {summary['iterations']}" + (f"   real roots {summary['root_count']}"
                                                   if summary["method"] == "exact" else ""),
         f"residual    {summary['residual']:.3g}   domain margin {summary['domain_margin']:.4g}   "
-        f"plant end error {summary['plan_end_error']:.3g} rad",
+        + (f"plant end error {summary['plan_end_error']:.3g} rad" if summary["feasible"] or summary["plan_end_error"]
+           else "not run on the plant (the path leaves the domain)"),
         (f"b           {b}   (s = b1*T = {summary['s']:.5f})" if summary["segments"] == 1 else
          f"route       {summary['segments']} segments, phi travels s = {summary['s']:.5f} rad; first b {b}"),
         f"max |u|     u1 {summary['max_abs_u'][0]:.5g} rad/s   u2 {summary['max_abs_u'][1]:.5g} rad/s",
@@ -395,11 +409,16 @@ def fmu_info() -> None:
     click.echo(f"experiment  {experiment.startTime} .. {experiment.stopTime} s, step {experiment.stepSize} s, "
                f"tolerance {experiment.tolerance}")
     click.echo("")
-    click.echo(f"{'name':<22} {'causality':<10} {'type':<11} {'start':>16} {'range':<18} {'unit':<6} description")
+    click.echo(f"{'name':<22} {'causality':<10} {'type':<11} {'start':>16}  {'range':<22} {'unit':<6} description")
     for variable in md.modelVariables:
         start, unit, low, high = variable.start, variable.unit or "", variable.min, variable.max
         # Angles in degrees, as the CLI takes them; other units as the FMU has them (--b0 is SI).
-        to_cli = (lambda v: f"{math.degrees(float(v)):.6g}") if unit == "rad" else (lambda v: f"{float(v):.6g}")
+        if unit == "rad":
+            to_cli = lambda v: f"{math.degrees(float(v)):.6g}"  # noqa: E731
+        elif variable.type in ("Integer", "Int32", "Int64"):
+            to_cli = lambda v: str(int(v))  # noqa: E731
+        else:
+            to_cli = lambda v: f"{float(v):.6g}"  # noqa: E731
         if unit == "rad":
             unit = "deg"
         if variable.type == "Enumeration" and start is not None and variable.declaredType is not None:
@@ -413,7 +432,7 @@ def fmu_info() -> None:
             shown_range = "" if low is None and high is None else \
                 f"{'' if low is None else to_cli(low)} .. {'' if high is None else to_cli(high)}"
         click.echo(f"{variable.name:<22} {variable.causality:<10} {variable.type:<11} "
-                   f"{'' if start is None else str(start):>16} {shown_range:<18} {unit:<6} {variable.description}")
+                   f"{'' if start is None else str(start):>16}  {shown_range:<22} {unit:<6} {variable.description}")
 
 
 if __name__ == "__main__":  # pragma: no cover

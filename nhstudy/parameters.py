@@ -108,6 +108,21 @@ BY_OPTION = {parameter.option: parameter for parameter in PARAMETERS if paramete
 BY_STUDY_KEY = {parameter.study_key: parameter for parameter in PARAMETERS if parameter.study_key}
 
 
+def in_users_words(message: str, where: str) -> str:
+    """The FMU names its variables; a user of a study file (where="study") or of the CLI
+    (where="cli") needs the keys or options: say which is which, after the message."""
+    import re
+
+    named = []
+    for parameter in PARAMETERS:
+        key = parameter.study_key if where == "study" else parameter.option
+        if key and key != parameter.fmu and re.search(rf"\b{parameter.fmu}\b", message):
+            named.append(f"{parameter.fmu} is {key}" + (" (in deg)" if parameter.display == "deg" else ""))
+    if not named:
+        return message
+    return f"{message} [{'in the study file' if where == 'study' else 'options'}: {', '.join(named)}]"
+
+
 def default(field: str) -> Any:
     """The table's default of a Case field (SI), as an int for integer parameters."""
     parameter = BY_FIELD[field]

@@ -30,7 +30,8 @@ table { border-collapse: collapse; margin: 0.6em 0; font-size: 0.9em; }
 th, td { border: 1px solid #ddd; padding: 0.25em 0.6em; text-align: right; }
 th { background: #f3f3f3; } pre { background: #f7f7f7; padding: 0.8em; overflow-x: auto; }
 img { max-width: 100%; } .note { color: #666; font-size: 0.9em; }
-.wide { max-width: 100%; overflow-x: auto; }
+.wide { max-width: 100%; overflow-x: auto; } td { white-space: nowrap; }
+td:last-child { white-space: normal; text-align: left; }
 """
 
 
@@ -43,6 +44,7 @@ def _png(figure: plt.Figure) -> str:
 
 def _table(frame: pd.DataFrame, index: bool = True) -> str:
     """An HTML table that scrolls sideways inside the page rather than widen it."""
+    frame = frame.rename_axis(index=None, columns=None)  # no extra header row for the index's name
     table = frame.to_html(index=index, float_format=lambda v: f"{v:.6g}", border=0, na_rep="")
     return f"<div class='wide'>{table}</div>"
 
@@ -78,7 +80,7 @@ AGAINST = [("feasible", "feasible share", "mean", False),
 
 # Against the motors' own axes, what the motors change: the co-simulated outcome.
 AGAINST_MOTORS = [("rest_error_deg", "median error at rest [deg]", "median", True),
-                  ("error_at_T_deg", "median error at T [deg]", "median", True),
+                  ("error_at_T_deg", "median error at T [deg] (track: still moving)", "median", True),
                   ("extra_time_s", "median time past T until done [s]", "median", False),
                   ("max_voltage_V", "largest motor voltage [V]", "max", False),
                   ("saturated_s", "median time at the supply limit [s]", "median", False),
@@ -114,10 +116,13 @@ def _against_plot(results: pd.DataFrame, axis: str) -> str:
             panel.set_yscale("log")
         else:
             panel.ticklabel_format(axis="y", style="sci", scilimits=(-3, 4), useOffset=False)
+            if len(shown) and column != "feasible":
+                panel.set_ylim(bottom=0)  # a constant looks constant, not like a jump of 1e-7
         if column == "feasible":
             panel.set_ylim(-0.05, 1.05)
     panels.flat[0].legend(fontsize=8)
-    what = "co-simulated with the motor loops" if axis in MOTOR_AXES else "feasible cases, but for the share"
+    what = ("co-simulated with the motor loops" if axis in MOTOR_AXES
+            else "the share over all cases, the rest over the feasible ones")
     figure.suptitle(f"against {AXES[axis]} ({what})", fontsize=10)
     figure.tight_layout()
     return _png(figure)
@@ -187,7 +192,7 @@ def _trajectory_plot(row: pd.Series, trajectory: pd.DataFrame) -> str:
         # an infeasible plan's path can run off to 1e5 deg: keep the plant readable
         low, high = np.nanmin(plant), np.nanmax(plant)
         right.set_ylim(low - 0.1 * (high - low + 10), high + 0.1 * (high - low + 10))
-        title += "; the plan leaves the plot"
+        title += "; the planned path runs off the scale"
     right.set_xlabel("t [s]")
     right.set_ylabel("joint angle [deg]")
     right.set_title(title, fontsize=10)
@@ -324,7 +329,8 @@ def build_report(results: pd.DataFrame, study_text: str, name: str, outdir: Path
         "<!DOCTYPE html><html><head><meta charset='utf-8'>",
         f"<title>nhstudy report: {html.escape(name)}</title><style>{STYLE}</style></head><body>",
         f"<h1>Study {html.escape(name)}</h1>",
-        f"<p>{len(results)} cases; feasible share {share:.4g}. Angles in degrees, speeds in rad/s.</p>",
+        f"<p>{len(results):,} cases, {int((results['status'] == 'ok').sum()):,} of them feasible ({100 * share:.1f}%). "
+        "Angles in degrees, speeds in rad/s.</p>",
         "<h2>Outcome</h2>", _table(outcome),
         "<h2>By method</h2>", _table(group_summary(results, "method")),
     ]
@@ -333,7 +339,8 @@ def build_report(results: pd.DataFrame, study_text: str, name: str, outdir: Path
         parts += [f"<h2>Against {html.escape(AXES[axis])}</h2>", _against_plot(results, axis)]
         if axis not in MOTOR_AXES:  # the plans do not depend on the motors' axes: no table of them
             summary = group_summary(results, axis)
-            summary.index = [f"{value:.6g}" if isinstance(value, float) else str(value) for value in summary.index]
+            summary.index = [f"{axis} = {value:.6g}" if isinstance(value, float) else f"{axis} = {value}"
+                             for value in summary.index]
             parts.append(_table(summary.T))
     if not axes:
         parts.append("<p class='note'>The study sweeps no axis (one k, one T): no plots against them.</p>")
@@ -381,7 +388,7 @@ def _speeds_plot(trajectory: pd.DataFrame) -> str:
     return _png(figure)
 
 
-def build_plan_report(summary: dict[str, Any], trajectory: pd.DataFrame, text: str) -> str:
+def build_plan_report(summary: dict[str, Any], trajectory: pd.DataFrame, text: str, verdict: str = "") -> str:
     """One plan as a page: its outcome, the paper's Figs. 5 and 6 for it, its speeds and margins.
 
     summary: CaseResult.summary(); trajectory: trajectory_in_degrees() of its outputs; text: the
@@ -392,11 +399,15 @@ def build_plan_report(summary: dict[str, Any], trajectory: pd.DataFrame, text: s
     margins = pd.DataFrame({"value": [summary["domain_margin"], summary["min_sin"], summary["plan_end_error"],
                                       summary["max_abs_u"][0], summary["max_abs_u"][1]]},
                            index=["domain margin (> 0: inside Eq. 10's domain)", "smallest sin th1..th3",
-                                  "plant end error [rad]", "largest |u1| [rad/s]", "largest |u2| [rad/s]"])
+                                  "plant end error [rad]", "largest |u1| of the plan [rad/s]",
+                                  "largest |u2| of the plan [rad/s]"])
     parts = ["<!DOCTYPE html><html><head><meta charset='utf-8'>",
              f"<title>nhstudy plan: {html.escape(summary['method'])}</title><style>{STYLE}</style></head><body>",
              f"<h1>Plan: {html.escape(summary['method'])}, {verdict}</h1>",
-             f"<pre>{html.escape(text)}</pre>", "<h2>Margins and speeds</h2>", _table(margins),
+             f"<pre>{html.escape(text)}</pre>",
+             f"<p><b>{html.escape(verdict)}</b>; its commands are not applied, so the plant holds still and "
+             "the speeds below are zero.</p>" if verdict else "",
+             "<h2>Margins and speeds</h2>", _table(margins),
              "<h2>The path (the paper's Figs. 5 and 6)</h2>", _trajectory_plot(row, trajectory),
              "<h2>Motor speeds</h2>", _speeds_plot(trajectory), "</body></html>"]
     return "\n".join(parts)

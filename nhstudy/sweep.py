@@ -11,7 +11,6 @@ import dataclasses
 import itertools
 import math
 import os
-import re
 import threading
 import time
 from collections.abc import Callable, Iterable, Iterator
@@ -26,7 +25,7 @@ import pandas as pd
 
 from nhstudy.case import JOINTS, CaseResult
 from nhstudy.errors import FMUError, UsageError
-from nhstudy.parameters import BY_STUDY_KEY
+from nhstudy.parameters import in_users_words
 from nhstudy.results import (
     DATA_COLUMNS,
     MANIFEST,
@@ -98,12 +97,8 @@ def case_row(planned: PlannedCase, result: CaseResult | None, elapsed: float, me
 
 
 def in_study_words(message: str) -> str:
-    """The FMU names its variables; a study file's reader needs the keys: say which is which."""
-    named = [p for p in BY_STUDY_KEY.values() if re.search(rf"\b{p.fmu}\b", message) and p.fmu != p.study_key]
-    if not named:
-        return message
-    keys = ", ".join(f"{p.fmu} is {p.study_key}" + (" (in deg)" if p.display == "deg" else "") for p in named)
-    return f"{message} [in the study file: {keys}]"
+    """The FMU's message with the study keys of the variables it names."""
+    return in_users_words(message, "study")
 
 
 _local = threading.local()  # one FMU instance per worker thread (Dask workers may run threads)

@@ -156,7 +156,8 @@ def test_fmu_info_speaks_the_clis_units_and_names():
     rows = {line.split()[0]: line for line in info.splitlines()[7:] if line.strip()}
     assert " newton " in rows["planner_method"] and "gentle" in rows["planner_method"]  # names, not numbers
     assert " 0.1 " in rows["b1_initial"] and "rad/s" in rows["b1_initial"]  # as --b0 takes it
-    assert " 2 0 .. 90 " in rows["joint_clearance"] and " deg " in rows["joint_clearance"]
+    assert " 2  0 .. 90 " in rows["joint_clearance"] and " deg " in rows["joint_clearance"]
+    assert " 1 .. 1000000 " in rows["newton_max_iterations"]  # integers as integers
     assert "Model Exchange" in info.splitlines()[1]
 
 

@@ -136,6 +136,8 @@ def test_sizes_are_refused_before_anything_is_built(tmp_path, text, expected):
      "--csv /nonexistent/dir/x.csv: the folder /nonexistent/dir does not exist"),
     (["fmu", "build", "--out", "{file}/sub"], "Not a directory"),
     (["report", "{missing}"], "no results.csv here"),
+    (["plan", "--start", "5,5,5,5", "--goal", "15,15,15,15", "--csv", "\x00"], "NUL byte"),  # found by the fuzz test
+    (["run", "paper", "-o", "out\x00"], "NUL byte"),
 ])
 def test_bad_paths_and_arguments_are_one_line(tmp_path, arguments, expected):
     blocker = tmp_path / "a-file"
