@@ -66,6 +66,37 @@ static int reaches(double t, double h, double end) {
     return (t + h >= end) || (end - (t + h) < 1e-12 * fmax(1.0, fabs(end)));
 }
 
+/* Attempts from (t, x) until one is accepted (its stages in k, its state in x_new): step is the
+ * step taken, last whether it lands on end, h the controller's next proposal. Returns 0, or -1
+ * when the step size collapses or *attempts reaches limit. */
+static int accepted_step(AdaptiveStepper *stepper, DerivativeFunction f, void *context, int n, double t,
+                         double end, const double *x, Stages k, double *x_new, double *h, double *step,
+                         int *last, long *attempts, long limit) {
+    for (;;) {
+        if (++*attempts > limit) return -1;
+        *h = fmin(*h, stepper->max_step);
+        *last = reaches(t, *h, end);
+        *step = *last ? end - t : *h;
+        double error = attempt(f, context, n, t, *step, x, k, stepper->tolerance, x_new);
+        double factor = step_factor(error);
+        if (error <= 1.0) {
+            stepper->steps++;
+            /* A shortened last step says nothing about the step the solution allows. */
+            if (!*last || *step >= *h) *h = *step * factor;
+            return 0;
+        }
+        stepper->rejected++;
+        *h = *step * fmin(factor, 0.9);
+        if (*h < 1e-14 * fmax(1.0, fabs(t))) return -1;
+    }
+}
+
+static long attempt_limit(const AdaptiveStepper *stepper) {
+    long limit = NH_MAX_STEP_ATTEMPTS;
+    if (stepper->max_attempts > 0 && stepper->max_attempts < limit) limit = stepper->max_attempts;
+    return limit;
+}
+
 int nh_dopri_advance(AdaptiveStepper *stepper, DerivativeFunction f, StepObserver observer,
                      void *context, int n, double t, double duration, double *x) {
     stepper->reached = t;
@@ -76,22 +107,13 @@ int nh_dopri_advance(AdaptiveStepper *stepper, DerivativeFunction f, StepObserve
     double h = stepper->next_step > 0.0 ? stepper->next_step : fmin(stepper->max_step, 1e-3);
     /* k1 is evaluated afresh at every call: inputs may have changed since the last one. */
     f(context, t, x, k[0]);
-    long attempts = 0, limit = NH_MAX_STEP_ATTEMPTS;
-    if (stepper->max_attempts > 0 && stepper->max_attempts < limit) limit = stepper->max_attempts;
+    long attempts = 0, limit = attempt_limit(stepper);
     while (t < end) {
-        if (++attempts > limit) return -1;
-        h = fmin(h, stepper->max_step);
-        int last = reaches(t, h, end);
-        double step = last ? end - t : h;
-        double error = attempt(f, context, n, t, step, x, k, stepper->tolerance, x_new);
-        double factor = step_factor(error);
-        if (!(error <= 1.0)) {
-            stepper->rejected++;
-            h = step * fmin(factor, 0.9);
-            if (h < 1e-14 * fmax(1.0, fabs(t))) return -1;
-            continue;
+        double step;
+        int last;
+        if (accepted_step(stepper, f, context, n, t, end, x, k, x_new, &h, &step, &last, &attempts, limit) != 0) {
+            return -1;
         }
-        stepper->steps++;
         t = last ? end : t + step;
         stepper->reached = t;
         for (int i = 0; i < n; i++) {
@@ -99,8 +121,6 @@ int nh_dopri_advance(AdaptiveStepper *stepper, DerivativeFunction f, StepObserve
             k[0][i] = k[6][i];
         }
         if (observer) observer(context, t, x);
-        /* A shortened last step says nothing about the step the solution allows. */
-        if (!last || step >= h) h = step * factor;
     }
     stepper->next_step = h;
     return 0;
@@ -116,44 +136,33 @@ int nh_dopri_step(AdaptiveStepper *stepper, DerivativeFunction f, void *context,
      * same steps to the bit. */
     if (fresh || !dense->has_end_derivative) f(context, t, x, k[0]);
     else memcpy(k[0], dense->end_derivative, sizeof(double) * (size_t)n);
-    long limit = NH_MAX_STEP_ATTEMPTS;
-    if (stepper->max_attempts > 0 && stepper->max_attempts < limit) limit = stepper->max_attempts;
-    for (long attempts = 1; attempts <= limit; attempts++) {
-        h = fmin(h, stepper->max_step);
-        int last = reaches(t, h, end);
-        double step = last ? end - t : h;
-        double error = attempt(f, context, n, t, step, x, k, stepper->tolerance, x_new);
-        double factor = step_factor(error);
-        if (!(error <= 1.0)) {
-            stepper->rejected++;
-            h = step * fmin(factor, 0.9);
-            if (h < 1e-14 * fmax(1.0, fabs(t))) return -1;
-            continue;
-        }
-        stepper->steps++;
-        dense->t0 = t;
-        dense->h = step;
-        dense->t1 = last ? end : t + step;
-        dense->n = n;
-        for (int i = 0; i < n; i++) {
-            double difference = x_new[i] - x[i];
-            double slope_gap = step * k[0][i] - difference;
-            dense->coefficients[0][i] = x[i];
-            dense->coefficients[1][i] = difference;
-            dense->coefficients[2][i] = slope_gap;
-            dense->coefficients[3][i] = difference - step * k[6][i] - slope_gap;
-            dense->coefficients[4][i] = step * (D1 * k[0][i] + D3 * k[2][i] + D4 * k[3][i] + D5 * k[4][i] +
-                                                D6 * k[5][i] + D7 * k[6][i]);
-            dense->end_derivative[i] = k[6][i];
-            x[i] = x_new[i];
-        }
-        dense->has_end_derivative = !last; /* past a segment's end the next call starts fresh */
-        stepper->reached = dense->t1;
-        if (!last || step >= h) h = step * factor;
-        stepper->next_step = h;
-        return 0;
+    double step;
+    int last;
+    long attempts = 0;
+    if (accepted_step(stepper, f, context, n, t, end, x, k, x_new, &h, &step, &last, &attempts,
+                      attempt_limit(stepper)) != 0) {
+        return -1;
     }
-    return -1;
+    dense->t0 = t;
+    dense->h = step;
+    dense->t1 = last ? end : t + step;
+    dense->n = n;
+    for (int i = 0; i < n; i++) {
+        double difference = x_new[i] - x[i];
+        double slope_gap = step * k[0][i] - difference;
+        dense->coefficients[0][i] = x[i];
+        dense->coefficients[1][i] = difference;
+        dense->coefficients[2][i] = slope_gap;
+        dense->coefficients[3][i] = difference - step * k[6][i] - slope_gap;
+        dense->coefficients[4][i] = step * (D1 * k[0][i] + D3 * k[2][i] + D4 * k[3][i] + D5 * k[4][i] +
+                                            D6 * k[5][i] + D7 * k[6][i]);
+        dense->end_derivative[i] = k[6][i];
+        x[i] = x_new[i];
+    }
+    dense->has_end_derivative = !last; /* past a segment's end the next call starts fresh */
+    stepper->reached = dense->t1;
+    stepper->next_step = h;
+    return 0;
 }
 
 void nh_dense_evaluate(const DenseStep *dense, double t, double *x) {
