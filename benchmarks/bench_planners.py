@@ -43,8 +43,9 @@ def main() -> None:
     methods = args.methods.split(",")
     print(f"{args.pairs} pairs uniform in [{args.low:g}, {args.high:g}] deg^4, k = {args.k}, T = {args.T} s, "
           f"seed {args.seed}, clearance {args.clearance:g} deg, end error limit {args.end_error_limit:g} rad")
-    print("| method | feasible | median plan time | p99 plan time | median end error (verified) | failures |")
-    print("|---|---|---|---|---|---|")
+    print("| method | feasible | median plan time | p99 plan time | worst plan time | median end error (verified) "
+          "| failures |")
+    print("|---|---|---|---|---|---|---|")
     feasible_by_method = {}
     limit = args.end_error_limit
     with Manipulator() as manipulator:
@@ -71,7 +72,8 @@ def main() -> None:
             failures = ", ".join(f"{n} {r}" for r, n in reasons.most_common()) or "none"
             median_error = f"{np.median(errors):.1e} rad" if errors else "-"
             print(f"| {method} | {np.mean(feasible):.2%} | {1e3 * np.median(times):.3f} ms | "
-                  f"{1e3 * np.percentile(times, 99):.2f} ms | {median_error} | {failures} |", flush=True)
+                  f"{1e3 * np.percentile(times, 99):.2f} ms | {1e3 * np.max(times):.1f} ms | {median_error} | "
+                  f"{failures} |", flush=True)
         baseline = []
         for _ in range(200):  # theta1 at 0: refused by the parameter check before any planning
             began = time.perf_counter()
@@ -80,7 +82,7 @@ def main() -> None:
                                   stop_time=args.T)
             baseline.append(time.perf_counter() - began)
         print(f"| baseline (refused at once) | - | {1e3 * np.median(baseline):.3f} ms | "
-              f"{1e3 * np.percentile(baseline, 99):.2f} ms | - | - |")
+              f"{1e3 * np.percentile(baseline, 99):.2f} ms | {1e3 * np.max(baseline):.1f} ms | - | - |")
     for method in ("family", "scp", "robust"):
         for paper in ("newton", "exact"):
             if method in feasible_by_method and paper in feasible_by_method:
