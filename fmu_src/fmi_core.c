@@ -378,22 +378,26 @@ static CoreStatus set_integer(CoreInstance *instance, const char *function, unsi
     return CORE_OK;
 }
 
+/* Int32 or Int64 values, whichever array is given, each checked and stored. */
+static CoreStatus set_integers(CoreInstance *instance, const char *function, const unsigned vr[], size_t nvr,
+                               const int32_t *values32, const int64_t *values64) {
+    for (size_t i = 0; i < nvr; i++) {
+        int64_t value = values64 ? values64[i] : values32[i];
+        if (set_integer(instance, function, vr[i], value) != CORE_OK) return CORE_ERROR;
+    }
+    return CORE_OK;
+}
+
 CoreStatus core_set_int32s(CoreInstance *instance, const char *function, const unsigned vr[], size_t nvr,
                            const int32_t values[], size_t nvalues) {
     ACCESS(OP_SET, KIND_INT32, false);
-    for (size_t i = 0; i < nvr; i++) {
-        if (set_integer(instance, function, vr[i], values[i]) != CORE_OK) return CORE_ERROR;
-    }
-    return CORE_OK;
+    return set_integers(instance, function, vr, nvr, values, NULL);
 }
 
 CoreStatus core_set_int64s(CoreInstance *instance, const char *function, const unsigned vr[], size_t nvr,
                            const int64_t values[], size_t nvalues) {
     ACCESS(OP_SET, KIND_INT64, false);
-    for (size_t i = 0; i < nvr; i++) {
-        if (set_integer(instance, function, vr[i], values[i]) != CORE_OK) return CORE_ERROR;
-    }
-    return CORE_OK;
+    return set_integers(instance, function, vr, nvr, NULL, values);
 }
 
 CoreStatus core_set_booleans(CoreInstance *instance, const char *function, const unsigned vr[], size_t nvr,

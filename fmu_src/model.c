@@ -464,10 +464,8 @@ ModelStatus nh_model_step(ModelData *m, double h, char *message, size_t size) {
     while (status == NH_OK && t < end) {
         double next = end;
         if (follows_plan(m) && m->plan_usable) {
-            for (int i = 1; i <= m->plan.count; i++) {
-                double joint = m->start_time + (i < m->plan.count ? m->plan.offset[i] : m->plan.T);
-                if (joint > t && joint < next) next = joint;
-            }
+            double joint = segment_end(m, t); /* the horizon once t is past every joint */
+            if (joint > t && joint < next) next = joint;
         }
         status = integrate(m, t, next - t, message, size);
         t = next;

@@ -10,6 +10,7 @@ the Python side and the FMU cannot drift apart.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 from typing import Any
 
@@ -111,8 +112,6 @@ BY_STUDY_KEY = {parameter.study_key: parameter for parameter in PARAMETERS if pa
 def in_users_words(message: str, where: str) -> str:
     """The FMU names its variables; a user of a study file (where="study") or of the CLI
     (where="cli") needs the keys or options: say which is which, after the message."""
-    import re
-
     named = []
     for parameter in PARAMETERS:
         key = parameter.study_key if where == "study" else parameter.option

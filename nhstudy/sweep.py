@@ -275,7 +275,6 @@ def _finish(outdir: Path) -> dict[str, int]:
 
 # -- executing chunks ---------------------------------------------------------------------------------
 
-Chunk = list[PlannedCase]
 Outcome = ChunkResult
 
 
