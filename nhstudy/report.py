@@ -137,8 +137,10 @@ def feasibility_map(results: pd.DataFrame) -> pd.DataFrame:
 def _feasibility_plot(grid: pd.DataFrame) -> str:
     figure, axes = plt.subplots(figsize=(6.5, 4.5))
     image = axes.imshow(grid.to_numpy(), origin="lower", aspect="auto", vmin=0, vmax=1, cmap="viridis")
-    axes.set_xticks(range(len(grid.columns)), [f"{v:g}" for v in grid.columns], rotation=45)
-    axes.set_yticks(range(len(grid.index)), [f"{v:g}" for v in grid.index])
+    # At most about a dozen labels per axis: thirty rotated ones run into each other.
+    every_x, every_y = max(1, len(grid.columns) // 12), max(1, len(grid.index) // 12)
+    axes.set_xticks(range(0, len(grid.columns), every_x), [f"{v:g}" for v in grid.columns[::every_x]], rotation=45)
+    axes.set_yticks(range(0, len(grid.index), every_y), [f"{v:g}" for v in grid.index[::every_y]])
     axes.set_xlabel("horizon T [s]")
     axes.set_ylabel("friction ratio k")
     axes.set_title("feasible share")
