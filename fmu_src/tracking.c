@@ -40,7 +40,9 @@ void nh_tracker_start(Tracker *tracker, const Route *route, const PlanRequest *r
 bool nh_tracker_consistent(const Tracker *tracker) {
     const Route *move = &tracker->move;
     if (!nh_route_consistent(move)) return false;
-    if (tracker->phase < NH_TRACK_IDLE || tracker->phase > NH_TRACK_LOST) return false;
+    if (tracker->phase < NH_TRACK_IDLE || tracker->phase > NH_TRACK_CORRECTING) return false;
+    if (!nh_steering_consistent(&tracker->steering)) return false;
+    if (!isfinite(tracker->correction_start)) return false;
     if (tracker->phase != NH_TRACK_IDLE && move->count < 1) return false;
     if (tracker->segment < 0 || (move->count > 0 && tracker->segment >= move->count)) return false;
     for (int i = 0; i < move->count; i++) {
@@ -56,29 +58,47 @@ static double goal_error(const PlanRequest *request, const double q[NH_STATES]) 
     return worst;
 }
 
-/* Plan a correction from q to the goal with small, slow motions; start it if it is usable. */
-static bool start_correction(Tracker *tracker, const TrackingSettings *settings, double time,
-                             const double q[NH_STATES]) {
-    PlanRequest request = tracker->request;
-    Route route;
-    request.method = PLANNER_METHOD_GENTLE;
-    request.T = settings->correction_time;
-    request.u_limit[0] = settings->u_limit[0];
-    request.u_limit[1] = settings->u_limit[1];
-    memcpy(request.q_start, q, sizeof request.q_start);
-    nh_to_chained(request.k, q, request.z_start);
-    for (int j = 1; j < NH_JOINTS; j++) {
-        if (sin(q[j]) < request.min_sin) return false; /* no path from inside the clearance */
+/* A correction sequence's legs last at least this many motor lags (and the correction time), so
+ * that the motors follow their profiles; each leg settles this many lags more before the next
+ * (what is left of its tail overlaps the next leg), and the arm stops for STOP_LAGS after the
+ * route before the first sequence is planned from where it is. */
+#define LEG_LAGS 3.0
+#define SETTLE_LAGS 2.0
+#define STOP_LAGS 6.0
+/* Without speed limits a sequence's profiles turn the motors at most this fast, rad/s; with
+ * them, at this share of each limit. */
+#define STEERING_SPEED 2.0
+#define STEERING_SHARE 0.7
+
+/* The path loop's gain: no faster than the motors' lag allows. */
+static double loop_gain(const TrackingSettings *settings, double gain) {
+    return settings->lag > 0.0 ? fmin(gain, LAG_GAIN / settings->lag) : gain;
+}
+
+/* Plan a correction sequence from q (where the arm is, or comes to rest) to the goal and start
+ * it; false if none is usable. */
+static bool start_sequence(Tracker *tracker, const TrackingSettings *settings, double time,
+                           const double q[NH_STATES]) {
+    SteeringRequest request = {.k = tracker->request.k, .min_sin = tracker->request.min_sin};
+    for (int i = 0; i < 2; i++) {
+        double limit = settings->u_limit[i];
+        request.speed[i] = limit > 0.0 ? STEERING_SHARE * limit : STEERING_SPEED;
     }
-    nh_plan_route(&request, &route);
-    if (!(route.outcome.converged && route.outcome.feasible)) return false;
-    int corrections = tracker->corrections + 1;
-    double done_time = tracker->done_time;
-    PlanRequest original = tracker->request;
-    nh_tracker_start(tracker, &route, &original, time);
-    tracker->corrections = corrections;
-    tracker->done_time = done_time;
+    request.min_duration = fmax(settings->correction_time, fmax(LEG_LAGS * settings->lag, 2.0 * settings->hold));
+    if (!nh_steering_plan(&request, q, tracker->request.q_goal, time, &tracker->steering)) return false;
+    tracker->corrections++;
     return true;
+}
+
+/* The references of the correction sequence in force (zero once done); true when its last leg
+ * has settled. */
+static bool steer(Tracker *tracker, const TrackingSettings *settings, double time) {
+    SteeringControl control = {
+        .lag = settings->lag,
+        .hold = settings->hold,
+        .settle = SETTLE_LAGS * settings->lag + settings->hold,
+    };
+    return nh_steering_update(&tracker->steering, &control, time, tracker->reference);
 }
 
 /* How far each measured z_c, and the reference at the measured phi, can be off when the angles
@@ -171,7 +191,6 @@ static void follow(Tracker *tracker, const TrackingSettings *settings, double ti
         }
     }
     double b1 = segment->b[0], k = move->k;
-    tracker->goal_error = goal_error(&tracker->request, q);
     if (!(fabs(b1) > MIN_WHEEL_SPEED)) { /* a segment that does not move phi (e.g. start = goal) */
         tracker->rate = 0.0;
         tracker->reference[0] = tracker->reference[1] = 0.0;
@@ -183,11 +202,14 @@ static void follow(Tracker *tracker, const TrackingSettings *settings, double ti
     /* The motors lag their references by about settings->lag: the scheduled rate is taken that
      * much ahead, and so is the feedforward below (a lead that makes up for the lag). */
     double scheduled, nominal, scheduled_ahead, nominal_ahead;
-    double elapsed = time - tracker->move_start;
+    /* The schedule with its ramps runs in the route's own time T: its middle a little faster. */
+    double pace = scheduled_duration(move, settings->ramp_time) / move->T, elapsed = pace * (time - tracker->move_start);
     schedule(move, settings->ramp_time, elapsed, &scheduled, &nominal);
-    schedule(move, settings->ramp_time, elapsed + settings->lag, &scheduled_ahead, &nominal_ahead);
+    schedule(move, settings->ramp_time, elapsed + pace * settings->lag, &scheduled_ahead, &nominal_ahead);
+    nominal *= pace;
+    nominal_ahead *= pace;
     /* The pull on the progress is a loop through motor 1 as well: the same bound on its gain. */
-    double pull = settings->lag > 0.0 ? fmin(settings->progress_gain, LAG_GAIN / settings->lag) : settings->progress_gain;
+    double pull = loop_gain(settings, settings->progress_gain);
     double rate = nominal_ahead + pull * (scheduled - tracker->path_time);
     rate = fmax(-RATE_MAX, fmin(RATE_MAX, rate));
     /* Moving backwards along the path (after an overshoot) runs the error dynamics in reverse:
@@ -208,7 +230,7 @@ static void follow(Tracker *tracker, const TrackingSettings *settings, double ti
     }
     /* The motors answer a reference about `lag` later: a path loop much faster than that would
      * fight them (at 5 rad/s loops the default gain diverged). */
-    double lambda = settings->lag > 0.0 ? fmin(settings->gain, LAG_GAIN / settings->lag) : settings->gain;
+    double lambda = loop_gain(settings, settings->gain);
     double w = nh_poly_slope(segment->poly[1], length, at) -
                (4.0 * sigma * lambda * error[1] + 6.0 * lambda * lambda / b1 * error[2] +
                 4.0 * sigma * lambda * lambda * lambda / (b1 * b1) * error[3] +
@@ -260,39 +282,102 @@ static double measured_rate(Tracker *tracker, double time, const double q[NH_STA
     return rate;
 }
 
+/* Whether the measured joints 1..N-1 stay clear of the singular angles (half the clearance; the
+ * last joint drives nothing). */
+static bool joints_clear(const Tracker *tracker, const double q[NH_STATES]) {
+    for (int j = 1; j < NH_JOINTS; j++) {
+        if (!(q[j] > 0.0 && q[j] < NH_TRACK_PI && sin(q[j]) >= 0.5 * tracker->request.min_sin)) return false;
+    }
+    return true;
+}
+
+static void lose(Tracker *tracker, double time) {
+    tracker->phase = NH_TRACK_LOST;
+    tracker->reference[0] = tracker->reference[1] = 0.0;
+    if (tracker->done_time < 0.0) tracker->done_time = time;
+}
+
+static void finish(Tracker *tracker, double time) {
+    tracker->phase = NH_TRACK_DONE;
+    tracker->done_time = time;
+}
+
+/* An encoder cannot tell the goal closer than its count. */
+static double tolerance(const TrackingSettings *settings) {
+    return fmax(settings->goal_tolerance, settings->resolution);
+}
+
+/* The route has ended: the arm stops, and then it is done within the tolerance or corrected
+ * (judged at rest: a lagging arm still creeps when the route's pull has died away). */
+static void route_ended(Tracker *tracker, const TrackingSettings *settings, double time) {
+    if (settings->max_corrections < 1) {
+        finish(tracker, time);
+        return;
+    }
+    tracker->phase = NH_TRACK_CORRECTING;
+    tracker->stopped = true;
+    memset(&tracker->steering, 0, sizeof tracker->steering);
+    tracker->correction_start = time + STOP_LAGS * settings->lag + settings->hold;
+    tracker->reference[0] = tracker->reference[1] = 0.0;
+}
+
+/* Correcting: the stop before the first sequence, the sequences, and what decides the next one. */
+static void correct(Tracker *tracker, const TrackingSettings *settings, double time, const double q[NH_STATES]) {
+    if (tracker->steering.count == 0) { /* stopping: the route's last motion dies away */
+        tracker->reference[0] = tracker->reference[1] = 0.0;
+        if (time < tracker->correction_start) return;
+        if (tracker->goal_error > tolerance(settings) && start_sequence(tracker, settings, time, q)) {
+            steer(tracker, settings, time);
+        } else {
+            finish(tracker, time);
+        }
+        return;
+    }
+    if (!steer(tracker, settings, time)) return;
+    /* The sequence is over: the next one starts from where the arm comes to rest, while the
+     * loops still settle (their remaining travel is known: each one's last target). */
+    double rest[NH_STATES];
+    if (!nh_steering_rest(&tracker->steering, tracker->request.k, q, rest)) {
+        finish(tracker, time);
+    } else if (goal_error(&tracker->request, rest) <= tolerance(settings) ||
+               tracker->corrections >= settings->max_corrections) {
+        finish(tracker, time);
+    } else if (start_sequence(tracker, settings, time, rest)) {
+        steer(tracker, settings, time);
+    } else {
+        finish(tracker, time);
+    }
+}
+
 void nh_tracker_update(Tracker *tracker, const TrackingSettings *settings, double time,
                        const double q[NH_STATES]) {
+    tracker->goal_error = goal_error(&tracker->request, q);
     if (tracker->phase == NH_TRACK_IDLE || tracker->phase == NH_TRACK_LOST || tracker->move.count < 1) {
         tracker->reference[0] = tracker->reference[1] = 0.0;
-        tracker->goal_error = goal_error(&tracker->request, q);
+        return;
+    }
+    if (tracker->stopped) { /* the route has ended: correcting, or done and still */
+        if (!joints_clear(tracker, q)) {
+            lose(tracker, time);
+        } else if (tracker->phase == NH_TRACK_CORRECTING) {
+            correct(tracker, settings, time, q);
+        } else {
+            tracker->reference[0] = tracker->reference[1] = 0.0;
+        }
         return;
     }
     follow(tracker, settings, time, q);
-    bool clear = isfinite(tracker->reference[0]) && isfinite(tracker->reference[1]);
-    for (int j = 1; j < NH_JOINTS; j++) clear = clear && q[j] > 0.0 && q[j] < NH_TRACK_PI && sin(q[j]) >= 0.5 * tracker->request.min_sin;
+    bool clear = isfinite(tracker->reference[0]) && isfinite(tracker->reference[1]) && joints_clear(tracker, q);
     if (!clear || !(tracker->chained_error <= LOST_ERROR)) {
-        tracker->phase = NH_TRACK_LOST;
-        tracker->reference[0] = tracker->reference[1] = 0.0;
-        if (tracker->done_time < 0.0) tracker->done_time = time;
+        lose(tracker, time);
         return;
     }
     tracker->measured_rate = measured_rate(tracker, time, q, settings->resolution);
     if (tracker->phase != NH_TRACK_MOVING) return; /* done: hold the path's end */
-    bool over = time - tracker->move_start >= scheduled_duration(&tracker->move, settings->ramp_time);
+    bool over = time - tracker->move_start >= tracker->move.T;
     /* Arrived: the controller asks for almost no motion and the arm has almost stopped (a
      * lagging motor still turns after its reference has fallen). */
     bool arrived = over && tracker->segment == tracker->move.count - 1 && fabs(tracker->rate) < ARRIVED_RATE &&
                    tracker->measured_rate < ARRIVED_RATE;
-    if (!arrived) return;
-    if (tracker->goal_error <= settings->goal_tolerance) {
-        tracker->phase = NH_TRACK_DONE;
-        tracker->done_time = time;
-        return;
-    }
-    if (tracker->corrections < settings->max_corrections && start_correction(tracker, settings, time, q)) {
-        follow(tracker, settings, time, q);
-        return;
-    }
-    tracker->phase = NH_TRACK_DONE; /* no correction left or possible: the goal error says how close */
-    tracker->done_time = time;
+    if (arrived) route_ended(tracker, settings, time);
 }

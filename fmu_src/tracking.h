@@ -16,11 +16,12 @@
 #include <stdbool.h>
 
 #include "planner.h"
+#include "steering.h"
 
 typedef struct {
     double gain;            /* poles of the path error, per second of path time (> 0) */
     double progress_gain;   /* pull of phi towards the scheduled path time, 1/s (> 0) */
-    double correction_time; /* duration of each correction move, s (> 0) */
+    double correction_time; /* the shortest leg of a correction sequence, s (> 0) */
     int max_corrections;    /* correction moves at most (>= 0) */
     double goal_tolerance;  /* done when every joint is this close to the goal, rad (> 0) */
     double u_limit[2];      /* motor speed limits, rad/s (0: none) */
@@ -32,15 +33,18 @@ typedef struct {
 
 /* LOST: the arm left the path so far (or the joints' clearance) that the linearised feedback no
  * longer holds; the controller stops the motors rather than drive on blindly. */
-typedef enum { NH_TRACK_IDLE = 0, NH_TRACK_MOVING, NH_TRACK_DONE, NH_TRACK_LOST } TrackingPhase;
+typedef enum { NH_TRACK_IDLE = 0, NH_TRACK_MOVING, NH_TRACK_DONE, NH_TRACK_LOST, NH_TRACK_CORRECTING } TrackingPhase;
 
 typedef struct {
     int phase;          /* TrackingPhase */
-    Route move;         /* the route being followed: the plan, then each correction */
-    PlanRequest request; /* the plan's request: corrections are planned with it from the measured state */
+    Route move;         /* the route being followed */
+    PlanRequest request; /* the plan's request (its goal, k and clearance) */
+    Steering steering;  /* the correction sequence in force or done (count 0: none yet) */
+    bool stopped;       /* the route has ended and the arm was stopped (corrections allowed) */
+    double correction_start; /* correcting, before the first sequence: when it is planned */
     double move_start;  /* when the move in force began */
     int segment;        /* its segment in force */
-    int corrections;    /* correction moves started */
+    int corrections;    /* correction sequences started */
     double done_time;   /* when the goal was first reached within the tolerance (-1: not yet) */
     double path_time;   /* tau reached on the move, 0 .. move.T (from the measured phi) */
     double chained_error; /* largest |z_c - z_c,ref| over z2..z5 at the measured tau */
@@ -55,9 +59,9 @@ typedef struct {
 /* Start following `route` (usable: converged and feasible) at `time`. */
 void nh_tracker_start(Tracker *tracker, const Route *route, const PlanRequest *request, double time);
 
-/* The references for the measured configuration q at `time`: moves along the route, starts a
- * correction move (planned with the gentle method from q) when the route has ended off the
- * goal, and holds the path's end once done. */
+/* The references for the measured configuration q at `time`: moves along the route; when it has
+ * ended off the goal, runs correction sequences of pure motions (steering.h) planned from q;
+ * once done, holds the route's end or the last sequence's. */
 void nh_tracker_update(Tracker *tracker, const TrackingSettings *settings, double time,
                        const double q[NH_STATES]);
 

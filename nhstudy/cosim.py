@@ -178,10 +178,10 @@ class TrackingSettings:
 
     tracking_gain: float = 6.0       # 1/s: poles of the path error, per second of path time
     progress_gain: float = 2.0       # 1/s: pull of phi towards the scheduled path time
-    ramp_time: float = 4.0           # s: smooth starts and stops
-    correction_time: float = 3.0     # s: each correction move
-    max_corrections: int = 0         # correction moves after the route
-    goal_tolerance: float = 1e-7     # rad: done when every joint is this close
+    ramp_time: float = 4.0           # s: smooth starts and stops, inside the route's time T
+    correction_time: float = 0.1     # s: the shortest leg of a correction sequence
+    max_corrections: int = 3         # correction sequences after the route
+    goal_tolerance: float = 1e-6     # rad: done when every joint is this close at rest
     encoder_counts: int = 0          # counts per revolution of the angle measurement (0: exact)
     motor_lag: float | None = None   # s: the feedforward's lead
 

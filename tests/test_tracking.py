@@ -1,4 +1,5 @@
-"""Closed-loop execution: the FMU's tracking controller (input mode ``tracking``) and the gentle planner."""
+"""Closed-loop execution: the FMU's tracking controller (input mode ``tracking``), its correction
+sequences, and the gentle planner."""
 
 from __future__ import annotations
 
@@ -30,12 +31,21 @@ def seeded_pair(index: int) -> Case:
 
 
 def test_tracking_with_ideal_motors_reproduces_the_plan(manipulator):
-    """Ideal motors: the closed loop follows the plan to the goal (the plan ends within 1e-8 rad)."""
-    result = track(manipulator, experiment(1), None)
+    """Ideal motors: the closed loop follows the plan to the goal (the plan ends within 1e-8 rad).
+
+    The schedule's ramps sit inside T and are symmetric, so at T/2 the arm is where the plan is
+    at T/2 (the 0.01 s hold of the references is what is left)."""
+    case = experiment(1)
+    result = track(manipulator, case, None, settings=TrackingSettings(max_corrections=0))
     assert rest_error_deg(result) < 1e-4
-    # It moves along the plan: halfway through the schedule the arm is where the plan is halfway
-    # (the schedule's ramp delays it by half a ramp time at most).
-    assert result.done_time == pytest.approx(experiment(1).T + TrackingSettings().ramp_time, abs=0.05)
+    assert result.done_time == pytest.approx(case.T, abs=0.05)
+    planned = manipulator.run(case, output_interval=0.01)
+    half = int(round(0.5 * case.T / 0.01))
+    names = ["phi", "theta1", "theta2", "theta3", "theta4"]
+    plan_half = np.array([planned.column(name)[half] for name in names])
+    assert np.max(np.abs(result.plant[half] - plan_half)) < 1e-4
+    quarter = int(round(0.25 * case.T / 0.01))  # the negative control: elsewhere it is not
+    assert np.max(np.abs(result.plant[quarter] - plan_half)) > 1e-2
 
 
 def test_experiment_1_on_lagging_motors_reaches_the_goal(manipulator):
@@ -48,7 +58,7 @@ def test_experiment_1_on_lagging_motors_reaches_the_goal(manipulator):
 
 
 def test_tracking_reaches_a_goal_that_open_loop_misses_by_degrees(manipulator):
-    """A hard pair (a 32-segment scp route): open loop ends 0.7 deg off, tracking within 1e-2 deg.
+    """A hard pair (a 32-segment scp route): open loop ends 0.7 deg off, tracking within 1e-4 deg.
 
     The open-loop miss is the negative control: the same check fails without the controller.
     """
@@ -56,7 +66,30 @@ def test_tracking_reaches_a_goal_that_open_loop_misses_by_degrees(manipulator):
     opened = cosimulate(manipulator, case, DEFAULT_MOTORS, settle=5.0)
     tracked = track(manipulator, case, DEFAULT_MOTORS, settle=8.0)
     assert rest_error_deg(opened) > 0.2
-    assert rest_error_deg(tracked) < 1e-2
+    assert rest_error_deg(tracked) < 1e-4
+    assert tracked.done_time <= case.T * 1.25
+
+
+@pytest.mark.parametrize("index", [3, 0, 5])
+def test_correction_sequences_remove_what_the_route_leaves(manipulator, index):
+    """The route alone ends some 1e-4 to 1e-3 deg off on lagging motors (the negative control);
+    one sequence of pure motions, planned from where the arm comes to rest, takes it within
+    1e-4 deg: the motors' lag does not enter a leg's travel."""
+    case = seeded_pair(index)
+    route_only = track(manipulator, case, DEFAULT_MOTORS, settle=8.0, settings=TrackingSettings(max_corrections=0))
+    corrected = track(manipulator, case, DEFAULT_MOTORS, settle=8.0)
+    assert route_only.corrections == 0 and rest_error_deg(route_only) > 2e-4
+    assert corrected.corrections >= 1 and rest_error_deg(corrected) < 1e-4
+
+
+def test_a_correction_sequence_is_exact_on_ideal_motors(manipulator):
+    """With motors that turn as told, a sequence lands where Newton's method on the exact flows
+    put it: one sequence takes a 5e-4 deg residual to the integrator's accuracy."""
+    case = seeded_pair(3)
+    route_only = track(manipulator, case, None, settle=8.0, settings=TrackingSettings(max_corrections=0))
+    one = track(manipulator, case, None, settle=8.0, settings=TrackingSettings(max_corrections=1, goal_tolerance=1e-12))
+    assert rest_error_deg(route_only) > 1e-4
+    assert one.corrections == 1 and rest_error_deg(one) < 1e-9
 
 
 def test_a_speed_limit_slows_the_path_instead_of_leaving_it(manipulator):
@@ -70,7 +103,10 @@ def test_a_speed_limit_slows_the_path_instead_of_leaving_it(manipulator):
     assert limited.done_time > free.done_time + 1.0  # later
 
 
-def test_fmu_state_saved_mid_tracking_continues_bit_identically(manipulator):
+@pytest.mark.parametrize("save_at", [1000, 2050])
+def test_fmu_state_saved_mid_tracking_continues_bit_identically(manipulator, save_at):
+    """Saved halfway along the route, and during the first correction sequence (the motors that
+    do not quite follow leave the route's end off the goal)."""
     case = experiment(1)
     manipulator.start(case, input_mode="tracking", overrides=TrackingSettings().parameters(None))
     names = ["u1_reference", "u2_reference", "phi", "theta1", "theta2", "theta3", "theta4"]
@@ -84,14 +120,16 @@ def test_fmu_state_saved_mid_tracking_continues_bit_identically(manipulator):
             rows.append(manipulator.read(names))
         return rows
 
-    run(0, 1000)
+    run(0, save_at)
     saved = manipulator.save_state()
-    first = run(1000, 500)
+    first = run(save_at, 500)
+    corrections = manipulator.read_integers(["tracking_corrections"])[0]
     manipulator.restore_state(saved)
-    again = run(1000, 500)
+    again = run(save_at, 500)
     manipulator.free_state(saved)
     assert first == again
     assert first[-1] != first[0]
+    assert corrections == (0 if save_at < 2000 else 1)
 
 
 @pytest.mark.parametrize(("name", "value", "expected"), [
@@ -100,6 +138,8 @@ def test_fmu_state_saved_mid_tracking_continues_bit_identically(manipulator):
     ("motor_lag", -0.1, "motor_lag = -0.10000000000000001 (expected"),
     ("encoder_counts", 2, "encoder_counts = 2 (expected 0 (exact angles) or 4 .. 1073741824"),
     ("max_corrections", -1, "max_corrections = -1 (expected 0 .. 1000)"),
+    ("correction_time", 0.0, "correction_time = 0 (expected a number > 0)"),
+    ("goal_tolerance", -1e-6, "goal_tolerance = -9.9999999999999995e-07 (expected a number > 0)"),
 ])
 def test_bad_tracking_settings_are_refused(manipulator, name, value, expected):
     with pytest.raises(FMUError, match=re.escape(expected)):

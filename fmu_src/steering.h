@@ -1,0 +1,73 @@
+/* Correction moves near the goal made of pure motions: one motor turns while the other holds.
+ *
+ * With theta1 held (u2 = 0) the joints 2..N are functions of phi alone (theta_{j+1}' = k cos
+ * theta_j u1 integrates in phi), and with phi held (u1 = 0) only theta1 moves. So a sequence of
+ * such legs ends where its leg *displacements* say, however the lagging motors time them: the
+ * motors' dynamics, which make a tracked route miss its end by up to a tenth of a degree, drop
+ * out. A sequence from the measured configuration: theta1 pulses at three phi positions (the
+ * start and two nodes, e.g. +A and -A) and a last phi leg of free length, has four unknowns for the four joints, which
+ * Newton's method finds on the exact flows (the pulses act like the columns of a Vandermonde
+ * matrix in the remaining phi travel, so the system is regular for distinct nodes). Each sequence leaves
+ * only where its legs overlap (a motor's settling tail while the other turns), an error of second
+ * order in the pulses, so repeated sequences contract the residual geometrically. See
+ * docs/closed_loop.md. FMI-free. */
+#ifndef NH_STEERING_H
+#define NH_STEERING_H
+
+#include <stdbool.h>
+
+#include "kinematics.h"
+
+/* pulse, phi to the first node, pulse, phi to the second node, pulse, phi back plus the free end */
+#define NH_STEERING_LEGS 6
+
+typedef struct {
+    int motor;       /* 0: motor 1 turns phi; 1: motor 2 turns theta1 */
+    double target;   /* where the turned angle goes, rad */
+    double duration; /* the leg's smooth profile lasts this long, s (0: nothing to turn) */
+} SteeringLeg;
+
+typedef struct {
+    int count;        /* legs planned (0: none) */
+    int leg;          /* the leg in force; count once every leg is done (then both angles hold) */
+    double leg_start; /* when the leg in force began, s */
+    double hold[2];   /* phi's and theta1's last targets: where the leg in force starts, rad */
+    double nodes[2];  /* the phi positions the sequence visits, relative to its start, rad */
+    SteeringLeg legs[NH_STEERING_LEGS];
+} Steering;
+
+typedef struct {
+    double k;          /* friction ratio */
+    double min_sin;    /* joints 1..N-1 keep sin(theta) >= this along the sequence */
+    double speed[2];   /* the legs' profiles turn each motor at most this fast, rad/s (> 0) */
+    double min_duration; /* no leg is shorter than this, s (>= 0): lagging motors follow smoothly */
+} SteeringRequest;
+
+/* Plan a sequence from the measured q to the goal's joints (phi is free). False if no
+ * candidate excursion gives a converged sequence within the clearance; *steering is then
+ * untouched. */
+bool nh_steering_plan(const SteeringRequest *request, const double q[NH_STATES],
+                      const double goal[NH_STATES], double time, Steering *steering);
+
+typedef struct {
+    double lag;    /* the motors' lag, led by the profiles, s */
+    double hold;   /* the references are held this long (the communication step), s (0: unknown) */
+    double settle; /* a leg's profile is followed by this much settling before the next leg, s */
+} SteeringControl;
+
+/* The two motor speed references at `time`: the leg in force follows its profile, the other
+ * motor is still. The legs are open loop: a speed loop with integral action has unit gain at
+ * rest, so the references' integral is the travel it makes, however it lags (its inductance,
+ * a mismatched motor); the loop closes between sequences, each planned from the measured
+ * configuration. Returns true once every leg is done (the references then stay zero). */
+bool nh_steering_update(Steering *steering, const SteeringControl *control, double time, double reference[2]);
+
+/* Where the arm comes to rest from the measured q once a finished sequence's motors have
+ * settled: theta1 and phi at their last targets (their loops' remaining travel), joints 2..N
+ * along phi's flow; q itself while a sequence runs or before one. False if the flow fails. */
+bool nh_steering_rest(const Steering *steering, double k, const double q[NH_STATES], double rest[NH_STATES]);
+
+/* Whether restored bytes can be a sequence: counts and indices in range, values finite. */
+bool nh_steering_consistent(const Steering *steering);
+
+#endif
