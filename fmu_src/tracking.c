@@ -23,6 +23,8 @@
 /* Tracking is lost past this path error (z2..z5; the coordinates are at most k^3..k and pi in
  * size), or when a joint comes within half the clearance of a singular angle. */
 #define LOST_ERROR 0.05
+/* The schedule stops where motor 2's planned speed jumps by more than this, rad/s. */
+#define JUMP_SPEED 1e-3
 /* A segment whose b1 (phi's speed) is below this does not move phi: nothing to follow on it. */
 #define MIN_WHEEL_SPEED 1e-12
 
@@ -119,10 +121,27 @@ static void quantisation_bounds(double k, const double q[NH_STATES], const doubl
 
 /* The stretches between stops (the move's start and end, and where phi reverses), as path
  * times; returns their count. */
+/* Motor 2's speed per unit rate where segment i starts (at_end false) or ends. */
+static double joint_speed(const Route *move, int i, bool at_end) {
+    const Plan *segment = &move->segment[i];
+    double t = at_end ? segment->T : 0.0, z[NH_CHAIN], u1, u2;
+    for (int c = 0; c < NH_CHAIN; c++) z[c] = nh_poly_value(segment->poly[c], NH_POLY_LEN, t);
+    nh_chained_motor_inputs(move->k, z, segment->b[0], nh_poly_slope(segment->poly[1], NH_POLY_LEN, t), &u1, &u2);
+    return u2;
+}
+
+/* Whether the motors' speeds jump where segment i + 1 begins: phi reverses (a via configuration,
+ * the turn of an out-and-back route) or motor 2's speed changes there by more than JUMP_SPEED
+ * (a via configuration that phi passes through: a lagging motor cannot jump). */
+static bool jumps(const Route *move, int i) {
+    if (move->segment[i + 1].b[0] * move->segment[i].b[0] <= 0.0) return true;
+    return fabs(joint_speed(move, i + 1, false) - joint_speed(move, i, true)) > JUMP_SPEED;
+}
+
 static int stretches(const Route *move, double ends[NH_MAX_SEGMENTS]) {
     int count = 0;
     for (int i = 0; i < move->count; i++) {
-        bool stop = i + 1 == move->count || move->segment[i + 1].b[0] * move->segment[i].b[0] <= 0.0;
+        bool stop = i + 1 == move->count || jumps(move, i);
         if (stop) ends[count++] = i + 1 == move->count ? move->T : move->offset[i + 1];
     }
     return count;
