@@ -234,18 +234,21 @@ def test_robust_plans_within_the_motors_speed_limits(manipulator):
 
 
 def test_tracking_lost_stops_the_motors_instead_of_driving_on(manipulator):
-    """5 rad/s loops cannot follow this route at T = 20 s: the path error passes 0.05, the
-    controller says so and stops the motors (before the guard, joint 1 spun on at its speed limit
-    to thousands of degrees in such cases); the joints stay on the branch (0, 180) deg."""
+    """5 rad/s loops cannot follow this scp route at T = 20 s: it takes joint 1 within 2 deg of 0,
+    where the chained coordinates hardly see that joint, and the lagging loop carries it past half
+    the clearance. The controller says so and stops the motors (before the guard, joint 1 spun on
+    at its speed limit to thousands of degrees in such cases); the loops' own lag still carries the
+    joint on by some 35 deg (a speed loop stops about lag times its speed later)."""
     slow = (MotorParameters(bandwidth=5.0), MotorParameters(bandwidth=5.0))
-    result = track(manipulator, seeded_pair(6), slow, settle=6.0)
+    result = track(manipulator, seeded_pair(80), slow, settle=6.0)
     assert result.lost and math.isfinite(result.done_time)
     after = result.times > result.done_time + 0.01
     assert np.all(result.command[after] == 0.0)
-    assert np.all((result.plant[:, 1:4] > 0) & (result.plant[:, 1:4] < math.pi))
-    assert rest_error_deg(result) < 90.0
-    fast = track(manipulator, seeded_pair(6), DEFAULT_MOTORS, settle=6.0)
-    assert not fast.lost  # the same route on 20 rad/s loops is followed
+    assert np.all((result.plant[:, 1:4] > -math.pi / 3) & (result.plant[:, 1:4] < 4 * math.pi / 3))
+    moved = np.abs(np.diff(result.plant[after][:, 1:4], axis=0)).sum()
+    assert moved < 1.0  # it comes to rest
+    fast = track(manipulator, seeded_pair(80), DEFAULT_MOTORS, settle=6.0)
+    assert not fast.lost and rest_error_deg(fast) < 1e-4  # the same route on 20 rad/s loops is followed
 
 
 @pytest.mark.parametrize("method", ["newton", "exact", "family", "robust", "scp", "gentle"])
