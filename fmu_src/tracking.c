@@ -29,6 +29,8 @@
 #define MIN_WHEEL_SPEED 1e-12
 
 
+static int stretches(const Route *move, double ends[NH_MAX_SEGMENTS]);
+
 void nh_tracker_start(Tracker *tracker, const Route *route, const PlanRequest *request, double time) {
     memset(tracker, 0, sizeof *tracker);
     tracker->phase = route->count > 0 ? NH_TRACK_MOVING : NH_TRACK_IDLE;
@@ -37,6 +39,7 @@ void nh_tracker_start(Tracker *tracker, const Route *route, const PlanRequest *r
     tracker->move_start = time;
     tracker->done_time = -1.0;
     tracker->last_time = NAN;
+    tracker->stop_count = route->count > 0 ? stretches(route, tracker->stops) : 0;
 }
 
 bool nh_tracker_consistent(const Tracker *tracker) {
@@ -45,6 +48,11 @@ bool nh_tracker_consistent(const Tracker *tracker) {
     if (tracker->phase < NH_TRACK_IDLE || tracker->phase > NH_TRACK_CORRECTING) return false;
     if (!nh_steering_consistent(&tracker->steering)) return false;
     if (!isfinite(tracker->correction_start)) return false;
+    if (tracker->stop_count < 0 || tracker->stop_count > move->count) return false;
+    for (int i = 0; i < tracker->stop_count; i++) {
+        if (!isfinite(tracker->stops[i]) || (i > 0 && !(tracker->stops[i] >= tracker->stops[i - 1]))) return false;
+    }
+    if (tracker->phase == NH_TRACK_MOVING && tracker->stop_count < 1) return false;
     if (tracker->phase != NH_TRACK_IDLE && move->count < 1) return false;
     if (tracker->segment < 0 || (move->count > 0 && tracker->segment >= move->count)) return false;
     for (int i = 0; i < move->count; i++) {
@@ -138,6 +146,7 @@ static bool jumps(const Route *move, int i) {
     return fabs(joint_speed(move, i + 1, false) - joint_speed(move, i, true)) > JUMP_SPEED;
 }
 
+/* The route's stops, once at the start of tracking (the joints' speeds take some work). */
 static int stretches(const Route *move, double ends[NH_MAX_SEGMENTS]) {
     int count = 0;
     for (int i = 0; i < move->count; i++) {
@@ -154,9 +163,10 @@ static int stretches(const Route *move, double ends[NH_MAX_SEGMENTS]) {
  * `ramp` seconds among the stretches between stops (each at most half its stretch), so a move
  * takes its planned time plus `ramp` whatever its stops (a via route with a full ramp at both
  * stops took twice that; on 300 pairs sharing cost 72.0 -> 68.7% within 1e-2 deg). */
-static void schedule(const Route *move, double ramp, double elapsed, double *path_time, double *rate) {
-    double ends[NH_MAX_SEGMENTS], start = 0.0, clock = 0.0;
-    int count = stretches(move, ends);
+static void schedule(const Tracker *tracker, double ramp, double elapsed, double *path_time, double *rate) {
+    const double *ends = tracker->stops;
+    double start = 0.0, clock = 0.0;
+    int count = tracker->stop_count;
     *path_time = 0.0;
     *rate = 0.0;
     if (elapsed <= 0.0) return;
@@ -181,13 +191,14 @@ static void schedule(const Route *move, double ramp, double elapsed, double *pat
         clock += length + r;
         start = ends[i];
     }
-    *path_time = move->T;
+    *path_time = tracker->move.T;
 }
 
 /* The schedule's whole duration: the route's horizon plus a ramp per stretch. */
-static double scheduled_duration(const Route *move, double ramp) {
-    double ends[NH_MAX_SEGMENTS], start = 0.0, total = 0.0;
-    int count = stretches(move, ends);
+static double scheduled_duration(const Tracker *tracker, double ramp) {
+    const double *ends = tracker->stops;
+    double start = 0.0, total = 0.0;
+    int count = tracker->stop_count;
     for (int i = 0; i < count; i++) {
         total += (ends[i] - start) + fmin(ramp / count, 0.5 * (ends[i] - start));
         start = ends[i];
@@ -222,9 +233,9 @@ static void follow(Tracker *tracker, const TrackingSettings *settings, double ti
      * much ahead, and so is the feedforward below (a lead that makes up for the lag). */
     double scheduled, nominal, scheduled_ahead, nominal_ahead;
     /* The schedule with its ramps runs in the route's own time T: its middle a little faster. */
-    double pace = scheduled_duration(move, settings->ramp_time) / move->T, elapsed = pace * (time - tracker->move_start);
-    schedule(move, settings->ramp_time, elapsed, &scheduled, &nominal);
-    schedule(move, settings->ramp_time, elapsed + pace * settings->lag, &scheduled_ahead, &nominal_ahead);
+    double pace = scheduled_duration(tracker, settings->ramp_time) / move->T, elapsed = pace * (time - tracker->move_start);
+    schedule(tracker, settings->ramp_time, elapsed, &scheduled, &nominal);
+    schedule(tracker, settings->ramp_time, elapsed + pace * settings->lag, &scheduled_ahead, &nominal_ahead);
     nominal *= pace;
     nominal_ahead *= pace;
     /* The pull on the progress is a loop through motor 1 as well: the same bound on its gain. */

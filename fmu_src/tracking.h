@@ -43,6 +43,8 @@ typedef struct {
     bool stopped;       /* the route has ended and the arm was stopped (corrections allowed) */
     double correction_start; /* correcting, before the first sequence: when it is planned */
     double move_start;  /* when the move in force began */
+    int stop_count;     /* where the route stops (its end, phi's reversals, motor 2's jumps) */
+    double stops[NH_MAX_SEGMENTS]; /* as path times, increasing */
     int segment;        /* its segment in force */
     int corrections;    /* correction sequences started */
     double done_time;   /* when the goal was first reached within the tolerance (-1: not yet) */
