@@ -346,6 +346,7 @@ static void route_ended(Tracker *tracker, const TrackingSettings *settings, doub
     }
     tracker->phase = NH_TRACK_CORRECTING;
     tracker->stopped = true;
+    tracker->path_time = tracker->move.T; /* the route is done: the sequences leave it */
     memset(&tracker->steering, 0, sizeof tracker->steering);
     tracker->correction_start = time + STOP_LAGS * settings->lag + settings->hold;
     tracker->reference[0] = tracker->reference[1] = 0.0;

@@ -48,7 +48,7 @@ class CosimResult:
     final_chained_error: np.ndarray  # z2..z5 of the plant at t = T minus those of the goal
     control: str = "open"  # "open" or "replan" (the plan's commands), "track" (the FMU's references)
     done_time: float = math.nan  # track: when the FMU's controller said the motion was done (s)
-    corrections: int = 0  # track: correction moves it made
+    corrections: int = 0  # track: correction sequences it ran
     max_voltage: float = math.nan  # V: the largest motor voltage (digital loops)
     saturated_time: float = math.nan  # s: time either motor's voltage was at its limit (digital loops)
     progress: np.ndarray | None = None    # track: path_progress of the move in force at each sample

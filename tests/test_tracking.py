@@ -40,11 +40,11 @@ def test_tracking_with_ideal_motors_reproduces_the_plan(manipulator):
     assert rest_error_deg(result) < 1e-4
     assert result.done_time == pytest.approx(case.T, abs=0.05)
     planned = manipulator.run(case, output_interval=0.01)
-    half = int(round(0.5 * case.T / 0.01))
+    half = round(0.5 * case.T / 0.01)
     names = ["phi", "theta1", "theta2", "theta3", "theta4"]
     plan_half = np.array([planned.column(name)[half] for name in names])
     assert np.max(np.abs(result.plant[half] - plan_half)) < 1e-4
-    quarter = int(round(0.25 * case.T / 0.01))  # the negative control: elsewhere it is not
+    quarter = round(0.25 * case.T / 0.01)  # the negative control: elsewhere it is not
     assert np.max(np.abs(result.plant[quarter] - plan_half)) > 1e-2
 
 
