@@ -55,14 +55,23 @@ def main() -> None:
 
     def naive_run(case: Case) -> float:
         values = Manipulator.parameters_for(case)
-        result = simulate_fmu(path, start_time=0.0, stop_time=case.T, output_interval=0.1,
-                              start_values=values, output=["theta1"], logger=quiet)
+        result = simulate_fmu(
+            path,
+            start_time=0.0,
+            stop_time=case.T,
+            output_interval=0.1,
+            start_values=values,
+            output=["theta1"],
+            logger=quiet,
+        )
         return float(result["theta1"][-1])
 
     naive, finals_naive = rate(naive_run, batch[: args.naive_cases])
     agree = max(abs(a - b) for a, b in zip(finals_native, finals_naive, strict=False))
-    print(f"cases: {args.cases} (naive: {args.naive_cases}), {feasible} feasible, 200-point trajectories, "
-          "T = 20 s, one core")
+    print(
+        f"cases: {args.cases} (naive: {args.naive_cases}), {feasible} feasible, 200-point trajectories, "
+        "T = 20 s, one core"
+    )
     print(f"  reused instance, native stepping loop : {native:8.0f} cases/s")
     print(f"  reused instance, Python stepping loop : {python:8.0f} cases/s")
     print(f"  fmpy.simulate_fmu per case (naive)    : {naive:8.1f} cases/s")

@@ -40,16 +40,19 @@ def row(label: str, results: list[CosimResult], seconds: float, settle: float, t
     extra = np.array([r.done_time - r.case.T for r in results if math.isfinite(r.done_time) and not r.lost])
     timing = f"{np.median(extra):.2f} / {extra.max():.2f}" if tracked and len(extra) else ""
     lost = str(sum(r.lost for r in results)) if tracked else ""
-    return (f"| {label} | {len(e)} | {settle:g} | {e.min():.2g} | {np.median(e):.2g} | {np.percentile(e, 90):.2g} | "
-            f"{e.max():.2g} | {np.mean(e < 1e-3):.1%} | {np.mean(e < 1e-2):.1%} | {timing} | {lost} | "
-            f"{len(e) / seconds:.0f} |")
+    return (
+        f"| {label} | {len(e)} | {settle:g} | {e.min():.2g} | {np.median(e):.2g} | {np.percentile(e, 90):.2g} | "
+        f"{e.max():.2g} | {np.mean(e < 1e-3):.1%} | {np.mean(e < 1e-2):.1%} | {timing} | {lost} | "
+        f"{len(e) / seconds:.0f} |"
+    )
 
 
 failures: list[str] = []
 
 
-def measure(label: str, cases: list[Case], run: Callable[[Case], CosimResult], settle: float = SETTLE,
-            tracked: bool = True) -> tuple[str, list[CosimResult]]:
+def measure(
+    label: str, cases: list[Case], run: Callable[[Case], CosimResult], settle: float = SETTLE, tracked: bool = True
+) -> tuple[str, list[CosimResult]]:
     results = []
     begin = time.perf_counter()
     for i, case in enumerate(cases):
@@ -85,66 +88,97 @@ def main() -> None:
                 within += plan.max_abs_u[0] <= limits[0] and plan.max_abs_u[1] <= limits[1]
                 limited = manipulator.start(dataclasses.replace(case, u1_limit=limits[0], u2_limit=limits[1]))
                 within_planned += limited.feasible and max(limited.max_abs_u) <= limits[0]
-        print(f"{len(cases)} of {args.pairs} pairs planned. Within the default motors' speed limits ({limits[0]:.2f} "
-              f"rad/s, 80% of the no-load speed at 12 V): {within} ({within / len(cases):.1%}) planned without "
-              f"them, {within_planned} ({within_planned / len(cases):.1%}) planned with them (as tracking does); "
-              "the tracking controller slows the rest at the limits")
-        print("\n| control, motors | cases | run past T (s) | min | median | p90 | max | within 1e-3 deg | "
-              "within 1e-2 deg | done after T, median / max (s) | lost | cases/s |")
+        print(
+            f"{len(cases)} of {args.pairs} pairs planned. Within the default motors' speed limits ({limits[0]:.2f} "
+            f"rad/s, 80% of the no-load speed at 12 V): {within} ({within / len(cases):.1%}) planned without "
+            f"them, {within_planned} ({within_planned / len(cases):.1%}) planned with them (as tracking does); "
+            "the tracking controller slows the rest at the limits"
+        )
+        print(
+            "\n| control, motors | cases | run past T (s) | min | median | p90 | max | within 1e-3 deg | "
+            "within 1e-2 deg | done after T, median / max (s) | lost | cases/s |"
+        )
         print("|---|---|---|---|---|---|---|---|---|---|---|---|")
         line, tracked = measure("track, 20 rad/s", cases, lambda c: track(manipulator, c, motors, settle=SETTLE))
         print(line, flush=True)
-        print(measure("open loop, 20 rad/s", cases,
-                      lambda c: cosimulate(manipulator, c, motors, settle=SETTLE, digital=True, native=True),
-                      tracked=False)[0], flush=True)
+        print(
+            measure(
+                "open loop, 20 rad/s",
+                cases,
+                lambda c: cosimulate(manipulator, c, motors, settle=SETTLE, digital=True, native=True),
+                tracked=False,
+            )[0],
+            flush=True,
+        )
         subset = cases[: args.subset]
         encoders = TrackingSettings(encoder_counts=16384)
         for label, pair, settings, settle in (
-                ("track, 5 rad/s", (MotorParameters(bandwidth=5.0),) * 2, None, 4 * SETTLE),
-                ("track, 80 rad/s", (MotorParameters(bandwidth=80.0),) * 2, None, SETTLE),
-                ("track, 20 rad/s, inertia +30%, torque constant -30%", (MotorParameters(mismatch=0.3),) * 2, None,
-                 SETTLE),
-                ("track, 20 rad/s, 14-bit encoders", motors, encoders, SETTLE)):
-            line, results = measure(label, subset, lambda c, p=pair, s=settings, t=settle: track(
-                manipulator, c, p, settle=t, settings=s), settle=settle)
+            ("track, 5 rad/s", (MotorParameters(bandwidth=5.0),) * 2, None, 4 * SETTLE),
+            ("track, 80 rad/s", (MotorParameters(bandwidth=80.0),) * 2, None, SETTLE),
+            ("track, 20 rad/s, inertia +30%, torque constant -30%", (MotorParameters(mismatch=0.3),) * 2, None, SETTLE),
+            ("track, 20 rad/s, 14-bit encoders", motors, encoders, SETTLE),
+        ):
+            line, results = measure(
+                label,
+                subset,
+                lambda c, p=pair, s=settings, t=settle: track(manipulator, c, p, settle=t, settings=s),
+                settle=settle,
+            )
             print(line, flush=True)
             if settings is encoders:
                 counts = 360.0 / 16384
                 within = np.mean(np.array([rest_error(r) for r in results]) < 2 * counts)
                 encoder_line = f"14-bit encoders: {within:.1%} within 2 counts ({2 * counts:.4f} deg)"
-        print(measure("replan every 0.5 s, 20 rad/s (Python master)", cases[: args.replan],
-                      lambda c: cosimulate(manipulator, c, motors, settle=SETTLE, digital=True,
-                                           replan_interval=0.5), tracked=False)[0])
+        print(
+            measure(
+                "replan every 0.5 s, 20 rad/s (Python master)",
+                cases[: args.replan],
+                lambda c: cosimulate(manipulator, c, motors, settle=SETTLE, digital=True, replan_interval=0.5),
+                tracked=False,
+            )[0]
+        )
         print(f"\n{encoder_line}")
         few = cases[: args.python]
-        print("\n| masters on the same cases | cases | run past T (s) | min | median | p90 | max | within 1e-3 deg | "
-              "within 1e-2 deg | done after T, median / max (s) | lost | cases/s |")
+        print(
+            "\n| masters on the same cases | cases | run past T (s) | min | median | p90 | max | within 1e-3 deg | "
+            "within 1e-2 deg | done after T, median / max (s) | lost | cases/s |"
+        )
         print("|---|---|---|---|---|---|---|---|---|---|---|---|")
-        line, _ = measure("track, Python master (same cases)", few,
-                          lambda c: track(manipulator, c, motors, settle=SETTLE, native=False))
+        line, _ = measure(
+            "track, Python master (same cases)",
+            few,
+            lambda c: track(manipulator, c, motors, settle=SETTLE, native=False),
+        )
         print(line)
-        line, _ = measure("track, native master (same cases)", few,
-                          lambda c: track(manipulator, c, motors, settle=SETTLE))
+        line, _ = measure(
+            "track, native master (same cases)", few, lambda c: track(manipulator, c, motors, settle=SETTLE)
+        )
         print(line)
         extra = np.array([r.done_time - r.case.T for r in tracked if math.isfinite(r.done_time) and not r.lost])
         sequences = np.bincount([r.corrections for r in tracked])
-        print(f"\ntracking, 20 rad/s: done {len(extra)} of {len(tracked)}; extra time after T median "
-              f"{np.median(extra):.2f} s, max {extra.max():.2f} s (25% of T = {0.25 * 20:.0f} s); correction "
-              f"sequences per case: {dict(enumerate(sequences.tolist()))}; integrator tolerance "
-              f"{cases[0].integrator_tolerance:g}")
+        print(
+            f"\ntracking, 20 rad/s: done {len(extra)} of {len(tracked)}; extra time after T median "
+            f"{np.median(extra):.2f} s, max {extra.max():.2f} s (25% of T = {0.25 * 20:.0f} s); correction "
+            f"sequences per case: {dict(enumerate(sequences.tolist()))}; integrator tolerance "
+            f"{cases[0].integrator_tolerance:g}"
+        )
         begin = time.perf_counter()
         for case in few:  # as tracking plans: within the motors' speed limits
             overrides = tracking_parameters(case, motors, TrackingSettings())
             manipulator.start(case, input_mode="tracking", overrides=overrides)
-        print(f"planning alone (within the limits, as tracking plans): "
-              f"{len(few) / (time.perf_counter() - begin):.0f} cases/s on these cases")
+        print(
+            f"planning alone (within the limits, as tracking plans): "
+            f"{len(few) / (time.perf_counter() - begin):.0f} cases/s on these cases"
+        )
         one = Case.from_degrees([5.0] * 4, [15.0] * 4, tolerance=1e-6, end_error_limit=math.radians(1e-3))
         tracked_one = track(manipulator, one, motors, settle=SETTLE)
         opened_one = cosimulate(manipulator, one, motors, settle=SETTLE, digital=True, native=True)
-        print(f"Experiment 1 ({one.method}), 20 rad/s: tracking {rest_error(tracked_one):.2g} deg at rest, done "
-              f"{tracked_one.done_time - one.T:.2f} s after T; open loop "
-              f"{float(np.max(np.abs(np.degrees(opened_one.final_error)))):.2g} deg at T, "
-              f"{rest_error(opened_one):.2g} at rest")
+        print(
+            f"Experiment 1 ({one.method}), 20 rad/s: tracking {rest_error(tracked_one):.2g} deg at rest, done "
+            f"{tracked_one.done_time - one.T:.2f} s after T; open loop "
+            f"{float(np.max(np.abs(np.degrees(opened_one.final_error)))):.2g} deg at T, "
+            f"{rest_error(opened_one):.2g} at rest"
+        )
         print(f"{len(failures)} co-simulations failed" + "".join(f"\n  {f}" for f in failures[:5]))
 
 

@@ -38,13 +38,21 @@ def main() -> None:
     rng = np.random.default_rng(args.seed)
     starts = rng.uniform(args.low, args.high, (args.pairs, 4))
     goals = rng.uniform(args.low, args.high, (args.pairs, 4))
-    settings = {"k": args.k, "T": args.T, "joint_clearance": np.radians(args.clearance),
-                "end_error_limit": args.end_error_limit}
+    settings = {
+        "k": args.k,
+        "T": args.T,
+        "joint_clearance": np.radians(args.clearance),
+        "end_error_limit": args.end_error_limit,
+    }
     methods = args.methods.split(",")
-    print(f"{args.pairs} pairs uniform in [{args.low:g}, {args.high:g}] deg^4, k = {args.k}, T = {args.T} s, "
-          f"seed {args.seed}, clearance {args.clearance:g} deg, end error limit {args.end_error_limit:g} rad")
-    print("| method | feasible | median plan time | p99 plan time | worst plan time | median end error (verified) "
-          "| failures |")
+    print(
+        f"{args.pairs} pairs uniform in [{args.low:g}, {args.high:g}] deg^4, k = {args.k}, T = {args.T} s, "
+        f"seed {args.seed}, clearance {args.clearance:g} deg, end error limit {args.end_error_limit:g} rad"
+    )
+    print(
+        "| method | feasible | median plan time | p99 plan time | worst plan time | median end error (verified) "
+        "| failures |"
+    )
     print("|---|---|---|---|---|---|---|")
     feasible_by_method = {}
     limit = args.end_error_limit
@@ -61,8 +69,10 @@ def main() -> None:
                     final = np.array(manipulator.read([f"theta{j}" for j in range(1, 5)]))
                     stepped = np.max(np.abs(final - np.radians(goal)))
                     if not stepped <= limit:  # the FMU's own check and its run must agree
-                        raise SystemExit(f"{method}: verified {plan.end_error:.3g} rad but ran to {stepped:.3g} "
-                                         f"rad for {start} -> {goal}")
+                        raise SystemExit(
+                            f"{method}: verified {plan.end_error:.3g} rad but ran to {stepped:.3g} "
+                            f"rad for {start} -> {goal}"
+                        )
                     errors.append(plan.end_error)
                     feasible.append(True)
                 else:
@@ -71,18 +81,24 @@ def main() -> None:
             feasible_by_method[method] = np.array(feasible)
             failures = ", ".join(f"{n} {r}" for r, n in reasons.most_common()) or "none"
             median_error = f"{np.median(errors):.1e} rad" if errors else "-"
-            print(f"| {method} | {np.mean(feasible):.2%} | {1e3 * np.median(times):.3f} ms | "
-                  f"{1e3 * np.percentile(times, 99):.2f} ms | {1e3 * np.max(times):.1f} ms | {median_error} | "
-                  f"{failures} |", flush=True)
+            print(
+                f"| {method} | {np.mean(feasible):.2%} | {1e3 * np.median(times):.3f} ms | "
+                f"{1e3 * np.percentile(times, 99):.2f} ms | {1e3 * np.max(times):.1f} ms | {median_error} | "
+                f"{failures} |",
+                flush=True,
+            )
         baseline = []
         for _ in range(200):  # theta1 at 0: refused by the parameter check before any planning
             began = time.perf_counter()
             with contextlib.suppress(FMUError):  # the refusal is the point
-                manipulator.start(Case(theta_start=(0.0, 1.0, 1.0, 1.0), theta_goal=(1.0, 1.0, 1.0, 1.0)),
-                                  stop_time=args.T)
+                manipulator.start(
+                    Case(theta_start=(0.0, 1.0, 1.0, 1.0), theta_goal=(1.0, 1.0, 1.0, 1.0)), stop_time=args.T
+                )
             baseline.append(time.perf_counter() - began)
-        print(f"| baseline (refused at once) | - | {1e3 * np.median(baseline):.3f} ms | "
-              f"{1e3 * np.percentile(baseline, 99):.2f} ms | {1e3 * np.max(baseline):.1f} ms | - | - |")
+        print(
+            f"| baseline (refused at once) | - | {1e3 * np.median(baseline):.3f} ms | "
+            f"{1e3 * np.percentile(baseline, 99):.2f} ms | {1e3 * np.max(baseline):.1f} ms | - | - |"
+        )
     for method in ("family", "scp", "robust"):
         for paper in ("newton", "exact"):
             if method in feasible_by_method and paper in feasible_by_method:

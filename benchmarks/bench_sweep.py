@@ -73,9 +73,14 @@ def naive_rate(count: int) -> float:
     cases = study.cases_for(range(min(count, study.case_count)))
     started = time.perf_counter()
     for planned in cases:
-        simulate_fmu(path, stop_time=planned.case.T, output_interval=planned.case.T,
-                     start_values=Manipulator.parameters_for(planned.case), output=["theta1"],
-                     logger=lambda *args: None)
+        simulate_fmu(
+            path,
+            stop_time=planned.case.T,
+            output_interval=planned.case.T,
+            start_values=Manipulator.parameters_for(planned.case),
+            output=["theta1"],
+            logger=lambda *args: None,
+        )
     return len(cases) / (time.perf_counter() - started)
 
 
@@ -84,18 +89,21 @@ def one_size(grid: int, jobs: int) -> None:
     with tempfile.TemporaryDirectory() as work:
         cases, seconds, report, feasible, sweep_peak = sweep(grid, jobs, Path(work))
     own, workers = peak_rss_mb()
-    print(f"{cases:7d} summary-only cases on {jobs} workers: {seconds:6.2f} s, {cases / seconds:6.0f} cases/s "
-          f"({feasible} feasible); + report {report:5.2f} s: {cases / (seconds + report):6.0f} cases/s end to "
-          f"end; peak RSS: main {sweep_peak:.0f} MB ({own:.0f} MB with the report), largest worker {workers:.0f} MB",
-          flush=True)
+    print(
+        f"{cases:7d} summary-only cases on {jobs} workers: {seconds:6.2f} s, {cases / seconds:6.0f} cases/s "
+        f"({feasible} feasible); + report {report:5.2f} s: {cases / (seconds + report):6.0f} cases/s end to "
+        f"end; peak RSS: main {sweep_peak:.0f} MB ({own:.0f} MB with the report), largest worker {workers:.0f} MB",
+        flush=True,
+    )
     print("RESULT " + json.dumps({"cases": cases, "main_mb": sweep_peak, "report_mb": own}))
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--jobs", type=int, default=2)
-    parser.add_argument("--cases", default="2500,20000,200000",
-                        help="study sizes (rounded to 4 grid^2), each run in a fresh process")
+    parser.add_argument(
+        "--cases", default="2500,20000,200000", help="study sizes (rounded to 4 grid^2), each run in a fresh process"
+    )
     parser.add_argument("--naive-cases", type=int, default=200)
     parser.add_argument("--one", type=int, help=argparse.SUPPRESS)  # internal: one sweep, fresh process
     args = parser.parse_args()
@@ -106,8 +114,12 @@ def main() -> None:
     memory = {}
     for count in (int(c) for c in args.cases.split(",")):
         grid = max(2, round(math.sqrt(count / 4)))
-        run = subprocess.run([sys.executable, __file__, "--one", str(grid), "--jobs", str(args.jobs)], check=True,
-                             capture_output=True, text=True)
+        run = subprocess.run(
+            [sys.executable, __file__, "--one", str(grid), "--jobs", str(args.jobs)],
+            check=True,
+            capture_output=True,
+            text=True,
+        )
         for line in run.stdout.splitlines():
             if line.startswith("RESULT "):
                 result = json.loads(line[7:])
@@ -117,8 +129,10 @@ def main() -> None:
     if len(memory) >= 2:
         small, large = sorted(memory)[-2:]
         for what, at in (("the sweep", 0), ("sweep and report", 1)):
-            print(f"main process peak RSS, {what}: {memory[small][at]:.0f} MB at {small:,} cases, "
-                  f"{memory[large][at]:.0f} MB at {large:,}: ratio {memory[large][at] / memory[small][at]:.2f}")
+            print(
+                f"main process peak RSS, {what}: {memory[small][at]:.0f} MB at {small:,} cases, "
+                f"{memory[large][at]:.0f} MB at {large:,}: ratio {memory[large][at] / memory[small][at]:.2f}"
+            )
     naive = naive_rate(args.naive_cases)
     print(f"naive (fmpy.simulate_fmu per case, 1 process): {naive:.1f} cases/s")
 

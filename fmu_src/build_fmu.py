@@ -103,8 +103,10 @@ def generation_date() -> str:
 def header_attributes() -> str:
     """Who made the FMU, under which license, and when: the same in FMI 2 and FMI 3."""
     year = generation_date()[:4]
-    return (f'author="{AUTHOR}" copyright="Copyright (c) {year} {AUTHOR}" license="{LICENSE}" '
-            f'generationTool="nhstudy build_fmu.py {VERSION}" generationDateAndTime="{generation_date()}"')
+    return (
+        f'author="{AUTHOR}" copyright="Copyright (c) {year} {AUTHOR}" license="{LICENSE}" '
+        f'generationTool="nhstudy build_fmu.py {VERSION}" generationDateAndTime="{generation_date()}"'
+    )
 
 
 def unit_definitions() -> list[str]:
@@ -160,8 +162,9 @@ class Variable:
 
     @property
     def c_type(self) -> str:
-        return {"Real": "NH_REAL", "Integer": "NH_INTEGER", "Enumeration": "NH_INTEGER",
-                "Boolean": "NH_BOOLEAN"}[self.type]
+        return {"Real": "NH_REAL", "Integer": "NH_INTEGER", "Enumeration": "NH_INTEGER", "Boolean": "NH_BOOLEAN"}[
+            self.type
+        ]
 
 
 @dataclass
@@ -179,11 +182,18 @@ def load_spec(path: Path = SOURCE_DIR / "variables.toml") -> Spec:
     variables: list[Variable] = []
     for entry in data["variable"]:
         entry = dict(entry)
-        templates = [(count, key) for flag, count, key in (("joints", JOINTS, "j"), ("chain", CHAIN, "c"),
-                                                            ("coefficients", COEFFICIENTS, "i"))
-                     if entry.pop(flag, False)]
-        indices, placeholder = (range(1, templates[0][0] + 1), "{" + templates[0][1] + "}") if templates \
-            else ([None], "")
+        templates = [
+            (count, key)
+            for flag, count, key in (
+                ("joints", JOINTS, "j"),
+                ("chain", CHAIN, "c"),
+                ("coefficients", COEFFICIENTS, "i"),
+            )
+            if entry.pop(flag, False)
+        ]
+        indices, placeholder = (
+            (range(1, templates[0][0] + 1), "{" + templates[0][1] + "}") if templates else ([None], "")
+        )
         for key in ("start", "min", "max"):
             if f"{key}_deg" in entry:
                 entry[key] = math.radians(entry.pop(f"{key}_deg"))
@@ -216,8 +226,9 @@ def load_spec(path: Path = SOURCE_DIR / "variables.toml") -> Spec:
             if values != list(range(values[0], values[0] + len(values))):
                 raise BuildError(f"variables.toml: {variable.declared_type}'s values are not consecutive")
             listed = [f"{item['value']} ({item['name']})" for item in items]
-            variables[index] = replace(variable, min=values[0], max=values[-1],
-                                       expected=", ".join(listed[:-1]) + " or " + listed[-1])
+            variables[index] = replace(
+                variable, min=values[0], max=values[-1], expected=", ".join(listed[:-1]) + " or " + listed[-1]
+            )
     seen: dict[int, str] = {}
     for variable in variables:
         if variable.vr in seen:
@@ -286,8 +297,14 @@ def render_table(spec: Spec) -> str:
         start = repr(float(v.start)) if v.start is not None else "0.0"
         enumeration = 1 if v.type == "Enumeration" else 0
         fields = f'"{v.name}", {v.c_type}, {causality[v.causality]}, {start}, {enumeration}'
-        bounds = [int(v.min is not None), int(v.max is not None), int("min" in v.exclusive),
-                  int("max" in v.exclusive), repr(float(v.min or 0.0)), repr(float(v.max or 0.0))]
+        bounds = [
+            int(v.min is not None),
+            int(v.max is not None),
+            int("min" in v.exclusive),
+            int("max" in v.exclusive),
+            repr(float(v.min or 0.0)),
+            repr(float(v.max or 0.0)),
+        ]
         fields += ", " + ", ".join(map(str, bounds))
         fields += ", " + (c_string(v.expectation) if v.min is not None or v.max is not None else "0")
         lines.append(f"    [{v.c_name}] = {{{fields}}},")
@@ -347,15 +364,23 @@ def render_model_description(spec: Spec, guid: str, sources: list[str]) -> str:
     files = ["    <SourceFiles>", *[f'      <File name="{name}"/>' for name in sources], "    </SourceFiles>"]
     state = 'canGetAndSetFMUstate="true" canSerializeFMUstate="true" canNotUseMemoryManagementFunctions="true"'
     out += [f'  <ModelExchange modelIdentifier="{MODEL_IDENTIFIER}" {state}>', *files, "  </ModelExchange>"]
-    out += [f'  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" canHandleVariableCommunicationStepSize="true"',
-            f"    {state}>", *files, "  </CoSimulation>", *unit_definitions(), "  <TypeDefinitions>"]
+    out += [
+        f'  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" canHandleVariableCommunicationStepSize="true"',
+        f"    {state}>",
+        *files,
+        "  </CoSimulation>",
+        *unit_definitions(),
+        "  <TypeDefinitions>",
+    ]
     for enumeration in spec.enumerations:
         description = quoteattr(enumeration["description"])
         out.append(f'    <SimpleType name="{enumeration["name"]}" description={description}>')
         out.append("      <Enumeration>")
         for item in enumeration["items"]:
-            out.append(f'        <Item name="{item["name"]}" value="{item["value"]}" '
-                       f'description={quoteattr(item["description"])}/>')
+            out.append(
+                f'        <Item name="{item["name"]}" value="{item["value"]}" '
+                f"description={quoteattr(item['description'])}/>"
+            )
         out += ["      </Enumeration>", "    </SimpleType>"]
     out += [
         "  </TypeDefinitions>",
@@ -365,22 +390,28 @@ def render_model_description(spec: Spec, guid: str, sources: list[str]) -> str:
     index_of: dict[str, int] = {}
     for index, v in enumerate(spec.variables, start=1):
         index_of[v.name] = index
-        variability = v.variability or {"parameter": "fixed", "input": "continuous",
-                                        "output": "continuous", "local": "continuous"}[v.causality]
+        variability = (
+            v.variability
+            or {"parameter": "fixed", "input": "continuous", "output": "continuous", "local": "continuous"}[v.causality]
+        )
         if v.type in ("Integer", "Enumeration", "Boolean") and variability == "continuous":
             variability = "discrete"
-        attributes = [f'name="{v.name}"', f'valueReference="{v.vr}"', f'causality="{v.causality}"',
-                      f'variability="{variability}"']
+        attributes = [
+            f'name="{v.name}"',
+            f'valueReference="{v.vr}"',
+            f'causality="{v.causality}"',
+            f'variability="{variability}"',
+        ]
         if v.causality == "parameter":
             attributes.append('initial="exact"')
-        out.append(f'    <ScalarVariable {" ".join(attributes)} description={quoteattr(v.description)}>')
+        out.append(f"    <ScalarVariable {' '.join(attributes)} description={quoteattr(v.description)}>")
         type_attributes = []
         if v.derivative_of:
             type_attributes.append(f'derivative="{index_of[v.derivative_of]}"')
         if v.declared_type:
             type_attributes.append(f'declaredType="{v.declared_type}"')
         type_attributes += value_attributes(v)
-        out.append(f'      <{v.type} {" ".join(type_attributes)}/>'.replace("  ", " "))
+        out.append(f"      <{v.type} {' '.join(type_attributes)}/>".replace("  ", " "))
         out.append("    </ScalarVariable>")
     out += ["  </ModelVariables>", "  <ModelStructure>", "    <Outputs>"]
     for v in spec.variables:
@@ -410,13 +441,14 @@ def fmi_headers_dir() -> Path:
 
 def find_compiler() -> list[str]:
     """The C compiler: $CC, then Python's own, then cc/gcc/clang; a clear error if none exists."""
-    candidates = [os.environ.get("CC", ""), (sysconfig.get_config_var("CC") or "").split(" ")[0],
-                  "cc", "gcc", "clang"]
+    candidates = [os.environ.get("CC", ""), (sysconfig.get_config_var("CC") or "").split(" ")[0], "cc", "gcc", "clang"]
     for candidate in candidates:
         if candidate and shutil.which(candidate.split()[0]):
             return candidate.split()
-    raise BuildError("nhstudy: no C compiler found (tried $CC, cc, gcc, clang); the FMU is built "
-                     "from C sources: install one (e.g. 'apt-get install gcc') and retry")
+    raise BuildError(
+        "nhstudy: no C compiler found (tried $CC, cc, gcc, clang); the FMU is built "
+        "from C sources: install one (e.g. 'apt-get install gcc') and retry"
+    )
 
 
 def platform_folder() -> str:
@@ -450,10 +482,12 @@ def platform_tuple() -> str:
 def render_build_description(sources: list[str]) -> str:
     """sources/buildDescription.xml: how another platform compiles this FMI 3 source FMU."""
     files = "\n".join(f'      <SourceFile name="{name}"/>' for name in sources)
-    return (f'<?xml version="1.0" encoding="UTF-8"?>\n<fmiBuildDescription fmiVersion="3.0">\n'
-            f'  <BuildConfiguration modelIdentifier="{MODEL_IDENTIFIER}" description="C99 and libm">\n'
-            f'    <SourceFileSet language="C99">\n{files}\n    </SourceFileSet>\n'
-            f'    <Library name="m"/>\n  </BuildConfiguration>\n</fmiBuildDescription>\n')
+    return (
+        f'<?xml version="1.0" encoding="UTF-8"?>\n<fmiBuildDescription fmiVersion="3.0">\n'
+        f'  <BuildConfiguration modelIdentifier="{MODEL_IDENTIFIER}" description="C99 and libm">\n'
+        f'    <SourceFileSet language="C99">\n{files}\n    </SourceFileSet>\n'
+        f'    <Library name="m"/>\n  </BuildConfiguration>\n</fmiBuildDescription>\n'
+    )
 
 
 def render_model_description_3(spec: Spec, token: str) -> str:
@@ -474,11 +508,14 @@ def render_model_description_3(spec: Spec, token: str) -> str:
         "  <TypeDefinitions>",
     ]
     for enumeration in spec.enumerations:
-        out.append(f'    <EnumerationType name="{enumeration["name"]}" '
-                   f'description={quoteattr(enumeration["description"])}>')
+        out.append(
+            f'    <EnumerationType name="{enumeration["name"]}" description={quoteattr(enumeration["description"])}>'
+        )
         for item in enumeration["items"]:
-            out.append(f'      <Item name="{item["name"]}" value="{item["value"]}" '
-                       f'description={quoteattr(item["description"])}/>')
+            out.append(
+                f'      <Item name="{item["name"]}" value="{item["value"]}" '
+                f"description={quoteattr(item['description'])}/>"
+            )
         out.append("    </EnumerationType>")
     out += [
         "  </TypeDefinitions>",
@@ -488,24 +525,33 @@ def render_model_description_3(spec: Spec, token: str) -> str:
         'description="Simulation time"/>',
     ]
     for v in spec.variables:
-        variability = v.variability or {"parameter": "fixed", "input": "continuous", "output": "continuous",
-                                        "local": "continuous"}[v.causality]
+        variability = (
+            v.variability
+            or {"parameter": "fixed", "input": "continuous", "output": "continuous", "local": "continuous"}[v.causality]
+        )
         if v.type != "Real" and variability == "continuous":
             variability = "discrete"
-        attributes = [f'name="{v.name}"', f'valueReference="{v.vr}"', f'causality="{v.causality}"',
-                      f'variability="{variability}"']
+        attributes = [
+            f'name="{v.name}"',
+            f'valueReference="{v.vr}"',
+            f'causality="{v.causality}"',
+            f'variability="{variability}"',
+        ]
         if v.declared_type:
             attributes.insert(1, f'declaredType="{v.declared_type}"')
         if v.derivative_of:
             attributes.append(f'derivative="{by_name[v.derivative_of].vr}"')
         attributes += value_attributes(v)
         attributes.append(f"description={quoteattr(v.description)}")
-        out.append(f'    <{kind[v.type]} {" ".join(attributes)}/>')
+        out.append(f"    <{kind[v.type]} {' '.join(attributes)}/>")
     out += ["  </ModelVariables>", "  <ModelStructure>"]
     out += [f'    <Output valueReference="{v.vr}"/>' for v in spec.variables if v.causality == "output"]
     out += [f'    <ContinuousStateDerivative valueReference="{v.vr}"/>' for v in spec.variables if v.derivative_of]
-    out += [f'    <InitialUnknown valueReference="{v.vr}"/>' for v in spec.variables
-            if v.causality == "output" or v.derivative_of]
+    out += [
+        f'    <InitialUnknown valueReference="{v.vr}"/>'
+        for v in spec.variables
+        if v.causality == "output" or v.derivative_of
+    ]
     out += ["  </ModelStructure>", "</fmiModelDescription>", ""]
     return "\n".join(out)
 
@@ -529,14 +575,19 @@ def write_documentation(root: Path, spec: Spec, fmi_version: int) -> None:
     docs = package_docs()
     (root / "documentation").mkdir()
     (root / "documentation" / "index.html").write_text(
-        docs.render_documentation(spec.variables, spec.enumerations, VERSION, fmi_version), encoding="utf-8")
+        docs.render_documentation(spec.variables, spec.enumerations, VERSION, fmi_version), encoding="utf-8"
+    )
     icon = root / ("model.png" if fmi_version == 2 else "terminalsAndIcons/icon.png")
     icon.parent.mkdir(exist_ok=True)
     icon.write_bytes(docs.render_icon())
 
 
-def build_fmu(destination: Path, extra_cflags: list[str] | None = None,
-              extra_ldflags: list[str] | None = None, fmi_version: int = 2) -> Path:
+def build_fmu(
+    destination: Path,
+    extra_cflags: list[str] | None = None,
+    extra_ldflags: list[str] | None = None,
+    fmi_version: int = 2,
+) -> Path:
     """Build an FMU (binary and sources) at `destination` and return its path.
 
     fmi_version 2: FMI 2.0, 3: FMI 3.0; either with Co-Simulation and Model Exchange in one FMU.
@@ -570,10 +621,23 @@ def build_fmu(destination: Path, extra_cflags: list[str] | None = None,
         (root / "modelDescription.xml").write_text(description)
         write_documentation(root, spec, fmi_version)
         library = binaries / (MODEL_IDENTIFIER + (".dylib" if sys.platform == "darwin" else ".so"))
-        command = [*compiler, "-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden",
-                   *WARNINGS, *extra_cflags, f"-I{fmi_headers_dir()}", f"-I{sources}",
-                   *[str(sources / name) for name in all_sources], "-o", str(library), "-lm",
-                   *extra_ldflags]
+        command = [
+            *compiler,
+            "-std=c99",
+            "-O2",
+            "-fPIC",
+            "-shared",
+            "-fvisibility=hidden",
+            *WARNINGS,
+            *extra_cflags,
+            f"-I{fmi_headers_dir()}",
+            f"-I{sources}",
+            *[str(sources / name) for name in all_sources],
+            "-o",
+            str(library),
+            "-lm",
+            *extra_ldflags,
+        ]
         result = subprocess.run(command, capture_output=True, text=True)
         if result.returncode != 0:
             raise BuildError(f"compiling the FMU failed ({' '.join(command)}):\n{result.stderr}")
@@ -593,8 +657,17 @@ def build_loop_library(sources: Path | list[Path], destination: Path) -> Path:
     """Compile the runner's native co-simulation loops (nhstudy/native/*.c) into one library."""
     destination.parent.mkdir(parents=True, exist_ok=True)
     files = [sources] if isinstance(sources, Path) else list(sources)
-    command = [*find_compiler(), "-std=c99", "-O2", "-fPIC", "-shared", *WARNINGS, *map(str, files),
-               "-o", str(destination)]
+    command = [
+        *find_compiler(),
+        "-std=c99",
+        "-O2",
+        "-fPIC",
+        "-shared",
+        *WARNINGS,
+        *map(str, files),
+        "-o",
+        str(destination),
+    ]
     result = subprocess.run(command, capture_output=True, text=True)
     if result.returncode != 0:
         raise BuildError(f"compiling the stepping loop failed ({' '.join(command)}):\n{result.stderr}")

@@ -105,19 +105,28 @@ def render_documentation(variables: Iterable[Any], enumerations: list[dict], ver
         rows.append("<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in cells) + "</tr>")
     enumeration_html = []
     for enumeration in enumerations:
-        items = "".join(f"<tr><td>{item['value']}</td><td><code>{html.escape(item['name'])}</code></td>"
-                        f"<td>{html.escape(item['description'])}</td></tr>" for item in enumeration["items"])
-        enumeration_html.append(f"<h3>{html.escape(enumeration['name'])}</h3><p>{html.escape(enumeration['description'])}"
-                                f"</p><table><tr><th>value</th><th>name</th><th>meaning</th></tr>{items}</table>")
-    header = "<tr><th>name</th><th>vr</th><th>causality</th><th>type</th><th>unit</th><th>range</th><th>start</th>" \
-             "<th>description</th></tr>"
-    return (f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>nhstudy FMU {version}</title>'
-            f"<style>{STYLE}</style></head><body>\n<h1>nhstudy FMU {version} (FMI {fmi_version}.0)</h1>\n"
-            "<p>Co-Simulation and Model Exchange of the parallel-chain nonholonomic manipulator: plant, "
-            "chained form, motion planner and path-following controller in one FMU. Angles are in rad "
-            "inside the FMU (display unit deg), speeds in rad/s, times in s.</p>"
-            f"{MODEL}<h2>Planner methods and input modes</h2>{''.join(enumeration_html)}{USE}"
-            f"<h2>Variables</h2><table>{header}{''.join(rows)}</table></body></html>\n")
+        items = "".join(
+            f"<tr><td>{item['value']}</td><td><code>{html.escape(item['name'])}</code></td>"
+            f"<td>{html.escape(item['description'])}</td></tr>"
+            for item in enumeration["items"]
+        )
+        enumeration_html.append(
+            f"<h3>{html.escape(enumeration['name'])}</h3><p>{html.escape(enumeration['description'])}"
+            f"</p><table><tr><th>value</th><th>name</th><th>meaning</th></tr>{items}</table>"
+        )
+    header = (
+        "<tr><th>name</th><th>vr</th><th>causality</th><th>type</th><th>unit</th><th>range</th><th>start</th>"
+        "<th>description</th></tr>"
+    )
+    return (
+        f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>nhstudy FMU {version}</title>'
+        f"<style>{STYLE}</style></head><body>\n<h1>nhstudy FMU {version} (FMI {fmi_version}.0)</h1>\n"
+        "<p>Co-Simulation and Model Exchange of the parallel-chain nonholonomic manipulator: plant, "
+        "chained form, motion planner and path-following controller in one FMU. Angles are in rad "
+        "inside the FMU (display unit deg), speeds in rad/s, times in s.</p>"
+        f"{MODEL}<h2>Planner methods and input modes</h2>{''.join(enumeration_html)}{USE}"
+        f"<h2>Variables</h2><table>{header}{''.join(rows)}</table></body></html>\n"
+    )
 
 
 # ---- the icon ------------------------------------------------------------------------------------
@@ -125,13 +134,13 @@ def render_documentation(variables: Iterable[Any], enumerations: list[dict], ver
 
 def _png(width: int, height: int, pixels: list[list[tuple[int, int, int]]]) -> bytes:
     """An 8-bit RGB PNG (signature, IHDR, one IDAT, IEND)."""
+
     def chunk(kind: bytes, data: bytes) -> bytes:
         return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
 
     raw = b"".join(b"\x00" + bytes(channel for pixel in row for channel in pixel) for row in pixels)
     header = struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)
-    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", zlib.compress(raw, 9))
-            + chunk(b"IEND", b""))
+    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", zlib.compress(raw, 9)) + chunk(b"IEND", b"")
 
 
 def _distance_to_segment(x: float, y: float, a: tuple[float, float], b: tuple[float, float]) -> float:

@@ -5,5 +5,15 @@ from nhstudy.errors import FMUError, UsageError
 from nhstudy.runner import Manipulator, plan_case
 
 __version__ = "0.1.0"
-__all__ = ["JOINTS", "METHODS", "PAPER_K", "Case", "CaseResult", "FMUError", "Manipulator",
-           "PlanOutcome", "UsageError", "plan_case"]
+__all__ = [
+    "JOINTS",
+    "METHODS",
+    "PAPER_K",
+    "Case",
+    "CaseResult",
+    "FMUError",
+    "Manipulator",
+    "PlanOutcome",
+    "UsageError",
+    "plan_case",
+]

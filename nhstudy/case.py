@@ -18,9 +18,9 @@ __all__ = ["JOINTS", "MAX_CASES", "METHODS", "PAPER_K", "Case", "CaseResult", "P
 JOINTS = 4
 METHODS = ("newton", "exact", "family", "scp", "robust", "gentle")
 # Bounds the FMU enforces (fmu_src/model.c), checked before anything runs:
-MAX_ITERATIONS = 1_000_000       # newton_max_iterations
-MAX_DOMAIN_POINTS = 10_000_000   # domain_check_points
-MAX_SAMPLES = 1_000_000          # trajectory samples of one case (memory: about 200 bytes each)
+MAX_ITERATIONS = 1_000_000  # newton_max_iterations
+MAX_DOMAIN_POINTS = 10_000_000  # domain_check_points
+MAX_SAMPLES = 1_000_000  # trajectory samples of one case (memory: about 200 bytes each)
 MAX_CASES = 10_000_000  # a study of more is refused unless the caller raises the limit
 
 
@@ -69,8 +69,11 @@ class Case:
     @classmethod
     def from_degrees(cls, start_deg: Any, goal_deg: Any, **settings: Any) -> Case:
         """Build a case from joint angles in degrees, as the paper and the CLI give them."""
-        return cls(theta_start=tuple(math.radians(a) for a in start_deg),
-                   theta_goal=tuple(math.radians(a) for a in goal_deg), **settings)
+        return cls(
+            theta_start=tuple(math.radians(a) for a in start_deg),
+            theta_goal=tuple(math.radians(a) for a in goal_deg),
+            **settings,
+        )
 
 
 @dataclass(frozen=True)

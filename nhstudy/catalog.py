@@ -56,8 +56,10 @@ def resolve(argument: str | Path) -> Path:
     if str(argument) == name and name in names:  # a bare name, not a path that is missing
         return names[name]
     choices = ", ".join(sorted(names))
-    raise UsageError(f"STUDY {argument}: no such file, and no shipped study of that name (shipped: {choices}; "
-                     "'nhstudy studies' describes them)")
+    raise UsageError(
+        f"STUDY {argument}: no such file, and no shipped study of that name (shipped: {choices}; "
+        "'nhstudy studies' describes them)"
+    )
 
 
 def copy_study(name: str, destination: Path) -> Path:

@@ -69,8 +69,9 @@ def parse_angles(ctx: click.Context, param: click.Parameter, value: str | None) 
         raise click.BadParameter(f"{value!r} has {len(angles)} angles (expected {JOINTS}, in degrees)")
     for joint, angle in enumerate(angles[: JOINTS - 1], start=1):
         if not 0.0 < angle < 180.0:
-            raise click.BadParameter(f"joint {joint} = {angle:g} deg is outside (0, 180) deg, where the "
-                                     "chained transform is invertible")
+            raise click.BadParameter(
+                f"joint {joint} = {angle:g} deg is outside (0, 180) deg, where the chained transform is invertible"
+            )
     if not math.isfinite(angles[-1]):
         raise click.BadParameter(f"joint {JOINTS} = {angles[-1]} deg is not finite")
     return angles
@@ -97,9 +98,15 @@ def table_option(option: str) -> Callable[[Callable[..., Any]], Callable[..., An
             raise click.BadParameter(f"{value:g} (expected {refusal})")
         return value
 
-    return click.option(option, option.lstrip("-").replace("-", "_"), type=int if parameter.integer else float,
-                        default=parameter.default_display, show_default=True, callback=check,
-                        help=f"{parameter.help} Expected: {parameter.expectation()}.")
+    return click.option(
+        option,
+        option.lstrip("-").replace("-", "_"),
+        type=int if parameter.integer else float,
+        default=parameter.default_display,
+        show_default=True,
+        callback=check,
+        help=f"{parameter.help} Expected: {parameter.expectation()}.",
+    )
 
 
 @click.group(cls=OneLineErrors, context_settings={"help_option_names": ["-h", "--help"]})
@@ -113,35 +120,77 @@ def main() -> None:
 
 
 @main.command()
-@click.option("--start", required=True, callback=parse_angles, metavar="DEG,DEG,DEG,DEG",
-              help="Start joint angles th1..th4 in degrees; th1..th3 in (0, 180).")
-@click.option("--goal", required=True, callback=parse_angles, metavar="DEG,DEG,DEG,DEG",
-              help="Goal joint angles th1..th4 in degrees; th1..th3 in (0, 180).")
+@click.option(
+    "--start",
+    required=True,
+    callback=parse_angles,
+    metavar="DEG,DEG,DEG,DEG",
+    help="Start joint angles th1..th4 in degrees; th1..th3 in (0, 180).",
+)
+@click.option(
+    "--goal",
+    required=True,
+    callback=parse_angles,
+    metavar="DEG,DEG,DEG,DEG",
+    help="Goal joint angles th1..th4 in degrees; th1..th3 in (0, 180).",
+)
 @table_option("--k")
 @table_option("--T")
-@click.option("--method", type=click.Choice(METHODS), default="robust", show_default=True,
-              help="robust: family, exact, scp, then via a configuration (plans every reachable goal); "
-                   "newton: the paper's iteration from --b0 (studies/paper.toml uses it); exact: every real "
-                   "root of the closed form; family: v2 cubic, b1 searched; scp: convex steps with phi as the "
-                   "independent variable; gentle: the family member with the slowest motors.")
-@click.option("--b0", callback=parse_numbers, default="0.1,0.1,0.1,0.1", show_default=True,
-              metavar="B1,B2,B3,B4", help="Newton starting guess b(0).")
+@click.option(
+    "--method",
+    type=click.Choice(METHODS),
+    default="robust",
+    show_default=True,
+    help="robust: family, exact, scp, then via a configuration (plans every reachable goal); "
+    "newton: the paper's iteration from --b0 (studies/paper.toml uses it); exact: every real "
+    "root of the closed form; family: v2 cubic, b1 searched; scp: convex steps with phi as the "
+    "independent variable; gentle: the family member with the slowest motors.",
+)
+@click.option(
+    "--b0",
+    callback=parse_numbers,
+    default="0.1,0.1,0.1,0.1",
+    show_default=True,
+    metavar="B1,B2,B3,B4",
+    help="Newton starting guess b(0).",
+)
 @table_option("--tolerance")
 @table_option("--clearance")
 @table_option("--end-error-limit")
 @table_option("--max-iterations")
-@click.option("--interval", type=float, default=0.1, show_default=True,
-              help="Output (communication) interval in seconds.")
-@click.option("--csv", "csv_path", type=click.Path(dir_okay=False, path_type=Path),
-              help="Write the trajectory here (angles in degrees, speeds in rad/s, each column named with its unit).")
+@click.option(
+    "--interval", type=float, default=0.1, show_default=True, help="Output (communication) interval in seconds."
+)
+@click.option(
+    "--csv",
+    "csv_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Write the trajectory here (angles in degrees, speeds in rad/s, each column named with its unit).",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of the table.")
-@click.option("--report", "report_path", type=click.Path(dir_okay=False, path_type=Path),
-              help="Write a one-plan HTML report here: the outcome, the paper's Figs. 5 and 6 for this plan, "
-                   "its motor speeds and margins.")
-def plan(start: tuple[float, ...], goal: tuple[float, ...], k: float, T: float, method: str,
-         b0: tuple[float, ...], tolerance: float, clearance: float, end_error_limit: float,
-         max_iterations: int, interval: float, csv_path: Path | None, as_json: bool,
-         report_path: Path | None) -> None:
+@click.option(
+    "--report",
+    "report_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Write a one-plan HTML report here: the outcome, the paper's Figs. 5 and 6 for this plan, "
+    "its motor speeds and margins.",
+)
+def plan(
+    start: tuple[float, ...],
+    goal: tuple[float, ...],
+    k: float,
+    T: float,
+    method: str,
+    b0: tuple[float, ...],
+    tolerance: float,
+    clearance: float,
+    end_error_limit: float,
+    max_iterations: int,
+    interval: float,
+    csv_path: Path | None,
+    as_json: bool,
+    report_path: Path | None,
+) -> None:
     """Plan a motion from --start to --goal and check it on the plant.
 
     The plan is verified by integrating the plant (the paper's Eq. 2) under its commands. Exit
@@ -152,14 +201,26 @@ def plan(start: tuple[float, ...], goal: tuple[float, ...], k: float, T: float, 
 
     for option, target in (("--csv", csv_path), ("--report", report_path)):
         if target is not None and not target.parent.is_dir():
-            raise UsageError(f"{option} {target}: the folder {target.parent} does not exist (expected a file in "
-                             "an existing folder)")
+            raise UsageError(
+                f"{option} {target}: the folder {target.parent} does not exist (expected a file in an existing folder)"
+            )
     if not (interval > 0 and math.isfinite(interval) and T / interval <= MAX_SAMPLES):
-        raise UsageError(f"--interval {interval:g}: expected a step > 0 s with at most {MAX_SAMPLES:,} samples "
-                         f"over T = {T:g} s (>= {T / MAX_SAMPLES:.3g} s)")
-    case = Case.from_degrees(start, goal, k=k, T=T, method=method, b_initial=b0, tolerance=tolerance,
-                             max_iterations=max_iterations, joint_clearance=math.radians(clearance),
-                             end_error_limit=math.radians(end_error_limit))
+        raise UsageError(
+            f"--interval {interval:g}: expected a step > 0 s with at most {MAX_SAMPLES:,} samples "
+            f"over T = {T:g} s (>= {T / MAX_SAMPLES:.3g} s)"
+        )
+    case = Case.from_degrees(
+        start,
+        goal,
+        k=k,
+        T=T,
+        method=method,
+        b_initial=b0,
+        tolerance=tolerance,
+        max_iterations=max_iterations,
+        joint_clearance=math.radians(clearance),
+        end_error_limit=math.radians(end_error_limit),
+    )
     result = plan_case(case, output_interval=interval)
     if csv_path is not None:
         trajectory_in_degrees(result.trajectory).to_csv(csv_path, index=False)
@@ -172,8 +233,9 @@ def plan(start: tuple[float, ...], goal: tuple[float, ...], k: float, T: float, 
     if report_path is not None:
         from nhstudy.report import build_plan_report
 
-        report_path.write_text(build_plan_report(summary, trajectory_in_degrees(result.trajectory),
-                                                 format_plan(summary), verdict))
+        report_path.write_text(
+            build_plan_report(summary, trajectory_in_degrees(result.trajectory), format_plan(summary), verdict)
+        )
     if as_json:
         click.echo(json.dumps(summary))
         if not summary["feasible"]:
@@ -205,43 +267,77 @@ def _alternative(case: Case) -> str:
 
 def format_plan(summary: dict[str, Any]) -> str:
     """The human-readable table `nhstudy plan` prints."""
-    verdict = "feasible" if summary["feasible"] else ("converged, infeasible" if summary["converged"]
-                                                       else "did not converge")
+    verdict = (
+        "feasible" if summary["feasible"] else ("converged, infeasible" if summary["converged"] else "did not converge")
+    )
     b = "  ".join(f"{value:.7g}" for value in summary["b"])
     lines = [
         f"method      {summary['method']} ({verdict})",
-        f"iterations  {summary['iterations']}" + (f"   real roots {summary['root_count']}"
-                                                  if summary["method"] == "exact" else ""),
+        f"iterations  {summary['iterations']}"
+        + (f"   real roots {summary['root_count']}" if summary["method"] == "exact" else ""),
         f"residual    {summary['residual']:.3g}   domain margin {summary['domain_margin']:.4g}   "
-        + (f"plant end error {summary['plan_end_error']:.3g} rad" if summary["feasible"] or summary["plan_end_error"]
-           else "not run on the plant (the path leaves the domain)"),
-        (f"b           {b}   (s = b1*T = {summary['s']:.5f})" if summary["segments"] == 1 else
-         f"route       {summary['segments']} segments, phi travels s = {summary['s']:.5f} rad; first b {b}"),
+        + (
+            f"plant end error {summary['plan_end_error']:.3g} rad"
+            if summary["feasible"] or summary["plan_end_error"]
+            else "not run on the plant (the path leaves the domain)"
+        ),
+        (
+            f"b           {b}   (s = b1*T = {summary['s']:.5f})"
+            if summary["segments"] == 1
+            else f"route       {summary['segments']} segments, phi travels s = {summary['s']:.5f} rad; first b {b}"
+        ),
         f"max |u|     u1 {summary['max_abs_u'][0]:.5g} rad/s   u2 {summary['max_abs_u'][1]:.5g} rad/s",
         "",
         "joint   start [deg]   goal [deg]   final [deg]   error [deg]",
     ]
     for j in range(JOINTS):
-        lines.append(f"{j + 1:>5}   {summary['theta_start_deg'][j]:>11.6g}   {summary['theta_goal_deg'][j]:>10.6g}"
-                     f"   {summary['theta_final_deg'][j]:>11.8f}   {summary['error_deg'][j]:>11.3e}")
+        lines.append(
+            f"{j + 1:>5}   {summary['theta_start_deg'][j]:>11.6g}   {summary['theta_goal_deg'][j]:>10.6g}"
+            f"   {summary['theta_final_deg'][j]:>11.8f}   {summary['error_deg'][j]:>11.3e}"
+        )
     return "\n".join(lines)
 
 
 @main.command()
 @click.argument("study_file", metavar="STUDY", type=click.Path(dir_okay=False, path_type=Path))
-@click.option("-o", "--outdir", type=click.Path(file_okay=False, path_type=Path),
-              help="Output directory (default: out/<study file name>).")
-@click.option("-j", "--jobs", type=click.IntRange(min=1), default=None,
-              help="Worker processes, each with its own FMU instance (default: one per core).")
+@click.option(
+    "-o",
+    "--outdir",
+    type=click.Path(file_okay=False, path_type=Path),
+    help="Output directory (default: out/<study file name>).",
+)
+@click.option(
+    "-j",
+    "--jobs",
+    type=click.IntRange(min=1),
+    default=None,
+    help="Worker processes, each with its own FMU instance (default: one per core).",
+)
 @click.option("--resume", is_flag=True, help="Finish an interrupted run in OUTDIR without repeating a case.")
 @click.option("--overwrite", is_flag=True, help="Clear an earlier run in OUTDIR and run the study again.")
 @click.option("--quiet", is_flag=True, help="No progress bar (it is also off when stderr is not a terminal).")
-@click.option("--scheduler", metavar="ADDRESS",
-              help="Run the cases on an existing Dask distributed cluster, e.g. tcp://10.0.0.5:8786.")
-@click.option("--max-cases", type=click.IntRange(min=1), default=MAX_CASES, show_default=True,
-              help="Refuse studies with more cases than this (counted from the axes before any is built).")
-def run(study_file: Path, outdir: Path | None, jobs: int | None, resume: bool, overwrite: bool, quiet: bool,
-        scheduler: str | None, max_cases: int) -> None:
+@click.option(
+    "--scheduler",
+    metavar="ADDRESS",
+    help="Run the cases on an existing Dask distributed cluster, e.g. tcp://10.0.0.5:8786.",
+)
+@click.option(
+    "--max-cases",
+    type=click.IntRange(min=1),
+    default=MAX_CASES,
+    show_default=True,
+    help="Refuse studies with more cases than this (counted from the axes before any is built).",
+)
+def run(
+    study_file: Path,
+    outdir: Path | None,
+    jobs: int | None,
+    resume: bool,
+    overwrite: bool,
+    quiet: bool,
+    scheduler: str | None,
+    max_cases: int,
+) -> None:
     """Run a study: every case through the FMU, in parallel.
 
     STUDY is a study file, or the name of a shipped study ('nhstudy studies' lists them). Writes
@@ -269,11 +365,27 @@ def run(study_file: Path, outdir: Path | None, jobs: int | None, resume: bool, o
     previous = {number: signal.signal(number, interrupt) for number in (signal.SIGINT, signal.SIGTERM)}
     try:
         if not show:
-            summary = run_study(study, outdir, jobs=jobs, resume=resume, scheduler=scheduler, overwrite=overwrite,
-                                on_progress=done, on_resumed=done, on_message=_note, stop=stop)
+            summary = run_study(
+                study,
+                outdir,
+                jobs=jobs,
+                resume=resume,
+                scheduler=scheduler,
+                overwrite=overwrite,
+                on_progress=done,
+                on_resumed=done,
+                on_message=_note,
+                stop=stop,
+            )
         else:
-            with click.progressbar(length=study.case_count, label=study.name, show_eta=True, show_pos=True,
-                                   item_show_func=lambda rate: rate, file=sys.stderr) as bar:
+            with click.progressbar(
+                length=study.case_count,
+                label=study.name,
+                show_eta=True,
+                show_pos=True,
+                item_show_func=lambda rate: rate,
+                file=sys.stderr,
+            ) as bar:
                 rate = _Rate(bar)
 
                 def progressed(count: int) -> None:
@@ -284,9 +396,18 @@ def run(study_file: Path, outdir: Path | None, jobs: int | None, resume: bool, o
                     done(count)
                     bar.update(count)
 
-                summary = run_study(study, outdir, jobs=jobs, resume=resume, scheduler=scheduler,
-                                    on_progress=progressed, on_resumed=resumed, overwrite=overwrite, on_message=_note,
-                                    stop=stop)
+                summary = run_study(
+                    study,
+                    outdir,
+                    jobs=jobs,
+                    resume=resume,
+                    scheduler=scheduler,
+                    on_progress=progressed,
+                    on_resumed=resumed,
+                    overwrite=overwrite,
+                    on_message=_note,
+                    stop=stop,
+                )
     except RunComplete as complete:
         click.echo(str(complete))
         return
@@ -295,8 +416,11 @@ def run(study_file: Path, outdir: Path | None, jobs: int | None, resume: bool, o
         name = signal.Signals(number).name
         where = outdir / "results.csv"
         newline = "\n" if show else ""  # past the progress bar
-        click.echo(f"{newline}{name}: stopped with {done.count:,} of {study.case_count:,} cases in {where}; "
-                   f"'nhstudy run {study_file} -o {outdir} --resume' finishes the run", err=True)
+        click.echo(
+            f"{newline}{name}: stopped with {done.count:,} of {study.case_count:,} cases in {where}; "
+            f"'nhstudy run {study_file} -o {outdir} --resume' finishes the run",
+            err=True,
+        )
         sys.exit(128 + number)
     finally:
         for number, handler in previous.items():
@@ -358,8 +482,14 @@ def studies(ctx: click.Context) -> None:
 
 @studies.command("copy")
 @click.argument("name")
-@click.option("--to", "destination", type=click.Path(path_type=Path), default=Path("."), show_default=True,
-              help="A folder, or the .toml file to write.")
+@click.option(
+    "--to",
+    "destination",
+    type=click.Path(path_type=Path),
+    default=Path("."),
+    show_default=True,
+    help="A folder, or the .toml file to write.",
+)
 def studies_copy(name: str, destination: Path) -> None:
     """Write the shipped study NAME out as a file to edit; prints its path."""
     from nhstudy.catalog import copy_study
@@ -376,11 +506,21 @@ def fmu() -> None:
 
 
 @fmu.command("build")
-@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), required=True,
-              help="Directory to write the FMUs into (created if missing).")
-@click.option("--fmi", "versions", type=click.Choice(["2", "3", "all"]), default="all", show_default=True,
-              help="2: nhstudy.fmu (FMI 2.0); 3: nhstudy-fmi3.fmu (FMI 3.0); each with Co-Simulation and "
-                   "Model Exchange.")
+@click.option(
+    "--out",
+    "out_dir",
+    type=click.Path(file_okay=False, path_type=Path),
+    required=True,
+    help="Directory to write the FMUs into (created if missing).",
+)
+@click.option(
+    "--fmi",
+    "versions",
+    type=click.Choice(["2", "3", "all"]),
+    default="all",
+    show_default=True,
+    help="2: nhstudy.fmu (FMI 2.0); 3: nhstudy-fmi3.fmu (FMI 3.0); each with Co-Simulation and Model Exchange.",
+)
 def fmu_build(out_dir: Path, versions: str) -> None:
     """Write the FMUs for use in other tools.
 
@@ -398,16 +538,20 @@ def fmu_info() -> None:
     """
     path = fmu_path()
     md = model_description(path)
-    interfaces = [name for name, present in (("Co-Simulation", md.coSimulation), ("Model Exchange", md.modelExchange))
-                  if present]
+    interfaces = [
+        name for name, present in (("Co-Simulation", md.coSimulation), ("Model Exchange", md.modelExchange)) if present
+    ]
     click.echo(f"path        {path}")
-    click.echo(f"FMI         {md.fmiVersion} {' and '.join(interfaces)}, model identifier "
-               f"{md.coSimulation.modelIdentifier}")
+    click.echo(
+        f"FMI         {md.fmiVersion} {' and '.join(interfaces)}, model identifier {md.coSimulation.modelIdentifier}"
+    )
     click.echo(f"GUID        {md.guid}")
     click.echo(f"generated   {md.generationTool}, {md.generationDateAndTime}; {md.copyright}, license {md.license}")
     experiment = md.defaultExperiment
-    click.echo(f"experiment  {experiment.startTime} .. {experiment.stopTime} s, step {experiment.stepSize} s, "
-               f"tolerance {experiment.tolerance}")
+    click.echo(
+        f"experiment  {experiment.startTime} .. {experiment.stopTime} s, step {experiment.stepSize} s, "
+        f"tolerance {experiment.tolerance}"
+    )
     click.echo("")
     click.echo(f"{'name':<22} {'causality':<10} {'type':<11} {'start':>16}  {'range':<22} {'unit':<6} description")
     for variable in md.modelVariables:
@@ -429,10 +573,15 @@ def fmu_info() -> None:
         else:
             if start is not None and variable.type in ("Real", "Float64"):
                 start = to_cli(start)
-            shown_range = "" if low is None and high is None else \
-                f"{'' if low is None else to_cli(low)} .. {'' if high is None else to_cli(high)}"
-        click.echo(f"{variable.name:<22} {variable.causality:<10} {variable.type:<11} "
-                   f"{'' if start is None else str(start):>16}  {shown_range:<22} {unit:<6} {variable.description}")
+            shown_range = (
+                ""
+                if low is None and high is None
+                else f"{'' if low is None else to_cli(low)} .. {'' if high is None else to_cli(high)}"
+            )
+        click.echo(
+            f"{variable.name:<22} {variable.causality:<10} {variable.type:<11} "
+            f"{'' if start is None else str(start):>16}  {shown_range:<22} {unit:<6} {variable.description}"
+        )
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -40,18 +40,18 @@ class CosimResult:
 
     case: Case
     times: np.ndarray
-    command: np.ndarray   # (n, 2) rad/s: the FMU's planned u1, u2 (of the plan in force)
-    actual: np.ndarray    # (n, 2) rad/s: the motors' output speeds
-    plant: np.ndarray     # (n, 5) rad: phi, theta1..4
-    replans: int          # plans adopted after the first
-    horizon_index: int    # the sample at t = T
+    command: np.ndarray  # (n, 2) rad/s: the FMU's planned u1, u2 (of the plan in force)
+    actual: np.ndarray  # (n, 2) rad/s: the motors' output speeds
+    plant: np.ndarray  # (n, 5) rad: phi, theta1..4
+    replans: int  # plans adopted after the first
+    horizon_index: int  # the sample at t = T
     final_chained_error: np.ndarray  # z2..z5 of the plant at t = T minus those of the goal
     control: str = "open"  # "open" or "replan" (the plan's commands), "track" (the FMU's references)
     done_time: float = math.nan  # track: when the FMU's controller said the motion was done (s)
     corrections: int = 0  # track: correction sequences it ran
     max_voltage: float = math.nan  # V: the largest motor voltage (digital loops)
     saturated_time: float = math.nan  # s: time either motor's voltage was at its limit (digital loops)
-    progress: np.ndarray | None = None    # track: path_progress of the move in force at each sample
+    progress: np.ndarray | None = None  # track: path_progress of the move in force at each sample
     path_error: np.ndarray | None = None  # track: tracking_error (z2..z5 against the move) at each sample
     lost: bool = False  # track: the controller lost the path and stopped the motors
 
@@ -91,10 +91,18 @@ def _voltage(loops: list[Any]) -> tuple[float, float]:
     return max(loop.max_voltage for loop in digital), sum(loop.saturated_time for loop in digital)
 
 
-def cosimulate(manipulator: Manipulator, case: Case, motors: tuple[MotorParameters, MotorParameters] | None,
-               step: float = 0.01, replan_interval: float | None = None,
-               replan_margin: float = 1.0, settle: float = 0.0, feed: str = "deviation",
-               digital: bool = False, native: bool = False) -> CosimResult:
+def cosimulate(
+    manipulator: Manipulator,
+    case: Case,
+    motors: tuple[MotorParameters, MotorParameters] | None,
+    step: float = 0.01,
+    replan_interval: float | None = None,
+    replan_margin: float = 1.0,
+    settle: float = 0.0,
+    feed: str = "deviation",
+    digital: bool = False,
+    native: bool = False,
+) -> CosimResult:
     """Run the case with the motor loops in the loop (None: ideal motors).
 
     replan_interval: replan every so many seconds, the last time at least replan_margin seconds
@@ -146,27 +154,49 @@ def cosimulate(manipulator: Manipulator, case: Case, motors: tuple[MotorParamete
                 replans += 1
                 for loop, reference in zip(loops, command[k], strict=True):
                     loop.rebase(reference)
-    return CosimResult(case=case, times=times, command=command, actual=actual, plant=plant, replans=replans,
-                       horizon_index=horizon_index, final_chained_error=chained - _chained_goal(manipulator, case),
-                       control="replan" if replan_interval else "open", max_voltage=_voltage(loops)[0],
-                       saturated_time=_voltage(loops)[1])
+    return CosimResult(
+        case=case,
+        times=times,
+        command=command,
+        actual=actual,
+        plant=plant,
+        replans=replans,
+        horizon_index=horizon_index,
+        final_chained_error=chained - _chained_goal(manipulator, case),
+        control="replan" if replan_interval else "open",
+        max_voltage=_voltage(loops)[0],
+        saturated_time=_voltage(loops)[1],
+    )
 
 
-def _open_loop_native(manipulator: Manipulator, case: Case, motors: tuple[MotorParameters, MotorParameters],
-                      step: float, settle: float) -> CosimResult:
+def _open_loop_native(
+    manipulator: Manipulator, case: Case, motors: tuple[MotorParameters, MotorParameters], step: float, settle: float
+) -> CosimResult:
     steps = max(1, math.ceil((case.T + settle) / step - 1e-9))
     times = np.arange(steps + 1) * step
     manipulator.start(case, input_mode="deviation")
     horizon_index = int(np.argmin(np.abs(times - case.T)))
-    models = (MotorModel.from_matrices(digital_matrices(motors[0], step)),
-              MotorModel.from_matrices(digital_matrices(motors[1], step)))
+    models = (
+        MotorModel.from_matrices(digital_matrices(motors[0], step)),
+        MotorModel.from_matrices(digital_matrices(motors[1], step)),
+    )
     command, actual, sampled, (max_voltage, saturated_time) = manipulator.closed_loop(
-        models, step, steps, [*PLANT, *CHAINED], references_from=("u1_command", "u2_command"), deviation=True)
-    chained = sampled[horizon_index, len(PLANT):]
-    return CosimResult(case=case, times=times, command=command, actual=actual, plant=sampled[:, : len(PLANT)],
-                       replans=0, horizon_index=horizon_index,
-                       final_chained_error=chained - _chained_goal(manipulator, case), control="open",
-                       max_voltage=max_voltage, saturated_time=saturated_time)
+        models, step, steps, [*PLANT, *CHAINED], references_from=("u1_command", "u2_command"), deviation=True
+    )
+    chained = sampled[horizon_index, len(PLANT) :]
+    return CosimResult(
+        case=case,
+        times=times,
+        command=command,
+        actual=actual,
+        plant=sampled[:, : len(PLANT)],
+        replans=0,
+        horizon_index=horizon_index,
+        final_chained_error=chained - _chained_goal(manipulator, case),
+        control="open",
+        max_voltage=max_voltage,
+        saturated_time=saturated_time,
+    )
 
 
 @dataclass(frozen=True)
@@ -176,28 +206,40 @@ class TrackingSettings:
     Defaults are the FMU's; ``motor_lag`` None takes the motors' group delay (about 1 / bandwidth).
     """
 
-    tracking_gain: float = 6.0       # 1/s: poles of the path error, per second of path time
-    progress_gain: float = 2.0       # 1/s: pull of phi towards the scheduled path time
-    ramp_time: float = 4.0           # s: smooth starts and stops, inside the route's time T
-    correction_time: float = 0.1     # s: the shortest leg of a correction sequence
-    max_corrections: int = 3         # correction sequences after the route
-    goal_tolerance: float = 1e-6     # rad: done when every joint is this close at rest
-    encoder_counts: int = 0          # counts per revolution of the angle measurement (0: exact)
-    motor_lag: float | None = None   # s: the feedforward's lead
+    tracking_gain: float = 6.0  # 1/s: poles of the path error, per second of path time
+    progress_gain: float = 2.0  # 1/s: pull of phi towards the scheduled path time
+    ramp_time: float = 4.0  # s: smooth starts and stops, inside the route's time T
+    correction_time: float = 0.1  # s: the shortest leg of a correction sequence
+    max_corrections: int = 3  # correction sequences after the route
+    goal_tolerance: float = 1e-6  # rad: done when every joint is this close at rest
+    encoder_counts: int = 0  # counts per revolution of the angle measurement (0: exact)
+    motor_lag: float | None = None  # s: the feedforward's lead
 
     def parameters(self, motors: tuple[MotorParameters, MotorParameters] | None) -> dict[str, float | int]:
         lag = self.motor_lag
         if lag is None:
             lag = 0.0 if motors is None else float(np.mean([group_delay(m) for m in motors]))
-        return {"tracking_gain": float(self.tracking_gain), "progress_gain": float(self.progress_gain),
-                "ramp_time": float(self.ramp_time), "correction_time": float(self.correction_time),
-                "max_corrections": int(self.max_corrections), "goal_tolerance": float(self.goal_tolerance),
-                "encoder_counts": int(self.encoder_counts), "motor_lag": float(lag)}
+        return {
+            "tracking_gain": float(self.tracking_gain),
+            "progress_gain": float(self.progress_gain),
+            "ramp_time": float(self.ramp_time),
+            "correction_time": float(self.correction_time),
+            "max_corrections": int(self.max_corrections),
+            "goal_tolerance": float(self.goal_tolerance),
+            "encoder_counts": int(self.encoder_counts),
+            "motor_lag": float(lag),
+        }
 
 
-def track(manipulator: Manipulator, case: Case, motors: tuple[MotorParameters, MotorParameters] | None,
-          step: float = 0.01, settle: float = 5.0, settings: TrackingSettings | None = None,
-          native: bool = True) -> CosimResult:
+def track(
+    manipulator: Manipulator,
+    case: Case,
+    motors: tuple[MotorParameters, MotorParameters] | None,
+    step: float = 0.01,
+    settle: float = 5.0,
+    settings: TrackingSettings | None = None,
+    native: bool = True,
+) -> CosimResult:
     """Closed-loop execution: the FMU (input mode ``tracking``) is the arm's controller.
 
     At every communication step the FMU's speed references (from its plant, which the motors'
@@ -215,11 +257,14 @@ def track(manipulator: Manipulator, case: Case, motors: tuple[MotorParameters, M
     manipulator.start(case, input_mode="tracking", overrides=tracking_parameters(case, motors, settings))
     horizon_index = int(np.argmin(np.abs(times - case.T)))
     if native and motors is not None:
-        models = (MotorModel.from_matrices(digital_matrices(motors[0], step)),
-                  MotorModel.from_matrices(digital_matrices(motors[1], step)))
+        models = (
+            MotorModel.from_matrices(digital_matrices(motors[0], step)),
+            MotorModel.from_matrices(digital_matrices(motors[1], step)),
+        )
         reference, actual, sampled, (max_voltage, saturated_time) = manipulator.closed_loop(
-            models, step, steps, [*PLANT, *CHAINED, *TRACKING])
-        plant, chained = sampled[:, : len(PLANT)], sampled[horizon_index, len(PLANT): len(PLANT) + JOINTS]
+            models, step, steps, [*PLANT, *CHAINED, *TRACKING]
+        )
+        plant, chained = sampled[:, : len(PLANT)], sampled[horizon_index, len(PLANT) : len(PLANT) + JOINTS]
         progress, path_error = sampled[:, -2], sampled[:, -1]
     else:
         loops = _loops(motors, step, digital=True)
@@ -245,15 +290,29 @@ def track(manipulator: Manipulator, case: Case, motors: tuple[MotorParameters, M
     # The plan's own z2..z5 after its horizon are the goal's (to the plan's residual): no second
     # start of the FMU is needed to map the goal to chained coordinates.
     goal = np.array(manipulator.read([f"z{c}" for c in range(2, JOINTS + 2)]))
-    return CosimResult(case=case, times=times, command=reference, actual=actual, plant=plant, replans=0,
-                       horizon_index=horizon_index, final_chained_error=chained - goal,
-                       control="track", done_time=done_time if done_time >= 0 else math.nan,
-                       corrections=corrections, max_voltage=max_voltage, saturated_time=saturated_time,
-                       progress=progress, path_error=path_error, lost=lost)
+    return CosimResult(
+        case=case,
+        times=times,
+        command=reference,
+        actual=actual,
+        plant=plant,
+        replans=0,
+        horizon_index=horizon_index,
+        final_chained_error=chained - goal,
+        control="track",
+        done_time=done_time if done_time >= 0 else math.nan,
+        corrections=corrections,
+        max_voltage=max_voltage,
+        saturated_time=saturated_time,
+        progress=progress,
+        path_error=path_error,
+        lost=lost,
+    )
 
 
-def tracking_parameters(case: Case, motors: tuple[MotorParameters, MotorParameters] | None,
-                        settings: TrackingSettings) -> dict[str, float | int]:
+def tracking_parameters(
+    case: Case, motors: tuple[MotorParameters, MotorParameters] | None, settings: TrackingSettings
+) -> dict[str, float | int]:
     """The FMU parameters of closed-loop execution beyond the case's: the controller's settings and
     the motors' speed limits where the case has none."""
     values = settings.parameters(motors)
@@ -263,8 +322,14 @@ def tracking_parameters(case: Case, motors: tuple[MotorParameters, MotorParamete
     return values
 
 
-def _sample(manipulator: Manipulator, loops: list, speeds: tuple[str, str], command: np.ndarray,
-            actual: np.ndarray, plant: np.ndarray) -> None:
+def _sample(
+    manipulator: Manipulator,
+    loops: list,
+    speeds: tuple[str, str],
+    command: np.ndarray,
+    actual: np.ndarray,
+    plant: np.ndarray,
+) -> None:
     """One communication point: the two speed commands named, the loops' speeds, the plant."""
     values = manipulator.read([*speeds, *PLANT])
     command[:] = values[:2]
@@ -289,9 +354,15 @@ def _replan(manipulator: Manipulator, case: Case, remaining: float, elapsed: flo
     saved = manipulator.save_state()
     try:
         for method in ("newton", "exact"):
-            replanned = dataclasses.replace(case, theta_start=tuple(measured[1:]), phi_start=measured[0],
-                                            T=remaining, method=method, b_initial=shifted,
-                                            tolerance=min(case.tolerance, REPLAN_TOLERANCE))
+            replanned = dataclasses.replace(
+                case,
+                theta_start=tuple(measured[1:]),
+                phi_start=measured[0],
+                T=remaining,
+                method=method,
+                b_initial=shifted,
+                tolerance=min(case.tolerance, REPLAN_TOLERANCE),
+            )
             if manipulator.start(replanned, input_mode=mode).feasible:
                 return True
         manipulator.restore_state(saved)

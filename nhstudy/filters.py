@@ -25,18 +25,27 @@ import numpy as np
 import pandas as pd
 
 MAX_LENGTH = 2000  # characters: a filter is a line, not a program
-MAX_DEPTH = 40     # nested parentheses and "not"s
+MAX_DEPTH = 40  # nested parentheses and "not"s
 
-_TOKEN = re.compile(r"""
+_TOKEN = re.compile(
+    r"""
     \s*(?:
       (?P<number>(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)
     | (?P<string>'[^'\\]*'|"[^"\\]*")
     | (?P<name>[A-Za-z_][A-Za-z0-9_]*)
     | (?P<op>==|!=|<=|>=|<|>|\(|\)|\[|\]|,|-)
-    )""", re.VERBOSE)
+    )""",
+    re.VERBOSE,
+)
 _KEYWORDS = {"and", "or", "not", "in", "true", "false"}
-_COMPARISONS = {"==": np.equal, "!=": np.not_equal, "<": np.less, "<=": np.less_equal,
-                ">": np.greater, ">=": np.greater_equal}
+_COMPARISONS = {
+    "==": np.equal,
+    "!=": np.not_equal,
+    "<": np.less,
+    "<=": np.less_equal,
+    ">": np.greater,
+    ">=": np.greater_equal,
+}
 
 
 class FilterError(ValueError):
@@ -141,8 +150,9 @@ class _Parser:
             while self.take("op", ","):
                 items.append(self.literal())
             self.expect("op", "]", "']'")
-            mask = pd.Series(np.isin(np.asarray(left, dtype=object), np.asarray(items, dtype=object)),
-                             index=self.frame.index)
+            mask = pd.Series(
+                np.isin(np.asarray(left, dtype=object), np.asarray(items, dtype=object)), index=self.frame.index
+            )
             return ~mask if negated else mask
         return left
 

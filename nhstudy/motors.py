@@ -26,20 +26,20 @@ from nhstudy.errors import UsageError
 class MotorParameters:
     """One motor loop. Defaults: a small DC motor (about 2 W) with a 50:1 gearbox, as for a light arm."""
 
-    inertia: float = 2.0e-6         # kg m^2 at the motor shaft (rotor plus reflected load)
-    damping: float = 1.0e-6         # N m s/rad, viscous friction at the motor shaft
-    torque_constant: float = 0.02   # N m/A, equal to the back-emf constant in V s/rad
-    resistance: float = 2.0         # ohm
-    inductance: float = 5.0e-4      # H
-    gear_ratio: float = 50.0        # motor turns per output turn
+    inertia: float = 2.0e-6  # kg m^2 at the motor shaft (rotor plus reflected load)
+    damping: float = 1.0e-6  # N m s/rad, viscous friction at the motor shaft
+    torque_constant: float = 0.02  # N m/A, equal to the back-emf constant in V s/rad
+    resistance: float = 2.0  # ohm
+    inductance: float = 5.0e-4  # H
+    gear_ratio: float = 50.0  # motor turns per output turn
     bandwidth: float | None = 20.0  # rad/s: the PI gains are chosen for this closed-loop bandwidth
-    kp: float | None = None         # V s/rad: explicit gains instead of a bandwidth (all three or none)
-    ki: float | None = None         # V/rad
-    kd: float = 0.0                 # V s^2/rad: a derivative term makes it a PID
+    kp: float | None = None  # V s/rad: explicit gains instead of a bandwidth (all three or none)
+    ki: float | None = None  # V/rad
+    kd: float = 0.0  # V s^2/rad: a derivative term makes it a PID
     derivative_filter: float = 1000.0  # rad/s, the derivative term's low-pass corner
     supply_voltage: float | None = 12.0  # V: the drive saturates here (None: no limit); digital loops only
-    mismatch: float = 0.0           # the simulated motor's inertia is (1 + m) and its torque constant
-                                    # (1 - m) times the one the gains were tuned for; digital loops only
+    mismatch: float = 0.0  # the simulated motor's inertia is (1 + m) and its torque constant
+    # (1 - m) times the one the gains were tuned for; digital loops only
     control_period: float = 1.0e-3  # s: the digital speed controller's sample time
 
     def __post_init__(self) -> None:
@@ -105,8 +105,15 @@ def speed_limit(p: MotorParameters) -> float:
 def simulated(p: MotorParameters) -> MotorParameters:
     """The motor actually simulated: the tuned one with its mismatch applied (gains stay as tuned)."""
     kp, ki, kd = gains(p)
-    return replace(p, inertia=p.inertia * (1.0 + p.mismatch), torque_constant=p.torque_constant * (1.0 - p.mismatch),
-                   kp=kp, ki=ki, kd=kd, mismatch=0.0)
+    return replace(
+        p,
+        inertia=p.inertia * (1.0 + p.mismatch),
+        torque_constant=p.torque_constant * (1.0 - p.mismatch),
+        kp=kp,
+        ki=ki,
+        kd=kd,
+        mismatch=0.0,
+    )
 
 
 def first_order(p: MotorParameters) -> tuple[float, float]:
@@ -150,26 +157,42 @@ class LoopAnalysis:
     kp: float
     ki: float
     kd: float
-    gain_margin: float         # absolute (inf: the phase never reaches -180 deg)
+    gain_margin: float  # absolute (inf: the phase never reaches -180 deg)
     phase_margin_deg: float
-    phase_crossover: float     # rad/s, where the phase is -180 deg (nan if never)
-    gain_crossover: float      # rad/s, where the loop gain is 1
-    bandwidth: float           # rad/s, closed loop, -3 dB
-    rise_time: float           # s, 10-90 %
-    settling_time: float       # s, 2 %
+    phase_crossover: float  # rad/s, where the phase is -180 deg (nan if never)
+    gain_crossover: float  # rad/s, where the loop gain is 1
+    bandwidth: float  # rad/s, closed loop, -3 dB
+    rise_time: float  # s, 10-90 %
+    settling_time: float  # s, 2 %
     overshoot_percent: float
     omega: np.ndarray
-    magnitude_db: np.ndarray   # open loop
+    magnitude_db: np.ndarray  # open loop
     phase_deg: np.ndarray
 
     def summary(self) -> dict[str, float]:
-        return {name: getattr(self, name) for name in ("kp", "ki", "kd", "gain_margin", "phase_margin_deg",
-                                                       "phase_crossover", "gain_crossover", "bandwidth",
-                                                       "rise_time", "settling_time", "overshoot_percent")}
+        return {
+            name: getattr(self, name)
+            for name in (
+                "kp",
+                "ki",
+                "kd",
+                "gain_margin",
+                "phase_margin_deg",
+                "phase_crossover",
+                "gain_crossover",
+                "bandwidth",
+                "rise_time",
+                "settling_time",
+                "overshoot_percent",
+            )
+        }
 
 
-def analyse(loop: control.TransferFunction, closed: control.TransferFunction,
-            gains_: tuple[float, float, float] = (math.nan, math.nan, math.nan)) -> LoopAnalysis:
+def analyse(
+    loop: control.TransferFunction,
+    closed: control.TransferFunction,
+    gains_: tuple[float, float, float] = (math.nan, math.nan, math.nan),
+) -> LoopAnalysis:
     """Analyse an open loop (and its closed loop) with python-control."""
     gain_margin, phase_margin, phase_crossover, gain_crossover = control.margin(loop)
     step = control.step_info(closed)
@@ -177,12 +200,19 @@ def analyse(loop: control.TransferFunction, closed: control.TransferFunction,
     omega = np.logspace(math.log10(crossover) - 3, math.log10(crossover) + 3, 400)
     response = control.frequency_response(loop, omega)
     return LoopAnalysis(
-        kp=gains_[0], ki=gains_[1], kd=gains_[2],
-        gain_margin=float(gain_margin), phase_margin_deg=float(phase_margin),
-        phase_crossover=float(phase_crossover), gain_crossover=float(gain_crossover),
-        bandwidth=float(control.bandwidth(closed)), rise_time=float(step["RiseTime"]),
-        settling_time=float(step["SettlingTime"]), overshoot_percent=float(step["Overshoot"]),
-        omega=omega, magnitude_db=20 * np.log10(np.abs(response.magnitude)),
+        kp=gains_[0],
+        ki=gains_[1],
+        kd=gains_[2],
+        gain_margin=float(gain_margin),
+        phase_margin_deg=float(phase_margin),
+        phase_crossover=float(phase_crossover),
+        gain_crossover=float(gain_crossover),
+        bandwidth=float(control.bandwidth(closed)),
+        rise_time=float(step["RiseTime"]),
+        settling_time=float(step["SettlingTime"]),
+        overshoot_percent=float(step["Overshoot"]),
+        omega=omega,
+        magnitude_db=20 * np.log10(np.abs(response.magnitude)),
         phase_deg=np.degrees(np.unwrap(response.phase)),
     )
 
@@ -203,8 +233,12 @@ class DiscreteLoop:
         system = control.ss(closed_loop(p))
         a, b, c, d = (np.asarray(m, dtype=float) for m in (system.A, system.B, system.C, system.D))
         n = a.shape[0]
-        augmented = control.ss(np.block([[a, np.zeros((n, 1))], [c, np.zeros((1, 1))]]),
-                               np.vstack([b, d]), np.hstack([c, np.zeros((1, 1))]), d)
+        augmented = control.ss(
+            np.block([[a, np.zeros((n, 1))], [c, np.zeros((1, 1))]]),
+            np.vstack([b, d]),
+            np.hstack([c, np.zeros((1, 1))]),
+            d,
+        )
         discrete = control.c2d(augmented, step, method="zoh")
         self.a = np.asarray(discrete.A)
         self.b = np.asarray(discrete.B)[:, 0]
@@ -248,9 +282,9 @@ class DigitalLoopMatrices:
     ki: float
     kd: float
     derivative_tau: float  # s: the derivative's filter time constant
-    voltage_limit: float   # V (inf: none)
-    period: float          # s
-    substeps: int          # control periods per communication step
+    voltage_limit: float  # V (inf: none)
+    period: float  # s
+    substeps: int  # control periods per communication step
 
 
 @lru_cache(maxsize=256)
@@ -260,8 +294,14 @@ def digital_matrices(p: MotorParameters, step: float) -> DigitalLoopMatrices:
     period = step / substeps
     # (the period is adjusted to divide the step exactly)
     motor_ = simulated(p)
-    J, b, Kt, R, L, N = (motor_.inertia, motor_.damping, motor_.torque_constant, motor_.resistance,
-                         motor_.inductance, motor_.gear_ratio)
+    J, b, Kt, R, L, N = (
+        motor_.inertia,
+        motor_.damping,
+        motor_.torque_constant,
+        motor_.resistance,
+        motor_.inductance,
+        motor_.gear_ratio,
+    )
     if L > 0:
         a = np.array([[-R / L, -Kt / L, 0.0], [Kt / J, -b / J, 0.0], [0.0, 1.0 / N, 0.0]])
         bb = np.array([[1.0 / L], [0.0], [0.0]])
@@ -273,10 +313,18 @@ def digital_matrices(p: MotorParameters, step: float) -> DigitalLoopMatrices:
     speed_row = np.zeros(n)
     speed_row[n - 2] = 1.0 / N
     kp, ki, kd = gains(p)
-    return DigitalLoopMatrices(a=np.asarray(discrete.A), b=np.asarray(discrete.B)[:, 0], speed_row=speed_row,
-                               kp=kp, ki=ki, kd=kd, derivative_tau=1.0 / p.derivative_filter,
-                               voltage_limit=math.inf if p.supply_voltage is None else p.supply_voltage,
-                               period=period, substeps=substeps)
+    return DigitalLoopMatrices(
+        a=np.asarray(discrete.A),
+        b=np.asarray(discrete.B)[:, 0],
+        speed_row=speed_row,
+        kp=kp,
+        ki=ki,
+        kd=kd,
+        derivative_tau=1.0 / p.derivative_filter,
+        voltage_limit=math.inf if p.supply_voltage is None else p.supply_voltage,
+        period=period,
+        substeps=substeps,
+    )
 
 
 def _dot(row: list[float], x: list[float]) -> float:
@@ -319,8 +367,9 @@ class DigitalLoop:
         start = self.x[-1]
         for _ in range(m.substeps):
             error = reference - _dot(self._speed_row, self.x)
-            self.derivative = (m.derivative_tau * self.derivative + m.kd * (error - self.last_error)) / \
-                (m.derivative_tau + m.period)
+            self.derivative = (m.derivative_tau * self.derivative + m.kd * (error - self.last_error)) / (
+                m.derivative_tau + m.period
+            )
             self.last_error = error
             unlimited = m.kp * error + self.integral + self.derivative
             voltage = min(max(unlimited, -m.voltage_limit), m.voltage_limit)

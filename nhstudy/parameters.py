@@ -21,20 +21,20 @@ PAPER_K = 0.5844  # docs/model.md: the value the paper's printed boundary values
 class Parameter:
     """One case parameter. Values are SI inside (rad, s) and `display` at the CLI and in study files."""
 
-    field: str                # the Case attribute
-    fmu: str                  # the FMU variable
-    study_key: str | None     # where a study file sets it ("planner.tolerance"); None: not from studies
-    option: str | None        # the CLI option of `nhstudy plan`; None: not at the CLI
-    default: float            # SI
+    field: str  # the Case attribute
+    fmu: str  # the FMU variable
+    study_key: str | None  # where a study file sets it ("planner.tolerance"); None: not from studies
+    option: str | None  # the CLI option of `nhstudy plan`; None: not at the CLI
+    default: float  # SI
     low: float | None = None  # the range the FMU enforces, SI; None: unbounded
     high: float | None = None
-    open_low: bool = False    # the bound itself is excluded
+    open_low: bool = False  # the bound itself is excluded
     open_high: bool = False
     integer: bool = False
-    display: str = ""         # "deg": angles in degrees at the CLI and in study files
-    unit: str = ""            # the SI unit (the FMU's)
+    display: str = ""  # "deg": angles in degrees at the CLI and in study files
+    unit: str = ""  # the SI unit (the FMU's)
     help: str = ""
-    expected: str = ""        # how a refusal says what was expected (derived from the range if empty)
+    expected: str = ""  # how a refusal says what was expected (derived from the range if empty)
 
     def to_si(self, value: float) -> float:
         return math.radians(value) if self.display == "deg" else value
@@ -82,26 +82,106 @@ class Parameter:
 PARAMETERS: tuple[Parameter, ...] = (
     Parameter("k", "k", "sweep.k", "--k", PAPER_K, low=0.0, open_low=True, help="Friction ratio r/R."),
     Parameter("T", "T", "sweep.T", "--T", 20.0, low=0.0, open_low=True, unit="s", help="Horizon in seconds."),
-    Parameter("tolerance", "newton_tolerance", "planner.tolerance", "--tolerance", 1e-12, low=0.0, open_low=True,
-              help="Newton stops when the end error e in z2..z5 is below this (the paper: 1e-6)."),
-    Parameter("max_iterations", "newton_max_iterations", "planner.max_iterations", "--max-iterations", 50,
-              low=1, high=1_000_000, integer=True, help="Newton iteration limit."),
-    Parameter("integrator_max_step", "integrator_max_step", "planner.integrator_max_step", None, 0.5, low=0.0,
-              open_low=True, unit="s", help="Longest internal step of the plant integrator."),
-    Parameter("integrator_tolerance", "integrator_tolerance", "planner.integrator_tolerance", None, 1e-12,
-              low=0.0, open_low=True, help="Local error bound of the plant integrator."),
-    Parameter("domain_check_points", "domain_check_points", "planner.domain_check_points", None, 1001, low=2,
-              high=10_000_000, integer=True, help="Points along the path where Eq. 10's domain is checked."),
-    Parameter("joint_clearance", "joint_clearance", "planner.joint_clearance_deg", "--clearance",
-              math.radians(2.0), low=0.0, high=math.pi / 2, open_high=True, display="deg", unit="rad",
-              help="Joint clearance in degrees: a feasible path keeps th1..th3 in [c, 180 - c]."),
-    Parameter("end_error_limit", "end_error_limit", "planner.end_error_limit_deg", "--end-error-limit", 1e-8,
-              low=0.0, open_low=True, display="deg", unit="rad",
-              help="Degrees: a feasible plan brings the plant (Eq. 2 under its commands) this close to the goal."),
-    Parameter("u1_limit", "u1_limit", "sweep.u1_limit", None, 0.0, low=0.0, unit="rad/s",
-              expected="a speed >= 0 in rad/s (0: no limit)", help="Speed limit of motor 1, rad/s (0: none)."),
-    Parameter("u2_limit", "u2_limit", "sweep.u2_limit", None, 0.0, low=0.0, unit="rad/s",
-              expected="a speed >= 0 in rad/s (0: no limit)", help="Speed limit of motor 2, rad/s (0: none)."),
+    Parameter(
+        "tolerance",
+        "newton_tolerance",
+        "planner.tolerance",
+        "--tolerance",
+        1e-12,
+        low=0.0,
+        open_low=True,
+        help="Newton stops when the end error e in z2..z5 is below this (the paper: 1e-6).",
+    ),
+    Parameter(
+        "max_iterations",
+        "newton_max_iterations",
+        "planner.max_iterations",
+        "--max-iterations",
+        50,
+        low=1,
+        high=1_000_000,
+        integer=True,
+        help="Newton iteration limit.",
+    ),
+    Parameter(
+        "integrator_max_step",
+        "integrator_max_step",
+        "planner.integrator_max_step",
+        None,
+        0.5,
+        low=0.0,
+        open_low=True,
+        unit="s",
+        help="Longest internal step of the plant integrator.",
+    ),
+    Parameter(
+        "integrator_tolerance",
+        "integrator_tolerance",
+        "planner.integrator_tolerance",
+        None,
+        1e-12,
+        low=0.0,
+        open_low=True,
+        help="Local error bound of the plant integrator.",
+    ),
+    Parameter(
+        "domain_check_points",
+        "domain_check_points",
+        "planner.domain_check_points",
+        None,
+        1001,
+        low=2,
+        high=10_000_000,
+        integer=True,
+        help="Points along the path where Eq. 10's domain is checked.",
+    ),
+    Parameter(
+        "joint_clearance",
+        "joint_clearance",
+        "planner.joint_clearance_deg",
+        "--clearance",
+        math.radians(2.0),
+        low=0.0,
+        high=math.pi / 2,
+        open_high=True,
+        display="deg",
+        unit="rad",
+        help="Joint clearance in degrees: a feasible path keeps th1..th3 in [c, 180 - c].",
+    ),
+    Parameter(
+        "end_error_limit",
+        "end_error_limit",
+        "planner.end_error_limit_deg",
+        "--end-error-limit",
+        1e-8,
+        low=0.0,
+        open_low=True,
+        display="deg",
+        unit="rad",
+        help="Degrees: a feasible plan brings the plant (Eq. 2 under its commands) this close to the goal.",
+    ),
+    Parameter(
+        "u1_limit",
+        "u1_limit",
+        "sweep.u1_limit",
+        None,
+        0.0,
+        low=0.0,
+        unit="rad/s",
+        expected="a speed >= 0 in rad/s (0: no limit)",
+        help="Speed limit of motor 1, rad/s (0: none).",
+    ),
+    Parameter(
+        "u2_limit",
+        "u2_limit",
+        "sweep.u2_limit",
+        None,
+        0.0,
+        low=0.0,
+        unit="rad/s",
+        expected="a speed >= 0 in rad/s (0: no limit)",
+        help="Speed limit of motor 2, rad/s (0: none).",
+    ),
     Parameter("phi_start", "phi_start", None, None, 0.0, unit="rad", help="Initial friction-wheel angle."),
 )
 BY_FIELD = {parameter.field: parameter for parameter in PARAMETERS}

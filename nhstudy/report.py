@@ -53,10 +53,12 @@ def group_summary(results: pd.DataFrame, by: str) -> pd.DataFrame:
     """Per value of `by`: cases, feasible share, median/max end error and max motor speeds (feasible cases)."""
     feasible = results[results["status"] == "ok"]
     grouped = results.groupby(by)
-    summary = pd.DataFrame({
-        "cases": grouped.size(),
-        "feasible_share": grouped["status"].apply(lambda s: float((s == "ok").mean())),
-    })
+    summary = pd.DataFrame(
+        {
+            "cases": grouped.size(),
+            "feasible_share": grouped["status"].apply(lambda s: float((s == "ok").mean())),
+        }
+    )
     by_feasible = feasible.groupby(by)
     summary["median_error_deg"] = by_feasible["max_abs_error_deg"].median()
     summary["max_error_deg"] = by_feasible["max_abs_error_deg"].max()
@@ -66,25 +68,34 @@ def group_summary(results: pd.DataFrame, by: str) -> pd.DataFrame:
 
 
 # The swept inputs a study can have, and how to label them.
-AXES = {"k": "friction ratio k", "T_s": "horizon T [s]", "u1_limit_rad_s": "motor 1 speed limit [rad/s]",
-        "u2_limit_rad_s": "motor 2 speed limit [rad/s]", "mismatch": "motor mismatch",
-        "encoder_counts": "encoder counts per revolution"}
+AXES = {
+    "k": "friction ratio k",
+    "T_s": "horizon T [s]",
+    "u1_limit_rad_s": "motor 1 speed limit [rad/s]",
+    "u2_limit_rad_s": "motor 2 speed limit [rad/s]",
+    "mismatch": "motor mismatch",
+    "encoder_counts": "encoder counts per revolution",
+}
 # What is shown against each axis: (column, label, aggregate over the cases at one value, log scale).
-AGAINST = [("feasible", "feasible share", "mean", False),
-           ("max_abs_error_deg", "median end error [deg]", "median", True),
-           ("s_rad", "median |S|, friction wheel travel [rad]", "median", True),
-           ("max_abs_u1_rad_s", "largest motor 1 speed [rad/s]", "max", True),
-           ("max_abs_u2_rad_s", "largest motor 2 speed [rad/s]", "max", True),
-           ("elapsed_s", "median time per case [s]", "median", True)]
+AGAINST = [
+    ("feasible", "feasible share", "mean", False),
+    ("max_abs_error_deg", "median end error [deg]", "median", True),
+    ("s_rad", "median |S|, friction wheel travel [rad]", "median", True),
+    ("max_abs_u1_rad_s", "largest motor 1 speed [rad/s]", "max", True),
+    ("max_abs_u2_rad_s", "largest motor 2 speed [rad/s]", "max", True),
+    ("elapsed_s", "median time per case [s]", "median", True),
+]
 
 
 # Against the motors' own axes, what the motors change: the co-simulated outcome.
-AGAINST_MOTORS = [("rest_error_deg", "median error at rest [deg]", "median", True),
-                  ("error_at_T_deg", "median error at T [deg] (track: still moving)", "median", True),
-                  ("extra_time_s", "median time past T until done [s]", "median", False),
-                  ("max_voltage_V", "largest motor voltage [V]", "max", False),
-                  ("saturated_s", "median time at the supply limit [s]", "median", False),
-                  ("elapsed_s", "median time per case [s]", "median", True)]
+AGAINST_MOTORS = [
+    ("rest_error_deg", "median error at rest [deg]", "median", True),
+    ("error_at_T_deg", "median error at T [deg] (track: still moving)", "median", True),
+    ("extra_time_s", "median time past T until done [s]", "median", False),
+    ("max_voltage_V", "largest motor voltage [V]", "max", False),
+    ("saturated_s", "median time at the supply limit [s]", "median", False),
+    ("elapsed_s", "median time per case [s]", "median", True),
+]
 MOTOR_AXES = {"mismatch", "encoder_counts"}
 
 
@@ -95,8 +106,9 @@ def swept_axes(results: pd.DataFrame) -> list[str]:
 
 def _against_plot(results: pd.DataFrame, axis: str) -> str:
     """Every outcome against one swept axis, a line per method (per control mode where there are motors)."""
-    frame = results.assign(feasible=(results["status"] == "ok").astype(float),
-                           s_rad=pd.to_numeric(results["s_rad"], errors="coerce").abs())
+    frame = results.assign(
+        feasible=(results["status"] == "ok").astype(float), s_rad=pd.to_numeric(results["s_rad"], errors="coerce").abs()
+    )
     frame[axis] = pd.to_numeric(frame[axis], errors="coerce")
     series = ["method", "control"] if frame["control"].astype(str).str.len().gt(0).any() else ["method"]
     figure, panels = plt.subplots(2, 3, figsize=(12, 6.4))
@@ -106,8 +118,13 @@ def _against_plot(results: pd.DataFrame, axis: str) -> str:
             values = group if column == "feasible" else group[group["status"] == "ok"]
             line = pd.to_numeric(values[column], errors="coerce").groupby(values[axis]).agg(how).dropna()
             name = key if isinstance(key, str) else ", ".join(str(k) for k in key)
-            panel.plot(line.index, line.to_numpy(), marker="osD^v<>"[number % 7],
-                       ls=("-", "--", ":", "-.")[number % 4], label=name)
+            panel.plot(
+                line.index,
+                line.to_numpy(),
+                marker="osD^v<>"[number % 7],
+                ls=("-", "--", ":", "-.")[number % 4],
+                label=name,
+            )
         panel.set_xlabel(AXES[axis])
         panel.set_ylabel(label, fontsize=9)
         shown = pd.to_numeric(frame[column], errors="coerce")
@@ -121,8 +138,11 @@ def _against_plot(results: pd.DataFrame, axis: str) -> str:
         if column == "feasible":
             panel.set_ylim(-0.05, 1.05)
     panels.flat[0].legend(fontsize=8)
-    what = ("co-simulated with the motor loops" if axis in MOTOR_AXES
-            else "the share over all cases, the rest over the feasible ones")
+    what = (
+        "co-simulated with the motor loops"
+        if axis in MOTOR_AXES
+        else "the share over all cases, the rest over the feasible ones"
+    )
     figure.suptitle(f"against {AXES[axis]} ({what})", fontsize=10)
     figure.tight_layout()
     return _png(figure)
@@ -131,7 +151,8 @@ def _against_plot(results: pd.DataFrame, axis: str) -> str:
 def feasibility_map(results: pd.DataFrame) -> pd.DataFrame:
     """Feasible share of the cases at each (k, T)."""
     return results.assign(feasible_case=(results["status"] == "ok").astype(float)).pivot_table(
-        index="k", columns="T_s", values="feasible_case", aggfunc="mean")
+        index="k", columns="T_s", values="feasible_case", aggfunc="mean"
+    )
 
 
 def _feasibility_plot(grid: pd.DataFrame) -> str:
@@ -184,8 +205,15 @@ def _trajectory_plot(row: pd.Series, trajectory: pd.DataFrame) -> str:
     markers = "os^D"  # curves that lie on one another (equal joints) stay apart by their markers
     every = max(1, len(time) // 12)
     for j in range(1, JOINTS + 1):
-        line, = right.plot(time, trajectory[f"theta{j}_deg"], label=f"θ{j}", marker=markers[j - 1],
-                           markevery=(j * every // JOINTS, every), markersize=5, lw=1.6)
+        (line,) = right.plot(
+            time,
+            trajectory[f"theta{j}_deg"],
+            label=f"θ{j}",
+            marker=markers[j - 1],
+            markevery=(j * every // JOINTS, every),
+            markersize=5,
+            lw=1.6,
+        )
         right.plot(time, trajectory[f"theta{j}_plan_deg"], ls="--", color=line.get_color(), lw=1)
     plant = trajectory[[f"theta{j}_deg" for j in range(1, JOINTS + 1)]].to_numpy()
     plan = trajectory[[f"theta{j}_plan_deg" for j in range(1, JOINTS + 1)]].to_numpy()
@@ -199,8 +227,11 @@ def _trajectory_plot(row: pd.Series, trajectory: pd.DataFrame) -> str:
     right.set_ylabel("joint angle [deg]")
     right.set_title(title, fontsize=10)
     right.legend(fontsize=8)
-    figure.suptitle(f"case {row['case_index']} ({row['case_id']}): {row['method']}, k = {row['k']:g}, "
-                    f"T = {row['T_s']:g} s, {row['status']}", fontsize=10)
+    figure.suptitle(
+        f"case {row['case_index']} ({row['case_id']}): {row['method']}, k = {row['k']:g}, "
+        f"T = {row['T_s']:g} s, {row['status']}",
+        fontsize=10,
+    )
     return _png(figure)
 
 
@@ -215,26 +246,35 @@ def _motor_section(results: pd.DataFrame, outdir: Path, kept: pd.DataFrame) -> l
         motors[column] = pd.to_numeric(motors[column], errors="coerce")
     motors["control"] = motors["control"].astype(str)
     controls = [c for c in ("open", "replan", "track") if c in set(motors["control"])]
-    parts = ["<h2>Motor loops</h2>",
-             "<p>Largest joint error (deg) against the goal at t = T and at rest (after the study's settling "
-             "time), per control mode: <b>open</b> runs the plan's commands, <b>replan</b> replans from the "
-             "measured configuration at the study's interval, <b>track</b> is the FMU's tracking controller "
-             "(closed loop on the measured configuration). Every mode drives the same digital motor loops "
-             "(supply limit, mismatch).</p>"]
-    summary = pd.DataFrame({
-        control: {
-            "cases": len(group), "median at T [deg]": group["error_at_T_deg"].median(),
-            "median at rest [deg]": group["rest_error_deg"].median(),
-            "p90 at rest [deg]": group["rest_error_deg"].quantile(0.9),
-            "max at rest [deg]": group["rest_error_deg"].max(),
-            "within 1e-3 deg": f"{(group['rest_error_deg'] < 1e-3).mean():.0%}",
-            "within 1e-2 deg": f"{(group['rest_error_deg'] < 1e-2).mean():.0%}",
-            "median extra time [s]": pd.to_numeric(group["extra_time_s"], errors="coerce").median(),
-            "max voltage [V]": group["max_voltage_V"].max(),
-        } for control, group in motors.groupby("control", sort=False)}).T.loc[controls]
+    parts = [
+        "<h2>Motor loops</h2>",
+        "<p>Largest joint error (deg) against the goal at t = T and at rest (after the study's settling "
+        "time), per control mode: <b>open</b> runs the plan's commands, <b>replan</b> replans from the "
+        "measured configuration at the study's interval, <b>track</b> is the FMU's tracking controller "
+        "(closed loop on the measured configuration). Every mode drives the same digital motor loops "
+        "(supply limit, mismatch).</p>",
+    ]
+    summary = pd.DataFrame(
+        {
+            control: {
+                "cases": len(group),
+                "median at T [deg]": group["error_at_T_deg"].median(),
+                "median at rest [deg]": group["rest_error_deg"].median(),
+                "p90 at rest [deg]": group["rest_error_deg"].quantile(0.9),
+                "max at rest [deg]": group["rest_error_deg"].max(),
+                "within 1e-3 deg": f"{(group['rest_error_deg'] < 1e-3).mean():.0%}",
+                "within 1e-2 deg": f"{(group['rest_error_deg'] < 1e-2).mean():.0%}",
+                "median extra time [s]": pd.to_numeric(group["extra_time_s"], errors="coerce").median(),
+                "max voltage [V]": group["max_voltage_V"].max(),
+            }
+            for control, group in motors.groupby("control", sort=False)
+        }
+    ).T.loc[controls]
     parts.append(_table(summary))
-    errors = {c: np.log10(motors.loc[motors["control"] == c, "rest_error_deg"].astype(float).clip(lower=1e-12))
-              for c in controls}
+    errors = {
+        c: np.log10(motors.loc[motors["control"] == c, "rest_error_deg"].astype(float).clip(lower=1e-12))
+        for c in controls
+    }
     figure, axes = plt.subplots(1, len(controls), figsize=(3.6 * len(controls), 3.2), sharey=True, squeeze=False)
     low = min(e.min() for e in errors.values())
     high = max(e.max() for e in errors.values())
@@ -263,11 +303,19 @@ def _motor_section(results: pd.DataFrame, outdir: Path, kept: pd.DataFrame) -> l
         plot.set_title("end error against bandwidth")
         plot.legend(fontsize=8)
         parts.append(_png(figure))
-        analysis_columns = ["m1_kp_V_s_per_rad", "m1_ki_V_per_rad", "m1_gain_margin", "m1_phase_margin_deg",
-                            "m1_gain_crossover_rad_s", "m1_closed_bandwidth_rad_s", "m2_phase_margin_deg",
-                            "m2_closed_bandwidth_rad_s"]
-        parts.append("<p>The loops per bandwidth (python-control: gains, margins, crossover, -3 dB bandwidth; "
-                     "rad/s):</p>")
+        analysis_columns = [
+            "m1_kp_V_s_per_rad",
+            "m1_ki_V_per_rad",
+            "m1_gain_margin",
+            "m1_phase_margin_deg",
+            "m1_gain_crossover_rad_s",
+            "m1_closed_bandwidth_rad_s",
+            "m2_phase_margin_deg",
+            "m2_closed_bandwidth_rad_s",
+        ]
+        parts.append(
+            "<p>The loops per bandwidth (python-control: gains, margins, crossover, -3 dB bandwidth; rad/s):</p>"
+        )
         parts.append(_table(motors.groupby(bandwidths)[analysis_columns].median().T))
     study_file = outdir / "study.toml"
     setups = [m for m in load_study(study_file).motors if m is not None] if study_file.is_file() else []
@@ -323,9 +371,10 @@ def _motor_section(results: pd.DataFrame, outdir: Path, kept: pd.DataFrame) -> l
 def build_report(results: pd.DataFrame, study_text: str, name: str, outdir: Path) -> str:
     """The report as one HTML string; trajectories are read from outdir where results name them."""
     counts = results["status"].value_counts()
-    outcome = pd.DataFrame({"cases": [int(counts.get(s, 0)) for s in ("ok", "infeasible", "not_converged",
-                                                                       "error")]},
-                           index=["ok (feasible)", "infeasible", "not converged", "error"])
+    outcome = pd.DataFrame(
+        {"cases": [int(counts.get(s, 0)) for s in ("ok", "infeasible", "not_converged", "error")]},
+        index=["ok (feasible)", "infeasible", "not converged", "error"],
+    )
     share = float((results["status"] == "ok").mean()) if len(results) else 0.0
     parts = [
         "<!DOCTYPE html><html><head><meta charset='utf-8'>",
@@ -333,16 +382,19 @@ def build_report(results: pd.DataFrame, study_text: str, name: str, outdir: Path
         f"<h1>Study {html.escape(name)}</h1>",
         f"<p>{len(results):,} cases, {int((results['status'] == 'ok').sum()):,} of them feasible ({100 * share:.1f}%). "
         "Angles in degrees, speeds in rad/s.</p>",
-        "<h2>Outcome</h2>", _table(outcome),
-        "<h2>By method</h2>", _table(group_summary(results, "method")),
+        "<h2>Outcome</h2>",
+        _table(outcome),
+        "<h2>By method</h2>",
+        _table(group_summary(results, "method")),
     ]
     axes = swept_axes(results)
     for axis in axes:  # what the study asked: every outcome against each axis it sweeps
         parts += [f"<h2>Against {html.escape(AXES[axis])}</h2>", _against_plot(results, axis)]
         if axis not in MOTOR_AXES:  # the plans do not depend on the motors' axes: no table of them
             summary = group_summary(results, axis)
-            summary.index = [f"{axis} = {value:.6g}" if isinstance(value, float) else f"{axis} = {value}"
-                             for value in summary.index]
+            summary.index = [
+                f"{axis} = {value:.6g}" if isinstance(value, float) else f"{axis} = {value}" for value in summary.index
+            ]
             parts.append(_table(summary.T))
     if not axes:
         parts.append("<p class='note'>The study sweeps no axis (one k, one T): no plots against them.</p>")
@@ -353,15 +405,13 @@ def build_report(results: pd.DataFrame, study_text: str, name: str, outdir: Path
     kept = results[results["trajectory"] != ""]
     parts.append("<h2>Trajectories</h2>")
     if kept.empty:
-        parts.append("<p class='note'>No case of this study keeps its trajectory "
-                     "(output.keep_trajectories).</p>")
+        parts.append("<p class='note'>No case of this study keeps its trajectory (output.keep_trajectories).</p>")
     for _, row in kept.head(MAX_TRAJECTORY_PLOTS).iterrows():
         path = outdir / row["trajectory"]
         if path.is_file():
             parts.append(_trajectory_plot(row, pd.read_csv(path)))
     if len(kept) > MAX_TRAJECTORY_PLOTS:
-        parts.append(f"<p class='note'>{len(kept) - MAX_TRAJECTORY_PLOTS} more trajectories are in "
-                     "trajectories/.</p>")
+        parts.append(f"<p class='note'>{len(kept) - MAX_TRAJECTORY_PLOTS} more trajectories are in trajectories/.</p>")
     if "rest_error_deg" in results and pd.to_numeric(results["rest_error_deg"], errors="coerce").notna().any():
         parts += _motor_section(results, outdir, kept)
     failed = results[results["status"] != "ok"]
@@ -371,8 +421,11 @@ def build_report(results: pd.DataFrame, study_text: str, name: str, outdir: Path
     else:
         columns = ["case_index", "case_id", "method", "k", "T_s", "status", "domain_margin", "residual", "message"]
         shown = failed[columns].head(MAX_FAILURE_ROWS)
-        parts.append(f"<p>{len(shown):,} of {len(failed):,} shown" + ("; every one is in results.csv"
-                                                                     if len(failed) > len(shown) else "") + ".</p>")
+        parts.append(
+            f"<p>{len(shown):,} of {len(failed):,} shown"
+            + ("; every one is in results.csv" if len(failed) > len(shown) else "")
+            + ".</p>"
+        )
         parts.append(_table(shown, index=False))
     parts += ["<h2>Study file</h2>", f"<pre>{html.escape(study_text)}</pre>", "</body></html>"]
     return "\n".join(parts)
@@ -396,22 +449,51 @@ def build_plan_report(summary: dict[str, Any], trajectory: pd.DataFrame, text: s
     summary: CaseResult.summary(); trajectory: trajectory_in_degrees() of its outputs; text: the
     table `nhstudy plan` prints."""
     verdict = "feasible" if summary["feasible"] else "not feasible"
-    row = pd.Series({"case_index": 0, "case_id": "plan", "method": summary["method"], "k": summary["k"],
-                     "T_s": summary["T"], "status": verdict})
-    margins = pd.DataFrame({"value": [summary["domain_margin"], summary["min_sin"], summary["plan_end_error"],
-                                      summary["max_abs_u"][0], summary["max_abs_u"][1]]},
-                           index=["domain margin (> 0: inside Eq. 10's domain)", "smallest sin th1..th3",
-                                  "plant end error [rad]", "largest |u1| of the plan [rad/s]",
-                                  "largest |u2| of the plan [rad/s]"])
-    parts = ["<!DOCTYPE html><html><head><meta charset='utf-8'>",
-             f"<title>nhstudy plan: {html.escape(summary['method'])}</title><style>{STYLE}</style></head><body>",
-             f"<h1>Plan: {html.escape(summary['method'])}, {verdict}</h1>",
-             f"<pre>{html.escape(text)}</pre>",
-             f"<p><b>{html.escape(verdict)}</b>; its commands are not applied, so the plant holds still and "
-             "the speeds below are zero.</p>" if verdict else "",
-             "<h2>Margins and speeds</h2>", _table(margins),
-             "<h2>The path (the paper's Figs. 5 and 6)</h2>", _trajectory_plot(row, trajectory),
-             "<h2>Motor speeds</h2>", _speeds_plot(trajectory), "</body></html>"]
+    row = pd.Series(
+        {
+            "case_index": 0,
+            "case_id": "plan",
+            "method": summary["method"],
+            "k": summary["k"],
+            "T_s": summary["T"],
+            "status": verdict,
+        }
+    )
+    margins = pd.DataFrame(
+        {
+            "value": [
+                summary["domain_margin"],
+                summary["min_sin"],
+                summary["plan_end_error"],
+                summary["max_abs_u"][0],
+                summary["max_abs_u"][1],
+            ]
+        },
+        index=[
+            "domain margin (> 0: inside Eq. 10's domain)",
+            "smallest sin th1..th3",
+            "plant end error [rad]",
+            "largest |u1| of the plan [rad/s]",
+            "largest |u2| of the plan [rad/s]",
+        ],
+    )
+    parts = [
+        "<!DOCTYPE html><html><head><meta charset='utf-8'>",
+        f"<title>nhstudy plan: {html.escape(summary['method'])}</title><style>{STYLE}</style></head><body>",
+        f"<h1>Plan: {html.escape(summary['method'])}, {verdict}</h1>",
+        f"<pre>{html.escape(text)}</pre>",
+        f"<p><b>{html.escape(verdict)}</b>; its commands are not applied, so the plant holds still and "
+        "the speeds below are zero.</p>"
+        if verdict
+        else "",
+        "<h2>Margins and speeds</h2>",
+        _table(margins),
+        "<h2>The path (the paper's Figs. 5 and 6)</h2>",
+        _trajectory_plot(row, trajectory),
+        "<h2>Motor speeds</h2>",
+        _speeds_plot(trajectory),
+        "</body></html>",
+    ]
     return "\n".join(parts)
 
 

@@ -31,21 +31,60 @@ from nhstudy.study import CASE_COLUMNS
 
 CHECK_COLUMN = "row_crc32"
 DATA_COLUMNS = [
-    "case_index", "case_id", *CASE_COLUMNS,
-    "status", "converged", "feasible", "iterations", "residual", "b1_rad_s", "b2_per_s", "b3_per_s2", "b4_per_s3",
-    "s_rad", "root_count",
-    "domain_margin", "min_sin", "plan_end_error_rad", "segments", "max_abs_u1_rad_s", "max_abs_u2_rad_s",
+    "case_index",
+    "case_id",
+    *CASE_COLUMNS,
+    "status",
+    "converged",
+    "feasible",
+    "iterations",
+    "residual",
+    "b1_rad_s",
+    "b2_per_s",
+    "b3_per_s2",
+    "b4_per_s3",
+    "s_rad",
+    "root_count",
+    "domain_margin",
+    "min_sin",
+    "plan_end_error_rad",
+    "segments",
+    "max_abs_u1_rad_s",
+    "max_abs_u2_rad_s",
     "horizon_min_s",
-    *[f"final{j}_deg" for j in range(1, JOINTS + 1)], *[f"error{j}_deg" for j in range(1, JOINTS + 1)],
-    "max_abs_error_deg", "T_used_s",
+    *[f"final{j}_deg" for j in range(1, JOINTS + 1)],
+    *[f"error{j}_deg" for j in range(1, JOINTS + 1)],
+    "max_abs_error_deg",
+    "T_used_s",
     # with [motors]: the loops' analysis, tracking, and the co-simulated final errors
-    *[f"m{m}_{name}" for m in (1, 2) for name in ("kp_V_s_per_rad", "ki_V_per_rad", "gain_margin",
-                                                  "phase_margin_deg", "gain_crossover_rad_s",
-                                                  "closed_bandwidth_rad_s")],
-    "tracking_rms_u1_rad_s", "tracking_rms_u2_rad_s", "tracking_max_u1_rad_s", "tracking_max_u2_rad_s",
-    "error_at_T_deg", "rest_error_deg", "chained_error", "extra_time_s", "max_voltage_V", "saturated_s",
-    "replans", "corrections", "tracking_lost",
-    "trajectory", "elapsed_s", "message",
+    *[
+        f"m{m}_{name}"
+        for m in (1, 2)
+        for name in (
+            "kp_V_s_per_rad",
+            "ki_V_per_rad",
+            "gain_margin",
+            "phase_margin_deg",
+            "gain_crossover_rad_s",
+            "closed_bandwidth_rad_s",
+        )
+    ],
+    "tracking_rms_u1_rad_s",
+    "tracking_rms_u2_rad_s",
+    "tracking_max_u1_rad_s",
+    "tracking_max_u2_rad_s",
+    "error_at_T_deg",
+    "rest_error_deg",
+    "chained_error",
+    "extra_time_s",
+    "max_voltage_V",
+    "saturated_s",
+    "replans",
+    "corrections",
+    "tracking_lost",
+    "trajectory",
+    "elapsed_s",
+    "message",
 ]
 RESULT_COLUMNS = [*DATA_COLUMNS, CHECK_COLUMN]
 TIMING_COLUMNS = ["elapsed_s"]
@@ -61,6 +100,7 @@ _MESSAGE_FIELD = DATA_COLUMNS.index("message")
 
 
 # -- rows ---------------------------------------------------------------------------------------------
+
 
 class _Lines:
     """A file-like target for csv.writer that keeps each written row as one string."""
@@ -115,8 +155,10 @@ class JournalScan:
         return self.damaged + self.duplicate + self.foreign
 
     def line(self, path: Path) -> str:
-        return (f"{path}: dropped {self.dropped} journal rows ({self.damaged} damaged, {self.duplicate} "
-                f"duplicate, {self.foreign} not of this study); their cases run again")
+        return (
+            f"{path}: dropped {self.dropped} journal rows ({self.damaged} damaged, {self.duplicate} "
+            f"duplicate, {self.foreign} not of this study); their cases run again"
+        )
 
 
 def _lines(path: Path) -> Iterator[bytes]:
@@ -126,12 +168,18 @@ def _lines(path: Path) -> Iterator[bytes]:
 
 def _check_header(path: Path, first: bytes) -> None:
     if first != HEADER.encode():
-        raise UsageError(f"{path}: the header is not that of this nhstudy version's results (expected "
-                         f"{len(RESULT_COLUMNS)} columns ending in {CHECK_COLUMN}); choose another -o or --overwrite")
+        raise UsageError(
+            f"{path}: the header is not that of this nhstudy version's results (expected "
+            f"{len(RESULT_COLUMNS)} columns ending in {CHECK_COLUMN}); choose another -o or --overwrite"
+        )
 
 
-def scan_journal(path: Path, known: Callable[[int, str], bool] | None = None, repair: bool = False,
-                 keep: Callable[[bytes], None] | None = None) -> JournalScan:
+def scan_journal(
+    path: Path,
+    known: Callable[[int, str], bool] | None = None,
+    repair: bool = False,
+    keep: Callable[[bytes], None] | None = None,
+) -> JournalScan:
     """Check every row of a journal. known: whether a (case index, case id) belongs to the study
     (else the row is foreign). repair: rewrite the file without the dropped rows (atomically,
     streaming). keep: hears every good line."""
@@ -151,8 +199,9 @@ def scan_journal(path: Path, known: Callable[[int, str], bool] | None = None, re
                 scan.damaged += 1
             elif fields[_ID_FIELD] in scan.ids:
                 scan.duplicate += 1
-            elif known is not None and not (fields[_INDEX_FIELD].isdigit()
-                                            and known(int(fields[_INDEX_FIELD]), fields[_ID_FIELD])):
+            elif known is not None and not (
+                fields[_INDEX_FIELD].isdigit() and known(int(fields[_INDEX_FIELD]), fields[_ID_FIELD])
+            ):
                 scan.foreign += 1
             else:
                 scan.ids.add(fields[_ID_FIELD])
@@ -207,8 +256,9 @@ def sort_journal(path: Path) -> dict[str, int]:
     return counts
 
 
-def load_results(outdir: Path | str, on_dropped: Callable[[str], None] | None = None,
-                 columns: list[str] | None = None) -> pd.DataFrame:
+def load_results(
+    outdir: Path | str, on_dropped: Callable[[str], None] | None = None, columns: list[str] | None = None
+) -> pd.DataFrame:
     """results.csv of a run: text columns as strings ("" when empty), empty numbers as NaN. Damaged
     and duplicate rows are left out (on_dropped hears one line saying how many). columns: only
     these (and the text columns)."""
@@ -224,8 +274,9 @@ def load_results(outdir: Path | str, on_dropped: Callable[[str], None] | None = 
         if on_dropped:
             on_dropped(f"{path}: left out {scan.dropped} damaged or duplicate rows")
     wanted = None if columns is None else [*columns, *(c for c in TEXT_COLUMNS if c not in columns)]
-    frame = pd.read_csv(source, keep_default_na=False, na_values=[""], usecols=wanted,
-                        dtype={c: str for c in TEXT_COLUMNS})
+    frame = pd.read_csv(
+        source, keep_default_na=False, na_values=[""], usecols=wanted, dtype={c: str for c in TEXT_COLUMNS}
+    )
     for column in TEXT_COLUMNS:
         frame[column] = frame[column].fillna("")
     return frame.drop(columns=[CHECK_COLUMN], errors="ignore")
@@ -246,8 +297,9 @@ def read_manifest(path: Path) -> dict[str, Any]:
         raise UsageError(f"{path} is not an nhstudy manifest (expected a JSON object); choose another -o")
     for key, kind in MANIFEST_KEYS.items():
         if not isinstance(manifest.get(key), kind) or (kind is int and isinstance(manifest[key], bool)):
-            raise UsageError(f"{path}: '{key}' is missing or not a {kind.__name__}: not an nhstudy manifest; "
-                             "choose another -o")
+            raise UsageError(
+                f"{path}: '{key}' is missing or not a {kind.__name__}: not an nhstudy manifest; choose another -o"
+            )
     return manifest
 
 
@@ -262,6 +314,7 @@ def write_manifest(path: Path, manifest: dict[str, Any]) -> None:
 
 
 # -- the lock ---------------------------------------------------------------------------------------------
+
 
 def _alive(pid: int) -> bool:
     try:
@@ -298,8 +351,10 @@ class RunLock:
             # The lock exists: whose is it?
             owner = self._owner()
             if owner is not None:
-                raise UsageError(f"{self.path.parent} is being written by another nhstudy run (pid {owner}); "
-                                 "wait for it to finish, or choose another -o")
+                raise UsageError(
+                    f"{self.path.parent} is being written by another nhstudy run (pid {owner}); "
+                    "wait for it to finish, or choose another -o"
+                )
             self.path.unlink(missing_ok=True)  # stale: its process is gone
         raise UsageError(f"{self.path}: cannot take the lock (it keeps reappearing); choose another -o")
 

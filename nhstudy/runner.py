@@ -52,21 +52,26 @@ class Manipulator:
         extract(str(self.path), self._unzip_dir)
         variables = self.description.modelVariables
         self.vr = {v.name: v.valueReference for v in variables}
-        self.output_names = [v.name for v in variables
-                             if v.causality == "output" and v.type == "Real" and v.variability == "continuous"]
+        self.output_names = [
+            v.name for v in variables if v.causality == "output" and v.type == "Real" and v.variability == "continuous"
+        ]
         self.messages: list[str] = []
 
         def log(_env: Any, _name: Any, status: int, _category: Any, message: bytes) -> None:
-            self.messages.append(f"{_STATUS[status] if 0 <= status < 6 else status}: "
-                                 f"{message.decode('utf-8', 'replace')}")
+            self.messages.append(
+                f"{_STATUS[status] if 0 <= status < 6 else status}: {message.decode('utf-8', 'replace')}"
+            )
 
         self._callbacks = fmi2CallbackFunctions()
         self._callbacks.logger = fmi2CallbackLoggerTYPE(log)
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(_libc_calloc)
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(_libc_free)
-        self._fmu = FMU2Slave(guid=self.description.guid, unzipDirectory=self._unzip_dir,
-                              modelIdentifier=self.description.coSimulation.modelIdentifier,
-                              instanceName=instance_name)
+        self._fmu = FMU2Slave(
+            guid=self.description.guid,
+            unzipDirectory=self._unzip_dir,
+            modelIdentifier=self.description.coSimulation.modelIdentifier,
+            instanceName=instance_name,
+        )
         self._fmu.instantiate(callbacks=self._callbacks, loggingOn=False)
         self._fresh = True
         dll = self._fmu.dll
@@ -74,16 +79,16 @@ class Manipulator:
         self._do_step.argtypes = [fmi2Component, fmi2Real, fmi2Real, ctypes.c_int]
         self._do_step.restype = ctypes.c_int
         self._get_real = dll.fmi2GetReal
-        self._get_real.argtypes = [fmi2Component, ctypes.POINTER(fmi2ValueReference), ctypes.c_size_t,
-                                   ctypes.c_void_p]
+        self._get_real.argtypes = [fmi2Component, ctypes.POINTER(fmi2ValueReference), ctypes.c_size_t, ctypes.c_void_p]
         self._get_real.restype = ctypes.c_int
-        self._output_vrs = (fmi2ValueReference * len(self.output_names))(
-            *[self.vr[name] for name in self.output_names])
+        self._output_vrs = (fmi2ValueReference * len(self.output_names))(*[self.vr[name] for name in self.output_names])
         self._set_real = dll.fmi2SetReal
         self._loop = _native_loop()
-        self._loop_functions = (ctypes.cast(self._do_step, ctypes.c_void_p),
-                                ctypes.cast(self._get_real, ctypes.c_void_p),
-                                ctypes.cast(self._set_real, ctypes.c_void_p))
+        self._loop_functions = (
+            ctypes.cast(self._do_step, ctypes.c_void_p),
+            ctypes.cast(self._get_real, ctypes.c_void_p),
+            ctypes.cast(self._set_real, ctypes.c_void_p),
+        )
 
     # -- FMI calls with errors turned into exceptions that carry the FMU's message -------------
 
@@ -110,16 +115,21 @@ class Manipulator:
             if not isinstance(value, float) and not -(2**31) <= value < 2**31:
                 raise FMUError(f"{name} = {value} (expected a 32-bit integer)")
         setters: tuple[tuple[str, Any, list[tuple[int, Any]]], ...] = (
-            ("fmi2SetReal", fmi2Real, reals), ("fmi2SetInteger", ctypes.c_int, integers))
+            ("fmi2SetReal", fmi2Real, reals),
+            ("fmi2SetInteger", ctypes.c_int, integers),
+        )
         for setter, ctype, pairs in setters:
             if pairs:
-                self._call(setter, (fmi2ValueReference * len(pairs))(*[vr for vr, _ in pairs]),
-                           len(pairs), (ctype * len(pairs))(*[v for _, v in pairs]))
+                self._call(
+                    setter,
+                    (fmi2ValueReference * len(pairs))(*[vr for vr, _ in pairs]),
+                    len(pairs),
+                    (ctype * len(pairs))(*[v for _, v in pairs]),
+                )
 
     def _get(self, kind: str, names: list[str]) -> list[Any]:
         vrs = [self.vr[name] for name in names]
-        getter = {"real": self._fmu.getReal, "integer": self._fmu.getInteger,
-                  "boolean": self._fmu.getBoolean}[kind]
+        getter = {"real": self._fmu.getReal, "integer": self._fmu.getInteger, "boolean": self._fmu.getBoolean}[kind]
         return list(getter(vrs))
 
     @staticmethod
@@ -136,8 +146,9 @@ class Manipulator:
             values[f"b{j + 1}_initial"] = float(case.b_initial[j])
         return values
 
-    def run(self, case: Case, output_interval: float = 0.1, stop_time: float | None = None,
-            native: bool = True) -> CaseResult:
+    def run(
+        self, case: Case, output_interval: float = 0.1, stop_time: float | None = None, native: bool = True
+    ) -> CaseResult:
         """Plan and simulate one case: the plant integrated by the FMU from 0 to stop_time (default T).
 
         native=False steps from Python instead of the native loop (same calls, same results).
@@ -152,13 +163,19 @@ class Manipulator:
         samples[:, 0] = np.minimum(np.arange(steps + 1) * output_interval, stop)
         (self._step_native if native else self._step_python)(samples)
         self._call("fmi2Terminate")
-        return CaseResult(case=case, plan=plan, columns=["time", *self.output_names], samples=samples,
-                          messages=list(self.messages))
+        return CaseResult(
+            case=case, plan=plan, columns=["time", *self.output_names], samples=samples, messages=list(self.messages)
+        )
 
     # -- stepping one case by hand, for co-simulation masters ---------------------------------------
 
-    def start(self, case: Case, input_mode: str = "planned", stop_time: float | None = None,
-              overrides: dict[str, float | int] | None = None) -> PlanOutcome:
+    def start(
+        self,
+        case: Case,
+        input_mode: str = "planned",
+        stop_time: float | None = None,
+        overrides: dict[str, float | int] | None = None,
+    ) -> PlanOutcome:
         """Reset, set the case's parameters, initialize (the FMU plans): ready to step from t = 0.
 
         overrides: further FMU parameters by name (floats for Reals, ints for Integers), e.g. the
@@ -169,8 +186,7 @@ class Manipulator:
             self._call("fmi2Reset")
         self._fresh = False
         self._set({**self.parameters_for(case, input_mode), **(overrides or {})})
-        self._call("fmi2SetupExperiment", 0, 0.0, 0.0, int(stop_time is not None),
-                   float(stop_time or 0.0))
+        self._call("fmi2SetupExperiment", 0, 0.0, 0.0, int(stop_time is not None), float(stop_time or 0.0))
         self._call("fmi2EnterInitializationMode")
         self._call("fmi2ExitInitializationMode")
         return self._read_plan(case.method)
@@ -191,9 +207,15 @@ class Manipulator:
     def set_inputs(self, u1: float, u2: float) -> None:
         self._set({"u1_external": float(u1), "u2_external": float(u2)})
 
-    def closed_loop(self, motors: tuple[MotorModel, MotorModel], step: float, steps: int,
-                    samples: list[str], references_from: tuple[str, str] = ("u1_reference", "u2_reference"),
-                    deviation: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[float, float]]:
+    def closed_loop(
+        self,
+        motors: tuple[MotorModel, MotorModel],
+        step: float,
+        steps: int,
+        samples: list[str],
+        references_from: tuple[str, str] = ("u1_reference", "u2_reference"),
+        deviation: bool = False,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[float, float]]:
         """Step the started FMU with two digital motor loops, natively.
 
         The loops follow the outputs `references_from` (the tracking controller's references, or
@@ -210,11 +232,23 @@ class Manipulator:
         vr_array = fmi2ValueReference * 2
         sample_vr = (fmi2ValueReference * len(samples))(*[self.vr[name] for name in samples])
         pair = (MotorModel * 2)(*motors)
-        status = _closed_loop()(*self._loop_functions, self._fmu.component, pair, float(step), int(steps),
-                                vr_array(*[self.vr[name] for name in references_from]),
-                                vr_array(self.vr["u1_external"], self.vr["u2_external"]), int(deviation), sample_vr,
-                                len(samples), references.ctypes.data, actual.ctypes.data, sampled.ctypes.data,
-                                stats.ctypes.data, ctypes.byref(completed))
+        status = _closed_loop()(
+            *self._loop_functions,
+            self._fmu.component,
+            pair,
+            float(step),
+            int(steps),
+            vr_array(*[self.vr[name] for name in references_from]),
+            vr_array(self.vr["u1_external"], self.vr["u2_external"]),
+            int(deviation),
+            sample_vr,
+            len(samples),
+            references.ctypes.data,
+            actual.ctypes.data,
+            sampled.ctypes.data,
+            stats.ctypes.data,
+            ctypes.byref(completed),
+        )
         self._check(status, "fmi2DoStep (native closed loop)")
         return references, actual, sampled, (float(stats[0]), float(stats[1]))
 
@@ -234,9 +268,18 @@ class Manipulator:
         completed = ctypes.c_size_t(0)
         points, stride = samples.shape
         times = np.ascontiguousarray(samples[:, 0])
-        status = self._loop(*self._loop_functions[:2], self._fmu.component,
-                            times.ctypes.data, points, self._output_vrs, stride - 1, samples.ctypes.data,
-                            stride, 1, ctypes.byref(completed))
+        status = self._loop(
+            *self._loop_functions[:2],
+            self._fmu.component,
+            times.ctypes.data,
+            points,
+            self._output_vrs,
+            stride - 1,
+            samples.ctypes.data,
+            stride,
+            1,
+            ctypes.byref(completed),
+        )
         self._check(status, "fmi2DoStep")
 
     def _step_python(self, samples: np.ndarray) -> None:
@@ -253,15 +296,41 @@ class Manipulator:
             self._check(self._get_real(component, vrs, width, address), "fmi2GetReal")
 
     def _read_plan(self, method: str) -> PlanOutcome:
-        reals = self._get("real", ["b1", "b2", "b3", "b4", "plan_s", "plan_residual", "domain_margin",
-                                   "u1_max_abs", "u2_max_abs", "horizon_min", "plan_end_error", "plan_min_sin"])
+        reals = self._get(
+            "real",
+            [
+                "b1",
+                "b2",
+                "b3",
+                "b4",
+                "plan_s",
+                "plan_residual",
+                "domain_margin",
+                "u1_max_abs",
+                "u2_max_abs",
+                "horizon_min",
+                "plan_end_error",
+                "plan_min_sin",
+            ],
+        )
         iterations, roots, segments = self._get("integer", ["plan_iterations", "plan_root_count", "plan_segments"])
         converged, feasible = self._get("boolean", ["plan_converged", "plan_feasible"])
-        return PlanOutcome(method=method, converged=bool(converged), feasible=bool(feasible),
-                           iterations=int(iterations), residual=reals[5], b=tuple(reals[:4]), s=reals[4],
-                           root_count=int(roots), domain_margin=reals[6], max_abs_u=(reals[7], reals[8]),
-                           horizon_min=reals[9], end_error=reals[10], min_sin=reals[11],
-                           segments=int(segments))
+        return PlanOutcome(
+            method=method,
+            converged=bool(converged),
+            feasible=bool(feasible),
+            iterations=int(iterations),
+            residual=reals[5],
+            b=tuple(reals[:4]),
+            s=reals[4],
+            root_count=int(roots),
+            domain_margin=reals[6],
+            max_abs_u=(reals[7], reals[8]),
+            horizon_min=reals[9],
+            end_error=reals[10],
+            min_sin=reals[11],
+            segments=int(segments),
+        )
 
     def close(self) -> None:
         if self._fmu is not None:
@@ -292,11 +361,20 @@ def _enumeration(name: str) -> dict[str, int]:
 class MotorModel(ctypes.Structure):
     """nhstudy/native/closed_loop.c's MotorModel: one digital motor loop's matrices and gains."""
 
-    _fields_: ClassVar = [("states", ctypes.c_int), ("a", ctypes.c_double * 9), ("b", ctypes.c_double * 3),
-                          ("speed_row", ctypes.c_double * 3), ("kp", ctypes.c_double), ("ki", ctypes.c_double),
-                          ("kd", ctypes.c_double), ("derivative_tau", ctypes.c_double),
-                          ("voltage_limit", ctypes.c_double), ("period", ctypes.c_double),
-                          ("substeps", ctypes.c_int), ("anti_windup", ctypes.c_int)]
+    _fields_: ClassVar = [
+        ("states", ctypes.c_int),
+        ("a", ctypes.c_double * 9),
+        ("b", ctypes.c_double * 3),
+        ("speed_row", ctypes.c_double * 3),
+        ("kp", ctypes.c_double),
+        ("ki", ctypes.c_double),
+        ("kd", ctypes.c_double),
+        ("derivative_tau", ctypes.c_double),
+        ("voltage_limit", ctypes.c_double),
+        ("period", ctypes.c_double),
+        ("substeps", ctypes.c_int),
+        ("anti_windup", ctypes.c_int),
+    ]
 
     @classmethod
     def from_matrices(cls, m: Any, anti_windup: bool = True) -> MotorModel:
@@ -310,8 +388,11 @@ class MotorModel(ctypes.Structure):
             for j in range(n):
                 model.a[i * n + j] = float(m.a[i, j])
         model.kp, model.ki, model.kd = float(m.kp), float(m.ki), float(m.kd)
-        model.derivative_tau, model.voltage_limit, model.period = (float(m.derivative_tau),
-                                                                   float(m.voltage_limit), float(m.period))
+        model.derivative_tau, model.voltage_limit, model.period = (
+            float(m.derivative_tau),
+            float(m.voltage_limit),
+            float(m.period),
+        )
         model.substeps = int(m.substeps)
         model.anti_windup = int(anti_windup)
         return model
@@ -326,9 +407,25 @@ def _library() -> Any:
 def _closed_loop() -> Any:
     function = _library().nh_closed_loop
     pointer = ctypes.c_void_p
-    function.argtypes = [pointer, pointer, pointer, pointer, ctypes.POINTER(MotorModel), ctypes.c_double,
-                         ctypes.c_size_t, pointer, pointer, ctypes.c_int, pointer, ctypes.c_size_t, pointer, pointer,
-                         pointer, pointer, ctypes.POINTER(ctypes.c_size_t)]
+    function.argtypes = [
+        pointer,
+        pointer,
+        pointer,
+        pointer,
+        ctypes.POINTER(MotorModel),
+        ctypes.c_double,
+        ctypes.c_size_t,
+        pointer,
+        pointer,
+        ctypes.c_int,
+        pointer,
+        ctypes.c_size_t,
+        pointer,
+        pointer,
+        pointer,
+        pointer,
+        ctypes.POINTER(ctypes.c_size_t),
+    ]
     function.restype = ctypes.c_int
     return function
 
@@ -337,9 +434,19 @@ def _closed_loop() -> Any:
 def _native_loop() -> Any:
     library = _library()
     loop = library.nh_cosim_loop
-    loop.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t,
-                     ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_size_t,
-                     ctypes.POINTER(ctypes.c_size_t)]
+    loop.argtypes = [
+        ctypes.c_void_p,
+        ctypes.c_void_p,
+        ctypes.c_void_p,
+        ctypes.c_void_p,
+        ctypes.c_size_t,
+        ctypes.c_void_p,
+        ctypes.c_size_t,
+        ctypes.c_void_p,
+        ctypes.c_size_t,
+        ctypes.c_size_t,
+        ctypes.POINTER(ctypes.c_size_t),
+    ]
     loop.restype = ctypes.c_int
     return loop
 

@@ -34,12 +34,20 @@ from nhstudy.parameters import BY_STUDY_KEY, Parameter
 
 SCHEMA: dict[str, set[str]] = {
     "": {"study", "sweep", "planner", "starts", "goals", "output", "motors"},
-    "motors": {"bandwidth", "step", "replan_interval", "settle", "motor1", "motor2", "control", "mismatch",
-               "encoder_counts"},
+    "motors": {
+        "bandwidth",
+        "step",
+        "replan_interval",
+        "settle",
+        "motor1",
+        "motor2",
+        "control",
+        "mismatch",
+        "encoder_counts",
+    },
     "study": {"name", "description"},
     # the table's parameters, where study files set them, and the keys that are not parameters
-    "sweep": {key.split(".")[1] for key in BY_STUDY_KEY if key.startswith("sweep.")} | {"method", "pairing",
-                                                                                       "stretch"},
+    "sweep": {key.split(".")[1] for key in BY_STUDY_KEY if key.startswith("sweep.")} | {"method", "pairing", "stretch"},
     "planner": {key.split(".")[1] for key in BY_STUDY_KEY if key.startswith("planner.")} | {"b_initial"},
     "starts": {"list_deg", "grid_deg", "random"},
     "goals": {"list_deg", "grid_deg", "random"},
@@ -54,9 +62,19 @@ MAX_VERIFY_STEPS = 1e7  # the FMU's NH_MAX_SUBSTEPS_PER_CALL: steps of integrato
 MAX_STUDY_BYTES = 10_000_000  # a study file is configuration, not data
 MAX_CONFIGURATIONS = 1_000_000  # starts or goals of one study, checked before any is generated
 CONTROLS = ("open", "replan", "track")  # the plan's commands; replanned at an interval; the FMU's tracking
-CASE_COLUMNS = ["k", "T_s", "method", "bandwidth_rad_s", "control", "mismatch", "encoder_counts", "u1_limit_rad_s",
-                "u2_limit_rad_s",
-                *[f"start{j}_deg" for j in range(1, JOINTS + 1)], *[f"goal{j}_deg" for j in range(1, JOINTS + 1)]]
+CASE_COLUMNS = [
+    "k",
+    "T_s",
+    "method",
+    "bandwidth_rad_s",
+    "control",
+    "mismatch",
+    "encoder_counts",
+    "u1_limit_rad_s",
+    "u2_limit_rad_s",
+    *[f"start{j}_deg" for j in range(1, JOINTS + 1)],
+    *[f"goal{j}_deg" for j in range(1, JOINTS + 1)],
+]
 
 
 class StudyError(UsageError):
@@ -84,12 +102,13 @@ class MotorSetup:
     motor1: MotorParameters
     motor2: MotorParameters
     bandwidth: float | None  # the swept bandwidth (rad/s), None when the gains are fixed
-    step: float              # communication step of the co-simulation (s)
-    replan_interval: float   # s (control "replan")
-    settle: float            # s after T, for the motors to come to rest
-    control: str = "open"    # one of CONTROLS
-    mismatch: float = 0.0    # the simulated motors' inertia (1 + m) and torque constant (1 - m) times the tuned
+    step: float  # communication step of the co-simulation (s)
+    replan_interval: float  # s (control "replan")
+    settle: float  # s after T, for the motors to come to rest
+    control: str = "open"  # one of CONTROLS
+    mismatch: float = 0.0  # the simulated motors' inertia (1 + m) and torque constant (1 - m) times the tuned
     encoder_counts: int = 0  # control "track": the controller's encoders, counts per revolution (0: exact)
+
 
 @dataclass
 class Study:
@@ -139,15 +158,23 @@ class Study:
             u1_limit = u1_limit or speed_limit(motors.motor1)
             u2_limit = u2_limit or speed_limit(motors.motor2)
         planner = self.planner
-        case = Case.from_degrees(start, goal, k=self.k[k], T=self.T[horizon], method=self.methods[method],
-                                 b_initial=tuple(planner["b_initial"]), tolerance=planner["tolerance"],
-                                 max_iterations=planner["max_iterations"],
-                                 integrator_max_step=planner["integrator_max_step"],
-                                 integrator_tolerance=planner["integrator_tolerance"],
-                                 u1_limit=u1_limit, u2_limit=u2_limit,
-                                 domain_check_points=planner["domain_check_points"],
-                                 joint_clearance=planner["joint_clearance"],
-                                 end_error_limit=planner["end_error_limit"])
+        case = Case.from_degrees(
+            start,
+            goal,
+            k=self.k[k],
+            T=self.T[horizon],
+            method=self.methods[method],
+            b_initial=tuple(planner["b_initial"]),
+            tolerance=planner["tolerance"],
+            max_iterations=planner["max_iterations"],
+            integrator_max_step=planner["integrator_max_step"],
+            integrator_tolerance=planner["integrator_tolerance"],
+            u1_limit=u1_limit,
+            u2_limit=u2_limit,
+            domain_check_points=planner["domain_check_points"],
+            joint_clearance=planner["joint_clearance"],
+            end_error_limit=planner["end_error_limit"],
+        )
         return (index, case_id(case, motors), case, tuple(map(float, start)), tuple(map(float, goal)), motors)
 
     def cases_for(self, indices: Iterable[int]) -> list[PlannedCase]:
@@ -160,8 +187,10 @@ class Study:
             chosen = np.ones(len(entries), dtype=bool)
         else:
             chosen = np.array([entry[0] < keep.get("first", 0) for entry in entries], dtype=bool)
-        return [PlannedCase(index, identifier, case, bool(kept), start, goal, setup, self.stretch)
-                for (index, identifier, case, start, goal, setup), kept in zip(entries, chosen, strict=True)]
+        return [
+            PlannedCase(index, identifier, case, bool(kept), start, goal, setup, self.stretch)
+            for (index, identifier, case, start, goal, setup), kept in zip(entries, chosen, strict=True)
+        ]
 
     def case_at(self, index: int) -> PlannedCase:
         return self.cases_for([index])[0]
@@ -238,15 +267,21 @@ class _Checker:
                     raise self.fail(f"{key}.to", high, f"a number >= from = {low} with a step")
                 count = math.floor((high - low) / step + 1e-9) + 1
                 if count > MAX_AXIS:
-                    raise self.fail(f"{key}.step", step, f"a step giving at most {MAX_AXIS:,} values from "
-                                                         f"{low:g} to {high:g} (this one gives {count:,})")
+                    raise self.fail(
+                        f"{key}.step",
+                        step,
+                        f"a step giving at most {MAX_AXIS:,} values from "
+                        f"{low:g} to {high:g} (this one gives {count:,})",
+                    )
                 values = [low + i * step for i in range(count)]
             return [float(v) for v in values]
         values = value if isinstance(value, list) else [value]
         if not values:
             raise self.fail(key, value, "a non-empty list")
-        return [float(self.number(v, f"{key}[{i}]" if isinstance(value, list) else key, positive))
-                for i, v in enumerate(values)]
+        return [
+            float(self.number(v, f"{key}[{i}]" if isinstance(value, list) else key, positive))
+            for i, v in enumerate(values)
+        ]
 
     def swept(self, table: dict[str, Any], parameter: Parameter) -> list[float]:
         """A sweep axis of a table parameter: its values, each checked against the table's range."""
@@ -275,8 +310,7 @@ class _Checker:
         values = value if isinstance(value, list) else [value] * JOINTS
         if len(values) != JOINTS:
             raise self.fail(key, value, f"a number or {JOINTS} numbers (degrees)")
-        return [self.angle(v, f"{key}[{j}]" if isinstance(value, list) else key, j + 1)
-                for j, v in enumerate(values)]
+        return [self.angle(v, f"{key}[{j}]" if isinstance(value, list) else key, j + 1) for j, v in enumerate(values)]
 
     def configuration_set(self, table: Any, key: str) -> np.ndarray:
         self.keys(table, key, key)
@@ -299,8 +333,11 @@ class _Checker:
                 axes.append([self.angle(v, f"{where}[{j}]", j + 1) for v in values])
             size = math.prod(len(axis) for axis in axes)
             if size > MAX_CONFIGURATIONS:
-                raise self.fail(where, f"{' x '.join(str(len(a)) for a in axes)} = {size:,} configurations",
-                                f"at most {MAX_CONFIGURATIONS:,}")
+                raise self.fail(
+                    where,
+                    f"{' x '.join(str(len(a)) for a in axes)} = {size:,} configurations",
+                    f"at most {MAX_CONFIGURATIONS:,}",
+                )
             return np.array(list(itertools.product(*axes)))
         self.keys(value, "random", where)
         for needed in ("count", "seed"):
@@ -343,14 +380,19 @@ def _motor_setups(table: Any, check: _Checker) -> list[MotorSetup | None]:
     mismatches = check.axis(table.get("mismatch", 0.0), "motors.mismatch", positive=False)
     for i, value in enumerate(mismatches):
         if not -0.9 <= value <= 0.9:
-            raise check.fail("motors.mismatch" + (f"[{i}]" if len(mismatches) > 1 else ""), value,
-                             "a number in [-0.9, 0.9]")
-    encoders = [int(value) for value in check.axis(table.get("encoder_counts", 0), "motors.encoder_counts",
-                                                   positive=False)]
+            raise check.fail(
+                "motors.mismatch" + (f"[{i}]" if len(mismatches) > 1 else ""), value, "a number in [-0.9, 0.9]"
+            )
+    encoders = [
+        int(value) for value in check.axis(table.get("encoder_counts", 0), "motors.encoder_counts", positive=False)
+    ]
     for i, value in enumerate(encoders):
         if value != 0 and not 4 <= value <= 2**30:
-            raise check.fail("motors.encoder_counts" + (f"[{i}]" if len(encoders) > 1 else ""), value,
-                             "0 (exact angles) or 4 .. 1073741824 counts per revolution")
+            raise check.fail(
+                "motors.encoder_counts" + (f"[{i}]" if len(encoders) > 1 else ""),
+                value,
+                "0 (exact angles) or 4 .. 1073741824 counts per revolution",
+            )
     setups: list[MotorSetup | None] = []
     for bandwidth, mismatch in itertools.product(bandwidths, mismatches):
         parameters = []
@@ -368,8 +410,19 @@ def _motor_setups(table: Any, check: _Checker) -> list[MotorSetup | None]:
         for control in controls:
             # Encoders are the tracking controller's: the open-loop modes do not read the angles.
             for counts in encoders if control == "track" else [0]:
-                setups.append(MotorSetup(parameters[0], parameters[1], bandwidth, step, replan, settle,
-                                         control, parameters[0].mismatch, counts))
+                setups.append(
+                    MotorSetup(
+                        parameters[0],
+                        parameters[1],
+                        bandwidth,
+                        step,
+                        replan,
+                        settle,
+                        control,
+                        parameters[0].mismatch,
+                        counts,
+                    )
+                )
     return setups
 
 
@@ -448,8 +501,12 @@ def load_study(path: Path | str, max_cases: int | None = None) -> Study:
     # The FMU refuses a horizon whose verification would need too many integrator steps: so do we.
     steps = max(horizons) / planner["integrator_max_step"]
     if steps > MAX_VERIFY_STEPS:
-        raise check.fail("sweep.T", max(horizons), f"a horizon of at most {MAX_VERIFY_STEPS:,.0f} x "
-                         f"planner.integrator_max_step = {MAX_VERIFY_STEPS * planner['integrator_max_step']:g} s")
+        raise check.fail(
+            "sweep.T",
+            max(horizons),
+            f"a horizon of at most {MAX_VERIFY_STEPS:,.0f} x "
+            f"planner.integrator_max_step = {MAX_VERIFY_STEPS * planner['integrator_max_step']:g} s",
+        )
 
     if "starts" not in data or "goals" not in data:
         missing = "starts" if "starts" not in data else "goals"
@@ -463,8 +520,9 @@ def load_study(path: Path | str, max_cases: int | None = None) -> Study:
     if pairing not in ("product", "zip"):
         raise check.fail("sweep.pairing", pairing, '"product" (every start with every goal) or "zip" (i-th with i-th)')
     if pairing == "zip" and len(starts) != len(goals):
-        raise check.fail("sweep.pairing", pairing,
-                         f"as many starts as goals for zip (have {len(starts)} and {len(goals)})")
+        raise check.fail(
+            "sweep.pairing", pairing, f"as many starts as goals for zip (have {len(starts)} and {len(goals)})"
+        )
     if pairing == "zip":
         pairs = _unique_rows(np.hstack([starts, goals]))
         starts, goals = pairs[:, :JOINTS], pairs[:, JOINTS:]
@@ -474,10 +532,10 @@ def load_study(path: Path | str, max_cases: int | None = None) -> Study:
     output = check.keys(data.get("output", {}), "output", "output")
     sample_interval = float(check.number(output.get("sample_interval", 0.1), "output.sample_interval", True))
     if max(horizons) / sample_interval > MAX_SAMPLES:
-        raise check.fail("output.sample_interval", sample_interval,
-                         f"at most {MAX_SAMPLES:,} samples over T = {max(horizons):g} s")
-    keep = check.keys(output.get("keep_trajectories", {"first": 0}), "keep_trajectories",
-                      "output.keep_trajectories")
+        raise check.fail(
+            "output.sample_interval", sample_interval, f"at most {MAX_SAMPLES:,} samples over T = {max(horizons):g} s"
+        )
+    keep = check.keys(output.get("keep_trajectories", {"first": 0}), "keep_trajectories", "output.keep_trajectories")
     if len(keep) != 1:
         raise check.fail("output.keep_trajectories", keep, "exactly one of first, where, all")
     if "first" in keep:
@@ -495,18 +553,49 @@ def load_study(path: Path | str, max_cases: int | None = None) -> Study:
     motors = list({repr(setup): setup for setup in _motor_setups(data.get("motors"), check)}.values())
     for setup in motors:
         if setup is not None and (max(horizons) + setup.settle) / setup.step > MAX_SAMPLES:
-            raise check.fail("motors.step", setup.step, f"a step giving at most {MAX_SAMPLES:,} co-simulation steps "
-                                                        f"over T + settle = {max(horizons) + setup.settle:g} s")
+            raise check.fail(
+                "motors.step",
+                setup.step,
+                f"a step giving at most {MAX_SAMPLES:,} co-simulation steps "
+                f"over T + settle = {max(horizons) + setup.settle:g} s",
+            )
     motor_keys = [None if m is None else repr(m) for m in motors]
-    canonical = json.dumps({"motors": motor_keys, "limits": limits, "k": k_values, "T": horizons, "methods": methods,
-                            "starts": starts.tolist(), "goals": goals.tolist(), "pairing": pairing, "planner": planner,
-                            "sample_interval": sample_interval, "keep": keep, "stretch": stretch},
-                           sort_keys=True)
-    study = Study(path=path, name=name, description=description, k=k_values, T=horizons, limits=limits,
-                  methods=methods,
-                  starts=starts, goals=goals, pairing=pairing, planner=planner, sample_interval=sample_interval,
-                  keep=keep, motors=motors, text=text, digest=hashlib.sha256(canonical.encode()).hexdigest(),
-                  stretch=stretch)
+    canonical = json.dumps(
+        {
+            "motors": motor_keys,
+            "limits": limits,
+            "k": k_values,
+            "T": horizons,
+            "methods": methods,
+            "starts": starts.tolist(),
+            "goals": goals.tolist(),
+            "pairing": pairing,
+            "planner": planner,
+            "sample_interval": sample_interval,
+            "keep": keep,
+            "stretch": stretch,
+        },
+        sort_keys=True,
+    )
+    study = Study(
+        path=path,
+        name=name,
+        description=description,
+        k=k_values,
+        T=horizons,
+        limits=limits,
+        methods=methods,
+        starts=starts,
+        goals=goals,
+        pairing=pairing,
+        planner=planner,
+        sample_interval=sample_interval,
+        keep=keep,
+        motors=motors,
+        text=text,
+        digest=hashlib.sha256(canonical.encode()).hexdigest(),
+        stretch=stretch,
+    )
     study.case_count = _count_cases(study, check, max_cases)
     _check_filter(study, check)
     return study
@@ -514,10 +603,26 @@ def load_study(path: Path | str, max_cases: int | None = None) -> Study:
 
 def case_id(case: Case, motors: MotorSetup | None = None) -> str:
     """A stable id from the parameters alone: the same case has the same id in every run."""
-    payload = json.dumps([case.k, case.T, case.method, case.theta_start, case.theta_goal, case.b_initial,
-                          case.tolerance, case.max_iterations, case.integrator_max_step, case.integrator_tolerance,
-                          case.domain_check_points, None if motors is None else repr(motors),
-                          case.u1_limit, case.u2_limit, case.joint_clearance, case.end_error_limit])
+    payload = json.dumps(
+        [
+            case.k,
+            case.T,
+            case.method,
+            case.theta_start,
+            case.theta_goal,
+            case.b_initial,
+            case.tolerance,
+            case.max_iterations,
+            case.integrator_max_step,
+            case.integrator_tolerance,
+            case.domain_check_points,
+            None if motors is None else repr(motors),
+            case.u1_limit,
+            case.u2_limit,
+            case.joint_clearance,
+            case.end_error_limit,
+        ]
+    )
     return hashlib.sha1(payload.encode()).hexdigest()[:12]
 
 
@@ -525,8 +630,11 @@ def _count_cases(study: Study, check: _Checker, max_cases: int) -> int:
     """The number of cases, from the axes alone, refused above max_cases before anything is built."""
     total = math.prod(study._sizes())
     if total > max_cases:
-        raise check.fail("sweep", f"{total} cases", f"at most {max_cases:,} cases in one study (split it, or raise "
-                                                     "the limit with --max-cases)")
+        raise check.fail(
+            "sweep",
+            f"{total} cases",
+            f"at most {max_cases:,} cases in one study (split it, or raise the limit with --max-cases)",
+        )
     return total
 
 
@@ -538,8 +646,9 @@ def _check_filter(study: Study, check: _Checker) -> None:
     try:
         select(table, study.keep["where"])
     except FilterError as error:
-        raise check.fail("output.keep_trajectories.where", study.keep["where"],
-                         f"a filter over {', '.join(table.columns)}: {error}") from None
+        raise check.fail(
+            "output.keep_trajectories.where", study.keep["where"], f"a filter over {', '.join(table.columns)}: {error}"
+        ) from None
 
 
 def _unique_rows(rows: np.ndarray) -> np.ndarray:
@@ -550,16 +659,28 @@ def _unique_rows(rows: np.ndarray) -> np.ndarray:
     return rows[np.sort(first)]
 
 
-def case_inputs(index: int, identifier: str, case: Case, start_deg: tuple[float, ...],
-                goal_deg: tuple[float, ...], motors: MotorSetup | None = None) -> dict[str, Any]:
+def case_inputs(
+    index: int,
+    identifier: str,
+    case: Case,
+    start_deg: tuple[float, ...],
+    goal_deg: tuple[float, ...],
+    motors: MotorSetup | None = None,
+) -> dict[str, Any]:
     """The input columns of a case, as results.csv and the case table show them."""
-    row: dict[str, Any] = {"case_index": index, "case_id": identifier, "k": case.k, "T_s": case.T,
-                           "method": case.method,
-                           "bandwidth_rad_s": motors.bandwidth if motors and motors.bandwidth is not None else "",
-                           "control": motors.control if motors else "",
-                           "mismatch": motors.mismatch if motors else "",
-                           "encoder_counts": motors.encoder_counts if motors else "",
-                           "u1_limit_rad_s": case.u1_limit, "u2_limit_rad_s": case.u2_limit}
+    row: dict[str, Any] = {
+        "case_index": index,
+        "case_id": identifier,
+        "k": case.k,
+        "T_s": case.T,
+        "method": case.method,
+        "bandwidth_rad_s": motors.bandwidth if motors and motors.bandwidth is not None else "",
+        "control": motors.control if motors else "",
+        "mismatch": motors.mismatch if motors else "",
+        "encoder_counts": motors.encoder_counts if motors else "",
+        "u1_limit_rad_s": case.u1_limit,
+        "u2_limit_rad_s": case.u2_limit,
+    }
     for j in range(JOINTS):
         row[f"start{j + 1}_deg"] = start_deg[j]
         row[f"goal{j + 1}_deg"] = goal_deg[j]

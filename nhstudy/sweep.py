@@ -58,38 +58,55 @@ class RunSummary:
     seconds: float
 
     def line(self) -> str:
-        counts = ", ".join(f"{self.counts.get(s, 0)} {s.replace('_', ' ')}"
-                           for s in ("ok", "infeasible", "not_converged", "error"))
+        counts = ", ".join(
+            f"{self.counts.get(s, 0)} {s.replace('_', ' ')}" for s in ("ok", "infeasible", "not_converged", "error")
+        )
         resumed = f" ({self.resumed_from} from the earlier run)" if self.resumed_from else ""
-        return (f"{self.study}: {self.total} cases{resumed}: {counts}; "
-                f"results in {self.outdir / RESULTS}, report in {self.outdir / 'report.html'}")
+        return (
+            f"{self.study}: {self.total} cases{resumed}: {counts}; "
+            f"results in {self.outdir / RESULTS}, report in {self.outdir / 'report.html'}"
+        )
 
 
 # -- one case -------------------------------------------------------------------------------------
 
+
 def case_row(planned: PlannedCase, result: CaseResult | None, elapsed: float, message: str = "") -> dict[str, Any]:
     """The results.csv row of a case: its inputs, the plan's outcome, the plant's final errors."""
-    row = case_inputs(planned.index, planned.case_id, planned.case, planned.start_deg, planned.goal_deg,
-                      planned.motors)
+    row = case_inputs(planned.index, planned.case_id, planned.case, planned.start_deg, planned.goal_deg, planned.motors)
     if result is None:
         row.update({"status": "error", "message": message, "elapsed_s": elapsed})
         return {column: row.get(column, "") for column in DATA_COLUMNS}
     plan = result.plan
     status = "ok" if plan.feasible else ("infeasible" if plan.converged else "not_converged")
     errors = [math.degrees(e) for e in result.error]
-    row.update({
-        "T_used_s": result.case.T,
-        "status": status, "converged": plan.converged, "feasible": plan.feasible, "iterations": plan.iterations,
-        "residual": plan.residual, "b1_rad_s": plan.b[0], "b2_per_s": plan.b[1], "b3_per_s2": plan.b[2],
-        "b4_per_s3": plan.b[3], "s_rad": plan.s, "root_count": plan.root_count, "domain_margin": plan.domain_margin,
-        "min_sin": plan.min_sin, "plan_end_error_rad": plan.end_error, "segments": plan.segments,
-        "max_abs_u1_rad_s": plan.max_abs_u[0], "max_abs_u2_rad_s": plan.max_abs_u[1],
-        "horizon_min_s": plan.horizon_min,
-        "max_abs_error_deg": max(abs(e) for e in errors),
-        "trajectory": f"trajectories/{planned.case_id}.csv" if planned.keep_trajectory else "",
-        "elapsed_s": elapsed,
-        "message": in_study_words(next((m for m in result.messages if m.startswith("Warning")), "")),
-    })
+    row.update(
+        {
+            "T_used_s": result.case.T,
+            "status": status,
+            "converged": plan.converged,
+            "feasible": plan.feasible,
+            "iterations": plan.iterations,
+            "residual": plan.residual,
+            "b1_rad_s": plan.b[0],
+            "b2_per_s": plan.b[1],
+            "b3_per_s2": plan.b[2],
+            "b4_per_s3": plan.b[3],
+            "s_rad": plan.s,
+            "root_count": plan.root_count,
+            "domain_margin": plan.domain_margin,
+            "min_sin": plan.min_sin,
+            "plan_end_error_rad": plan.end_error,
+            "segments": plan.segments,
+            "max_abs_u1_rad_s": plan.max_abs_u[0],
+            "max_abs_u2_rad_s": plan.max_abs_u[1],
+            "horizon_min_s": plan.horizon_min,
+            "max_abs_error_deg": max(abs(e) for e in errors),
+            "trajectory": f"trajectories/{planned.case_id}.csv" if planned.keep_trajectory else "",
+            "elapsed_s": elapsed,
+            "message": in_study_words(next((m for m in result.messages if m.startswith("Warning")), "")),
+        }
+    )
     for j in range(JOINTS):
         row[f"final{j + 1}_deg"] = math.degrees(result.theta_final[j])
         row[f"error{j + 1}_deg"] = errors[j]
@@ -125,8 +142,7 @@ def run_chunk(chunk: list[PlannedCase], sample_interval: float) -> ChunkResult:
     """Run cases on this worker's FMU instance; a failing case becomes an error row, the rest go on."""
     outcomes = run_cases(chunk, sample_interval)
     trajectories = {row["trajectory"]: trajectory for row, trajectory in outcomes if trajectory is not None}
-    return ChunkResult(count=len(outcomes), csv_text=format_rows(row for row, _ in outcomes),
-                       trajectories=trajectories)
+    return ChunkResult(count=len(outcomes), csv_text=format_rows(row for row, _ in outcomes), trajectories=trajectories)
 
 
 def run_cases(chunk: list[PlannedCase], sample_interval: float) -> list[tuple[dict[str, Any], pd.DataFrame | None]]:
@@ -160,7 +176,8 @@ def run_cases(chunk: list[PlannedCase], sample_interval: float) -> list[tuple[di
                 # One time base: the plan's samples fall on co-simulation steps once both are rounded
                 # (0.1 and 10 x 0.01 differ in the last bit).
                 trajectory = trajectory.assign(time_s=np.round(trajectory["time_s"], 9)).merge(
-                    motor_trajectory, on="time_s", how="outer")
+                    motor_trajectory, on="time_s", how="outer"
+                )
             row["elapsed_s"] = time.perf_counter() - started
         out.append((row, trajectory))
     return out
@@ -194,27 +211,53 @@ def _motor_columns(planned: PlannedCase, row: dict[str, Any]) -> pd.DataFrame | 
     motors = (setup.motor1, setup.motor2)
     manipulator = _manipulator()
     if setup.control == "track":
-        result = track(manipulator, planned.case, motors, step=setup.step, settle=setup.settle,
-                       settings=TrackingSettings(encoder_counts=setup.encoder_counts))
+        result = track(
+            manipulator,
+            planned.case,
+            motors,
+            step=setup.step,
+            settle=setup.settle,
+            settings=TrackingSettings(encoder_counts=setup.encoder_counts),
+        )
     else:
         interval = setup.replan_interval if setup.control == "replan" else None
-        result = cosimulate(manipulator, planned.case, motors, step=setup.step, replan_interval=interval,
-                            settle=setup.settle, digital=True, native=True)
+        result = cosimulate(
+            manipulator,
+            planned.case,
+            motors,
+            step=setup.step,
+            replan_interval=interval,
+            settle=setup.settle,
+            digital=True,
+            native=True,
+        )
     rms, peak = result.tracking_rms(), result.tracking_max()
-    row.update({"tracking_rms_u1_rad_s": rms[0], "tracking_rms_u2_rad_s": rms[1],
-                "tracking_max_u1_rad_s": peak[0], "tracking_max_u2_rad_s": peak[1],
-                "error_at_T_deg": float(np.max(np.abs(np.degrees(result.final_error)))),
-                "rest_error_deg": float(np.max(np.abs(np.degrees(result.rest_error)))),
-                "chained_error": float(np.max(np.abs(result.final_chained_error))),
-                "extra_time_s": result.done_time - planned.case.T if math.isfinite(result.done_time) else "",
-                "max_voltage_V": result.max_voltage, "saturated_s": result.saturated_time,
-                "replans": result.replans, "corrections": result.corrections,
-                "tracking_lost": result.lost if setup.control == "track" else ""})
+    row.update(
+        {
+            "tracking_rms_u1_rad_s": rms[0],
+            "tracking_rms_u2_rad_s": rms[1],
+            "tracking_max_u1_rad_s": peak[0],
+            "tracking_max_u2_rad_s": peak[1],
+            "error_at_T_deg": float(np.max(np.abs(np.degrees(result.final_error)))),
+            "rest_error_deg": float(np.max(np.abs(np.degrees(result.rest_error)))),
+            "chained_error": float(np.max(np.abs(result.final_chained_error))),
+            "extra_time_s": result.done_time - planned.case.T if math.isfinite(result.done_time) else "",
+            "max_voltage_V": result.max_voltage,
+            "saturated_s": result.saturated_time,
+            "replans": result.replans,
+            "corrections": result.corrections,
+            "tracking_lost": result.lost if setup.control == "track" else "",
+        }
+    )
     if not planned.keep_trajectory:
         return None
-    columns: dict[str, Any] = {"time_s": np.round(result.times, 9), "u1_reference_rad_s": result.command[:, 0],
-               "u1_actual_rad_s": result.actual[:, 0], "u2_reference_rad_s": result.command[:, 1],
-               "u2_actual_rad_s": result.actual[:, 1]}
+    columns: dict[str, Any] = {
+        "time_s": np.round(result.times, 9),
+        "u1_reference_rad_s": result.command[:, 0],
+        "u1_actual_rad_s": result.actual[:, 0],
+        "u2_reference_rad_s": result.command[:, 1],
+        "u2_actual_rad_s": result.actual[:, 1],
+    }
     for j in range(JOINTS):
         columns[f"theta{j + 1}_motors_deg"] = np.degrees(result.plant[:, j + 1])
     if result.path_error is not None:
@@ -224,6 +267,7 @@ def _motor_columns(planned: PlannedCase, row: dict[str, Any]) -> pd.DataFrame | 
 
 
 # -- the output directory ---------------------------------------------------------------------------
+
 
 class RunComplete(Exception):  # noqa: N818 (not an error: the run is done)
     """The output directory already holds the complete run of this very study: nothing to do."""
@@ -246,20 +290,34 @@ def _prepare_outdir(study: Study, outdir: Path, resume: bool, overwrite: bool = 
     if manifest_path.is_file():
         manifest = read_manifest(manifest_path)
         if manifest["complete"] and manifest["digest"] == study.digest and not resume:
-            raise RunComplete(f"{outdir} already holds the complete run of study '{manifest['study']}' "
-                              f"({manifest['cases']} cases): see {outdir / 'report.html'}; --overwrite runs it again")
+            raise RunComplete(
+                f"{outdir} already holds the complete run of study '{manifest['study']}' "
+                f"({manifest['cases']} cases): see {outdir / 'report.html'}; --overwrite runs it again"
+            )
         if not resume:
-            raise UsageError(f"{outdir} already holds a run of study '{manifest['study']}': pass --resume to "
-                             "finish it, --overwrite to start over, or choose another output directory with -o")
+            raise UsageError(
+                f"{outdir} already holds a run of study '{manifest['study']}': pass --resume to "
+                "finish it, --overwrite to start over, or choose another output directory with -o"
+            )
         if manifest["digest"] != study.digest:
-            raise UsageError(f"refusing to resume: {outdir} holds study '{manifest['study']}' "
-                             f"({manifest['path']}), not the study in {study.path} (they differ)")
+            raise UsageError(
+                f"refusing to resume: {outdir} holds study '{manifest['study']}' "
+                f"({manifest['path']}), not the study in {study.path} (they differ)"
+            )
         return
     if (outdir / RESULTS).exists():
         raise UsageError(f"{outdir / RESULTS} exists without {MANIFEST}: not an nhstudy run; choose another -o")
     (outdir / "study.toml").write_text(study.text)
-    write_manifest(manifest_path, {"study": study.name, "path": str(study.path), "digest": study.digest,
-                                   "cases": study.case_count, "complete": False})
+    write_manifest(
+        manifest_path,
+        {
+            "study": study.name,
+            "path": str(study.path),
+            "digest": study.digest,
+            "cases": study.case_count,
+            "complete": False,
+        },
+    )
 
 
 def _finish(outdir: Path) -> dict[str, int]:
@@ -331,8 +389,9 @@ def _check(stop: threading.Event | None) -> None:
         raise Interrupted
 
 
-def _run_local(study: Study, chunks: Iterator[list[int]], sample_interval: float, jobs: int,
-               stop: threading.Event | None = None) -> Iterator[Outcome]:
+def _run_local(
+    study: Study, chunks: Iterator[list[int]], sample_interval: float, jobs: int, stop: threading.Event | None = None
+) -> Iterator[Outcome]:
     if jobs == 1:
         for chunk in chunks:
             _check(stop)
@@ -379,18 +438,28 @@ def _run_dask(study: Study, chunks: Iterator[list[int]], sample_interval: float,
     with client:
         shared = client.scatter(study, broadcast=True)  # once to every worker, not once per chunk
         chunk_list = list(chunks)
-        futures = client.map(run_indices, [shared] * len(chunk_list), chunk_list, sample_interval=sample_interval,
-                             pure=False)
+        futures = client.map(
+            run_indices, [shared] * len(chunk_list), chunk_list, sample_interval=sample_interval, pure=False
+        )
         for future in dask_completed(futures):
             yield future.result()
             future.release()
 
 
-def run_study(study: Study, outdir: Path | str, jobs: int | None = None, resume: bool = False,
-              scheduler: str | None = None, chunk_size: int | None = None,
-              on_progress: Callable[[int], None] | None = None, report: bool = True,
-              on_resumed: Callable[[int], None] | None = None, overwrite: bool = False,
-              on_message: Callable[[str], None] | None = None, stop: threading.Event | None = None) -> RunSummary:
+def run_study(
+    study: Study,
+    outdir: Path | str,
+    jobs: int | None = None,
+    resume: bool = False,
+    scheduler: str | None = None,
+    chunk_size: int | None = None,
+    on_progress: Callable[[int], None] | None = None,
+    report: bool = True,
+    on_resumed: Callable[[int], None] | None = None,
+    overwrite: bool = False,
+    on_message: Callable[[str], None] | None = None,
+    stop: threading.Event | None = None,
+) -> RunSummary:
     """Run every case of the study not yet in OUTDIR/results.csv; write the results and the report.
 
     on_resumed hears once how many cases an earlier run finished; on_progress, how many each
@@ -410,15 +479,38 @@ def run_study(study: Study, outdir: Path | str, jobs: int | None = None, resume:
     except OSError as error:
         raise UsageError(f"-o {outdir}: cannot create the output directory ({error.strerror})") from None
     with RunLock(outdir):
-        return _run_locked(study, outdir, jobs, resume, scheduler, chunk_size, on_progress, report, on_resumed,
-                           overwrite, on_message, stop, started)
+        return _run_locked(
+            study,
+            outdir,
+            jobs,
+            resume,
+            scheduler,
+            chunk_size,
+            on_progress,
+            report,
+            on_resumed,
+            overwrite,
+            on_message,
+            stop,
+            started,
+        )
 
 
-def _run_locked(study: Study, outdir: Path, jobs: int, resume: bool, scheduler: str | None,
-                chunk_size: int | None, on_progress: Callable[[int], None] | None, report: bool,
-                on_resumed: Callable[[int], None] | None, overwrite: bool,
-                on_message: Callable[[str], None] | None, stop: threading.Event | None,
-                started: float) -> RunSummary:
+def _run_locked(
+    study: Study,
+    outdir: Path,
+    jobs: int,
+    resume: bool,
+    scheduler: str | None,
+    chunk_size: int | None,
+    on_progress: Callable[[int], None] | None,
+    report: bool,
+    on_resumed: Callable[[int], None] | None,
+    overwrite: bool,
+    on_message: Callable[[str], None] | None,
+    stop: threading.Event | None,
+    started: float,
+) -> RunSummary:
     from nhstudy.report import write_report
 
     _prepare_outdir(study, outdir, resume, overwrite)
@@ -438,8 +530,11 @@ def _run_locked(study: Study, outdir: Path, jobs: int, resume: bool, scheduler: 
     # Several chunks per worker keep them all busy to the end; bounded so a kill loses little.
     size = chunk_size or max(1, min(256, math.ceil(remaining / (4 * workers)) if remaining else 1))
     chunks = _chunks((index for index in range(study.case_count) if index not in done), size)
-    source: Iterable[Outcome] = (_run_dask(study, chunks, study.sample_interval, scheduler) if scheduler
-                                 else _run_local(study, chunks, study.sample_interval, jobs, stop))
+    source: Iterable[Outcome] = (
+        _run_dask(study, chunks, study.sample_interval, scheduler)
+        if scheduler
+        else _run_local(study, chunks, study.sample_interval, jobs, stop)
+    )
     try:
         (outdir / "trajectories").mkdir(exist_ok=True)
         start_journal(results)
@@ -458,12 +553,19 @@ def _run_locked(study: Study, outdir: Path, jobs: int, resume: bool, scheduler: 
             write_report(outdir)
     except OSError as error:  # a full disk, a folder made read-only underneath
         where = f" ({error.filename})" if error.filename else ""
-        raise UsageError(f"cannot write the results in {outdir}{where}: {error.strerror or error}; once that is "
-                         "fixed, 'nhstudy run ... --resume' finishes the run") from None
-    return RunSummary(study=study.name, outdir=outdir, total=study.case_count, ran=remaining,
-                      resumed_from=len(done), counts=counts,
-                      seconds=time.perf_counter() - started)
+        raise UsageError(
+            f"cannot write the results in {outdir}{where}: {error.strerror or error}; once that is "
+            "fixed, 'nhstudy run ... --resume' finishes the run"
+        ) from None
+    return RunSummary(
+        study=study.name,
+        outdir=outdir,
+        total=study.case_count,
+        ran=remaining,
+        resumed_from=len(done),
+        counts=counts,
+        seconds=time.perf_counter() - started,
+    )
 
 
-__all__ = ["RESULT_COLUMNS", "TIMING_COLUMNS", "Interrupted", "RunComplete", "RunSummary", "load_results",
-           "run_study"]
+__all__ = ["RESULT_COLUMNS", "TIMING_COLUMNS", "Interrupted", "RunComplete", "RunSummary", "load_results", "run_study"]

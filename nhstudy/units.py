@@ -14,8 +14,15 @@ import pandas as pd
 from nhstudy.fmu import model_description
 
 # The FMU's units (modelDescription.xml) as column suffixes, and the factor to the column's unit.
-SUFFIXES = {"rad": ("deg", 180.0 / math.pi), "rad/s": ("rad_s", 1.0), "s": ("s", 1.0), "1/s": ("per_s", 1.0),
-            "1/s2": ("per_s2", 1.0), "1/s3": ("per_s3", 1.0), "1/s4": ("per_s4", 1.0)}
+SUFFIXES = {
+    "rad": ("deg", 180.0 / math.pi),
+    "rad/s": ("rad_s", 1.0),
+    "s": ("s", 1.0),
+    "1/s": ("per_s", 1.0),
+    "1/s2": ("per_s2", 1.0),
+    "1/s3": ("per_s3", 1.0),
+    "1/s4": ("per_s4", 1.0),
+}
 
 
 def column_name(name: str, unit: str | None) -> str:

@@ -13,25 +13,31 @@ from scipy.integrate import solve_ivp
 def chained(k: float, theta) -> np.ndarray:
     """Eq. 4: (z2, z3, z4, z5) of joint angles th1..th4."""
     t1, t2, t3, t4 = theta
-    return np.array([
-        k**3 * (np.cos(t1) * np.sin(t2) * np.sin(t3) - np.cos(t2) ** 2 * np.cos(t3)),
-        -(k**2) * np.cos(t2) * np.sin(t3),
-        k * np.cos(t3),
-        t4,
-    ])
+    return np.array(
+        [
+            k**3 * (np.cos(t1) * np.sin(t2) * np.sin(t3) - np.cos(t2) ** 2 * np.cos(t3)),
+            -(k**2) * np.cos(t2) * np.sin(t3),
+            k * np.cos(t3),
+            t4,
+        ]
+    )
 
 
 def z_of_t(b, z_start, t):
     """Eq. 8 evaluated at time t (not only at T): (z2, z3, z4, z5)."""
     b1, b2, b3, b4 = b
     z2, z3, z4, z5 = z_start
-    return np.array([
-        z2 + b2 * t + b3 * t**2 / 2 + b4 * t**3 / 3,
-        z3 + b1 * (z2 * t + b2 * t**2 / 2 + b3 * t**3 / 6 + b4 * t**4 / 12),
-        z4 + b1 * z3 * t + b1**2 * (z2 * t**2 / 2 + b2 * t**3 / 6 + b3 * t**4 / 24 + b4 * t**5 / 60),
-        z5 + b1 * z4 * t + b1**2 * z3 * t**2 / 2
-        + b1**3 * (z2 * t**3 / 6 + b2 * t**4 / 24 + b3 * t**5 / 120 + b4 * t**6 / 360),
-    ])
+    return np.array(
+        [
+            z2 + b2 * t + b3 * t**2 / 2 + b4 * t**3 / 3,
+            z3 + b1 * (z2 * t + b2 * t**2 / 2 + b3 * t**3 / 6 + b4 * t**4 / 12),
+            z4 + b1 * z3 * t + b1**2 * (z2 * t**2 / 2 + b2 * t**3 / 6 + b3 * t**4 / 24 + b4 * t**5 / 60),
+            z5
+            + b1 * z4 * t
+            + b1**2 * z3 * t**2 / 2
+            + b1**3 * (z2 * t**3 / 6 + b2 * t**4 / 24 + b3 * t**5 / 120 + b4 * t**6 / 360),
+        ]
+    )
 
 
 def inverse(k: float, z) -> np.ndarray:

@@ -12,8 +12,18 @@ from click.testing import CliRunner
 
 from nhstudy.cli import main
 
-JSON_KEYS = {"method", "converged", "iterations", "residual", "b", "feasible", "domain_margin",
-             "theta_final_deg", "error_deg", "max_abs_u"}
+JSON_KEYS = {
+    "method",
+    "converged",
+    "iterations",
+    "residual",
+    "b",
+    "feasible",
+    "domain_margin",
+    "theta_final_deg",
+    "error_deg",
+    "max_abs_u",
+}
 
 
 def run_cli(*args: str):
@@ -22,8 +32,20 @@ def run_cli(*args: str):
 
 
 def test_plan_json_experiment_1():
-    result = run_cli("plan", "--start", "5,5,5,5", "--goal", "15,15,15,15", "--method", "newton",
-                     "--tolerance", "1e-6", "--end-error-limit", "1e-3", "--json")
+    result = run_cli(
+        "plan",
+        "--start",
+        "5,5,5,5",
+        "--goal",
+        "15,15,15,15",
+        "--method",
+        "newton",
+        "--tolerance",
+        "1e-6",
+        "--end-error-limit",
+        "1e-3",
+        "--json",
+    )
     assert result.exit_code == 0, result.output
     data = json.loads(result.stdout)
     assert set(data) >= JSON_KEYS
@@ -37,8 +59,7 @@ def test_plan_json_experiment_1():
 
 def test_plan_table_and_csv_in_degrees(tmp_path):
     csv = tmp_path / "traj.csv"
-    result = run_cli("plan", "--start", "20,20,20,20", "--goal", "10,10,10,10", "--method", "exact",
-                     "--csv", str(csv))
+    result = run_cli("plan", "--start", "20,20,20,20", "--goal", "10,10,10,10", "--method", "exact", "--csv", str(csv))
     assert result.exit_code == 0, result.output
     assert "method      exact (feasible)" in result.stdout
     assert "real roots 3" in result.stdout
@@ -49,22 +70,32 @@ def test_plan_table_and_csv_in_degrees(tmp_path):
     assert len(table) == 201
 
 
-@pytest.mark.parametrize(("args", "message"), [
-    (["--start", "5,5,5", "--goal", "15,15,15,15"], "has 3 angles (expected 4, in degrees)"),
-    (["--start", "5,5,x,5", "--goal", "15,15,15,15"], "is not 4 comma-separated numbers"),
-    (["--start", "5,5,5,5", "--goal", "15,180,15,15"], "joint 2 = 180 deg is outside (0, 180) deg"),
-    (["--start", "0,5,5,5", "--goal", "15,15,15,15"], "joint 1 = 0 deg is outside (0, 180) deg"),
-    # The option named, not the FMU variable (issue 14, finding 5): ranges from the parameter table.
-    (["--start", "5,5,5,5", "--goal", "15,15,15,15", "--k", "-1"], "'--k': -1 (expected a number > 0)"),
-    (["--start", "5,5,5,5", "--goal", "15,15,15,15", "--T", "0"], "'--T': 0 (expected a number > 0 s)"),
-    (["--start", "5,5,5,5", "--goal", "15,15,15,15", "--clearance", "95"],
-     "'--clearance': 95 (expected an angle in [0, 90) deg)"),
-    (["--start", "5,5,5,5", "--goal", "15,15,15,15", "--tolerance", "nan"], "'--tolerance': nan (expected a finite"),
-    (["--start", "5,5,5,5", "--goal", "15,15,15,15", "--k", "abc"], "'abc' is not a valid float"),
-    (["--start", "5,5,5,5", "--goal", "15,15,15,15", "--method", "magic"], "'magic' is not one of"),
-    (["--start", "5,5,5,5", "--goal", "15,15,15,15", "--max-iterations", "0"],
-     "Invalid value for '--max-iterations': 0 (expected an integer in 1 .. 1000000)"),
-])
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--start", "5,5,5", "--goal", "15,15,15,15"], "has 3 angles (expected 4, in degrees)"),
+        (["--start", "5,5,x,5", "--goal", "15,15,15,15"], "is not 4 comma-separated numbers"),
+        (["--start", "5,5,5,5", "--goal", "15,180,15,15"], "joint 2 = 180 deg is outside (0, 180) deg"),
+        (["--start", "0,5,5,5", "--goal", "15,15,15,15"], "joint 1 = 0 deg is outside (0, 180) deg"),
+        # The option named, not the FMU variable (issue 14, finding 5): ranges from the parameter table.
+        (["--start", "5,5,5,5", "--goal", "15,15,15,15", "--k", "-1"], "'--k': -1 (expected a number > 0)"),
+        (["--start", "5,5,5,5", "--goal", "15,15,15,15", "--T", "0"], "'--T': 0 (expected a number > 0 s)"),
+        (
+            ["--start", "5,5,5,5", "--goal", "15,15,15,15", "--clearance", "95"],
+            "'--clearance': 95 (expected an angle in [0, 90) deg)",
+        ),
+        (
+            ["--start", "5,5,5,5", "--goal", "15,15,15,15", "--tolerance", "nan"],
+            "'--tolerance': nan (expected a finite",
+        ),
+        (["--start", "5,5,5,5", "--goal", "15,15,15,15", "--k", "abc"], "'abc' is not a valid float"),
+        (["--start", "5,5,5,5", "--goal", "15,15,15,15", "--method", "magic"], "'magic' is not one of"),
+        (
+            ["--start", "5,5,5,5", "--goal", "15,15,15,15", "--max-iterations", "0"],
+            "Invalid value for '--max-iterations': 0 (expected an integer in 1 .. 1000000)",
+        ),
+    ],
+)
 def test_bad_input_is_one_line_and_exit_2(args, message):
     result = run_cli("plan", *args)
     assert result.exit_code == 2
@@ -105,24 +136,27 @@ def test_fmu_build_writes_a_loadable_fmu(tmp_path):
 
 def test_plan_robust_route_reports_its_segments_and_verification():
     """A pair on which newton, exact, family and scp all fail: robust goes through a via."""
-    result = run_cli("plan", "--start", "66.8,136.5,154.8,38.4", "--goal", "26.5,169.0,87.2,127.0",
-                     "--method", "robust", "--json")
+    result = run_cli(
+        "plan", "--start", "66.8,136.5,154.8,38.4", "--goal", "26.5,169.0,87.2,127.0", "--method", "robust", "--json"
+    )
     assert result.exit_code == 0, result.output
     data = json.loads(result.stdout)
     assert data["feasible"] and data["segments"] > 2
     assert 0.0 < data["plan_end_error"] <= 1e-8
     assert max(abs(e) for e in data["error_deg"]) < 1e-6
     assert data["min_sin"] >= math.sin(math.radians(2.0))
-    table = run_cli("plan", "--start", "66.8,136.5,154.8,38.4", "--goal", "26.5,169.0,87.2,127.0",
-                    "--method", "robust")
+    table = run_cli("plan", "--start", "66.8,136.5,154.8,38.4", "--goal", "26.5,169.0,87.2,127.0", "--method", "robust")
     assert f"route       {data['segments']} segments, phi travels" in table.stdout
 
 
-@pytest.mark.parametrize(("arguments", "message"), [
-    (["--max-iterations", "4294967298"], "--max-iterations"),  # used to wrap to 2 and exit 0
-    (["--interval", "1e-7"], "--interval 1e-07: expected a step > 0 s with at most 1,000,000 samples"),
-    (["--interval", "0"], "--interval 0: expected a step > 0 s"),
-])
+@pytest.mark.parametrize(
+    ("arguments", "message"),
+    [
+        (["--max-iterations", "4294967298"], "--max-iterations"),  # used to wrap to 2 and exit 0
+        (["--interval", "1e-7"], "--interval 1e-07: expected a step > 0 s with at most 1,000,000 samples"),
+        (["--interval", "0"], "--interval 0: expected a step > 0 s"),
+    ],
+)
 def test_plan_refuses_out_of_range_numbers_in_one_line(arguments, message):
     result = CliRunner().invoke(main, ["plan", "--start", "5,5,5,5", "--goal", "15,15,15,15", *arguments])
     assert result.exit_code == 2
@@ -199,7 +233,13 @@ def test_an_installed_package_has_the_studies_beside_its_fmus():
         pytest.skip("a source checkout without an installed wheel: nothing packaged to look at")
     assert catalog.studies_dir() == catalog.PACKAGED
     assert sorted(path.stem for path in catalog.PACKAGED.glob("*.toml")) == [
-        "closed_loop", "horizon_sweep", "k_sweep", "motor_loop", "paper", "random_goals"]
+        "closed_loop",
+        "horizon_sweep",
+        "k_sweep",
+        "motor_loop",
+        "paper",
+        "random_goals",
+    ]
 
 
 def test_plan_writes_a_one_plan_report(tmp_path):

@@ -26,8 +26,11 @@ STEP, STEPS = 0.1, 200
 
 def parameters(experiment: int, **more: float | int) -> dict[str, float | int]:
     start, goal = EXPERIMENTS[experiment]
-    return {**{f"theta{j}_start": math.radians(start) for j in range(1, 5)},
-            **{f"theta{j}_goal": math.radians(goal) for j in range(1, 5)}, **more}
+    return {
+        **{f"theta{j}_start": math.radians(start) for j in range(1, 5)},
+        **{f"theta{j}_goal": math.radians(goal) for j in range(1, 5)},
+        **more,
+    }
 
 
 def run_in_ecos(version: int, values: dict[str, float | int]) -> dict[str, float]:
@@ -52,8 +55,9 @@ def run_in_ecos(version: int, values: dict[str, float | int]) -> dict[str, float
 def test_ecos_reproduces_fmpy(version, experiment):
     values = parameters(experiment)
     final = run_in_ecos(version, values)
-    reference = simulate_fmu(str(fmu_path(version)), stop_time=20.0, output_interval=STEP, output=PLANT,
-                             start_values=values)
+    reference = simulate_fmu(
+        str(fmu_path(version)), stop_time=20.0, output_interval=STEP, output=PLANT, start_values=values
+    )
     assert final["feasible"]
     for name in PLANT:
         assert abs(final[name] - reference[name][-1]) < 1e-12, name

@@ -55,8 +55,12 @@ def test_family_share_on_random_pairs(manipulator):
     shares = {}
     pairs = list(zip(rng.uniform(10, 170, (120, 4)), rng.uniform(10, 170, (120, 4)), strict=True))
     for method in ("newton", "exact", "family"):
-        shares[method] = np.mean([manipulator.run(Case.from_degrees(s, g, method=method),
-                                                  output_interval=20.0).plan.feasible for s, g in pairs])
+        shares[method] = np.mean(
+            [
+                manipulator.run(Case.from_degrees(s, g, method=method), output_interval=20.0).plan.feasible
+                for s, g in pairs
+            ]
+        )
     assert shares["family"] > 0.55 and shares["family"] > shares["exact"] + 0.2 > shares["newton"] + 0.2
 
 
@@ -82,7 +86,7 @@ def test_robust_goes_through_a_via_configuration_where_the_family_fails(manipula
     # The joints pass the via continuously: no jump between samples at the join (t = T/2).
     join = round(10.0 / 0.05)
     steps = np.abs(np.diff(result.column("theta3")))
-    assert steps[join - 1] < 5 * np.median(steps[join - 20: join + 20]) + 1e-9
+    assert steps[join - 1] < 5 * np.median(steps[join - 20 : join + 20]) + 1e-9
 
 
 def test_robust_is_the_family_where_the_family_succeeds(manipulator):
@@ -102,8 +106,10 @@ def test_speed_limits_give_the_shortest_horizon_by_time_scaling(manipulator):
     limited = manipulator.run(Case.from_degrees([5] * 4, [15] * 4, method="exact", **limits), output_interval=20.0)
     expected = 20.0 * max(free.max_abs_u[0] / 0.05, free.max_abs_u[1] / 0.2)
     assert limited.plan.horizon_min == pytest.approx(expected, rel=1e-12)
-    fastest = manipulator.run(Case.from_degrees([5] * 4, [15] * 4, method="exact", T=limited.plan.horizon_min),
-                              output_interval=limited.plan.horizon_min).plan
+    fastest = manipulator.run(
+        Case.from_degrees([5] * 4, [15] * 4, method="exact", T=limited.plan.horizon_min),
+        output_interval=limited.plan.horizon_min,
+    ).plan
     assert max(fastest.max_abs_u[0] / 0.05, fastest.max_abs_u[1] / 0.2) == pytest.approx(1.0, rel=1e-6)
     assert fastest.s == pytest.approx(free.s, rel=1e-9)  # the same path
 
@@ -113,8 +119,10 @@ def test_study_sweeps_speed_limits(tmp_path):
     from nhstudy.sweep import load_results, run_study
 
     path = tmp_path / "limits.toml"
-    path.write_text('[sweep]\nmethod = "exact"\nu2_limit = [0.0, 0.02, 0.01]\n'
-                    '[starts]\nlist_deg = [[5, 5, 5, 5]]\n[goals]\nlist_deg = [[15, 15, 15, 15]]\n')
+    path.write_text(
+        '[sweep]\nmethod = "exact"\nu2_limit = [0.0, 0.02, 0.01]\n'
+        "[starts]\nlist_deg = [[5, 5, 5, 5]]\n[goals]\nlist_deg = [[15, 15, 15, 15]]\n"
+    )
     run_study(load_study(path), tmp_path / "out", jobs=1)
     results = load_results(tmp_path / "out")
     assert list(results["u2_limit_rad_s"]) == [0.0, 0.02, 0.01]

@@ -28,18 +28,23 @@ def open_fmu(version: int, interface: str, tmp_path):
     md = read_model_description(str(path))
     cls = {(2, "cs"): FMU2Slave, (2, "me"): FMU2Model, (3, "cs"): FMU3Slave, (3, "me"): FMU3Model}[version, interface]
     kind = md.coSimulation if interface == "cs" else md.modelExchange
-    fmu = cls(guid=md.guid, unzipDirectory=extract(str(path), str(tmp_path / f"{version}{interface}")),
-              modelIdentifier=kind.modelIdentifier, instanceName="conformance")
+    fmu = cls(
+        guid=md.guid,
+        unzipDirectory=extract(str(path), str(tmp_path / f"{version}{interface}")),
+        modelIdentifier=kind.modelIdentifier,
+        instanceName="conformance",
+    )
     fmu.instantiate()
     return fmu, md
 
 
 def read_everything(fmu, md, version: int) -> dict[str, float]:
     """Every declared variable, each through the getter of its type."""
-    getters = ({"Real": fmu.getReal, "Integer": fmu.getInteger, "Enumeration": fmu.getInteger,
-                "Boolean": fmu.getBoolean} if version == 2 else
-               {"Float64": fmu.getFloat64, "Int32": fmu.getInt32, "Enumeration": fmu.getInt64,
-                "Boolean": fmu.getBoolean})
+    getters = (
+        {"Real": fmu.getReal, "Integer": fmu.getInteger, "Enumeration": fmu.getInteger, "Boolean": fmu.getBoolean}
+        if version == 2
+        else {"Float64": fmu.getFloat64, "Int32": fmu.getInt32, "Enumeration": fmu.getInt64, "Boolean": fmu.getBoolean}
+    )
     values = {}
     for kind, getter in getters.items():
         variables = [v for v in md.modelVariables if v.type == kind]
@@ -53,8 +58,11 @@ def read_everything(fmu, md, version: int) -> dict[str, float]:
 @pytest.mark.parametrize("interface", ["cs", "me"])
 def test_every_variable_reads_in_every_state_that_allows_it(version, interface, tmp_path):
     fmu, md = open_fmu(version, interface, tmp_path)
-    starts = {v.name: float(v.start) for v in md.modelVariables
-              if v.causality == "parameter" and v.start is not None and v.type not in ("Boolean",)}
+    starts = {
+        v.name: float(v.start)
+        for v in md.modelVariables
+        if v.causality == "parameter" and v.start is not None and v.type not in ("Boolean",)
+    }
     seen = []
     if version == 3:  # FMI 3 allows reading already while instantiated: the start values
         values = read_everything(fmu, md, version)
@@ -96,8 +104,7 @@ def test_every_variable_reads_in_every_state_that_allows_it(version, interface, 
 
 
 def bounded_parameters(md):
-    return [v for v in md.modelVariables
-            if v.causality == "parameter" and (v.min is not None or v.max is not None)]
+    return [v for v in md.modelVariables if v.causality == "parameter" and (v.min is not None or v.max is not None)]
 
 
 @pytest.mark.parametrize("version", [2, 3])
@@ -108,8 +115,16 @@ def test_model_description_ranges_are_the_ones_the_fmu_enforces(version, tmp_pat
     fmu, md = open_fmu(version, "cs", tmp_path)
     spec = {v.name: v for v in builder().load_spec().variables}
     bounded = bounded_parameters(md)
-    assert {v.name for v in bounded} >= {"k", "T", "joint_clearance", "theta1_start", "planner_method",
-                                          "newton_max_iterations", "encoder_counts", "planner_method_number"}
+    assert {v.name for v in bounded} >= {
+        "k",
+        "T",
+        "joint_clearance",
+        "theta1_start",
+        "planner_method",
+        "newton_max_iterations",
+        "encoder_counts",
+        "planner_method_number",
+    }
     checked = 0
     for variable in bounded:
         integer = variable.type not in ("Real", "Float64")
@@ -161,7 +176,7 @@ def test_the_package_is_complete(version, monkeypatch, tmp_path):
     assert icon[:8] == b"\x89PNG\r\n\x1a\n"
     width, height = struct.unpack(">II", icon[16:24])
     assert (width, height) == (128, 128)
-    pixels = zlib.decompress(icon[icon.index(b"IDAT") + 4:-16])  # one IDAT, then CRC and IEND
+    pixels = zlib.decompress(icon[icon.index(b"IDAT") + 4 : -16])  # one IDAT, then CRC and IEND
     assert len(pixels) == height * (1 + 3 * width) and len(set(pixels)) > 3  # drawn, not blank
     # SOURCE_DATE_EPOCH (reproducible builds) sets the date instead of the release's.
     monkeypatch.setenv("SOURCE_DATE_EPOCH", "1700000000")
@@ -186,8 +201,16 @@ def test_integer_stand_ins_for_the_enumerations(version):
 
 def test_fmi3_model_exchange_agrees_with_fmi2(fmu_file):
     """FMI 3 ME from the same core, under fmpy's CVode, against FMI 2 ME and the goal."""
-    runs = [simulate_fmu(str(fmu_path(version)), fmi_type="ModelExchange", output=PLANT, output_interval=0.1,
-                         relative_tolerance=1e-10) for version in (2, 3)]
+    runs = [
+        simulate_fmu(
+            str(fmu_path(version)),
+            fmi_type="ModelExchange",
+            output=PLANT,
+            output_interval=0.1,
+            relative_tolerance=1e-10,
+        )
+        for version in (2, 3)
+    ]
     for name in PLANT:
         np.testing.assert_array_equal(runs[0][name], runs[1][name])
     assert np.max(np.abs(np.degrees([runs[1][f"theta{j}"][-1] for j in range(1, 5)]) - 15.0)) < 1e-6
@@ -198,8 +221,10 @@ VIA = ([140.614, 70.711, 166.600, 104.399], [106.809, 112.079, 118.232, 34.126])
 
 def grid_cases():
     """Seeded robust routes with a via joint among them, and an scp route."""
-    cases = [Case.from_degrees(*VIA, method="robust"),  # a via route: two segments, joint at 10 s
-             Case.from_degrees([30.6, 89.9, 106.2, 14.6], [33.7, 158.5, 21.3, 30.8], method="scp")]  # 32 segments
+    cases = [
+        Case.from_degrees(*VIA, method="robust"),  # a via route: two segments, joint at 10 s
+        Case.from_degrees([30.6, 89.9, 106.2, 14.6], [33.7, 158.5, 21.3, 30.8], method="scp"),
+    ]  # 32 segments
     rng = np.random.default_rng(11)
     cases += [Case.from_degrees(rng.uniform(10, 170, 4), rng.uniform(10, 170, 4), method="robust") for _ in range(3)]
     return cases

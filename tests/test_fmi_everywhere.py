@@ -16,8 +16,9 @@ PLANT = ["phi", "theta1", "theta2", "theta3", "theta4"]
 def test_model_exchange_matches_co_simulation(fmu_file):
     """fmpy's CVode on the ME interface against the FMU's own integrator (CS), Experiment 1."""
     co = simulate_fmu(str(fmu_file), fmi_type="CoSimulation", output=PLANT, output_interval=0.1)
-    me = simulate_fmu(str(fmu_file), fmi_type="ModelExchange", output=PLANT, output_interval=0.1,
-                      relative_tolerance=1e-10)
+    me = simulate_fmu(
+        str(fmu_file), fmi_type="ModelExchange", output=PLANT, output_interval=0.1, relative_tolerance=1e-10
+    )
     keep = np.concatenate([np.diff(me["time"]) > 0, [True]])  # the time event at T repeats t = 20
     me = me[keep]
     np.testing.assert_allclose(me["time"], co["time"], atol=1e-12)
@@ -31,8 +32,12 @@ def test_model_exchange_derivatives_are_eq2(fmu_file, tmp_path):
     vr = {v.name: v.valueReference for v in md.modelVariables}
     from fmpy.fmi2 import FMU2Model
 
-    fmu = FMU2Model(guid=md.guid, unzipDirectory=extract(str(fmu_file), str(tmp_path / "me")),
-                    modelIdentifier=md.modelExchange.modelIdentifier, instanceName="me")
+    fmu = FMU2Model(
+        guid=md.guid,
+        unzipDirectory=extract(str(fmu_file), str(tmp_path / "me")),
+        modelIdentifier=md.modelExchange.modelIdentifier,
+        instanceName="me",
+    )
     fmu.instantiate()
     fmu.setupExperiment(startTime=0.0)
     fmu.enterInitializationMode()
@@ -47,8 +52,9 @@ def test_model_exchange_derivatives_are_eq2(fmu_file, tmp_path):
     fmu.getDerivatives(np.ctypeslib.as_ctypes(dx), 5)
     u1, u2 = fmu.getReal([vr["u1_command"], vr["u2_command"]])
     k = 0.5844
-    np.testing.assert_allclose(dx, [u1, u2, k * np.cos(x[1]) * u1, k * np.cos(x[2]) * u1, k * np.cos(x[3]) * u1],
-                               rtol=1e-15)
+    np.testing.assert_allclose(
+        dx, [u1, u2, k * np.cos(x[1]) * u1, k * np.cos(x[2]) * u1, k * np.cos(x[3]) * u1], rtol=1e-15
+    )
     np.testing.assert_allclose(fmu.getReal([vr[f"der({n})"] for n in PLANT]), dx, rtol=1e-15)
     fmu.terminate()
     fmu.freeInstance()
@@ -56,8 +62,12 @@ def test_model_exchange_derivatives_are_eq2(fmu_file, tmp_path):
 
 def slave(fmu_file, tmp_path, name: str) -> tuple[FMU2Slave, dict[str, int]]:
     md = read_model_description(str(fmu_file))
-    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu_file), str(tmp_path / name)),
-                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+    fmu = FMU2Slave(
+        guid=md.guid,
+        unzipDirectory=extract(str(fmu_file), str(tmp_path / name)),
+        modelIdentifier=md.coSimulation.modelIdentifier,
+        instanceName=name,
+    )
     fmu.instantiate()
     return fmu, {v.name: v.valueReference for v in md.modelVariables}
 
@@ -126,7 +136,7 @@ def test_state_bytes_corrupted_anywhere_never_crash(fmu_file, tmp_path):
     good = bytes(fmu.serializeFMUstate(fmu.getFMUstate()))
     refused = restored = 0
     for offset in range(64, len(good) - 4, 4):  # the header (magic, size, GUID) stays intact
-        corrupted = good[:offset] + struct.pack("<i", 0x7FFFFFFF) + good[offset + 4:]
+        corrupted = good[:offset] + struct.pack("<i", 0x7FFFFFFF) + good[offset + 4 :]
         try:
             state = fmu.deSerializeFMUstate(corrupted)
         except Exception:  # fmpy raises a plain Exception for fmi2Error

@@ -48,12 +48,31 @@ def test_model_description_units_and_defaults(fmu_file):
 
 def test_fmpy_simulate_cli_runs_exported_fmu(tmp_path):
     out = tmp_path / "fmu"
-    printed = subprocess.run([sys.executable, "-m", "nhstudy.cli", "fmu", "build", "--out", str(out), "--fmi", "2"],
-                             capture_output=True, text=True, check=True).stdout.strip()
+    printed = subprocess.run(
+        [sys.executable, "-m", "nhstudy.cli", "fmu", "build", "--out", str(out), "--fmi", "2"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.strip()
     assert printed.endswith("nhstudy.fmu")
     csv = tmp_path / "result.csv"
-    subprocess.run([sys.executable, "-m", "fmpy.cli", "simulate", printed, "--output-file", str(csv),
-                    "--output-variables", "theta1", "theta4"], check=True, capture_output=True, text=True)
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "fmpy.cli",
+            "simulate",
+            printed,
+            "--output-file",
+            str(csv),
+            "--output-variables",
+            "theta1",
+            "theta4",
+        ],
+        check=True,
+        capture_output=True,
+        text=True,
+    )
     data = pd.read_csv(csv)
     assert data["time"].iloc[-1] == pytest.approx(20.0)
     assert math.degrees(data["theta4"].iloc[-1]) == pytest.approx(15.0, abs=1e-5)
@@ -61,8 +80,10 @@ def test_fmpy_simulate_cli_runs_exported_fmu(tmp_path):
 
 def test_simulate_fmu_default_experiment_is_experiment_1(fmu_file):
     """Defaults: Experiment 1 with Newton to 1e-12 (NOTES: 10 iterations), verified on the plant."""
-    result = simulate_fmu(str(fmu_file), output=["theta1", "theta2", "theta3", "theta4", "plan_iterations",
-                                                 "plan_end_error", "plan_feasible"])
+    result = simulate_fmu(
+        str(fmu_file),
+        output=["theta1", "theta2", "theta3", "theta4", "plan_iterations", "plan_end_error", "plan_feasible"],
+    )
     final = np.radians(15.0) - np.array([result[f"theta{j}"][-1] for j in range(1, 5)])
     assert np.max(np.abs(final)) < 1e-9
     assert result["plan_iterations"][-1] == 10
@@ -74,8 +95,11 @@ def test_simulate_fmu_default_experiment_is_experiment_1(fmu_file):
 
 def test_paper_tolerance_fails_the_default_plant_check(fmu_file):
     """At the paper's e < 1e-6 Experiment 1's plant ends about 7e-8 rad off: over 1e-8, refused."""
-    result = simulate_fmu(str(fmu_file), start_values={"newton_tolerance": 1e-6},
-                          output=["theta1", "plan_iterations", "plan_end_error", "plan_feasible"])
+    result = simulate_fmu(
+        str(fmu_file),
+        start_values={"newton_tolerance": 1e-6},
+        output=["theta1", "plan_iterations", "plan_end_error", "plan_feasible"],
+    )
     assert result["plan_iterations"][-1] == 9
     assert not result["plan_feasible"][-1]
     assert 1e-8 < result["plan_end_error"][-1] < 1e-6
@@ -104,20 +128,23 @@ def test_python_and_native_stepping_loops_agree(manipulator):
     np.testing.assert_array_equal(manipulator.run(case).samples, manipulator.run(case, native=False).samples)
 
 
-@pytest.mark.parametrize(("settings", "fragment"), [
-    ({"k": -1.0}, "k = -1 (expected a number > 0)"),
-    ({"k": 0.0}, "k = 0 (expected a number > 0)"),
-    ({"T": 0.0}, "T = 0 (expected a number > 0)"),
-    ({"T": float("nan")}, "T = nan (expected a finite number)"),
-    ({"tolerance": -1e-6}, "newton_tolerance = -9.9999999999999995e-07 (expected a number > 0)"),
-    ({"integrator_max_step": float("inf")}, "integrator_max_step = inf (expected a finite number)"),
-    ({"integrator_tolerance": 0.0}, "integrator_tolerance = 0 (expected a number > 0)"),
-    ({"max_iterations": 0}, "newton_max_iterations = 0 (expected 1 .. 1000000)"),
-    ({"domain_check_points": 1}, "domain_check_points = 1 (expected 2 .. 10000000)"),
-    ({"theta_start": (0.0, 0.1, 0.1, 0.1)}, "theta1_start = 0 (expected an angle in (0, pi) rad"),
-    ({"theta_goal": (0.1, 0.1, math.pi, 0.1)}, "theta3_goal = 3.1415926535897931 (expected an angle in (0, pi)"),
-    ({"theta_goal": (0.1, 0.1, 0.1, float("nan"))}, "theta4_goal = nan (expected a finite number)"),
-])
+@pytest.mark.parametrize(
+    ("settings", "fragment"),
+    [
+        ({"k": -1.0}, "k = -1 (expected a number > 0)"),
+        ({"k": 0.0}, "k = 0 (expected a number > 0)"),
+        ({"T": 0.0}, "T = 0 (expected a number > 0)"),
+        ({"T": float("nan")}, "T = nan (expected a finite number)"),
+        ({"tolerance": -1e-6}, "newton_tolerance = -9.9999999999999995e-07 (expected a number > 0)"),
+        ({"integrator_max_step": float("inf")}, "integrator_max_step = inf (expected a finite number)"),
+        ({"integrator_tolerance": 0.0}, "integrator_tolerance = 0 (expected a number > 0)"),
+        ({"max_iterations": 0}, "newton_max_iterations = 0 (expected 1 .. 1000000)"),
+        ({"domain_check_points": 1}, "domain_check_points = 1 (expected 2 .. 10000000)"),
+        ({"theta_start": (0.0, 0.1, 0.1, 0.1)}, "theta1_start = 0 (expected an angle in (0, pi) rad"),
+        ({"theta_goal": (0.1, 0.1, math.pi, 0.1)}, "theta3_goal = 3.1415926535897931 (expected an angle in (0, pi)"),
+        ({"theta_goal": (0.1, 0.1, 0.1, float("nan"))}, "theta4_goal = nan (expected a finite number)"),
+    ],
+)
 def test_bad_parameters_give_fmi_error_with_message(manipulator, settings, fragment):
     base = {"theta_start": (0.1, 0.1, 0.1, 0.1), "theta_goal": (0.2, 0.2, 0.2, 0.2)}
     case = Case(**{**base, **settings})
@@ -140,11 +167,16 @@ class RawFMU:
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self.log: list[tuple[int, str, str]] = []
         unzip = extract(str(fmu_file), str(tmp_path / "unzip"))
-        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=unzip,
-                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName="raw")
+        self.fmu = FMU2Slave(
+            guid=self.md.guid,
+            unzipDirectory=unzip,
+            modelIdentifier=self.md.coSimulation.modelIdentifier,
+            instanceName="raw",
+        )
         callbacks = fmi2CallbackFunctions()
         callbacks.logger = fmi2CallbackLoggerTYPE(
-            lambda env, name, status, category, message: self.log.append((status, message.decode(), category.decode())))
+            lambda env, name, status, category, message: self.log.append((status, message.decode(), category.decode()))
+        )
         self._callbacks = callbacks
         self.fmu.instantiate(callbacks=callbacks)
 
@@ -216,8 +248,8 @@ def test_infeasible_plan_is_flagged_and_finite(raw):
     # status): fmi2OK, with the reason logged as a warning.
     assert raw.status("exitInitializationMode") == 0
     assert raw.log[-1][0] == 1 and raw.log[-1][2] == "logStatusWarning" and "plan infeasible" in raw.log[-1][1]
-    feasible, = raw.fmu.getBoolean([raw.vr["plan_feasible"]])
-    margin, = raw.fmu.getReal([raw.vr["domain_margin"]])
+    (feasible,) = raw.fmu.getBoolean([raw.vr["plan_feasible"]])
+    (margin,) = raw.fmu.getReal([raw.vr["domain_margin"]])
     assert not feasible and margin < 0
     outputs = [v.valueReference for v in raw.md.modelVariables if v.causality == "output" and v.type == "Real"]
     for i in range(200):
@@ -240,7 +272,7 @@ def test_external_inputs_drive_the_plant(raw):
     theta1, theta2 = raw.fmu.getReal([raw.vr["theta1"], raw.vr["theta2"]])
     assert theta1 == pytest.approx(math.radians(5.0) + 0.6, abs=1e-13)
     assert theta2 == pytest.approx(math.radians(5.0), abs=1e-15)
-    command, = raw.fmu.getReal([raw.vr["u1_command"]])
+    (command,) = raw.fmu.getReal([raw.vr["u1_command"]])
     assert command != 0.0  # the plan's command is still an output in external mode
 
 

@@ -21,23 +21,26 @@ from nhstudy.fmu import fmu_path
 FMUSIM = os.environ.get("NHSTUDY_FMUSIM", "")
 pytestmark = pytest.mark.skipif(
     not (FMUSIM and Path(FMUSIM).is_file()),
-    reason="fmusim not available: build it with tools/build_fmusim.sh and set NHSTUDY_FMUSIM to the binary")
+    reason="fmusim not available: build it with tools/build_fmusim.sh and set NHSTUDY_FMUSIM to the binary",
+)
 
 EXPERIMENTS = {1: (5.0, 15.0), 2: (20.0, 10.0)}
 JOINTS = [f"theta{j}" for j in range(1, 5)]
 
 
 def fmusim(fmu: Path, out: Path, *options: str) -> subprocess.CompletedProcess:
-    command = [FMUSIM, "--stop-time", "20", "--output-interval", "0.1", "--output-file", str(out), *options,
-               str(fmu)]
+    command = [FMUSIM, "--stop-time", "20", "--output-interval", "0.1", "--output-file", str(out), *options, str(fmu)]
     return subprocess.run(command, capture_output=True, text=True, timeout=300)
 
 
 def start_values(start_deg: float, goal_deg: float, **more: float) -> list[str]:
     """--start-value options: angles in rad (the FMU's unit), enumerations by number (fmusim
     0.0.39 parses no item names)."""
-    values = {**{f"theta{j}_start": math.radians(start_deg) for j in range(1, 5)},
-              **{f"theta{j}_goal": math.radians(goal_deg) for j in range(1, 5)}, **more}
+    values = {
+        **{f"theta{j}_start": math.radians(start_deg) for j in range(1, 5)},
+        **{f"theta{j}_goal": math.radians(goal_deg) for j in range(1, 5)},
+        **more,
+    }
     return [item for name, value in values.items() for item in ("--start-value", name, repr(value))]
 
 
@@ -67,8 +70,13 @@ def test_fmusim_runs_an_infeasible_case_to_its_stop_time(version, tmp_path):
     """A plan that leaves the domain is a result: fmusim (which stops on any warning status) runs
     the case to the end with exit code 0, and the rows say the plan failed."""
     out = tmp_path / "infeasible.csv"
-    result = fmusim(fmu_path(version), out, "--interface-type", "cs",
-                    *start_values(30.0, 150.0, planner_method=1, theta4_goal=math.radians(170.0)))
+    result = fmusim(
+        fmu_path(version),
+        out,
+        "--interface-type",
+        "cs",
+        *start_values(30.0, 150.0, planner_method=1, theta4_goal=math.radians(170.0)),
+    )
     assert result.returncode == 0, result.stdout + result.stderr
     rows = pd.read_csv(out)
     assert rows["time"].iloc[-1] == pytest.approx(20.0) and len(rows) == 201

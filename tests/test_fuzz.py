@@ -24,18 +24,18 @@ NUMBERS = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True, width=64),
     st.floats(min_value=-10.0, max_value=100.0),
 )
-INTEGERS = st.one_of(st.sampled_from([-(2**31), -1, 0, 1, 2, 3, 50, 1001, 2**31 - 1]),
-                     st.integers(min_value=-5, max_value=300))
-STEP_SIZES = st.one_of(st.sampled_from([math.nan, math.inf, -1.0, 0.0, 1e300, 1e-12]),
-                       st.floats(min_value=-1.0, max_value=25.0))
+INTEGERS = st.one_of(
+    st.sampled_from([-(2**31), -1, 0, 1, 2, 3, 50, 1001, 2**31 - 1]), st.integers(min_value=-5, max_value=300)
+)
+STEP_SIZES = st.one_of(
+    st.sampled_from([math.nan, math.inf, -1.0, 0.0, 1e300, 1e-12]), st.floats(min_value=-1.0, max_value=25.0)
+)
 REFERENCES = st.one_of(st.integers(min_value=0, max_value=130), st.sampled_from([2**31, 2**32 - 1]))
 OPERATION = st.one_of(
     st.tuples(st.just("setReal"), st.lists(REFERENCES, max_size=4), st.lists(NUMBERS, min_size=4, max_size=4)),
     st.tuples(st.just("setInteger"), st.lists(REFERENCES, max_size=4), st.lists(INTEGERS, min_size=4, max_size=4)),
-    st.tuples(st.just("setEnumeration"), st.lists(REFERENCES, max_size=2),
-              st.lists(INTEGERS, min_size=2, max_size=2)),
-    st.tuples(st.just("setBoolean"), st.lists(REFERENCES, max_size=2), st.lists(st.booleans(), min_size=2,
-                                                                                   max_size=2)),
+    st.tuples(st.just("setEnumeration"), st.lists(REFERENCES, max_size=2), st.lists(INTEGERS, min_size=2, max_size=2)),
+    st.tuples(st.just("setBoolean"), st.lists(REFERENCES, max_size=2), st.lists(st.booleans(), min_size=2, max_size=2)),
     st.tuples(st.just("getReal"), st.lists(REFERENCES, max_size=6)),
     st.tuples(st.just("getInteger"), st.lists(REFERENCES, max_size=3)),
     st.tuples(st.just("getEnumeration"), st.lists(REFERENCES, max_size=3)),
@@ -63,8 +63,13 @@ LOGGER3 = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_int, ctypes.c_char_p,
 
 
 class Callbacks2(ctypes.Structure):
-    _fields_ = [("logger", LOGGER2), ("allocateMemory", ctypes.c_void_p), ("freeMemory", ctypes.c_void_p),
-                ("stepFinished", ctypes.c_void_p), ("componentEnvironment", ctypes.c_void_p)]
+    _fields_ = [
+        ("logger", LOGGER2),
+        ("allocateMemory", ctypes.c_void_p),
+        ("freeMemory", ctypes.c_void_p),
+        ("stepFinished", ctypes.c_void_p),
+        ("componentEnvironment", ctypes.c_void_p),
+    ]
 
 
 class Library:
@@ -83,8 +88,9 @@ class Library:
         self.calls = 0
         d, v = ctypes.c_double, ctypes.c_void_p
         if fmi_version == 2:
-            self.logger = LOGGER2(lambda env, name, status, category, message: self.log.append(
-                (status, message.decode())))
+            self.logger = LOGGER2(
+                lambda env, name, status, category, message: self.log.append((status, message.decode()))
+            )
             self.callbacks = Callbacks2(logger=self.logger)
             self.dll.fmi2Instantiate.restype = v
             self.dll.fmi2DoStep.argtypes = [v, d, d, ctypes.c_int]
@@ -102,12 +108,14 @@ class Library:
     def instantiate(self, model_exchange: bool = False, token: bytes | None = None, name: bytes = b"fuzz"):
         token = self.token if token is None else token
         if self.version == 2:
-            return self.dll.fmi2Instantiate(name, 0 if model_exchange else 1, token, b"file:///nowhere",
-                                            ctypes.byref(self.callbacks), 0, 1)
+            return self.dll.fmi2Instantiate(
+                name, 0 if model_exchange else 1, token, b"file:///nowhere", ctypes.byref(self.callbacks), 0, 1
+            )
         if model_exchange:
             return self.dll.fmi3InstantiateModelExchange(name, token, None, False, True, None, self.logger)
-        return self.dll.fmi3InstantiateCoSimulation(name, token, None, False, True, False, False, None, 0, None,
-                                                    self.logger, None)
+        return self.dll.fmi3InstantiateCoSimulation(
+            name, token, None, False, True, False, False, None, 0, None, self.logger, None
+        )
 
     def free(self, instance) -> None:
         self.fn("freeInstance")(ctypes.c_void_p(instance))
@@ -118,8 +126,10 @@ VALUE_TYPES = {
     2: {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Enumeration": ctypes.c_int, "Boolean": ctypes.c_int},
     3: {"Real": ctypes.c_double, "Integer": ctypes.c_int32, "Enumeration": ctypes.c_int64, "Boolean": ctypes.c_bool},
 }
-NAMES = {2: {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "Boolean": "Boolean"},
-         3: {"Real": "Float64", "Integer": "Int32", "Enumeration": "Int64", "Boolean": "Boolean"}}
+NAMES = {
+    2: {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "Boolean": "Boolean"},
+    3: {"Real": "Float64", "Integer": "Int32", "Enumeration": "Int64", "Boolean": "Boolean"},
+}
 
 
 def values_call(lib: Library, c, name: str, operation) -> int:
@@ -158,8 +168,9 @@ def call(lib: Library, instance, operation) -> int:
     if name in ("setupExperiment", "enterInitializationMode"):
         _, tolerance_defined, tolerance, start, stop_defined, stop = operation
         if v2 and name == "setupExperiment":
-            return lib.dll.fmi2SetupExperiment(c, int(tolerance_defined), d(tolerance), d(start), int(stop_defined),
-                                               d(stop))
+            return lib.dll.fmi2SetupExperiment(
+                c, int(tolerance_defined), d(tolerance), d(start), int(stop_defined), d(stop)
+            )
         if v2:
             return lib.dll.fmi2EnterInitializationMode(c)
         return lib.dll.fmi3EnterInitializationMode(c, tolerance_defined, tolerance, start, stop_defined, stop)
@@ -177,20 +188,25 @@ def call(lib: Library, instance, operation) -> int:
     if name == "foreignState":  # pointers this instance did not hand out, and the state passed for its address
         bogus = (ctypes.c_char * 64)()
         state = ctypes.c_void_p()
-        statuses = [lib.fn("setFMUstate" if v2 else "setFMUState")(c, bogus),
-                    lib.fn("freeFMUstate" if v2 else "freeFMUState")(c, ctypes.byref(ctypes.c_void_p(12345)))]
+        statuses = [
+            lib.fn("setFMUstate" if v2 else "setFMUState")(c, bogus),
+            lib.fn("freeFMUstate" if v2 else "freeFMUState")(c, ctypes.byref(ctypes.c_void_p(12345))),
+        ]
         if lib.fn("getFMUstate" if v2 else "getFMUState")(c, ctypes.byref(state)) == 0:
             statuses.append(lib.fn("freeFMUstate" if v2 else "freeFMUState")(c, state))  # fmusim 0.0.39's mistake
         lib.calls += len(statuses)
         return max(statuses)
     if name == "null":  # NULL arrays with a non-zero count, NULL out-pointers
         get_real = lib.fn("getReal" if v2 else "getFloat64")
-        statuses = [get_real(c, None, ctypes.c_size_t(3), None) if v2 else
-                    get_real(c, None, ctypes.c_size_t(3), None, ctypes.c_size_t(3)),
-                    lib.fn("getFMUstate" if v2 else "getFMUState")(c, None),
-                    lib.fn("getContinuousStates")(c, None, ctypes.c_size_t(5)),
-                    lib.fn("completedIntegratorStep")(c, 1, None, None),
-                    lib.dll.fmi2GetStatus(c, 0, None) if v2 else lib.dll.fmi3GetNumberOfContinuousStates(c, None)]
+        statuses = [
+            get_real(c, None, ctypes.c_size_t(3), None)
+            if v2
+            else get_real(c, None, ctypes.c_size_t(3), None, ctypes.c_size_t(3)),
+            lib.fn("getFMUstate" if v2 else "getFMUState")(c, None),
+            lib.fn("getContinuousStates")(c, None, ctypes.c_size_t(5)),
+            lib.fn("completedIntegratorStep")(c, 1, None, None),
+            lib.dll.fmi2GetStatus(c, 0, None) if v2 else lib.dll.fmi3GetNumberOfContinuousStates(c, None),
+        ]
         lib.calls += len(statuses) - 1
         return max(statuses)
     if name == "updateDiscreteStates":
@@ -225,8 +241,9 @@ def state_round_trip(lib: Library, c) -> int:
     statuses = [lib.fn("serialized" + suffix + "Size")(c, state, ctypes.byref(size))]
     buffer = (ctypes.c_char * max(1, size.value))()
     statuses.append(lib.fn("serialize" + suffix)(c, state, buffer, size))
-    statuses.append(lib.fn(("deSerialize" if lib.version == 2 else "deserialize") + suffix)(
-        c, buffer, size, ctypes.byref(copy)))
+    statuses.append(
+        lib.fn(("deSerialize" if lib.version == 2 else "deserialize") + suffix)(c, buffer, size, ctypes.byref(copy))
+    )
     statuses.append(lib.fn("set" + suffix)(c, copy if copy.value else state))
     statuses.append(lib.fn("free" + suffix)(c, ctypes.byref(state)))
     statuses.append(lib.fn("free" + suffix)(c, ctypes.byref(copy)))
@@ -279,8 +296,9 @@ def test_bad_instantiation_is_refused_with_a_message(library):
         assert lib.dll.fmi2DoStep(None, 0.0, 0.1, 1) == 3
     else:
         assert len(lib.log) - before == 3
-        assert lib.dll.fmi3InstantiateCoSimulation(b"x", lib.token, None, False, False, False, False, None, 0, None,
-                                                   None, None)  # FMI 3: a NULL logger is allowed
+        assert lib.dll.fmi3InstantiateCoSimulation(
+            b"x", lib.token, None, False, False, False, False, None, 0, None, None, None
+        )  # FMI 3: a NULL logger is allowed
         assert lib.dll.fmi3Terminate(None) == 3
 
 

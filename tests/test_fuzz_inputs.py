@@ -30,11 +30,16 @@ SCALARS = st.one_of(
     st.sampled_from(["robust", "newton", "zip", "product", "track", "open", "k > 0", "@x", "__import__('os')"]),
     st.booleans(),
 )
-VALUES = st.recursive(SCALARS, lambda inner: st.one_of(
-    st.lists(inner, max_size=5),
-    st.dictionaries(st.sampled_from(KEYS), inner, max_size=5)), max_leaves=25)
-SECTIONS = st.dictionaries(st.sampled_from([*sorted(SCHEMA[""]), "other"]),
-                           st.dictionaries(st.sampled_from(KEYS), VALUES, max_size=6), max_size=7)
+VALUES = st.recursive(
+    SCALARS,
+    lambda inner: st.one_of(st.lists(inner, max_size=5), st.dictionaries(st.sampled_from(KEYS), inner, max_size=5)),
+    max_leaves=25,
+)
+SECTIONS = st.dictionaries(
+    st.sampled_from([*sorted(SCHEMA[""]), "other"]),
+    st.dictionaries(st.sampled_from(KEYS), VALUES, max_size=6),
+    max_size=7,
+)
 # A start every case can plan, so that valid files run (a few cases, capped by --max-cases).
 BASE = {"starts": {"list_deg": [[5, 5, 5, 5]]}, "goals": {"list_deg": [[15, 15, 15, 15]]}}
 
@@ -60,8 +65,9 @@ def test_random_study_files_end_in_zero_or_one_line(tmp_path_factory):
         path = work / "random.toml"
         path.write_text(tomli_w.dumps({**(BASE if with_base else {}), **document}))
         started = time.perf_counter()
-        result = runner.invoke(main, ["run", str(path), "-o", str(work / "out"), "-j", "1", "--quiet",
-                                      "--max-cases", "8"])
+        result = runner.invoke(
+            main, ["run", str(path), "-o", str(work / "out"), "-j", "1", "--quiet", "--max-cases", "8"]
+        )
         check(result, 60.0, started)
         calls["n"] += 1
         calls["ran"] += result.exit_code == 0
@@ -70,8 +76,18 @@ def test_random_study_files_end_in_zero_or_one_line(tmp_path_factory):
     assert calls["n"] >= 250 and calls["ran"] >= 1  # some files were valid and ran
 
 
-@pytest.mark.parametrize("content", [b"\xff\xfe[sweep]\nk = 1\n", b"[sweep\n", b"\x00" * 100, b"k = 'a" * 1000,
-                                     b"[[starts]]\n", b"a = 1\na = 2\n", "[study]\nname = \"\u00e9\u00e8\"\n".encode()])
+@pytest.mark.parametrize(
+    "content",
+    [
+        b"\xff\xfe[sweep]\nk = 1\n",
+        b"[sweep\n",
+        b"\x00" * 100,
+        b"k = 'a" * 1000,
+        b"[[starts]]\n",
+        b"a = 1\na = 2\n",
+        '[study]\nname = "\u00e9\u00e8"\n'.encode(),
+    ],
+)
 def test_study_bytes_that_are_not_toml_are_one_line(tmp_path, content):
     path = tmp_path / "bad.toml"
     path.write_bytes(content)
@@ -81,11 +97,47 @@ def test_study_bytes_that_are_not_toml_are_one_line(tmp_path, content):
     assert result.exit_code == 2
 
 
-PLAN_OPTIONS = ["--start", "--goal", "--k", "--T", "--method", "--b0", "--tolerance", "--clearance",
-                "--end-error-limit", "--max-iterations", "--interval", "--csv", "--json", "--bogus"]
-TOKENS = st.one_of(st.sampled_from(PLAN_OPTIONS), st.sampled_from(
-    ["5,5,5,5", "15,15,15,15", "0,0,0,0", "nan", "inf", "-1", "1e-300", "1e300", "4294967298", "robust", "exact",
-     "1,2,3", "", "/nonexistent/dir/x.csv", "180,1,1,1", "0.1", "50"]), st.text(max_size=12))
+PLAN_OPTIONS = [
+    "--start",
+    "--goal",
+    "--k",
+    "--T",
+    "--method",
+    "--b0",
+    "--tolerance",
+    "--clearance",
+    "--end-error-limit",
+    "--max-iterations",
+    "--interval",
+    "--csv",
+    "--json",
+    "--bogus",
+]
+TOKENS = st.one_of(
+    st.sampled_from(PLAN_OPTIONS),
+    st.sampled_from(
+        [
+            "5,5,5,5",
+            "15,15,15,15",
+            "0,0,0,0",
+            "nan",
+            "inf",
+            "-1",
+            "1e-300",
+            "1e300",
+            "4294967298",
+            "robust",
+            "exact",
+            "1,2,3",
+            "",
+            "/nonexistent/dir/x.csv",
+            "180,1,1,1",
+            "0.1",
+            "50",
+        ]
+    ),
+    st.text(max_size=12),
+)
 
 
 def test_random_plan_command_lines_end_in_zero_or_one_line(tmp_path):
@@ -103,22 +155,38 @@ def test_random_plan_command_lines_end_in_zero_or_one_line(tmp_path):
     assert grown_mb < 500  # no input made it allocate without bound
 
 
-STUDY_HEAD = '[starts]\nlist_deg = [[5, 5, 5, 5]]\n[goals]\nlist_deg = [[15, 15, 15, 15]]\n'
+STUDY_HEAD = "[starts]\nlist_deg = [[5, 5, 5, 5]]\n[goals]\nlist_deg = [[15, 15, 15, 15]]\n"
 
 
-@pytest.mark.parametrize("text, expected", [
-    ("[starts]\nrandom = { count = 1000000000, seed = 1 }\n[goals]\nlist_deg = [[15, 15, 15, 15]]\n",
-     "starts.random.count = 1000000000 (expected at most 1,000,000 configurations)"),
-    ("[starts]\nrandom = { count = 1e9, seed = 1 }\n[goals]\nlist_deg = [[15, 15, 15, 15]]\n",
-     "starts.random.count = 1000000000 (expected an integer)"),
-    ("[starts]\ngrid_deg = [{from = 1, to = 179, count = 100}, {from = 1, to = 179, count = 100}, "
-     "{from = 1, to = 179, count = 100}, {from = 1, to = 179, count = 100}]\n[goals]\nlist_deg = [[15, 15, 15, 15]]\n",
-     "100 x 100 x 100 x 100 = 100,000,000 configurations"),
-    ("[sweep]\nk = {from = 0.1, to = 1, step = 1e-12}\n" + STUDY_HEAD, "sweep.k.step = 1e-12 (expected a step giving"),
-    ("[motors]\nstep = 1e-12\n" + STUDY_HEAD, "motors.step = 1e-12 (expected a step giving at most 1,000,000"),
-    ("[sweep]\nk = {from = 0.1, to = 1, count = 100000}\nT = {from = 1, to = 100, count = 100000}\n" + STUDY_HEAD,
-     "sweep = \"10000000000 cases\" (expected at most 10,000,000 cases"),
-])
+@pytest.mark.parametrize(
+    "text, expected",
+    [
+        (
+            "[starts]\nrandom = { count = 1000000000, seed = 1 }\n[goals]\nlist_deg = [[15, 15, 15, 15]]\n",
+            "starts.random.count = 1000000000 (expected at most 1,000,000 configurations)",
+        ),
+        (
+            "[starts]\nrandom = { count = 1e9, seed = 1 }\n[goals]\nlist_deg = [[15, 15, 15, 15]]\n",
+            "starts.random.count = 1000000000 (expected an integer)",
+        ),
+        (
+            "[starts]\ngrid_deg = [{from = 1, to = 179, count = 100}, {from = 1, to = 179, count = 100}, "
+            "{from = 1, to = 179, count = 100}, {from = 1, to = 179, count = 100}]\n"
+            "[goals]\nlist_deg = [[15, 15, 15, 15]]\n",
+            "100 x 100 x 100 x 100 = 100,000,000 configurations",
+        ),
+        (
+            "[sweep]\nk = {from = 0.1, to = 1, step = 1e-12}\n" + STUDY_HEAD,
+            "sweep.k.step = 1e-12 (expected a step giving",
+        ),
+        ("[motors]\nstep = 1e-12\n" + STUDY_HEAD, "motors.step = 1e-12 (expected a step giving at most 1,000,000"),
+        (
+            "[sweep]\nk = {from = 0.1, to = 1, count = 100000}\nT = {from = 1, to = 100, count = 100000}\n"
+            + STUDY_HEAD,
+            'sweep = "10000000000 cases" (expected at most 10,000,000 cases',
+        ),
+    ],
+)
 def test_sizes_are_refused_before_anything_is_built(tmp_path, text, expected):
     """Finding 5 and 6: each of these used to allocate gigabytes (or build millions of cases)
     before a check; now it is one line within a second."""
@@ -130,15 +198,23 @@ def test_sizes_are_refused_before_anything_is_built(tmp_path, text, expected):
     assert result.exit_code == 2 and expected in result.stderr, result.stderr
 
 
-@pytest.mark.parametrize("arguments, expected", [
-    (["plan", "--start", "5,5,5,5", "--goal", "15,15,15,15", "--interval", "1e-7"], "--interval 1e-07"),
-    (["plan", "--start", "5,5,5,5", "--goal", "15,15,15,15", "--csv", "/nonexistent/dir/x.csv"],
-     "--csv /nonexistent/dir/x.csv: the folder /nonexistent/dir does not exist"),
-    (["fmu", "build", "--out", "{file}/sub"], "Not a directory"),
-    (["report", "{missing}"], "no results.csv here"),
-    (["plan", "--start", "5,5,5,5", "--goal", "15,15,15,15", "--csv", "\x00"], "NUL byte"),  # found by the fuzz test
-    (["run", "paper", "-o", "out\x00"], "NUL byte"),
-])
+@pytest.mark.parametrize(
+    "arguments, expected",
+    [
+        (["plan", "--start", "5,5,5,5", "--goal", "15,15,15,15", "--interval", "1e-7"], "--interval 1e-07"),
+        (
+            ["plan", "--start", "5,5,5,5", "--goal", "15,15,15,15", "--csv", "/nonexistent/dir/x.csv"],
+            "--csv /nonexistent/dir/x.csv: the folder /nonexistent/dir does not exist",
+        ),
+        (["fmu", "build", "--out", "{file}/sub"], "Not a directory"),
+        (["report", "{missing}"], "no results.csv here"),
+        (
+            ["plan", "--start", "5,5,5,5", "--goal", "15,15,15,15", "--csv", "\x00"],
+            "NUL byte",
+        ),  # found by the fuzz test
+        (["run", "paper", "-o", "out\x00"], "NUL byte"),
+    ],
+)
 def test_bad_paths_and_arguments_are_one_line(tmp_path, arguments, expected):
     blocker = tmp_path / "a-file"
     blocker.write_text("x")

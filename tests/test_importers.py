@@ -43,8 +43,7 @@ def test_fmi2_and_fmi3_co_simulation_agree_exactly(fmu_file, fmi3_file):
 def test_fmi3_bad_parameter_is_an_error_with_a_message(fmi3_file):
     messages = []
     with pytest.raises(Exception, match="fmi3SetFloat64"):
-        simulate_fmu(str(fmi3_file), start_values={"k": -1.0},
-                     logger=lambda *args: messages.append(args[-1].decode()))
+        simulate_fmu(str(fmi3_file), start_values={"k": -1.0}, logger=lambda *args: messages.append(args[-1].decode()))
     assert any("k = -1 (expected a number > 0)" in m for m in messages)
 
 
@@ -53,8 +52,12 @@ def test_fmi3_state_restores_a_bit_identical_continuation(fmi3_file, tmp_path):
 
     md = read_model_description(str(fmi3_file))
     vr = {v.name: v.valueReference for v in md.modelVariables}
-    fmu = FMU3Slave(guid=md.guid, unzipDirectory=extract(str(fmi3_file), str(tmp_path / "u")),
-                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="three")
+    fmu = FMU3Slave(
+        guid=md.guid,
+        unzipDirectory=extract(str(fmi3_file), str(tmp_path / "u")),
+        modelIdentifier=md.coSimulation.modelIdentifier,
+        instanceName="three",
+    )
     fmu.instantiate()
     fmu.enterInitializationMode(startTime=0.0, stopTime=20.0)
     fmu.exitInitializationMode()
@@ -130,14 +133,14 @@ def test_libcosim_reproduces_fmpy(fmu_file, tmp_path):
     for name in JOINTS:
         observer.start_time_series(index, value_reference=vr[name], variable_type=CosimVariableType.REAL)
     assert execution.simulate_until(target_time=int(20e9))
-    reference = simulate_fmu(str(fmu_file), output=JOINTS, output_interval=0.1,
-                             start_values={"newton_tolerance": 1e-12})
+    reference = simulate_fmu(
+        str(fmu_file), output=JOINTS, output_interval=0.1, start_values={"newton_tolerance": 1e-12}
+    )
     for name in JOINTS:
         times, _, values = observer.time_series_real_samples(index, vr[name], from_step=1, sample_count=200)
         times = np.array(times) / 1e9
         assert len(values) == 200 and times[-1] == pytest.approx(20.0)
-        np.testing.assert_allclose(values, np.interp(times, reference["time"], reference[name]), rtol=0,
-                                   atol=1e-10)
+        np.testing.assert_allclose(values, np.interp(times, reference["time"], reference[name]), rtol=0, atol=1e-10)
     assert abs(np.degrees(values[-1]) - 15.0) < 1e-8
 
 
@@ -147,8 +150,12 @@ def test_fmi3_every_declared_variable_reads_time_included(fmi3_file, tmp_path):
     from fmpy.fmi3 import FMU3Slave
 
     md = read_model_description(str(fmi3_file))
-    fmu = FMU3Slave(guid=md.guid, unzipDirectory=extract(str(fmi3_file), str(tmp_path / "u")),
-                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="reader")
+    fmu = FMU3Slave(
+        guid=md.guid,
+        unzipDirectory=extract(str(fmi3_file), str(tmp_path / "u")),
+        modelIdentifier=md.coSimulation.modelIdentifier,
+        instanceName="reader",
+    )
     fmu.instantiate()
     fmu.enterInitializationMode(startTime=0.0, stopTime=20.0)
     fmu.exitInitializationMode()

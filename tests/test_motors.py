@@ -66,12 +66,15 @@ def test_inductance_moves_the_bandwidth_only_a_little():
     assert a.phase_margin_deg > 80
 
 
-@pytest.mark.parametrize(("field", "value", "message"), [
-    ("inertia", -1e-6, "motors.inertia = -1e-06 (expected a number > 0)"),
-    ("bandwidth", 0.0, "motors.bandwidth = 0.0 (expected a number > 0)"),
-    ("resistance", math.nan, "motors.resistance = nan (expected a finite number)"),
-    ("inductance", -1.0, "motors.inductance = -1.0 (expected a number >= 0)"),
-])
+@pytest.mark.parametrize(
+    ("field", "value", "message"),
+    [
+        ("inertia", -1e-6, "motors.inertia = -1e-06 (expected a number > 0)"),
+        ("bandwidth", 0.0, "motors.bandwidth = 0.0 (expected a number > 0)"),
+        ("resistance", math.nan, "motors.resistance = nan (expected a finite number)"),
+        ("inductance", -1.0, "motors.inductance = -1.0 (expected a number >= 0)"),
+    ],
+)
 def test_nonsensical_motor_values_are_refused(field, value, message):
     with pytest.raises(UsageError) as raised:
         MotorParameters(**{field: value})
@@ -164,7 +167,11 @@ def test_motor_study_sweeps_bandwidth_and_reports(tmp_path):
     results = load_results(tmp_path / "out")
     # Every bandwidth in every control mode the study names (open and replan by default)
     assert list(zip(results["bandwidth_rad_s"], results["control"], strict=True)) == [
-        (10.0, "open"), (10.0, "replan"), (40.0, "open"), (40.0, "replan")]
+        (10.0, "open"),
+        (10.0, "replan"),
+        (40.0, "open"),
+        (40.0, "replan"),
+    ]
     rows = {(row.bandwidth_rad_s, row.control): row for row in results.itertuples()}
     slow, fast = rows[10.0, "open"], rows[40.0, "open"]
     assert slow.error_at_T_deg > 3 * fast.error_at_T_deg
@@ -173,8 +180,13 @@ def test_motor_study_sweeps_bandwidth_and_reports(tmp_path):
     assert fast.m1_phase_margin_deg > 80 and fast.tracking_rms_u2_rad_s < slow.tracking_rms_u2_rad_s
     assert 0 < slow.max_voltage_V < 12.0 and slow.saturated_s == 0.0
     trajectory = pd.read_csv(tmp_path / "out" / slow.trajectory)
-    assert {"u1_reference_rad_s", "u1_actual_rad_s", "u2_reference_rad_s", "u2_actual_rad_s",
-            "theta1_motors_deg"} <= set(trajectory)
+    assert {
+        "u1_reference_rad_s",
+        "u1_actual_rad_s",
+        "u2_reference_rad_s",
+        "u2_actual_rad_s",
+        "theta1_motors_deg",
+    } <= set(trajectory)
     # one time base: the plan's rows are the co-simulation's rows at its sample times
     both = trajectory.dropna(subset=["theta1_deg", "u1_actual_rad_s"])
     assert len(both) == len(trajectory.dropna(subset=["theta1_deg"]))
@@ -191,9 +203,11 @@ def test_motor_study_control_axis_with_tracking_mismatch_and_encoders(tmp_path):
     from nhstudy.sweep import load_results
 
     path = tmp_path / "motors.toml"
-    path.write_text(MOTOR_STUDY.format(extra='control = ["open", "track"]\nmismatch = [0.0, 0.3]\n'
-                                             "encoder_counts = [0, 16384]")
-                    .replace("bandwidth = [10.0, 40.0]", "bandwidth = 20.0").replace("first = 1", "all = true"))
+    path.write_text(
+        MOTOR_STUDY.format(extra='control = ["open", "track"]\nmismatch = [0.0, 0.3]\nencoder_counts = [0, 16384]')
+        .replace("bandwidth = [10.0, 40.0]", "bandwidth = 20.0")
+        .replace("first = 1", "all = true")
+    )
     result = CliRunner().invoke(main, ["run", str(path), "-o", str(tmp_path / "out"), "-j", "1"])
     assert result.exit_code == 0, result.output
     results = load_results(tmp_path / "out")
@@ -213,15 +227,18 @@ def test_motor_study_control_axis_with_tracking_mismatch_and_encoders(tmp_path):
     assert "within 1e-3 deg" in html
 
 
-@pytest.mark.parametrize(("extra", "message"), [
-    ("[motors.motor1]\ninertia = -1e-6", "motors.motor1.inertia = -1e-06 (expected a number > 0)"),
-    ("[motors.motor2]\nresistance = 0", "motors.motor2.resistance = 0 (expected a number > 0)"),
-    ("[motors.motor1]\ninertial = 1", "unknown key motors.motor1.inertial"),
-    ('control = "closed"', 'motors.control = "closed" (expected one of open, replan, track)'),
-    ("encoder_counts = 2", "motors.encoder_counts = 2 (expected 0 (exact angles) or 4 .. 1073741824"),
-    ("mismatch = [0.0, 2.0]", "motors.mismatch[1] = 2 (expected a number in [-0.9, 0.9])"),
-    ("[motors.motor2]\nsupply_voltage = 0", "motors.motor2.supply_voltage = 0 (expected a number > 0)"),
-])
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        ("[motors.motor1]\ninertia = -1e-6", "motors.motor1.inertia = -1e-06 (expected a number > 0)"),
+        ("[motors.motor2]\nresistance = 0", "motors.motor2.resistance = 0 (expected a number > 0)"),
+        ("[motors.motor1]\ninertial = 1", "unknown key motors.motor1.inertial"),
+        ('control = "closed"', 'motors.control = "closed" (expected one of open, replan, track)'),
+        ("encoder_counts = 2", "motors.encoder_counts = 2 (expected 0 (exact angles) or 4 .. 1073741824"),
+        ("mismatch = [0.0, 2.0]", "motors.mismatch[1] = 2 (expected a number in [-0.9, 0.9])"),
+        ("[motors.motor2]\nsupply_voltage = 0", "motors.motor2.supply_voltage = 0 (expected a number > 0)"),
+    ],
+)
 def test_nonsensical_motor_section_is_exit_2_one_line(tmp_path, extra, message):
     from click.testing import CliRunner
 
@@ -314,11 +331,14 @@ def test_group_delay_is_one_over_the_bandwidth_plus_half_a_control_period():
         assert group_delay(p) == pytest.approx(1.0 / bandwidth + 0.5e-3, rel=1e-9)
 
 
-@pytest.mark.parametrize(("field", "value", "message"), [
-    ("mismatch", 0.95, "motors.mismatch = 0.95 (expected a number in [-0.9, 0.9])"),
-    ("supply_voltage", -12.0, "motors.supply_voltage = -12.0 (expected a number > 0)"),
-    ("control_period", 0.0, "motors.control_period = 0.0 (expected a number > 0)"),
-])
+@pytest.mark.parametrize(
+    ("field", "value", "message"),
+    [
+        ("mismatch", 0.95, "motors.mismatch = 0.95 (expected a number in [-0.9, 0.9])"),
+        ("supply_voltage", -12.0, "motors.supply_voltage = -12.0 (expected a number > 0)"),
+        ("control_period", 0.0, "motors.control_period = 0.0 (expected a number > 0)"),
+    ],
+)
 def test_bad_digital_loop_settings_are_refused(field, value, message):
     with pytest.raises(UsageError, match=re.escape(message)):
         MotorParameters(**{field: value})

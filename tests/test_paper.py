@@ -13,10 +13,13 @@ EXPERIMENT_1_B = (0.01518351, 7.582247e-4, 7.719416e-5, -6.578771e-7)
 EXPERIMENT_2_B = (-0.01548192, -2.496127e-3, 3.239011e-5, 9.058188e-7)
 
 
-@pytest.mark.parametrize(("number", "iterations", "expected_b", "joint_tolerance_deg"), [
-    (1, 9, EXPERIMENT_1_B, 1e-5),
-    (2, 8, EXPERIMENT_2_B, 1e-3),
-])
+@pytest.mark.parametrize(
+    ("number", "iterations", "expected_b", "joint_tolerance_deg"),
+    [
+        (1, 9, EXPERIMENT_1_B, 1e-5),
+        (2, 8, EXPERIMENT_2_B, 1e-3),
+    ],
+)
 def test_experiment_reproduces_paper(manipulator, number, iterations, expected_b, joint_tolerance_deg):
     result = manipulator.run(experiment(number))
     plan = result.plan

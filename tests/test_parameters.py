@@ -53,8 +53,10 @@ def test_study_defaults_and_ranges_come_from_the_table(tmp_path):
     for parameter in (p for p in PARAMETERS if p.study_key and p.high is not None):
         section, key = parameter.study_key.split(".")
         beyond = parameter.from_si(parameter.high) + 1
-        path.write_text(f"[{section}]\n{key} = {beyond}\n[starts]\nlist_deg = [[5, 5, 5, 5]]\n"
-                        "[goals]\nlist_deg = [[15, 15, 15, 15]]\n")
+        path.write_text(
+            f"[{section}]\n{key} = {beyond}\n[starts]\nlist_deg = [[5, 5, 5, 5]]\n"
+            "[goals]\nlist_deg = [[15, 15, 15, 15]]\n"
+        )
         result = CliRunner().invoke(main, ["run", str(path), "-o", str(tmp_path / "out")])
         assert result.exit_code == 2 and f"{parameter.study_key} = " in result.stderr
         assert parameter.expectation() in result.stderr

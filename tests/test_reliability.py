@@ -100,8 +100,11 @@ def test_workers_die_with_the_main_process(tmp_path, how):
     """Finding 3: after kill -9 (or SIGTERM) of the main process no worker stays alive."""
     path = write_study(tmp_path, count=400)
     out = tmp_path / "out"
-    process = subprocess.Popen([*COMMAND, str(path), "-o", str(out), "-j", "2", "--quiet"],
-                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    process = subprocess.Popen(
+        [*COMMAND, str(path), "-o", str(out), "-j", "2", "--quiet"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     wait_for_rows(out / RESULTS, 100)
     workers = children_of(process.pid)
     assert workers, "the run should have worker processes"
@@ -119,8 +122,12 @@ def test_a_signal_stops_the_run_in_one_line_and_resume_finishes_it(tmp_path, how
     says how many and how to finish, exit 128 + signal; --resume then gives the whole run."""
     path = write_study(tmp_path, count=300)
     out = tmp_path / "out"
-    process = subprocess.Popen([*COMMAND, str(path), "-o", str(out), "-j", "2", "--quiet"],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    process = subprocess.Popen(
+        [*COMMAND, str(path), "-o", str(out), "-j", "2", "--quiet"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     wait_for_rows(out / RESULTS, 100)
     process.send_signal(getattr(signal, how))
     _, stderr = process.communicate(timeout=60)
@@ -132,8 +139,7 @@ def test_a_signal_stops_the_run_in_one_line_and_resume_finishes_it(tmp_path, how
     assert 0 < done < 2400 and load_results(out).shape[0] >= done
     assert not (out / LOCK).exists()
     subprocess.run([*COMMAND, str(path), "-o", str(out), "--resume", "--quiet"], check=True, capture_output=True)
-    subprocess.run([*COMMAND, str(path), "-o", str(tmp_path / "whole"), "--quiet"], check=True,
-                   capture_output=True)
+    subprocess.run([*COMMAND, str(path), "-o", str(tmp_path / "whole"), "--quiet"], check=True, capture_output=True)
     pd.testing.assert_frame_equal(comparable(out), comparable(tmp_path / "whole"))
 
 
@@ -173,8 +179,15 @@ def test_report_leaves_out_damaged_rows_and_says_so(tmp_path):
     assert len(load_results(out)) == 16
 
 
-@pytest.mark.parametrize("damage", ["{not json", "[]", '{"study": "x"}', '{"study": "x", "path": "p", "digest": '
-                                    '"d", "cases": "many", "complete": false}'])
+@pytest.mark.parametrize(
+    "damage",
+    [
+        "{not json",
+        "[]",
+        '{"study": "x"}',
+        '{"study": "x", "path": "p", "digest": "d", "cases": "many", "complete": false}',
+    ],
+)
 def test_a_damaged_manifest_is_refused_in_one_line(tmp_path, damage):
     study = write_study(tmp_path, count=2)
     out = tmp_path / "out"
@@ -215,8 +228,11 @@ def test_kill_and_resume_loop_ends_with_the_uninterrupted_results(tmp_path):
     out = tmp_path / "killed"
     moments = random.Random(12).sample(range(50, 1500), 3)
     for rows in sorted(moments):
-        process = subprocess.Popen([*COMMAND, str(path), "-o", str(out), "-j", "2", "--quiet", "--resume"],
-                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        process = subprocess.Popen(
+            [*COMMAND, str(path), "-o", str(out), "-j", "2", "--quiet", "--resume"],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
         with contextlib.suppress(AssertionError):  # the run got further already: kill it wherever it is
             wait_for_rows(out / RESULTS, rows)
         workers = children_of(process.pid)
@@ -226,8 +242,9 @@ def test_kill_and_resume_loop_ends_with_the_uninterrupted_results(tmp_path):
         while time.monotonic() < deadline and any(alive(pid) for pid in workers):
             time.sleep(0.1)
         assert not any(alive(pid) for pid in workers)
-    finished = subprocess.run([*COMMAND, str(path), "-o", str(out), "--resume", "--quiet"], capture_output=True,
-                              text=True)
+    finished = subprocess.run(
+        [*COMMAND, str(path), "-o", str(out), "--resume", "--quiet"], capture_output=True, text=True
+    )
     assert finished.returncode == 0, finished.stderr
     subprocess.run([*COMMAND, str(path), "-o", str(tmp_path / "whole"), "--quiet"], check=True, capture_output=True)
     resumed = comparable(out)

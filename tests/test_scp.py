@@ -83,22 +83,32 @@ def test_planning_is_deterministic(manipulator):
 
 def test_a_wider_clearance_is_kept(manipulator):
     wide = math.radians(8.0)
-    result = manipulator.run(Case.from_degrees(*SCP_PAIRS[0], method="robust", joint_clearance=wide),
-                             output_interval=0.05)
+    result = manipulator.run(
+        Case.from_degrees(*SCP_PAIRS[0], method="robust", joint_clearance=wide), output_interval=0.05
+    )
     assert_verified_path(result, clearance=wide)
 
 
 def test_a_goal_inside_the_clearance_is_not_attempted(manipulator):
-    result = manipulator.run(Case.from_degrees([30] * 4, [30, 30, 175, 30], method="robust",
-                                               joint_clearance=math.radians(10.0)), output_interval=20.0)
+    result = manipulator.run(
+        Case.from_degrees([30] * 4, [30, 30, 175, 30], method="robust", joint_clearance=math.radians(10.0)),
+        output_interval=20.0,
+    )
     assert not result.plan.feasible and not result.plan.converged and result.plan.iterations == 0
     warning = next(m for m in result.messages if "not planned" in m)
     assert "theta3_goal = 175 deg is within joint_clearance = 10 deg of 0 or 180 deg" in warning
     np.testing.assert_allclose(result.theta_final, np.radians([30] * 4))  # nothing moved
 
 
-@pytest.mark.parametrize("angles", [([0.0, 90, 90, 90], [45] * 4), ([90] * 4, [45, 180.0, 45, 45]),
-                                    ([90] * 4, [45, 45, 200.0, 45]), ([90, 90, -5.0, 90], [45] * 4)])
+@pytest.mark.parametrize(
+    "angles",
+    [
+        ([0.0, 90, 90, 90], [45] * 4),
+        ([90] * 4, [45, 180.0, 45, 45]),
+        ([90] * 4, [45, 45, 200.0, 45]),
+        ([90, 90, -5.0, 90], [45] * 4),
+    ],
+)
 def test_start_or_goal_outside_the_open_region_is_refused(manipulator, angles):
     start, goal = angles
     with pytest.raises(FMUError, match=r"theta\d_(start|goal) = .* \(expected an angle in \(0, pi\) rad"):
@@ -113,8 +123,10 @@ def test_speed_limits_scale_an_scp_route_in_time(manipulator):
     limited = manipulator.run(base, output_interval=20.0).plan
     ratio = max(limited.max_abs_u[0] / 0.2, limited.max_abs_u[1] / 0.5)
     assert limited.horizon_min == pytest.approx(20.0 * ratio, rel=1e-12)
-    fastest = manipulator.run(Case.from_degrees(*SCP_PAIRS[0], method="scp", T=limited.horizon_min, **limits),
-                              output_interval=limited.horizon_min).plan
+    fastest = manipulator.run(
+        Case.from_degrees(*SCP_PAIRS[0], method="scp", T=limited.horizon_min, **limits),
+        output_interval=limited.horizon_min,
+    ).plan
     assert fastest.feasible and fastest.s == limited.s
     assert max(fastest.max_abs_u[0] / 0.2, fastest.max_abs_u[1] / 0.5) == pytest.approx(1.0, rel=1e-9)
 
@@ -132,7 +144,15 @@ def test_a_route_runs_under_motor_loops(manipulator):
     columns = [planned.columns.index(n) for n in ("phi", "theta1", "theta2", "theta3", "theta4")]
     assert np.max(np.abs(ideal.plant - planned.samples[:, columns])) < 1e-9
     motors = (MotorParameters(), MotorParameters())
-    errors = [np.max(np.abs(cosimulate(manipulator, Case.from_degrees(*VIA_SCP_PAIRS[0], method="robust", T=T),
-                                       motors, step=0.01).final_error)) for T in (20.0, 80.0)]
+    errors = [
+        np.max(
+            np.abs(
+                cosimulate(
+                    manipulator, Case.from_degrees(*VIA_SCP_PAIRS[0], method="robust", T=T), motors, step=0.01
+                ).final_error
+            )
+        )
+        for T in (20.0, 80.0)
+    ]
     assert np.radians(1.0) < errors[0] < np.radians(20.0)
     assert errors[1] < 0.6 * errors[0]

@@ -105,8 +105,7 @@ def test_same_csv_for_one_and_two_workers_and_dask(tmp_path):
     pd.testing.assert_frame_equal(one, comparable(tmp_path / "j2"))
     assert (tmp_path / "j1" / "results.csv").read_text().count("\n") == 65
     distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster:
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
         run_study(study, tmp_path / "dask", scheduler=cluster.scheduler_address, chunk_size=5)
     pd.testing.assert_frame_equal(one, comparable(tmp_path / "dask"))
     for name in ("j1", "j2", "dask"):
@@ -118,8 +117,9 @@ def test_killed_run_resumes_without_losing_or_repeating(tmp_path):
     path = write_study(tmp_path, count=400)  # 3200 cases: long enough to be killed part-way
     command = [sys.executable, "-m", "nhstudy.cli", "run", str(path), "-j", "2", "--quiet"]
     killed = tmp_path / "killed"
-    process = subprocess.Popen([*command, "-o", str(killed)], start_new_session=True,
-                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    process = subprocess.Popen(
+        [*command, "-o", str(killed)], start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
     results = killed / "results.csv"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
@@ -145,8 +145,15 @@ def test_resume_reports_the_earlier_cases_once_then_the_new_ones(tmp_path):
     lines = results.read_text().splitlines(keepends=True)
     results.write_text("".join(lines[:11]))  # header + 10 cases: as if killed
     resumed, progress = [], []
-    run_study(study, tmp_path / "out", jobs=1, resume=True, chunk_size=2, on_resumed=resumed.append,
-              on_progress=progress.append)
+    run_study(
+        study,
+        tmp_path / "out",
+        jobs=1,
+        resume=True,
+        chunk_size=2,
+        on_resumed=resumed.append,
+        on_progress=progress.append,
+    )
     assert resumed == [10] and progress == [2, 2, 2]
     assert len(load_results(tmp_path / "out")) == 16
 
@@ -223,45 +230,77 @@ list_deg = [[15, 15, 15, 15]]
 
 
 BAD_STUDIES = [
-    ("[sweep]\nT = 1e5\n[planner]\nintegrator_max_step = 0.001\n",
-     "sweep.T = 100000 (expected a horizon of at most 10,000,000 x planner.integrator_max_step = 10000 s)"),
+    (
+        "[sweep]\nT = 1e5\n[planner]\nintegrator_max_step = 0.001\n",
+        "sweep.T = 100000 (expected a horizon of at most 10,000,000 x planner.integrator_max_step = 10000 s)",
+    ),
     ("[sweep]\nT = 1e300\n", "sweep.T = 1e+300 (expected a horizon of at most"),
-    ("[sweep]\nkk = 0.5\n",
-     "unknown key sweep.kk (expected one of: T, k, method, pairing, stretch, u1_limit, u2_limit)"),
-    ("[sweep]\nk = \"big\"\n", 'sweep.k = "big" (expected a number)'),
+    (
+        "[sweep]\nkk = 0.5\n",
+        "unknown key sweep.kk (expected one of: T, k, method, pairing, stretch, u1_limit, u2_limit)",
+    ),
+    ('[sweep]\nk = "big"\n', 'sweep.k = "big" (expected a number)'),
     ("[sweep]\nk = [0.5, -1]\n", "sweep.k[1] = -1 (expected a number > 0)"),
     ("[sweep]\nT = 0\n", "sweep.T = 0 (expected a number > 0 s)"),
     ("[sweep]\nk = []\n", "sweep.k = [] (expected a non-empty list)"),
-    ("[sweep]\nmethod = \"magic\"\n",
-     'sweep.method = "magic" (expected one of newton, exact, family, scp, robust, gentle)'),
+    (
+        '[sweep]\nmethod = "magic"\n',
+        'sweep.method = "magic" (expected one of newton, exact, family, scp, robust, gentle)',
+    ),
     ("[sweep]\nmethod = []\n", "sweep.method = [] (expected a non-empty list)"),
 ]
-SETS = '[starts]\nlist_deg = [[5, 5, 5, 5]]\n[goals]\nlist_deg = [[15, 15, 15, 15]]\n'
+SETS = "[starts]\nlist_deg = [[5, 5, 5, 5]]\n[goals]\nlist_deg = [[15, 15, 15, 15]]\n"
 
 
-@pytest.mark.parametrize(("text", "message"), [
-    *[(bad + SETS, message) for bad, message in BAD_STUDIES],
-    ('[starts]\nlist_deg = [[5, 190, 5, 5]]\n[goals]\nlist_deg = [[15, 15, 15, 15]]\n',
-     "starts.list_deg[0][1] = 190 (expected an angle in (0, 180) deg for joints 1..3)"),
-    ('[starts]\nlist_deg = []\n[goals]\nlist_deg = [[15, 15, 15, 15]]\n',
-     "starts.list_deg = [] (expected a non-empty list of configurations)"),
-    ('[starts]\nlist_deg = [[5, 5, 5, 5]]\n[goals]\ngrid_deg = [[10, 20], 0, 15, 15]\n',
-     "goals.grid_deg[1] = 0 (expected an angle in (0, 180) deg for joints 1..3)"),
-    ('[starts]\nrandom = { count = 0, seed = 1 }\n[goals]\nlist_deg = [[15, 15, 15, 15]]\n',
-     "starts.random.count = 0 (expected a number > 0)"),
-    ('[starts]\nlist_deg = [[5, 5, 5, 5]]\n', "missing table [goals]"),
-    ('[output]\nkeep_trajectories = { where = "nonsense ==" }\n' + SETS,
-     'output.keep_trajectories.where = "nonsense ==" (expected a filter over'),
-    ("[sweep\n", "invalid TOML"),
-    # values the FMU would refuse, refused before anything runs (issue 12, findings 7 and 8)
-    ("[planner]\nmax_iterations = 4294967298\n" + SETS,
-     "planner.max_iterations = 4294967298 (expected an integer in 1 .. 1000000)"),
-    ("[planner]\njoint_clearance_deg = 95\n" + SETS, "planner.joint_clearance_deg = 95 (expected an angle in [0, 90)"),
-    ("[planner]\njoint_clearance_deg = -5\n" + SETS, "planner.joint_clearance_deg = -5 (expected an angle in [0, 90)"),
-    ("[planner]\ndomain_check_points = 1000000000\n" + SETS,
-     "planner.domain_check_points = 1000000000 (expected an integer in 2 .. 10000000)"),
-    ("[output]\nsample_interval = 1e-7\n" + SETS, "output.sample_interval = 1e-07 (expected at most 1,000,000 samples"),
-])
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        *[(bad + SETS, message) for bad, message in BAD_STUDIES],
+        (
+            "[starts]\nlist_deg = [[5, 190, 5, 5]]\n[goals]\nlist_deg = [[15, 15, 15, 15]]\n",
+            "starts.list_deg[0][1] = 190 (expected an angle in (0, 180) deg for joints 1..3)",
+        ),
+        (
+            "[starts]\nlist_deg = []\n[goals]\nlist_deg = [[15, 15, 15, 15]]\n",
+            "starts.list_deg = [] (expected a non-empty list of configurations)",
+        ),
+        (
+            "[starts]\nlist_deg = [[5, 5, 5, 5]]\n[goals]\ngrid_deg = [[10, 20], 0, 15, 15]\n",
+            "goals.grid_deg[1] = 0 (expected an angle in (0, 180) deg for joints 1..3)",
+        ),
+        (
+            "[starts]\nrandom = { count = 0, seed = 1 }\n[goals]\nlist_deg = [[15, 15, 15, 15]]\n",
+            "starts.random.count = 0 (expected a number > 0)",
+        ),
+        ("[starts]\nlist_deg = [[5, 5, 5, 5]]\n", "missing table [goals]"),
+        (
+            '[output]\nkeep_trajectories = { where = "nonsense ==" }\n' + SETS,
+            'output.keep_trajectories.where = "nonsense ==" (expected a filter over',
+        ),
+        ("[sweep\n", "invalid TOML"),
+        # values the FMU would refuse, refused before anything runs (issue 12, findings 7 and 8)
+        (
+            "[planner]\nmax_iterations = 4294967298\n" + SETS,
+            "planner.max_iterations = 4294967298 (expected an integer in 1 .. 1000000)",
+        ),
+        (
+            "[planner]\njoint_clearance_deg = 95\n" + SETS,
+            "planner.joint_clearance_deg = 95 (expected an angle in [0, 90)",
+        ),
+        (
+            "[planner]\njoint_clearance_deg = -5\n" + SETS,
+            "planner.joint_clearance_deg = -5 (expected an angle in [0, 90)",
+        ),
+        (
+            "[planner]\ndomain_check_points = 1000000000\n" + SETS,
+            "planner.domain_check_points = 1000000000 (expected an integer in 2 .. 10000000)",
+        ),
+        (
+            "[output]\nsample_interval = 1e-7\n" + SETS,
+            "output.sample_interval = 1e-07 (expected at most 1,000,000 samples",
+        ),
+    ],
+)
 def test_bad_study_file_is_one_line_exit_2_nothing_written(tmp_path, text, message):
     path = tmp_path / "bad.toml"
     path.write_text(text)
@@ -279,9 +318,17 @@ def test_report_is_one_file_with_the_tables_and_plots(tmp_path):
     run_study(study, tmp_path / "out", jobs=1)
     html = (tmp_path / "out" / "report.html").read_text()
     # What the study asked (issue 14, finding 2): each swept axis gets its plots (k and T here).
-    for heading in ("Outcome", "By method", "Against friction ratio k", "Against horizon T [s]",
-                    "Feasibility map over k × T", "Error distributions", "Trajectories", "Cases that did not succeed",
-                    "Study file"):
+    for heading in (
+        "Outcome",
+        "By method",
+        "Against friction ratio k",
+        "Against horizon T [s]",
+        "Feasibility map over k × T",
+        "Error distributions",
+        "Trajectories",
+        "Cases that did not succeed",
+        "Study file",
+    ):
         assert f"<h2>{heading}</h2>" in html
     images = re.findall(r'<img alt="plot" src="data:image/png;base64,([A-Za-z0-9+/=]+)"', html)
     assert len(images) == 2 + 1 + 1 + 3  # against k and T, feasibility map, distributions, three trajectories
@@ -314,8 +361,11 @@ def test_results_columns_and_failed_row_reasons(tmp_path):
 def test_progress_bar_on_a_terminal(tmp_path):
     path = write_study(tmp_path, count=40)
     leader, follower = pty.openpty()
-    process = subprocess.Popen([sys.executable, "-m", "nhstudy.cli", "run", str(path), "-o", str(tmp_path / "o"),
-                                "-j", "1"], stdout=subprocess.PIPE, stderr=follower)
+    process = subprocess.Popen(
+        [sys.executable, "-m", "nhstudy.cli", "run", str(path), "-o", str(tmp_path / "o"), "-j", "1"],
+        stdout=subprocess.PIPE,
+        stderr=follower,
+    )
     os.close(follower)
     output = b""
     while True:
@@ -372,12 +422,15 @@ def test_shipped_sweeps_count_near_perfect_plans_as_plans():
 
     study = load_study(STUDIES / "k_sweep.toml")
     rows = [row for row, _ in run_cases(study.cases, 20.0)]
-    assert all(row["status"] == "ok" for row in rows), [(r["k"], r["method"], r["message"]) for r in rows
-                                                        if r["status"] != "ok"]
+    assert all(row["status"] == "ok" for row in rows), [
+        (r["k"], r["method"], r["message"]) for r in rows if r["status"] != "ok"
+    ]
     assert max(row["plan_end_error_rad"] for row in rows) > 1e-8  # the negative control: the default limit fails
     words = in_study_words("plan infeasible (end_error_limit = 1e-08; a smaller newton_tolerance gets closer)")
-    assert words.endswith("[in the study file: newton_tolerance is planner.tolerance, end_error_limit is "
-                          "planner.end_error_limit_deg (in deg)]")
+    assert words.endswith(
+        "[in the study file: newton_tolerance is planner.tolerance, end_error_limit is "
+        "planner.end_error_limit_deg (in deg)]"
+    )
 
 
 def test_readme_lists_every_results_column():
@@ -395,14 +448,38 @@ def test_readme_lists_every_results_column():
     assert set(listed) == set(RESULT_COLUMNS)
     units = {"_deg", "_rad", "_rad_s", "_s", "_V", "_per_s", "_per_s2", "_per_s3", "_per_rad"}
     assert all(any(c.endswith(u) for u in units) or c in DIMENSIONLESS for c in RESULT_COLUMNS), [
-        c for c in RESULT_COLUMNS if not any(c.endswith(u) for u in units) and c not in DIMENSIONLESS]
+        c for c in RESULT_COLUMNS if not any(c.endswith(u) for u in units) and c not in DIMENSIONLESS
+    ]
 
 
 # Columns without a unit: counts, flags, ratios and text.
-DIMENSIONLESS = {"case_index", "case_id", "k", "method", "control", "mismatch", "encoder_counts", "status", "converged",
-                 "feasible", "iterations", "residual", "root_count", "domain_margin", "min_sin", "segments",
-                 "m1_gain_margin", "m2_gain_margin", "chained_error", "replans", "corrections", "tracking_lost",
-                 "trajectory", "message", "row_crc32"}
+DIMENSIONLESS = {
+    "case_index",
+    "case_id",
+    "k",
+    "method",
+    "control",
+    "mismatch",
+    "encoder_counts",
+    "status",
+    "converged",
+    "feasible",
+    "iterations",
+    "residual",
+    "root_count",
+    "domain_margin",
+    "min_sin",
+    "segments",
+    "m1_gain_margin",
+    "m2_gain_margin",
+    "chained_error",
+    "replans",
+    "corrections",
+    "tracking_lost",
+    "trajectory",
+    "message",
+    "row_crc32",
+}
 
 
 def test_readme_table_of_shipped_studies_is_what_they_give():

@@ -24,9 +24,9 @@ def lie(f, vector):
 def chained_symbolic():
     """z5 = th4 and each z_{i-1} = L_{p1} z_i (docs/model.md), so that z_{i+1}' = z_i u1."""
     z5 = t4
-    z4 = lie(z5, p1)          # k cos th3
-    z3 = lie(z4, p1)          # -k^2 sin th3 cos th2
-    z2 = lie(z3, p1)          # k^3 (...)
+    z4 = lie(z5, p1)  # k cos th3
+    z3 = lie(z4, p1)  # -k^2 sin th3 cos th2
+    z2 = lie(z3, p1)  # k^3 (...)
     return [sp.simplify(z) for z in (z2, z3, z4, z5)]
 
 
@@ -65,8 +65,9 @@ def test_c_chained_coordinates_and_transform_match_sympy(manipulator):
     for theta in random_configurations(12):
         goal = np.clip(theta + 0.05, 0.1, 3.0)
         kk = 0.3 + 0.6 * theta[0] / np.pi
-        result = manipulator.run(Case(theta_start=tuple(theta), theta_goal=tuple(goal), k=kk, method="exact"),
-                                 output_interval=1.0)
+        result = manipulator.run(
+            Case(theta_start=tuple(theta), theta_goal=tuple(goal), k=kk, method="exact"), output_interval=1.0
+        )
         first = result.samples[0]
         fmu_z = [first[result.columns.index(f"z{c}")] for c in (2, 3, 4, 5)]
         np.testing.assert_allclose(fmu_z, z_funcs(kk, *theta), rtol=1e-12, atol=1e-14)

@@ -132,15 +132,18 @@ def test_fmu_state_saved_mid_tracking_continues_bit_identically(manipulator, sav
     assert corrections == (0 if save_at < 2000 else 1)
 
 
-@pytest.mark.parametrize(("name", "value", "expected"), [
-    ("tracking_gain", -1.0, "tracking_gain = -1 (expected a number > 0)"),
-    ("ramp_time", 0.0, "ramp_time = 0 (expected a number > 0)"),
-    ("motor_lag", -0.1, "motor_lag = -0.10000000000000001 (expected"),
-    ("encoder_counts", 2, "encoder_counts = 2 (expected 0 (exact angles) or 4 .. 1073741824"),
-    ("max_corrections", -1, "max_corrections = -1 (expected 0 .. 1000)"),
-    ("correction_time", 0.0, "correction_time = 0 (expected a number > 0)"),
-    ("goal_tolerance", -1e-6, "goal_tolerance = -9.9999999999999995e-07 (expected a number > 0)"),
-])
+@pytest.mark.parametrize(
+    ("name", "value", "expected"),
+    [
+        ("tracking_gain", -1.0, "tracking_gain = -1 (expected a number > 0)"),
+        ("ramp_time", 0.0, "ramp_time = 0 (expected a number > 0)"),
+        ("motor_lag", -0.1, "motor_lag = -0.10000000000000001 (expected"),
+        ("encoder_counts", 2, "encoder_counts = 2 (expected 0 (exact angles) or 4 .. 1073741824"),
+        ("max_corrections", -1, "max_corrections = -1 (expected 0 .. 1000)"),
+        ("correction_time", 0.0, "correction_time = 0 (expected a number > 0)"),
+        ("goal_tolerance", -1e-6, "goal_tolerance = -9.9999999999999995e-07 (expected a number > 0)"),
+    ],
+)
 def test_bad_tracking_settings_are_refused(manipulator, name, value, expected):
     with pytest.raises(FMUError, match=re.escape(expected)):
         manipulator.start(experiment(1), input_mode="tracking", overrides={name: value})
@@ -208,8 +211,7 @@ def test_any_communication_grid_steps_across_a_via_joint(manipulator, interval):
     1e-11 s short of the joint used to leave a sliver the integrator collapsed on (issue 11). Every
     grid now runs to the end and agrees with the default grid's plant within the plan's own
     accuracy (end_error_limit, 1e-8 rad; measured 0.9-1.8e-9 rad: different step sequences)."""
-    case = Case.from_degrees([140.614, 70.711, 166.600, 104.399], [106.809, 112.079, 118.232, 34.126],
-                             method="robust")
+    case = Case.from_degrees([140.614, 70.711, 166.600, 104.399], [106.809, 112.079, 118.232, 34.126], method="robust")
     reference = manipulator.run(case, output_interval=0.1)
     assert reference.plan.segments == 2
     fine = manipulator.run(case, output_interval=interval)
