@@ -1,0 +1,40 @@
+/* The chained form of the n-joint manipulator (2 <= n <= NH_CHAIN_MAX_JOINTS) by one generic
+ * numeric recursion, with no formula written out per n.
+ *
+ * The plant is phi' = u1, theta1' = u2, theta_{i+1}' = k_i cos(theta_i) u1 (i = 1..n-1). The
+ * chained coordinates are z1 = phi, z_{n+1} = theta_n, and each z_j is the Lie derivative of
+ * z_{j+1} along the u1 field f1 = d/dphi + sum_i k_i cos(theta_i) d/dtheta_{i+1}. Along the flow
+ * of f1 (u1 = 1, u2 = 0) that derivative is the derivative in phi. So z_j is
+ * (n+1-j)! times the Taylor coefficient of order n+1-j of theta_n(phi) along that flow. The
+ * coefficients come from Taylor-mode arithmetic on the ODE: the cos and sin series of a series
+ * follow from C' = -S x', S' = C x'. The input transform v2 = z2' = a u1 + e u2 takes one more
+ * coefficient (a = L_f1 z2) and the derivative of z2 in theta1 (e), carried as a dual number
+ * through the same recursion.
+ *
+ * Each z_j depends on theta_{j-1} only through cos theta_{j-1}, and linearly (theta_{j-1} enters
+ * the chain once, at its deepest level). Given the later joints, that cosine is therefore
+ * (z_j - B) / A with A and B the coordinate at cosines 1 and 0: the inverse is a chain of acos
+ * from theta_{n-1} down to theta1. FMI-free. */
+#ifndef NH_CHAIN_H
+#define NH_CHAIN_H
+
+#define NH_CHAIN_MAX_JOINTS 8
+
+typedef struct {
+    int n;                                   /* joints, 2 .. NH_CHAIN_MAX_JOINTS */
+    double k[NH_CHAIN_MAX_JOINTS - 1];       /* friction ratio of each disc, k_1 .. k_{n-1} */
+} ChainModel;
+
+/* z[0..n] = z1..z_{n+1} of q[0..n] = phi, theta1..theta_n. */
+void nh_chain_coordinates(const ChainModel *model, const double *q, double *z);
+
+/* The input transform at q: v1 = u1 and v2 = a u1 + e u2, with a = L_f1 z2 and e = dz2/dtheta1
+ * (for n = 4, e = -k^3 s1 s2 s3: u2 is defined off the singular set). */
+void nh_chain_transform(const ChainModel *model, const double *q, double *a, double *e);
+
+/* The joints of z (phi = z1, theta_n = z_{n+1}), on the branch theta1..theta_{n-1} in (0, pi).
+ * Returns the least slack 1 - |cos| over the n-1 acos; negative where z is outside the domain
+ * (that cosine is clamped to +-1 so the angles stay finite). */
+double nh_chain_inverse(const ChainModel *model, const double *z, double *q);
+
+#endif

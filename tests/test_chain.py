@@ -1,0 +1,147 @@
+"""The generic n-joint chained form (fmu_src/chain.c, issue 13) against SymPy and the paper.
+
+SymPy re-derives z_j as repeated Lie derivatives of theta_n along the u1 field for 2 to 6
+joints, each disc with its own k_i. The C recursion (Taylor-mode arithmetic along the flow) must
+agree with it at random points, and so must its input transform and its inverse (a chain of
+acos). For four joints it must also be the paper's Eq. 4 and the corrected Eq. 5, as written in
+the tests' independent oracle.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from oracle import chained, u2_corrected
+
+sp = pytest.importorskip("sympy")
+
+SOURCE = Path(__file__).resolve().parent.parent / "fmu_src" / "chain.c"
+MAX_JOINTS = 8
+
+
+class ChainModel(ctypes.Structure):
+    _fields_ = [("n", ctypes.c_int), ("k", ctypes.c_double * (MAX_JOINTS - 1))]
+
+
+@pytest.fixture(scope="module")
+def chain(tmp_path_factory):
+    library = tmp_path_factory.mktemp("chain") / "chain.so"
+    command = [
+        "cc",
+        "-std=c99",
+        "-O2",
+        "-fPIC",
+        "-shared",
+        "-Wall",
+        "-Wextra",
+        "-Werror",
+        str(SOURCE),
+        "-o",
+        str(library),
+        "-lm",
+    ]
+    subprocess.run(command, check=True, capture_output=True)
+    lib = ctypes.CDLL(str(library))
+    pointer = ctypes.POINTER(ctypes.c_double)
+    lib.nh_chain_coordinates.argtypes = [ctypes.POINTER(ChainModel), pointer, pointer]
+    lib.nh_chain_transform.argtypes = [ctypes.POINTER(ChainModel), pointer, pointer, pointer]
+    lib.nh_chain_inverse.argtypes = [ctypes.POINTER(ChainModel), pointer, pointer]
+    lib.nh_chain_inverse.restype = ctypes.c_double
+    return lib
+
+
+def model(ks: list[float]) -> ChainModel:
+    m = ChainModel()
+    m.n = len(ks) + 1
+    for i, k in enumerate(ks):
+        m.k[i] = k
+    return m
+
+
+def array(values) -> ctypes.Array:
+    return (ctypes.c_double * len(values))(*values)
+
+
+def c_coordinates(chain, ks, q):
+    z = array([0.0] * len(q))
+    chain.nh_chain_coordinates(ctypes.byref(model(ks)), array(q), z)
+    return np.array(z[:])
+
+
+def c_transform(chain, ks, q):
+    a, e = ctypes.c_double(), ctypes.c_double()
+    chain.nh_chain_transform(ctypes.byref(model(ks)), array(q), ctypes.byref(a), ctypes.byref(e))
+    return a.value, e.value
+
+
+def c_inverse(chain, ks, z):
+    q = array([0.0] * len(z))
+    slack = chain.nh_chain_inverse(ctypes.byref(model(ks)), array(z), q)
+    return np.array(q[:]), slack
+
+
+def symbolic(n: int):
+    """z2..z_{n+1}, a = L_f1 z2 and e = dz2/dtheta1, by SymPy, as functions of (k_i, theta_i)."""
+    theta = sp.symbols(f"theta1:{n + 1}", real=True)
+    ks = sp.symbols(f"k1:{n}", positive=True)
+
+    def lie(f):  # along f1: theta_{i+1}' = k_i cos theta_i (phi does not enter the z's)
+        return sum(sp.diff(f, theta[i + 1]) * ks[i] * sp.cos(theta[i]) for i in range(n - 1))
+
+    zs = [theta[-1]]
+    for _ in range(n - 1):
+        zs.insert(0, lie(zs[0]))
+    a, e = lie(zs[0]), sp.diff(zs[0], theta[0])
+    return sp.lambdify([ks, theta], [zs, a, e], "math")
+
+
+@pytest.mark.parametrize("n", [2, 3, 4, 5, 6])
+def test_the_recursion_is_sympys_lie_derivatives(chain, n):
+    evaluate = symbolic(n)
+    rng = np.random.default_rng(n)
+    for _ in range(5):
+        ks = list(rng.uniform(0.3, 0.9, n - 1))
+        theta = list(rng.uniform(math.radians(10), math.radians(170), n))
+        q = [rng.uniform(-3, 3), *theta]
+        zs, a, e = evaluate(ks, theta)
+        z = c_coordinates(chain, ks, q)
+        assert z[0] == q[0]
+        np.testing.assert_allclose(z[1:], zs, rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(c_transform(chain, ks, q), (a, e), rtol=1e-12, atol=1e-14)
+
+
+@pytest.mark.parametrize("n", [2, 3, 4, 5, 6, 7, 8])
+def test_the_inverse_returns_the_joints(chain, n):
+    rng = np.random.default_rng(10 + n)
+    for _ in range(20):
+        ks = list(rng.uniform(0.3, 0.9, n - 1))
+        q = [rng.uniform(-3, 3), *rng.uniform(math.radians(10), math.radians(170), n)]
+        back, slack = c_inverse(chain, ks, c_coordinates(chain, ks, q))
+        assert slack > 0.0
+        np.testing.assert_allclose(back, q, atol=1e-9)
+
+
+def test_outside_the_domain_the_inverse_says_so(chain):
+    """The negative control: z4 beyond k (|cos theta3| > 1) is no configuration."""
+    ks = [0.5844] * 3
+    z = c_coordinates(chain, ks, [0.0, 1.0, 1.2, 1.4, 0.5])
+    z[3] = 1.5 * ks[2]
+    _, slack = c_inverse(chain, ks, z)
+    assert slack < 0.0
+
+
+def test_four_joints_are_the_papers_eq4_and_the_corrected_eq5(chain):
+    k = 0.5844
+    rng = np.random.default_rng(4)
+    for _ in range(10):
+        theta = rng.uniform(math.radians(10), math.radians(170), 4)
+        q = [0.3, *theta]
+        np.testing.assert_allclose(c_coordinates(chain, [k] * 3, q)[1:], chained(k, theta), rtol=1e-12, atol=1e-15)
+        a, e = c_transform(chain, [k] * 3, q)
+        u1, v2 = 0.7, 0.01
+        np.testing.assert_allclose((v2 - a * u1) / e, u2_corrected(k, theta, u1, v2), rtol=1e-11)
