@@ -261,3 +261,34 @@ def test_tracking_a_goal_equal_to_the_start_is_finite_and_done(manipulator, meth
     result = track(manipulator, case, DEFAULT_MOTORS, settle=8.0)
     assert np.isfinite(result.command).all() and np.isfinite(result.plant).all()
     assert not result.lost and rest_error_deg(result) < 1e-3
+
+
+def test_tracking_measured_reads_the_angle_inputs_not_its_own_plant(manipulator):
+    """Mode tracking_measured, for a plant outside the FMU: the controller (route and correction
+    sequences) reads phi_measured, theta1..4_measured. Fed the FMU's own plant angles, it does what
+    mode tracking does. Fed angles that read joint 4 1e-3 rad high from 1 s after T, during the first
+    correction sequence (the negative control: a controller that read its own plant would not
+    notice), the next sequence takes the measured joint 4 to the goal, so the FMU's plant ends
+    1e-3 rad low. (An offset from the
+    start loses the route at once: the path loop's gains of order 1 / b1^3 answer it at full
+    strength.)"""
+    case = seeded_pair(3)
+    ideal = track(manipulator, case, None, settle=8.0)
+    names = ["phi", "theta1", "theta2", "theta3", "theta4"]
+    measured = ["phi_measured", *[f"theta{j}_measured" for j in range(1, 5)]]
+    overrides = TrackingSettings().parameters(None)
+    for bias in (0.0, 1e-3):
+        manipulator.start(case, input_mode="tracking_measured", overrides=overrides)
+        for k in range(len(ideal.times) - 1):
+            angles = manipulator.read(names)
+            u1, u2 = manipulator.read(["u1_reference", "u2_reference"])
+            angles[4] += bias if ideal.times[k] >= case.T + 1.0 else 0.0  # during the first sequence
+            manipulator._set({**dict(zip(measured, angles, strict=True)), "u1_external": u1, "u2_external": u2})
+            manipulator.step(ideal.times[k], ideal.times[k + 1] - ideal.times[k])
+        final = np.array(manipulator.read(names))
+        error = final[1:] - np.array(case.theta_goal)
+        if bias == 0.0:
+            np.testing.assert_allclose(final, ideal.plant[-1], atol=1e-12)
+        else:
+            assert error[3] == pytest.approx(-bias, abs=1e-5)
+            assert np.max(np.abs(error[:3])) < 1e-5
