@@ -56,8 +56,13 @@ static double factorial(int m) {
     return f;
 }
 
+static int valid_joints(const ChainModel *model) {
+    return model->n >= 2 && model->n <= NH_CHAIN_MAX_JOINTS;
+}
+
 void nh_chain_coordinates(const ChainModel *model, const double *q, double *z) {
     int n = model->n;
+    if (!valid_joints(model)) return;
     Dual theta[NH_CHAIN_MAX_JOINTS][MAX_ORDER + 1];
     flow_series(model, q, n - 1, theta);
     z[0] = q[0];
@@ -69,6 +74,8 @@ void nh_chain_coordinates(const ChainModel *model, const double *q, double *z) {
 
 void nh_chain_transform(const ChainModel *model, const double *q, double *a, double *e) {
     int n = model->n;
+    *a = *e = NAN;
+    if (!valid_joints(model)) return;
     Dual theta[NH_CHAIN_MAX_JOINTS][MAX_ORDER + 1];
     flow_series(model, q, n, theta);
     *a = factorial(n) * theta[n - 1][n].value;           /* L_f1 z2: one order past z2 */
@@ -77,6 +84,7 @@ void nh_chain_transform(const ChainModel *model, const double *q, double *a, dou
 
 double nh_chain_inverse(const ChainModel *model, const double *z, double *q) {
     int n = model->n;
+    if (!valid_joints(model)) return -INFINITY;
     double slack = INFINITY, trial[NH_CHAIN_MAX_JOINTS + 1], coordinates[NH_CHAIN_MAX_JOINTS + 1];
     q[0] = z[0];
     q[n] = z[n];

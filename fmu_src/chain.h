@@ -25,7 +25,8 @@ typedef struct {
     double k[NH_CHAIN_MAX_JOINTS - 1];       /* friction ratio of each disc, k_1 .. k_{n-1} */
 } ChainModel;
 
-/* z[0..n] = z1..z_{n+1} of q[0..n] = phi, theta1..theta_n. */
+/* z[0..n] = z1..z_{n+1} of q[0..n] = phi, theta1..theta_n. A model with n outside
+ * 2 .. NH_CHAIN_MAX_JOINTS gets nothing written (the transform: NaN; the inverse: -inf). */
 void nh_chain_coordinates(const ChainModel *model, const double *q, double *z);
 
 /* The input transform at q: v1 = u1 and v2 = a u1 + e u2, with a = L_f1 z2 and e = dz2/dtheta1

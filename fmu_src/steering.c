@@ -11,9 +11,11 @@
 /* The clearance is checked at least this often along a phi leg, rad of phi (a joint turns at
  * most k times as far). */
 #define CHECK_PIECE 0.05
+#define MAX_PIECES 10000
 /* Newton's method on the four end conditions: converged below this (rad), at most this many
  * iterations, steps no longer than this (rad) so that a far start does not jump out of the domain. */
 #define NEWTON_TOLERANCE 1e-13
+#define STALLED_TOLERANCE 1e-11
 #define NEWTON_ITERATIONS 25
 #define NEWTON_MAX_STEP 0.3
 #define DIFFERENCE_STEP 1e-7
@@ -66,8 +68,8 @@ static bool clear(const SteeringRequest *request, const double q[NH_STATES]) {
  * margin (margin()) is checked every CHECK_PIECE of phi and the least one kept in it. */
 static bool turn_phi(const SteeringRequest *request, double q[NH_STATES], double turn, double *nearest) {
     PhiFlow flow = {request->k, turn >= 0.0 ? 1.0 : -1.0};
-    int pieces = nearest ? (int)ceil(fabs(turn) / CHECK_PIECE) : 1;
-    if (pieces < 1) pieces = 1;
+    double count = nearest ? ceil(fabs(turn) / CHECK_PIECE) : 1.0;
+    int pieces = count >= 1.0 && count <= MAX_PIECES ? (int)count : (count >= 1.0 ? MAX_PIECES : 1);
     AdaptiveStepper stepper = {.tolerance = FLOW_TOLERANCE, .max_step = CHECK_PIECE};
     for (int i = 0; i < pieces; i++) {
         if (nh_dopri_advance(&stepper, phi_flow_derivative, NULL, &flow, NH_STATES, 0.0, fabs(turn) / pieces, q) != 0) {
@@ -108,7 +110,7 @@ static bool solve(const SteeringRequest *request, Excursion nodes, const double 
     if (!residual(request, nodes, q0, goal, x, f)) return false;
     for (int iteration = 0; iteration < NEWTON_ITERATIONS; iteration++) {
         double worst = 0.0;
-        for (int j = 0; j < UNKNOWNS; j++) worst = fmax(worst, fabs(f[j]));
+        for (int j = 0; j < UNKNOWNS; j++) worst = isnan(f[j]) ? INFINITY : fmax(worst, fabs(f[j]));
         if (worst < NEWTON_TOLERANCE) return true;
         double jacobian[UNKNOWNS * UNKNOWNS], step[UNKNOWNS];
         for (int i = 0; i < UNKNOWNS; i++) {
@@ -126,7 +128,12 @@ static bool solve(const SteeringRequest *request, Excursion nodes, const double 
         for (int j = 0; j < UNKNOWNS; j++) x[j] += scale * step[j];
         if (!residual(request, nodes, q0, goal, x, f)) return false;
     }
-    return false;
+    /* Where the flows' adaptive steps change with x the residual can stall near their tolerance:
+     * that is still far below any error a sequence corrects. */
+    for (int j = 0; j < UNKNOWNS; j++) {
+        if (!(fabs(f[j]) < STALLED_TOLERANCE)) return false; /* NaN too */
+    }
+    return true;
 }
 
 /* A smooth profile of `distance` at most `speed` fast (the quintic's peak is 1.875 times its
@@ -172,6 +179,9 @@ bool nh_steering_plan(const SteeringRequest *request, const double q[NH_STATES],
         plan.legs[2 * i] = (SteeringLeg){1, theta1, profile_duration(request->min_duration, request->speed[1], best_x[i])};
         plan.legs[2 * i + 1] = (SteeringLeg){0, phi, profile_duration(request->min_duration, request->speed[0], turns[i])};
     }
+    for (int i = 0; i < plan.count; i++) {
+        if (!isfinite(plan.legs[i].duration)) return false; /* a speed limit too small to turn at */
+    }
     *steering = plan;
     return true;
 }
@@ -200,8 +210,8 @@ bool nh_steering_update(Steering *steering, const SteeringControl *control, doub
     /* Legs with nothing to turn, and legs whose profile and settling are over, give way. */
     while (steering->leg < steering->count) {
         const SteeringLeg *leg = &steering->legs[steering->leg];
-        double over = leg->duration > 0.0 ? leg->duration + control->settle : 0.0;
-        if (time - steering->leg_start < over) break;
+        /* (a leg with nothing to turn gives way whatever the time: it has no profile to divide by) */
+        if (leg->duration > 0.0 && time - steering->leg_start < leg->duration + control->settle) break;
         next_leg(steering, time);
     }
     reference[0] = reference[1] = 0.0;

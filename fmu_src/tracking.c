@@ -54,6 +54,11 @@ bool nh_tracker_consistent(const Tracker *tracker) {
     }
     if (tracker->phase == NH_TRACK_MOVING && tracker->stop_count < 1) return false;
     if (tracker->phase != NH_TRACK_IDLE && move->count < 1) return false;
+    if (move->count > 0 && !(move->T > 0.0)) return false; /* the schedule's pace divides by it */
+    /* The phases and the stopped flag agree: correcting only once stopped, moving only before. */
+    if (!nh_bool_bytes_valid(&tracker->stopped)) return false;
+    if (tracker->phase == NH_TRACK_CORRECTING && !tracker->stopped) return false;
+    if (tracker->phase == NH_TRACK_MOVING && tracker->stopped) return false;
     if (tracker->segment < 0 || (move->count > 0 && tracker->segment >= move->count)) return false;
     for (int i = 0; i < move->count; i++) {
         if (!isfinite(move->segment[i].b[0]) || !isfinite(move->segment[i].T)) return false;
@@ -392,6 +397,7 @@ void nh_tracker_update(Tracker *tracker, const TrackingSettings *settings, doubl
             lose(tracker, time);
         } else if (tracker->phase == NH_TRACK_CORRECTING) {
             correct(tracker, settings, time, q);
+            if (!(isfinite(tracker->reference[0]) && isfinite(tracker->reference[1]))) lose(tracker, time);
         } else {
             tracker->reference[0] = tracker->reference[1] = 0.0;
         }

@@ -47,7 +47,8 @@ typedef struct {
     double stops[NH_MAX_SEGMENTS]; /* as path times, increasing */
     int segment;        /* its segment in force */
     int corrections;    /* correction sequences started */
-    double done_time;   /* when the goal was first reached within the tolerance (-1: not yet) */
+    double done_time;   /* when the motion ended: the goal reached within the tolerance, no correction
+                           left or possible, or tracking lost (-1: not yet) */
     double path_time;   /* tau reached on the move, 0 .. move.T (from the measured phi) */
     double chained_error; /* largest |z_c - z_c,ref| over z2..z5 at the measured tau */
     double goal_error;    /* largest |theta_j - goal_j| of the measured configuration, rad */
