@@ -167,8 +167,6 @@ bool nh_steering_plan(const SteeringRequest *request, const double q[NH_STATES],
     memset(&plan, 0, sizeof plan);
     plan.count = NH_STEERING_LEGS;
     plan.leg_start = time;
-    plan.nodes[0] = best.first;
-    plan.nodes[1] = best.second;
     plan.hold[0] = q[0];
     plan.hold[1] = q[1];
     const double turns[3] = {best.first, best.second - best.first, -best.second + best_x[3]};
@@ -246,7 +244,7 @@ bool nh_steering_rest(const Steering *steering, double k, const double q[NH_STAT
 bool nh_steering_consistent(const Steering *steering) {
     if (steering->count < 0 || steering->count > NH_STEERING_LEGS) return false;
     if (steering->leg < 0 || steering->leg > steering->count) return false;
-    if (!isfinite(steering->leg_start) || !isfinite(steering->nodes[0]) || !isfinite(steering->nodes[1])) return false;
+    if (!isfinite(steering->leg_start)) return false;
     for (int i = 0; i < 2; i++) {
         if (!isfinite(steering->hold[i])) return false;
     }

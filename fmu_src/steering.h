@@ -32,7 +32,6 @@ typedef struct {
     int leg;          /* the leg in force; count once every leg is done (then both angles hold) */
     double leg_start; /* when the leg in force began, s */
     double hold[2];   /* phi's and theta1's last targets: where the leg in force starts, rad */
-    double nodes[2];  /* the phi positions the sequence visits, relative to its start, rad */
     SteeringLeg legs[NH_STEERING_LEGS];
 } Steering;
 

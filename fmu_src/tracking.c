@@ -132,14 +132,12 @@ static void quantisation_bounds(double k, const double q[NH_STATES], const doubl
     bound[4] = half * (1.0 + fabs(z[3]));
 }
 
-/* The stretches between stops (the move's start and end, and where phi reverses), as path
- * times; returns their count. */
 /* Motor 2's speed per unit rate where segment i starts (at_end false) or ends. */
 static double joint_speed(const Route *move, int i, bool at_end) {
     const Plan *segment = &move->segment[i];
-    double t = at_end ? segment->T : 0.0, z[NH_CHAIN], u1, u2;
-    for (int c = 0; c < NH_CHAIN; c++) z[c] = nh_poly_value(segment->poly[c], NH_POLY_LEN, t);
-    nh_chained_motor_inputs(move->k, z, segment->b[0], nh_poly_slope(segment->poly[1], NH_POLY_LEN, t), &u1, &u2);
+    double z[NH_CHAIN], v1, v2, u1, u2;
+    nh_plan_evaluate(segment, at_end ? segment->T : 0.0, z, &v1, &v2);
+    nh_chained_motor_inputs(move->k, z, v1, v2, &u1, &u2);
     return u2;
 }
 
@@ -151,7 +149,8 @@ static bool jumps(const Route *move, int i) {
     return fabs(joint_speed(move, i + 1, false) - joint_speed(move, i, true)) > JUMP_SPEED;
 }
 
-/* The route's stops, once at the start of tracking (the joints' speeds take some work). */
+/* The stretches between stops (the move's end, and where the motors' speeds jump), as path
+ * times; returns their count. Once at the start of tracking (the joints' speeds take some work). */
 static int stretches(const Route *move, double ends[NH_MAX_SEGMENTS]) {
     int count = 0;
     for (int i = 0; i < move->count; i++) {
