@@ -24,9 +24,11 @@ from xml.sax.saxutils import quoteattr
 
 SOURCE_DIR = Path(__file__).resolve().parent
 MODEL_IDENTIFIER = "nhstudy"
-JOINTS = 4  # the manipulator's joint count; the C code takes it from the generated header
-CHAIN = JOINTS + 1  # chained coordinates z1..z(n+1)
-COEFFICIENTS = 4  # b1..b4 of the paper's polynomial inputs
+JOINTS = 4  # the paper's joint count, the default; the C code takes n from the generated header
+MIN_JOINTS, MAX_JOINTS = 2, 8  # chain.h's NH_CHAIN_MAX_JOINTS
+# The room variables.toml's `vr` leaves each template (the four-joint layout, stable API); a
+# template with more entries takes its block from `vr_wide` instead.
+TEMPLATE_ROOM = {"joints": 4, "chain": 5, "coefficients": 4}
 VERSION = "0.1.0"
 # The release's date, not the build's, so that identical sources give identical FMUs;
 # SOURCE_DATE_EPOCH (reproducible-builds.org) overrides it.
@@ -38,6 +40,7 @@ LICENSE = "MIT"
 DEFAULT_TOLERANCE = "1e-10"
 C_SOURCES = [  # the model, shared by every FMI wrapper
     "kinematics.c",
+    "chain.c",
     "chained.c",
     "linalg.c",
     "planner.c",
@@ -51,8 +54,9 @@ C_SOURCES = [  # the model, shared by every FMI wrapper
     "fmi_core.c",  # the FMI core both wrappers share
 ]
 WRAPPERS = {2: "fmi2.c", 3: "fmi3.c"}
-C_HEADERS = [  # plus variables.h, generated
+C_HEADERS = [  # plus GENERATED
     "kinematics.h",
+    "chain.h",
     "chained.h",
     "linalg.h",
     "planner.h",
@@ -65,7 +69,7 @@ C_HEADERS = [  # plus variables.h, generated
     "model.h",
     "fmi_core.h",
 ]
-GENERATED = ["variables.h", "variables.c"]
+GENERATED = ["variables.h", "variables.c", "chain_form.h"]  # chain_form.h by chain_form.py
 WARNINGS = ["-Wall", "-Wextra", "-Werror"]
 UNITS = {  # name -> (base-unit exponents, display unit or None)
     "rad": ({"rad": 1}, ("deg", 180.0 / math.pi)),
@@ -74,7 +78,7 @@ UNITS = {  # name -> (base-unit exponents, display unit or None)
     "1/s": ({"s": -1}, None),
     "1/s2": ({"s": -2}, None),
     "1/s3": ({"s": -3}, None),
-    "1/s4": ({"s": -4}, None),
+    **{f"1/s{p}": ({"s": -p}, None) for p in range(4, MAX_JOINTS + 1)},  # b5 .. b9
 }
 
 
@@ -109,10 +113,13 @@ def header_attributes() -> str:
     )
 
 
-def unit_definitions() -> list[str]:
-    """<UnitDefinitions>, the same in FMI 2 and FMI 3."""
+def unit_definitions(spec: Spec) -> list[str]:
+    """<UnitDefinitions> of the units the variables use, the same in FMI 2 and FMI 3."""
     out = ["  <UnitDefinitions>"]
+    used = {v.unit for v in spec.variables}
     for name, (base, display) in UNITS.items():
+        if name not in used:
+            continue
         attributes = " ".join(f'{key}="{value}"' for key, value in base.items())
         out += [f'    <Unit name="{name}">', f"      <BaseUnit {attributes}/>"]
         if display:
@@ -143,6 +150,7 @@ class Variable:
     max: float | None = None
     exclusive: tuple[str, ...] = ()
     expected: str = ""  # what the refusal message says was expected; derived from the range if empty
+    enum: str = ""  # the C enum name, where the name alone would change with n
 
     @property
     def expectation(self) -> str:
@@ -157,7 +165,9 @@ class Variable:
 
     @property
     def c_name(self) -> str:
-        # der(theta1) -> VR_DER_THETA1
+        # der(theta1) -> VR_DER_THETA1; a name that depends on n (b{N+1}) gives its own
+        if self.enum:
+            return self.enum
         return "VR_" + self.name.upper().replace("(", "_").replace(")", "")
 
     @property
@@ -171,36 +181,52 @@ class Variable:
 class Spec:
     variables: list[Variable]
     enumerations: list[dict] = field(default_factory=list)
+    joints: int = JOINTS
 
     def by_name(self) -> dict[str, Variable]:
         return {v.name: v for v in self.variables}
 
 
-def load_spec(path: Path = SOURCE_DIR / "variables.toml") -> Spec:
+def coefficient_unit(index: int) -> str:
+    """b1 = v1 is a speed; v2 (1/s, z2 being dimensionless) has b_i as its t^(i-2) term."""
+    return "rad/s" if index == 1 else ("1/s" if index == 2 else f"1/s{index - 1}")
+
+
+def counted(text: str, joints: int) -> str:
+    """{N}, {N-1} and {N+1} in a name or description: the joint count and its neighbours."""
+    return text.replace("{N}", str(joints)).replace("{N-1}", str(joints - 1)).replace("{N+1}", str(joints + 1))
+
+
+def load_spec(path: Path = SOURCE_DIR / "variables.toml", joints: int = JOINTS) -> Spec:
     """Expand variables.toml (per-joint and per-coordinate templates) into a flat, checked list."""
+    if not MIN_JOINTS <= joints <= MAX_JOINTS:
+        raise BuildError(f"joints = {joints} (expected {MIN_JOINTS} .. {MAX_JOINTS})")
     data = tomllib.loads(path.read_text())
     variables: list[Variable] = []
+    counts = {"joints": joints, "chain": joints + 1, "coefficients": joints}
+    keys = {"joints": "j", "chain": "c", "coefficients": "i"}
     for entry in data["variable"]:
         entry = dict(entry)
-        templates = [
-            (count, key)
-            for flag, count, key in (
-                ("joints", JOINTS, "j"),
-                ("chain", CHAIN, "c"),
-                ("coefficients", COEFFICIENTS, "i"),
-            )
-            if entry.pop(flag, False)
-        ]
+        templates = [flag for flag in counts if entry.pop(flag, False)]
+        wide = entry.pop("vr_wide", None)
         indices, placeholder = (
-            (range(1, templates[0][0] + 1), "{" + templates[0][1] + "}") if templates else ([None], "")
+            (range(1, counts[templates[0]] + 1), "{" + keys[templates[0]] + "}") if templates else ([None], "")
         )
+        base = entry["vr"]
+        if templates and counts[templates[0]] > TEMPLATE_ROOM[templates[0]]:
+            if wide is None:
+                raise BuildError(f"variables.toml: {entry['name']} needs vr_wide for {joints} joints")
+            base = wide
         for key in ("start", "min", "max"):
             if f"{key}_deg" in entry:
                 entry[key] = math.radians(entry.pop(f"{key}_deg"))
         entry["exclusive"] = tuple(entry.get("exclusive", ()))
+        for key in ("name", "description", "expected"):
+            if key in entry:
+                entry[key] = counted(entry[key], joints)
         # theta_n enters Eq. 10 through no acos: only joints 1..n-1 are bounded.
         skip_last = entry.pop("bounds_skip_last", False)
-        units = entry.pop("units", None)  # one per index of a template
+        per_coefficient = entry.pop("coefficient_units", False)  # b{i}: coefficient_unit(i)
         end_units = entry.pop("end_units", "")  # only the first and last of a template have a unit
         for offset, index in enumerate(indices):
             fields = dict(entry)
@@ -209,15 +235,21 @@ def load_spec(path: Path = SOURCE_DIR / "variables.toml") -> Spec:
                 fields["description"] = fields["description"].replace(placeholder, str(index))
                 if fields.get("derivative_of"):
                     fields["derivative_of"] = fields["derivative_of"].replace(placeholder, str(index))
-                fields["vr"] = entry["vr"] + offset
-                if units:
-                    fields["unit"] = units[offset]
+                fields["vr"] = base + offset
+                if per_coefficient:
+                    fields["unit"] = coefficient_unit(index)
                 if end_units:
                     fields["unit"] = end_units if offset in (0, len(indices) - 1) else ""
                 if skip_last and offset == len(indices) - 1:
                     for key in ("min", "max", "exclusive", "expected"):
                         fields.pop(key, None)
+            if per_coefficient and index is None:  # a single coefficient named b{N+1}
+                fields["unit"] = coefficient_unit(joints + 1)
             variables.append(Variable(**fields))
+    for enumeration in data.get("enumeration", []):
+        enumeration["description"] = counted(enumeration["description"], joints)
+        for item in enumeration["items"]:
+            item["description"] = counted(item["description"], joints)
     enumerations = {e["name"]: e for e in data.get("enumeration", [])}
     for index, variable in enumerate(variables):
         if variable.type == "Enumeration":  # the items are the range
@@ -236,7 +268,7 @@ def load_spec(path: Path = SOURCE_DIR / "variables.toml") -> Spec:
         seen[variable.vr] = variable.name
         if variable.unit and variable.unit not in UNITS:
             raise BuildError(f"variables.toml: unknown unit {variable.unit!r} of {variable.name}")
-    return Spec(variables=variables, enumerations=data.get("enumeration", []))
+    return Spec(variables=variables, enumerations=data.get("enumeration", []), joints=joints)
 
 
 def render_header(spec: Spec, guid: str) -> str:
@@ -248,9 +280,9 @@ def render_header(spec: Spec, guid: str) -> str:
         "",
         f'#define NH_MODEL_IDENTIFIER "{MODEL_IDENTIFIER}"',
         f'#define NH_GUID "{guid}"',
-        f"#define NH_JOINTS {JOINTS}",
-        f"#define NH_CHAIN {CHAIN}",
-        f"#define NH_COEFFICIENTS {COEFFICIENTS}",
+        f"#define NH_JOINTS {spec.joints}",
+        f"#define NH_CHAIN {spec.joints + 1}",
+        f"#define NH_COEFFICIENTS {spec.joints}",
         "",
     ]
     for enumeration in spec.enumerations:
@@ -354,7 +386,7 @@ def render_model_description(spec: Spec, guid: str, sources: list[str]) -> str:
         '<fmiModelDescription fmiVersion="2.0"',
         f'  modelName="{MODEL_IDENTIFIER}"',
         f'  guid="{guid}"',
-        '  description="Parallel-chain four-joint nonholonomic manipulator (two motors): plant Eq. 2, '
+        f'  description="Parallel-chain {spec.joints}-joint nonholonomic manipulator (two motors): plant Eq. 2, '
         'chained form, polynomial-input planner"',
         f"  {header_attributes()}",
         f'  version="{VERSION}"',
@@ -369,7 +401,7 @@ def render_model_description(spec: Spec, guid: str, sources: list[str]) -> str:
         f"    {state}>",
         *files,
         "  </CoSimulation>",
-        *unit_definitions(),
+        *unit_definitions(spec),
         "  <TypeDefinitions>",
     ]
     for enumeration in spec.enumerations:
@@ -463,12 +495,13 @@ def platform_folder() -> str:
     raise BuildError(f"unsupported platform {sys.platform}")
 
 
-def source_digest(flags: list[str] | None = None, fmi_version: int = 2) -> bytes:
+def source_digest(flags: list[str] | None = None, fmi_version: int = 2, joints: int = JOINTS) -> bytes:
     """A hash of everything that goes into a build: equal digests mean identical FMUs."""
     digest = hashlib.sha256()
-    for name in ["variables.toml", "build_fmu.py", "package_docs.py", *C_SOURCES, *C_HEADERS, WRAPPERS[fmi_version]]:
+    builders = ["variables.toml", "build_fmu.py", "package_docs.py", "chain_form.py"]
+    for name in [*builders, *C_SOURCES, *C_HEADERS, WRAPPERS[fmi_version]]:
         digest.update((SOURCE_DIR / name).read_bytes())
-    digest.update(" ".join([*(flags or []), VERSION, str(fmi_version)]).encode())
+    digest.update(" ".join([*(flags or []), VERSION, str(fmi_version), f"joints={joints}"]).encode())
     return digest.digest()
 
 
@@ -497,14 +530,14 @@ def render_model_description_3(spec: Spec, token: str) -> str:
     out = [
         '<?xml version="1.0" encoding="UTF-8"?>',
         f'<fmiModelDescription fmiVersion="3.0" modelName="{MODEL_IDENTIFIER}" instantiationToken="{token}"',
-        '  description="Parallel-chain four-joint nonholonomic manipulator (two motors): plant Eq. 2, '
+        f'  description="Parallel-chain {spec.joints}-joint nonholonomic manipulator (two motors): plant Eq. 2, '
         'chained form, polynomial-input planner"',
         f'  {header_attributes()} version="{VERSION}" variableNamingConvention="flat">',
         f'  <ModelExchange modelIdentifier="{MODEL_IDENTIFIER}" canGetAndSetFMUState="true" '
         'canSerializeFMUState="true"/>',
         f'  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" canHandleVariableCommunicationStepSize="true"',
         '    canGetAndSetFMUState="true" canSerializeFMUState="true" hasEventMode="false"/>',
-        *unit_definitions(),
+        *unit_definitions(spec),
         "  <TypeDefinitions>",
     ]
     for enumeration in spec.enumerations:
@@ -556,18 +589,23 @@ def render_model_description_3(spec: Spec, token: str) -> str:
     return "\n".join(out)
 
 
-def package_docs() -> Any:
-    """fmu_src/package_docs.py (documentation and icon), loaded by path like this file itself."""
+def sibling(module: str) -> Any:
+    """A module of fmu_src/ (package_docs, chain_form), loaded by path like this file itself."""
     import importlib.util
 
-    name = f"nhstudy_package_docs_{abs(hash(str(SOURCE_DIR)))}"
+    name = f"nhstudy_{module}_{abs(hash(str(SOURCE_DIR)))}"
     if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, SOURCE_DIR / "package_docs.py")
+        spec = importlib.util.spec_from_file_location(name, SOURCE_DIR / f"{module}.py")
         assert spec and spec.loader
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
+        loaded = importlib.util.module_from_spec(spec)
+        sys.modules[name] = loaded
+        spec.loader.exec_module(loaded)
     return sys.modules[name]
+
+
+def package_docs() -> Any:
+    """fmu_src/package_docs.py: the FMU's documentation and icon."""
+    return sibling("package_docs")
 
 
 def write_documentation(root: Path, spec: Spec, fmi_version: int) -> None:
@@ -587,18 +625,20 @@ def build_fmu(
     extra_cflags: list[str] | None = None,
     extra_ldflags: list[str] | None = None,
     fmi_version: int = 2,
+    joints: int = JOINTS,
 ) -> Path:
     """Build an FMU (binary and sources) at `destination` and return its path.
 
     fmi_version 2: FMI 2.0, 3: FMI 3.0; either with Co-Simulation and Model Exchange in one FMU.
+    joints: the manipulator's joint count n, MIN_JOINTS .. MAX_JOINTS (one FMU per n).
     """
     extra_cflags = list(extra_cflags or [])
     extra_ldflags = list(extra_ldflags or [])
     if fmi_version not in WRAPPERS:
         raise BuildError(f"fmi_version = {fmi_version} (expected 2 or 3)")
-    spec = load_spec()
+    spec = load_spec(joints=joints)
     # A GUID per distinct build: importers such as libcosim cache unpacked FMUs by GUID.
-    digest = source_digest(extra_cflags + extra_ldflags, fmi_version)
+    digest = source_digest(extra_cflags + extra_ldflags, fmi_version, joints)
     guid = "{" + str(uuid.UUID(bytes=digest[:16], version=4)) + "}"
     wrapper = WRAPPERS[fmi_version]
     compiler = find_compiler()
@@ -612,6 +652,7 @@ def build_fmu(
             shutil.copy2(SOURCE_DIR / name, sources / name)
         (sources / "variables.h").write_text(render_header(spec, guid))
         (sources / "variables.c").write_text(render_table(spec))
+        (sources / "chain_form.h").write_text(sibling("chain_form").render_source())
         all_sources = ["variables.c", *C_SOURCES, wrapper]
         if fmi_version == 2:
             description = render_model_description(spec, guid, all_sources)
@@ -682,9 +723,11 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--fmi", type=int, choices=sorted(WRAPPERS), default=2)
     parser.add_argument("--cflags", default="", help="extra compiler flags, e.g. sanitizers")
     parser.add_argument("--ldflags", default="", help="extra linker flags")
+    parser.add_argument("--joints", type=int, default=JOINTS, help=f"joint count n, {MIN_JOINTS} .. {MAX_JOINTS}")
     args = parser.parse_args(argv[1:])
     try:
-        print(build_fmu(args.out, args.cflags.split(), args.ldflags.split(), fmi_version=args.fmi))
+        fmu = build_fmu(args.out, args.cflags.split(), args.ldflags.split(), fmi_version=args.fmi, joints=args.joints)
+        print(fmu)
     except BuildError as error:
         print(error, file=sys.stderr)
         return 1

@@ -1,5 +1,6 @@
 #include <float.h>
 #include <math.h>
+#include <stdbool.h>
 
 #include "linalg.h"
 
@@ -133,6 +134,76 @@ int nh_real_roots_cubic(double a3, double a2, double a1, double a0, double roots
             roots[j] = roots[j - 1];
             roots[j - 1] = t;
         }
+    }
+    return count;
+}
+
+static double poly_at(const double *a, int degree, double x) {
+    double value = 0.0;
+    for (int p = degree; p >= 0; p--) value = value * x + a[p];
+    return value;
+}
+
+/* The root of a in [low, high], where a changes sign: bisection, with a Newton step taken
+ * whenever it stays inside the bracket (it converges fast near a simple root). */
+static double bracketed_root(const double *a, int degree, double low, double high) {
+    double derivative[NH_MAX_POLY_DEGREE];
+    for (int p = 1; p <= degree; p++) derivative[p - 1] = p * a[p];
+    double f_low = poly_at(a, degree, low), x = 0.5 * (low + high);
+    for (int i = 0; i < 200 && high - low > 4.0 * DBL_EPSILON * fmax(fabs(low), fabs(high)); i++) {
+        double f = poly_at(a, degree, x);
+        if (f == 0.0) return x;
+        if ((f < 0.0) == (f_low < 0.0)) low = x, f_low = f;
+        else high = x;
+        double slope = poly_at(derivative, degree - 1, x), newton = x - f / slope;
+        bool inside = slope != 0.0 && newton > low && newton < high;
+        if (inside && fabs(newton - x) <= 2.0 * DBL_EPSILON * fabs(x)) return newton;
+        x = inside ? newton : 0.5 * (low + high);
+    }
+    return x;
+}
+
+int nh_real_roots_polynomial(const double *coefficients, int degree, double *roots) {
+    if (degree < 0 || degree > NH_MAX_POLY_DEGREE) return 0;
+    double scale = 0.0;
+    for (int p = 0; p <= degree; p++) scale = fmax(scale, fabs(coefficients[p]));
+    if (scale == 0.0 || !isfinite(scale)) return 0;
+    /* Vanishing leading coefficients lower the degree (as the cubic solver does). */
+    while (degree > 0 && fabs(coefficients[degree]) <= 1e-14 * scale) degree--;
+    if (degree <= 3) {
+        double a[4] = {0.0};
+        for (int p = 0; p <= degree; p++) a[p] = coefficients[p];
+        return nh_real_roots_cubic(a[3], a[2], a[1], a[0], roots);
+    }
+    /* Between two neighbouring real roots of the derivative the polynomial is monotone, so
+     * each stretch between them (and out to the Cauchy bound) holds at most one root, found
+     * where its ends differ in sign; a root of even multiplicity touches zero at a critical
+     * point and is taken there. */
+    double a[NH_MAX_POLY_DEGREE + 1], derivative[NH_MAX_POLY_DEGREE], critical[NH_MAX_POLY_DEGREE];
+    double bound = 0.0;
+    for (int p = 0; p <= degree; p++) a[p] = coefficients[p] / coefficients[degree];
+    for (int p = 0; p < degree; p++) bound = fmax(bound, fabs(a[p]));
+    bound += 1.0;
+    for (int p = 1; p <= degree; p++) derivative[p - 1] = p * a[p];
+    int count = 0, critical_count = nh_real_roots_polynomial(derivative, degree - 1, critical);
+    double ends[NH_MAX_POLY_DEGREE + 1];
+    int end_count = 0;
+    ends[end_count++] = -bound;
+    for (int i = 0; i < critical_count; i++) {
+        if (critical[i] > -bound && critical[i] < bound) ends[end_count++] = critical[i];
+    }
+    ends[end_count++] = bound;
+    for (int i = 0; i + 1 < end_count; i++) {
+        double low = ends[i], high = ends[i + 1];
+        double f_low = poly_at(a, degree, low), f_high = poly_at(a, degree, high);
+        double size = 0.0; /* the rounding scale of the value at `low` */
+        for (int p = degree; p >= 0; p--) size = size * fabs(low) + fabs(a[p]);
+        if (i > 0 && fabs(f_low) <= 64.0 * DBL_EPSILON * size) {
+            if (count == 0 || roots[count - 1] != low) roots[count++] = low; /* a touching root */
+            continue;
+        }
+        if (f_low == 0.0) roots[count++] = low;
+        else if ((f_low < 0.0) != (f_high < 0.0) && f_high != 0.0) roots[count++] = bracketed_root(a, degree, low, high);
     }
     return count;
 }

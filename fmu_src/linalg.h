@@ -13,6 +13,14 @@ int nh_pinv_solve(const double *A, int m, int n, const double *b, double *x, dou
  * count (0..3); an all-zero polynomial has none. */
 int nh_real_roots_cubic(double a3, double a2, double a1, double a0, double roots[3]);
 
+#define NH_MAX_POLY_DEGREE 7 /* the closed form of eight joints */
+
+/* Real roots of sum_p coefficients[p] x^p (degree <= NH_MAX_POLY_DEGREE, lower when leading
+ * coefficients vanish), sorted ascending; up to degree 3 those of nh_real_roots_cubic, above it
+ * isolated between the derivative's real roots and refined by bracketed Newton. roots needs
+ * room for `degree`. Returns the count. */
+int nh_real_roots_polynomial(const double *coefficients, int degree, double *roots);
+
 /* Solve the row-major n x n system A x = b in place by Gaussian elimination with partial
  * pivoting (A is destroyed, b becomes x). Returns 0, or -1 when a pivot vanishes. */
 int nh_solve_dense(double *A, double *b, int n);

@@ -146,7 +146,8 @@ void nh_model_update_outputs(ModelData *m) {
     nh_to_chained(m->real[VR_K], m->q, z_plant);
     for (int c = 0; c < NH_CHAIN; c++) m->real[VR_Z1_PLANT + c] = z_plant[c];
     nh_model_derivatives(m, dq);
-    for (int i = 0; i < NH_STATES; i++) m->real[VR_DER_PHI + i] = dq[i];
+    m->real[VR_DER_PHI] = dq[0];
+    for (int j = 0; j < NH_JOINTS; j++) m->real[VR_DER_THETA1 + j] = dq[j + 1];
     const Tracker *tracker = &m->tracker;
     m->real[VR_U1_REFERENCE] = tracker->reference[0];
     m->real[VR_U2_REFERENCE] = tracker->reference[1];
@@ -275,7 +276,7 @@ ModelStatus nh_model_initialize(ModelData *m, double start_time, char *message, 
 
     const Plan *plan = &m->plan.outcome;
     for (int i = 0; i < NH_COEFFICIENTS; i++) m->real[VR_B1 + i] = plan->b[i];
-    m->real[VR_B5] = plan->coefficients > NH_COEFFICIENTS ? plan->b[NH_COEFFICIENTS] : 0.0;
+    m->real[VR_B_FAMILY] = plan->coefficients > NH_COEFFICIENTS ? plan->b[NH_COEFFICIENTS] : 0.0;
     m->real[VR_PLAN_S] = plan->s;
     m->real[VR_PLAN_RESIDUAL] = plan->residual;
     m->real[VR_DOMAIN_MARGIN] = nh_margin_value(plan->margin);
@@ -353,10 +354,14 @@ ModelStatus nh_model_initialize(ModelData *m, double start_time, char *message, 
         }
         return NH_WARNING;
     }
-    snprintf(message, size, "planned: b = [%.10g, %.10g, %.10g, %.10g], %d iterations, "
-             "residual %.3g, margin %.4g, plant end error %.3g rad", plan->b[0], plan->b[1],
-             plan->b[2], plan->b[3], plan->iterations, plan->residual, nh_margin_value(plan->margin),
-             plan->end_error);
+    char coefficients[NH_MAX_COEFFICIENTS * 24] = "";
+    for (int i = 0, used = 0; i < plan->coefficients && i < NH_MAX_COEFFICIENTS; i++) {
+        int wrote = snprintf(coefficients + used, sizeof coefficients - (size_t)used, "%s%.10g", i ? ", " : "", plan->b[i]);
+        if (wrote < 0 || (size_t)(used + wrote) >= sizeof coefficients) break;
+        used += wrote;
+    }
+    snprintf(message, size, "planned: b = [%s], %d iterations, residual %.3g, margin %.4g, plant end error %.3g rad",
+             coefficients, plan->iterations, plan->residual, nh_margin_value(plan->margin), plan->end_error);
     return NH_OK;
 }
 

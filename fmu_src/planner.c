@@ -227,12 +227,17 @@ static void plan_newton(const PlanRequest *request, Plan *plan) {
     }
 }
 
-void nh_closed_form_cubic(const double z_start[NH_CHAIN], const double z_goal[NH_CHAIN],
-                          double cubic[4]) {
-    cubic[3] = z_start[1] + z_goal[1];
-    cubic[2] = 12.0 * (z_start[2] - z_goal[2]);
-    cubic[1] = 60.0 * (z_start[3] + z_goal[3]);
-    cubic[0] = 120.0 * (z_start[4] - z_goal[4]);
+void nh_closed_form_polynomial(const double z_start[NH_CHAIN], const double z_goal[NH_CHAIN],
+                               double polynomial[NH_JOINTS]) {
+    const int degree = NH_JOINTS - 1; /* N */
+    for (int m = 0; m <= degree; m++) {
+        /* (N+m)! / ((N-m)! m!), as a product to stay exact in double */
+        double weight = 1.0;
+        for (int f = degree - m + 1; f <= degree + m; f++) weight *= f;
+        for (int f = 2; f <= m; f++) weight /= f;
+        double sign = (m + degree + 1) % 2 == 0 ? 1.0 : -1.0;
+        polynomial[degree - m] = weight * (z_start[m + 1] + sign * z_goal[m + 1]);
+    }
 }
 
 /* The square solve counts only when M x reproduces F to rounding (a nearly singular M makes
@@ -282,16 +287,12 @@ static bool better(const Plan *candidate, const Plan *best, double tolerance) {
     return nh_margin_value(candidate->margin) > nh_margin_value(best->margin);
 }
 
-#if NH_JOINTS != 4
-#error "the closed form (a cubic in s) is derived for four joints"
-#endif
-
 #define EXACT_POLISH_STEPS 4
 
 static void plan_exact(const PlanRequest *request, Plan *plan) {
-    double cubic[4], roots[3];
-    nh_closed_form_cubic(request->z_start, request->z_goal, cubic);
-    int count = nh_real_roots_cubic(cubic[3], cubic[2], cubic[1], cubic[0], roots);
+    double polynomial[NH_JOINTS], roots[NH_JOINTS - 1];
+    nh_closed_form_polynomial(request->z_start, request->z_goal, polynomial);
+    int count = nh_real_roots_polynomial(polynomial, NH_JOINTS - 1, roots);
     bool have_best = false;
     Plan candidate;
     for (int r = 0; r < count; r++) {
@@ -301,7 +302,7 @@ static void plan_exact(const PlanRequest *request, Plan *plan) {
         candidate.converged = true; /* provisional: decided on the residual below */
         nh_plan_from_coefficients(request, &candidate);
         if (candidate.residual >= request->tolerance) {
-            /* The root carries the cubic's rounding, amplified for long excursions: a few
+            /* The root carries the polynomial's rounding, amplified for long excursions: a few
              * Newton steps from the root's coefficients polish it below a tight tolerance. */
             PlanRequest polish = *request;
             Plan polished;
@@ -330,18 +331,18 @@ static void plan_exact(const PlanRequest *request, Plan *plan) {
     plan->root_count = count;
 }
 
-/* The `family` method: v1 = b1, v2 cubic. For each b1 the four v2 coefficients follow from a
- * linear solve, so the family is one-dimensional in s = b1 T. It is searched on a grid that is
- * geometric in |s| (short and long friction-wheel excursions alike) plus the closed form's roots
- * (where the family's member is the paper's own plan, b5 = 0, so it never does worse than the
- * closed form); the best is refined by golden section between its neighbours, all on a coarse
+/* The `family` method: v1 = b1, v2 of one degree more than the paper's. For each b1 the
+ * NH_JOINTS v2 coefficients follow from a linear solve, so the family is one-dimensional in
+ * s = b1 T. It is searched on a grid that is geometric in |s| (short and long friction-wheel
+ * excursions alike) plus the closed form's roots (where the family's member is the paper's own
+ * plan, its last coefficient zero, so it never does worse than the closed form); the best is refined by golden section between its neighbours, all on a coarse
  * margin scan, and the winner is scanned finely. */
 #define FAMILY_SMALLEST 0.02 /* smallest |s| on the grid, rad */
 #define FAMILY_SPAN 40.0     /* largest |s|: hard pairs need long friction-wheel excursions */
 #define FAMILY_STEPS 24      /* grid values of each sign */
 #define FAMILY_COARSE 61     /* samples of the path while searching */
 #define FAMILY_REFINE 12     /* golden-section steps */
-#define FAMILY_SEEDS (2 * FAMILY_STEPS + 3)
+#define FAMILY_SEEDS (2 * FAMILY_STEPS + NH_JOINTS - 1) /* the grid and the closed form's roots */
 #define FAMILY_RUNNERS_UP 2  /* best seeds kept for the fine check */
 
 /* The largest squared cosine of th1..th3 over `points` samples of the plan (lower is better:
@@ -432,7 +433,7 @@ static void plan_family(const PlanRequest *request, Plan *plan);
 
 static void plan_family(const PlanRequest *request, Plan *plan) {
     Plan member;
-    double seeds[FAMILY_SEEDS], cubic[4], roots[3];
+    double seeds[FAMILY_SEEDS], polynomial[NH_JOINTS], roots[NH_JOINTS - 1];
     int count = 0;
     double ratio = pow(FAMILY_SPAN / FAMILY_SMALLEST, 1.0 / (FAMILY_STEPS - 1));
     for (int i = 0; i < FAMILY_STEPS; i++) {
@@ -440,8 +441,8 @@ static void plan_family(const PlanRequest *request, Plan *plan) {
         seeds[count++] = s;
         seeds[count++] = -s;
     }
-    nh_closed_form_cubic(request->z_start, request->z_goal, cubic);
-    int real = nh_real_roots_cubic(cubic[3], cubic[2], cubic[1], cubic[0], roots);
+    nh_closed_form_polynomial(request->z_start, request->z_goal, polynomial);
+    int real = nh_real_roots_polynomial(polynomial, NH_JOINTS - 1, roots);
     for (int r = 0; r < real; r++) {
         if (fabs(roots[r]) > 1e-9 && isfinite(roots[r])) seeds[count++] = roots[r];
     }
@@ -515,16 +516,42 @@ static void single(const Plan *plan, Route *route) {
     route->outcome = *plan;
 }
 
-/* Via configurations tried by robust: th1..th3 from a small grid of well-conditioned angles
- * (sines of at least sin 50 deg), th4 halfway; nearest the midpoint of start and goal first. */
+/* Via configurations tried by robust: th1..th_{N-1} each from a small set of well-conditioned
+ * angles (sines of at least sin 50 deg), th_N halfway; of that grid's 3^(N-1) points the
+ * VIA_TRIES nearest the midpoint of start and goal, nearest first (ties by grid index). The
+ * tries do not grow with N: only the distances to the grid's points do. */
 static const double VIA_ANGLES[3] = {50.0, 90.0, 130.0};
-#define VIA_COUNT 27
+#define VIA_TRIES 27
 #define NH_DEG 0.017453292519943295
 
-static int compare_via(const void *a, const void *b) {
-    const double *x = a, *y = b; /* [distance, index]: nearest first, ties by index */
-    if (x[0] != y[0]) return x[0] < y[0] ? -1 : 1;
-    return (x[1] > y[1]) - (x[1] < y[1]);
+static double via_angle(long index, int joint) { /* joint 0 .. N-2: base-3 digit `joint` */
+    for (int j = 0; j < joint; j++) index /= 3;
+    return VIA_ANGLES[index % 3] * NH_DEG;
+}
+
+/* The grid indices of the tries, nearest first; returns how many (fewer when the grid is). */
+static int via_order(const double q_start[NH_STATES], const double q_goal[NH_STATES], long order[VIA_TRIES]) {
+    long grid = 1;
+    for (int j = 0; j + 1 < NH_JOINTS; j++) grid *= 3;
+    double distance[VIA_TRIES];
+    int count = 0;
+    for (long i = 0; i < grid; i++) {
+        double d = 0.0;
+        for (int j = 0; j + 1 < NH_JOINTS; j++) {
+            double gap = via_angle(i, j) - 0.5 * (q_start[j + 1] + q_goal[j + 1]);
+            d += gap * gap;
+        }
+        if (count == VIA_TRIES && !(d < distance[count - 1])) continue;
+        int at = count < VIA_TRIES ? count++ : count - 1; /* insertion, the farthest drops out */
+        while (at > 0 && d < distance[at - 1]) {
+            distance[at] = distance[at - 1];
+            order[at] = order[at - 1];
+            at--;
+        }
+        distance[at] = d;
+        order[at] = i;
+    }
+    return count;
 }
 
 /* One leg of a via route: the family, else scp. */
@@ -664,23 +691,12 @@ void nh_plan_route(const PlanRequest *request, Route *route) {
         return;
     }
     tried += route->outcome.iterations;
-    const double *q_start = request->q_start, *q_goal = request->q_goal;
-    double order[VIA_COUNT][2];
-    for (int i = 0; i < VIA_COUNT; i++) {
-        double distance = 0.0;
-        for (int j = 0; j < 3; j++) {
-            double via = VIA_ANGLES[(i / (j == 0 ? 1 : (j == 1 ? 3 : 9))) % 3] * NH_DEG;
-            double middle = 0.5 * (q_start[j + 1] + q_goal[j + 1]);
-            distance += (via - middle) * (via - middle);
-        }
-        order[i][0] = distance;
-        order[i][1] = i;
-    }
-    qsort(order, VIA_COUNT, sizeof order[0], compare_via);
-    for (int n = 0; n < VIA_COUNT; n++) {
-        int i = (int)order[n][1];
-        double q_via[NH_STATES] = {0.0, VIA_ANGLES[i % 3] * NH_DEG, VIA_ANGLES[(i / 3) % 3] * NH_DEG,
-                                   VIA_ANGLES[(i / 9) % 3] * NH_DEG, 0.5 * (q_start[4] + q_goal[4])};
+    long order[VIA_TRIES];
+    int vias = via_order(request->q_start, request->q_goal, order);
+    for (int n = 0; n < vias; n++) {
+        double q_via[NH_STATES] = {0.0};
+        for (int j = 0; j + 1 < NH_JOINTS; j++) q_via[j + 1] = via_angle(order[n], j);
+        q_via[NH_JOINTS] = 0.5 * (request->q_start[NH_JOINTS] + request->q_goal[NH_JOINTS]);
         if (plan_through_via(request, q_via, route) && verify(request, route) && accept(request, route, &spare)) {
             route->outcome.iterations += tried;
             return;

@@ -1,5 +1,6 @@
-/* The paper's planner in chained form: v1 = b1, v2 = b2 + b3 t + b4 t^2 (Eq. 6), steered to
- * the goal by Newton's method on Eq. 7-9 or by the closed form (a cubic in s = b1 T). */
+/* The paper's planner in chained form: v1 = b1, v2 = b2 + b3 t + ... + b_N t^(N-2) (Eq. 6 for
+ * N = 4 joints), steered to the goal by Newton's method on Eq. 7-9 or by the closed form (a
+ * polynomial of degree N-1 in s = b1 T). */
 #ifndef NH_PLANNER_H
 #define NH_PLANNER_H
 
@@ -7,8 +8,8 @@
 
 #include "chained.h"
 
-/* The paper's family has NH_COEFFICIENTS (b1 and a quadratic v2); the `family` method adds a
- * cubic term to v2. */
+/* The paper's family has NH_COEFFICIENTS = NH_JOINTS (b1 and v2 of degree N-2); the `family`
+ * method adds a term to v2. */
 #define NH_MAX_COEFFICIENTS (NH_COEFFICIENTS + 1)
 
 /* z_c(t) is a polynomial in t; z2 has degree (coefficients - 1) and each later coordinate one
@@ -118,9 +119,11 @@ void nh_plan_evaluate_inputs(const Plan *plan, double t, double z[NH_CHAIN], dou
 void nh_chain_end(const double z_start[NH_CHAIN], const double *b, int count, double T,
                   double z_end[NH_CHAIN], double *jacobian);
 
-/* Coefficients of the closed form's cubic in s = b1 T:
- * s^3 (z2i + z2f) + 12 s^2 (z3i - z3f) + 60 s (z4i + z4f) + 120 (z5i - z5f). */
-void nh_closed_form_cubic(const double z_start[NH_CHAIN], const double z_goal[NH_CHAIN],
-                          double cubic[4]);
+/* Coefficients (of s^0 .. s^N, N = NH_JOINTS - 1) of the closed form's polynomial in s = b1 T,
+ * whose real roots are the paper's plans (docs/planners.md derives it):
+ * sum_{m=0..N} (N+m)! / ((N-m)! m!) s^(N-m) (z_{m+2,i} + (-1)^(m+N+1) z_{m+2,f});
+ * for four joints s^3 (z2i + z2f) + 12 s^2 (z3i - z3f) + 60 s (z4i + z4f) + 120 (z5i - z5f). */
+void nh_closed_form_polynomial(const double z_start[NH_CHAIN], const double z_goal[NH_CHAIN],
+                               double polynomial[NH_JOINTS]);
 
 #endif

@@ -5,11 +5,8 @@
 #include "linalg.h"
 #include "scp.h"
 
-#if NH_CHAIN != 5
-#error "scp.c steers the five-coordinate chain (z2..z5 after z1 = phi)"
-#endif
-
-#define ENDS 4                          /* z2..z5: the end conditions */
+#define ENDS NH_JOINTS                 /* z2..z_{N+1}: the end conditions */
+#define CONSTRAINED (NH_JOINTS - 1)     /* z2..z_N: the coordinates the domain depends on */
 #define UNKNOWNS (SCP_INTERVALS + 1)    /* w at the nodes, scaled: omega = S w = dz2/dsigma */
 #define COLUMNS (UNKNOWNS + 1)          /* column 0: the part fixed by the start */
 #define SYSTEM (UNKNOWNS + ENDS)        /* Gauss-Newton step and end-condition multipliers */
@@ -43,16 +40,20 @@ typedef struct {
 
 static void transition(double S, double h, double tau, double F[ENDS][ENDS], double alpha[ENDS],
                        double beta[ENDS]) {
-    double t1 = tau, t2 = tau * tau / 2.0, t3 = t2 * tau / 3.0, t4 = t3 * tau / 4.0;
-    double t5 = t4 * tau / 5.0, S2 = S * S, S3 = S2 * S;
+    /* powers[p] = tau^(p+1) / (p+1)!; F[r][q] = (S tau)^(r-q) / (r-q)! (the chain of
+     * integrators dz_{r+2}/dsigma = S z_{r+1}) */
+    double powers[ENDS + 1], scaled[ENDS]; /* scaled[d] = (S tau)^d / d! */
+    powers[0] = tau;
+    for (int p = 1; p <= ENDS; p++) powers[p] = powers[p - 1] * tau / (p + 1);
+    scaled[0] = 1.0;
+    for (int d = 1; d < ENDS; d++) scaled[d] = scaled[d - 1] * S * tau / d;
     memset(F, 0, sizeof(double) * ENDS * ENDS);
-    for (int r = 0; r < ENDS; r++) F[r][r] = 1.0;
-    F[1][0] = S * t1;
-    F[2][0] = S2 * t2, F[2][1] = S * t1;
-    F[3][0] = S3 * t3, F[3][1] = S2 * t2, F[3][2] = S * t1;
+    for (int r = 0; r < ENDS; r++) {
+        for (int q = 0; q <= r; q++) F[r][q] = scaled[r - q];
+    }
     /* omega = a (1 - tau / h) + b tau / h. z_{r+2} takes its (r+1)-fold integral times S^r:
      * tau^(r+1) / (r+1)! from the constant part, tau^(r+2) / (r+2)! / h from the ramp. */
-    double powers[ENDS + 1] = {t1, t2, t3, t4, t5}, scale = 1.0;
+    double scale = 1.0;
     for (int r = 0; r < ENDS; r++) {
         double linear = powers[r + 1] / h;
         alpha[r] = scale * (powers[r] - linear);
@@ -95,38 +96,23 @@ static void node_state(const Chain *chain, int i, const double omega[UNKNOWNS], 
     }
 }
 
-/* Squared cosines of th1..th3 at (z2, z3, z4) and their gradients; `defined` says how many
- * are (3: all; 2: th1's is undefined because sin th2 or sin th3 vanished; 1: only th3's). */
-typedef struct {
-    double cos_sq[3];
-    double gradient[3][3]; /* d cos_sq[j] / d (z2, z3, z4) */
-    int defined;
-} Cosines;
+/* The cosines of th1..th_{N-1} at z (z2..z_N in z[1..N-1]) and, with `gradient`, their
+ * derivatives in z2..z_N by central differences (the hinge's Gauss-Newton step only needs a
+ * direction: differences of step 1e-6 are good to about 1e-10). */
+#define GRADIENT_STEP 1e-6
 
-static void cosines(double k, const double z[3], Cosines *out) {
-    double k2 = k * k, k3 = k2 * k, k4 = k2 * k2;
-    memset(out, 0, sizeof *out);
-    double c3 = z[2] / k, q3 = c3 * c3, p = 1.0 - q3; /* p = sin^2 th3 */
-    out->cos_sq[2] = q3;
-    out->gradient[2][2] = 2.0 * c3 / k;
-    out->defined = 1;
-    if (!(p > 0.0)) return;
-    double q2 = z[1] * z[1] / (k4 * p);
-    out->cos_sq[1] = q2;
-    out->gradient[1][1] = 2.0 * z[1] / (k4 * p);
-    out->gradient[1][2] = q2 / p * out->gradient[2][2];
-    out->defined = 2;
-    double r2 = 1.0 - q2; /* sin^2 th2 */
-    if (!(r2 > 0.0)) return;
-    double m = z[0] / k3 + c3 * q2, D = r2 * p; /* cos th1 sin th2 sin th3, and sin^2 sin^2 */
-    double q1 = m * m / D;
-    double dm[3] = {1.0 / k3, c3 * out->gradient[1][1], q2 / k + c3 * out->gradient[1][2]};
-    for (int v = 0; v < 3; v++) {
-        double dD = -out->gradient[1][v] * p - r2 * out->gradient[2][v];
-        out->gradient[0][v] = (2.0 * m * dm[v] - q1 * dD) / D;
+static void cosine_gradient(double k, const double z[NH_CHAIN], double gradient[CONSTRAINED][CONSTRAINED]) {
+    double shifted[NH_CHAIN], up[NH_JOINTS - 1], down[NH_JOINTS - 1];
+    memcpy(shifted, z, sizeof shifted);
+    for (int v = 0; v < CONSTRAINED; v++) {
+        double h = GRADIENT_STEP * fmax(1.0, fabs(z[v + 1]));
+        shifted[v + 1] = z[v + 1] + h;
+        nh_chained_cosines(k, shifted, up);
+        shifted[v + 1] = z[v + 1] - h;
+        nh_chained_cosines(k, shifted, down);
+        shifted[v + 1] = z[v + 1];
+        for (int j = 0; j < CONSTRAINED; j++) gradient[j][v] = (up[j] - down[j]) / (2.0 * h);
     }
-    out->cos_sq[0] = q1;
-    out->defined = 3;
 }
 
 typedef struct {
@@ -143,29 +129,37 @@ static Violations scan(const Chain *chain, double k, double aim_cos, const doubl
         node_state(chain, i, omega, x);
         for (int m = 0; m < SUBSAMPLES; m++) {
             if (i == SCP_INTERVALS - 1 && m == SUBSAMPLES - 1) continue; /* the goal itself */
-            double z[3];
-            for (int r = 0; r < 3; r++) {
+            double z[NH_CHAIN] = {0.0};
+            for (int r = 0; r < CONSTRAINED; r++) {
                 double sum = chain->alpha[m][r] * omega[i] + chain->beta[m][r] * omega[i + 1];
                 for (int q = 0; q <= r; q++) sum += chain->F[m][r][q] * x[q];
-                z[r] = sum;
+                z[r + 1] = sum;
             }
-            Cosines c;
-            cosines(k, z, &c);
-            for (int j = 3 - c.defined; j < 3; j++) {
+            double cosine[NH_JOINTS - 1], gradient[CONSTRAINED][CONSTRAINED];
+            bool have_gradient = false;
+            nh_chained_cosines(k, z, cosine);
+            /* From the last joint to the first: a joint at or past |cos| = 1 leaves the earlier
+             * cosines undefined, so they are not constrained at this sample. */
+            for (int j = CONSTRAINED - 1; j >= 0; j--) {
                 /* In |cos|, not its square: the steps then match the prototype's scaling. */
-                double magnitude = sqrt(c.cos_sq[j]);
+                double magnitude = fabs(cosine[j]);
+                bool last_defined = magnitude >= 1.0;
                 double violation = magnitude - aim_cos;
                 if (violation > total.worst) total.worst = violation;
                 /* A hinge at PUSH past the aim: samples just inside still count, so a step that
                  * fixes one sample does not simply push its neighbours out. */
-                if (violation + PUSH <= 0.0) continue;
+                if (violation + PUSH <= 0.0 || !H) {
+                    if (violation + PUSH > 0.0) total.merit += (violation + PUSH) * (violation + PUSH);
+                    if (last_defined) break;
+                    continue;
+                }
                 total.merit += (violation + PUSH) * (violation + PUSH);
-                if (!H) continue;
-                double scale = 0.5 / magnitude;
+                if (!have_gradient) cosine_gradient(k, z, gradient), have_gradient = true;
+                double sign = cosine[j] < 0.0 ? -1.0 : 1.0; /* d|cos| = sign d cos */
                 /* The row d|cos| / d omega: through F and this interval's node map. */
                 double through[ENDS] = {0.0};
                 for (int q = 0; q < ENDS; q++) {
-                    for (int r = q; r < 3; r++) through[q] += scale * c.gradient[j][r] * chain->F[m][r][q];
+                    for (int r = q; r < CONSTRAINED; r++) through[q] += sign * gradient[j][r] * chain->F[m][r][q];
                 }
                 double row[UNKNOWNS] = {0.0};
                 for (int u = 0; u <= i + 1 && u < UNKNOWNS; u++) {
@@ -173,9 +167,9 @@ static Violations scan(const Chain *chain, double k, double aim_cos, const doubl
                     for (int q = 0; q < ENDS; q++) sum += through[q] * chain->node[i][q][1 + u];
                     row[u] = sum;
                 }
-                for (int r = 0; r < 3; r++) {
-                    row[i] += scale * c.gradient[j][r] * chain->alpha[m][r];
-                    row[i + 1] += scale * c.gradient[j][r] * chain->beta[m][r];
+                for (int r = 0; r < CONSTRAINED; r++) {
+                    row[i] += sign * gradient[j][r] * chain->alpha[m][r];
+                    row[i + 1] += sign * gradient[j][r] * chain->beta[m][r];
                 }
                 double residual = violation + PUSH;
                 for (int a = 0; a <= i + 1; a++) {
@@ -183,6 +177,7 @@ static Violations scan(const Chain *chain, double k, double aim_cos, const doubl
                     g[a] += residual * row[a];
                     for (int b = 0; b <= i + 1; b++) H[a * UNKNOWNS + b] += row[a] * row[b];
                 }
+                if (last_defined) break;
             }
         }
     }

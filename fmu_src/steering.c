@@ -12,7 +12,7 @@
  * most k times as far). */
 #define CHECK_PIECE 0.05
 #define MAX_PIECES 10000
-/* Newton's method on the four end conditions: converged below this (rad), at most this many
+/* Newton's method on the N end conditions: converged below this (rad), at most this many
  * iterations, steps no longer than this (rad) so that a far start does not jump out of the domain. */
 #define NEWTON_TOLERANCE 1e-13
 #define STALLED_TOLERANCE 1e-11
@@ -24,22 +24,50 @@
 /* A sequence that keeps this far from the singular angles is taken at once (rad, 10 deg). */
 #define SAFE_MARGIN 0.1745
 /* The phi positions a sequence visits, relative to its start, before it returns: pulses of theta1
- * at the start and at both. Tried in turn: larger excursions need smaller pulses (a displacement
- * of the last joint needs pulses of order (error) / (k A)^3), one-sided ones and smaller ones fit
- * beside the clearance (phi swings joint 2 by k cos(theta1) per radian). */
+ * at the start and at each of the N-2 nodes. Tried in turn: larger excursions need smaller pulses
+ * (a displacement of the last joint needs pulses of order (error) / (k A)^(N-1)), one-sided ones
+ * and smaller ones fit beside the clearance (phi swings joint 2 by k cos(theta1) per radian).
+ * A two-sided excursion of amplitude A visits A, -A, A/2, -A/2, ...; a one-sided one A, A/2,
+ * A/4, ...: the nodes are distinct from each other and from the start, which keeps the pulses'
+ * system regular. Each amplitude is tried with both signs. */
 typedef struct {
-    double first, second;
+    double amplitude;
+    bool two_sided;
 } Excursion;
 static const Excursion CANDIDATES[] = {
-    {0.6, -0.6}, {-0.6, 0.6}, {1.0, -1.0}, {-1.0, 1.0}, {0.6, 0.3}, {-0.6, -0.3}, {1.0, 0.5}, {-1.0, -0.5},
-    {0.35, -0.35}, {-0.35, 0.35}, {0.35, 0.175}, {-0.35, -0.175}, {1.4, -1.4}, {-1.4, 1.4}, {0.2, 0.1}, {-0.2, -0.1},
+    {0.6, true}, {1.0, true}, {0.6, false}, {1.0, false}, {0.35, true}, {0.35, false}, {1.4, true}, {0.2, false},
 };
-#define CANDIDATE_COUNT ((int)(sizeof CANDIDATES / sizeof CANDIDATES[0]))
-#define UNKNOWNS 4 /* three pulses and the last leg's free end */
+#define CANDIDATE_COUNT (2 * (int)(sizeof CANDIDATES / sizeof CANDIDATES[0]))
+#define NODES (NH_JOINTS - 2) /* phi positions besides the start */
+#define PULSES (NH_JOINTS - 1)
+#define UNKNOWNS NH_JOINTS /* the pulses and the last leg's free end */
 
-#if NH_JOINTS != 4
-#error "a sequence has three pulses and one free phi leg: four unknowns for four joints"
-#endif
+typedef struct {
+    double at[NODES > 0 ? NODES : 1];
+} Nodes;
+
+/* Candidate c: CANDIDATES[c / 2], positive first. */
+static Nodes candidate_nodes(int c) {
+    Excursion excursion = CANDIDATES[c / 2];
+    double value = (c % 2 ? -1.0 : 1.0) * excursion.amplitude;
+    Nodes nodes = {{0.0}};
+    for (int i = 0; i < NODES; i++) {
+        nodes.at[i] = excursion.two_sided && i % 2 == 1 ? -nodes.at[i - 1] : value;
+        if (!excursion.two_sided || i % 2 == 1) value *= 0.5;
+    }
+    return nodes;
+}
+
+/* The phi turns of the sequence: start to the first node, node to node, the last node back to
+ * the start plus the free end. */
+static void sequence_turns(const Nodes *nodes, double free_end, double turns[PULSES]) {
+    double at = 0.0;
+    for (int i = 0; i < NODES; i++) {
+        turns[i] = nodes->at[i] - at;
+        at = nodes->at[i];
+    }
+    turns[PULSES - 1] = -at + free_end;
+}
 
 typedef struct {
     double k;
@@ -80,12 +108,13 @@ static bool turn_phi(const SteeringRequest *request, double q[NH_STATES], double
     return true;
 }
 
-/* Where the sequence with pulses x[0..2] and free end x[3] takes q (in place); with `nearest`,
- * the least margin on the way. */
-static bool run_sequence(const SteeringRequest *request, Excursion nodes, const double x[UNKNOWNS],
+/* Where the sequence with pulses x[0..N-2] and free end x[N-1] takes q (in place); with
+ * `nearest`, the least margin on the way. */
+static bool run_sequence(const SteeringRequest *request, const Nodes *nodes, const double x[UNKNOWNS],
                          double q[NH_STATES], double *nearest) {
-    const double turns[3] = {nodes.first, nodes.second - nodes.first, -nodes.second + x[3]};
-    for (int i = 0; i < 3; i++) {
+    double turns[PULSES];
+    sequence_turns(nodes, x[UNKNOWNS - 1], turns);
+    for (int i = 0; i < PULSES; i++) {
         q[1] += x[i];
         if (nearest) *nearest = fmin(*nearest, margin(q));
         if (!turn_phi(request, q, turns[i], nearest)) return false;
@@ -93,7 +122,7 @@ static bool run_sequence(const SteeringRequest *request, Excursion nodes, const 
     return true;
 }
 
-static bool residual(const SteeringRequest *request, Excursion nodes, const double q0[NH_STATES],
+static bool residual(const SteeringRequest *request, const Nodes *nodes, const double q0[NH_STATES],
                      const double goal[NH_STATES], const double x[UNKNOWNS], double f[UNKNOWNS]) {
     double q[NH_STATES];
     memcpy(q, q0, sizeof q);
@@ -103,7 +132,7 @@ static bool residual(const SteeringRequest *request, Excursion nodes, const doub
 }
 
 /* Newton's method from no pulses; true with x when converged. */
-static bool solve(const SteeringRequest *request, Excursion nodes, const double q0[NH_STATES],
+static bool solve(const SteeringRequest *request, const Nodes *nodes, const double q0[NH_STATES],
                   const double goal[NH_STATES], double x[UNKNOWNS]) {
     double f[UNKNOWNS];
     memset(x, 0, sizeof(double) * UNKNOWNS);
@@ -149,14 +178,16 @@ bool nh_steering_plan(const SteeringRequest *request, const double q[NH_STATES],
     /* The first candidate that keeps SAFE_MARGIN, else the one with the largest margin: a path
      * that grazes the clearance leaves a mismatched motor's overshoot no room. */
     double best_margin = -1.0, best_x[UNKNOWNS] = {0.0};
-    Excursion best = {0.0, 0.0};
+    Nodes best = {{0.0}};
     for (int c = 0; c < CANDIDATE_COUNT && best_margin < SAFE_MARGIN; c++) {
-        Excursion nodes = CANDIDATES[c];
+        Nodes nodes = candidate_nodes(c);
         double x[UNKNOWNS], check[NH_STATES], nearest = margin(q);
-        if (!solve(request, nodes, q, goal, x)) continue;
-        if (fabs(x[0]) > MAX_PULSE || fabs(x[1]) > MAX_PULSE || fabs(x[2]) > MAX_PULSE) continue;
+        if (!solve(request, &nodes, q, goal, x)) continue;
+        bool small = true;
+        for (int i = 0; i < PULSES; i++) small = small && fabs(x[i]) <= MAX_PULSE;
+        if (!small) continue;
         memcpy(check, q, sizeof check);
-        if (!run_sequence(request, nodes, x, check, &nearest)) continue;
+        if (!run_sequence(request, &nodes, x, check, &nearest)) continue;
         if (!(nearest > 0.0 && sin(nearest) >= request->min_sin) || nearest <= best_margin) continue;
         best_margin = nearest;
         best = nodes;
@@ -169,9 +200,10 @@ bool nh_steering_plan(const SteeringRequest *request, const double q[NH_STATES],
     plan.leg_start = time;
     plan.hold[0] = q[0];
     plan.hold[1] = q[1];
-    const double turns[3] = {best.first, best.second - best.first, -best.second + best_x[3]};
+    double turns[PULSES];
+    sequence_turns(&best, best_x[UNKNOWNS - 1], turns);
     double phi = q[0], theta1 = q[1];
-    for (int i = 0; i < 3; i++) {
+    for (int i = 0; i < PULSES; i++) {
         theta1 += best_x[i];
         phi += turns[i];
         plan.legs[2 * i] = (SteeringLeg){1, theta1, profile_duration(request->min_duration, request->speed[1], best_x[i])};

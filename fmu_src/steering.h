@@ -4,9 +4,9 @@
  * theta_j u1 integrates in phi), and with phi held (u1 = 0) only theta1 moves. So a sequence of
  * such legs ends where its leg *displacements* say, however the lagging motors time them: the
  * motors' dynamics, which make a tracked route miss its end by up to a tenth of a degree, drop
- * out. A sequence from the measured configuration: theta1 pulses at three phi positions (the
- * start and two nodes, e.g. +A and -A) and a last phi leg of free length, has four unknowns for the four joints, which
- * Newton's method finds on the exact flows (the pulses act like the columns of a Vandermonde
+ * out. A sequence from the measured configuration: theta1 pulses at N-1 phi positions (the
+ * start and N-2 nodes, e.g. +A and -A for four joints) and a last phi leg of free length, has N
+ * unknowns for the N joints, which Newton's method finds on the exact flows (the pulses act like the columns of a Vandermonde
  * matrix in the remaining phi travel, so the system is regular for distinct nodes). Each sequence leaves
  * only where its legs overlap (a motor's settling tail while the other turns), an error of second
  * order in the pulses, so repeated sequences contract the residual geometrically. See
@@ -18,8 +18,9 @@
 
 #include "kinematics.h"
 
-/* pulse, phi to the first node, pulse, phi to the second node, pulse, phi back plus the free end */
-#define NH_STEERING_LEGS 6
+/* pulse, phi to the first node, ..., pulse, phi back plus the free end: a pulse and a phi leg
+ * for each of the N-1 pulses */
+#define NH_STEERING_LEGS (2 * (NH_JOINTS - 1))
 
 typedef struct {
     int motor;       /* 0: motor 1 turns phi; 1: motor 2 turns theta1 */

@@ -3,10 +3,6 @@
 
 #include "tracking.h"
 
-#if NH_CHAIN != 5
-#error "the path-error feedback places the poles of a chain of four integrators (z2..z5)"
-#endif
-
 /* The progress rate is kept within this many times the plan's own pace: a motor that lags far
  * behind is not asked to race. */
 #define RATE_MAX 3.0
@@ -20,7 +16,7 @@
 /* The path loop's poles stay below this over the motors' lag (1/s times s): on 300 pairs 0.3
  * with gain 6 gave the smallest errors without a divergence (0.35 diverged once, 0.25 lost accuracy). */
 #define LAG_GAIN 0.3
-/* Tracking is lost past this path error (z2..z5; the coordinates are at most k^3..k and pi in
+/* Tracking is lost past this path error (z2..z_{N+1}; the coordinates are at most k^(N-1)..k and pi in
  * size), or when a joint comes within half the clearance of a singular angle. */
 #define LOST_ERROR 0.05
 /* The schedule stops where motor 2's planned speed jumps by more than this, rad/s. */
@@ -118,18 +114,28 @@ static bool steer(Tracker *tracker, const TrackingSettings *settings, double tim
 
 /* How far each measured z_c, and the reference at the measured phi, can be off when the angles
  * come through encoders of this resolution (rounding: half a quantum each): the errors within
- * these bounds are noise, and feeding them back through gains of order 1 / b1^3 would shake
- * the arm. w = dz2/dphi of the reference. Zero for exact angles. */
+ * these bounds are noise, and feeding them back through gains of order 1 / b1^(N-1) would shake
+ * the arm. To first order a joint's error moves z_c by |dz_c/dtheta_j| times it (central
+ * differences of the chained form), and phi's moves the reference by its slope in phi:
+ * dz_{c+1}/dphi = z_c, and w = dz2/dphi. Zero for exact angles. */
+#define BOUND_STEP 1e-6
 static void quantisation_bounds(double k, const double q[NH_STATES], const double z[NH_CHAIN], double w,
                                 double resolution, double bound[NH_CHAIN]) {
-    double c1 = cos(q[1]), c2 = cos(q[2]), c3 = cos(q[3]), s1 = sin(q[1]), s2 = sin(q[2]), s3 = sin(q[3]);
-    double half = 0.5 * resolution, k2 = k * k, k3 = k2 * k;
-    bound[0] = 0.0;
-    bound[1] = half * (k3 * (fabs(s1 * s2 * s3) + fabs(c1 * c2 * s3 + 2.0 * c2 * s2 * c3) + fabs(c1 * s2 * c3 + c2 * c2 * s3)) +
-                       fabs(w));
-    bound[2] = half * (k2 * (fabs(s2 * s3) + fabs(c2 * c3)) + fabs(z[1]));
-    bound[3] = half * (k * fabs(s3) + fabs(z[2]));
-    bound[4] = half * (1.0 + fabs(z[3]));
+    double half = 0.5 * resolution;
+    for (int c = 0; c < NH_CHAIN; c++) bound[c] = 0.0;
+    if (!(half > 0.0)) return;
+    double shifted[NH_STATES], up[NH_CHAIN], down[NH_CHAIN];
+    memcpy(shifted, q, sizeof shifted);
+    for (int j = 1; j <= NH_JOINTS; j++) {
+        shifted[j] = q[j] + BOUND_STEP;
+        nh_to_chained(k, shifted, up);
+        shifted[j] = q[j] - BOUND_STEP;
+        nh_to_chained(k, shifted, down);
+        shifted[j] = q[j];
+        for (int c = 1; c < NH_CHAIN; c++) bound[c] += half * fabs(up[c] - down[c]) / (2.0 * BOUND_STEP);
+    }
+    bound[1] += half * fabs(w);
+    for (int c = 2; c < NH_CHAIN; c++) bound[c] += half * fabs(z[c - 1]);
 }
 
 /* Motor 2's speed per unit rate where segment i starts (at_end false) or ends. */
@@ -265,10 +271,15 @@ static void follow(Tracker *tracker, const TrackingSettings *settings, double ti
     /* The motors answer a reference about `lag` later: a path loop much faster than that would
      * fight them (at 5 rad/s loops the default gain diverged). */
     double lambda = loop_gain(settings, settings->gain);
-    double w = nh_poly_slope(segment->poly[1], length, at) -
-               (4.0 * sigma * lambda * error[1] + 6.0 * lambda * lambda / b1 * error[2] +
-                4.0 * sigma * lambda * lambda * lambda / (b1 * b1) * error[3] +
-                lambda * lambda * lambda * lambda / (b1 * b1 * b1) * error[4]);
+    /* All N poles at -lambda: the error e_c of z_{c+1} is fed back with binomial(N, c)
+     * (sigma lambda)^c / b1^(c-1) (for four joints 4, 6, 4, 1). */
+    double feedback = 0.0, gain = 1.0, binomial = 1.0;
+    for (int c = 1; c < NH_CHAIN; c++) {
+        binomial = binomial * (NH_JOINTS - c + 1) / c;
+        gain *= sigma * lambda / (c > 1 ? b1 : 1.0);
+        feedback += binomial * gain * error[c];
+    }
+    double w = nh_poly_slope(segment->poly[1], length, at) - feedback;
     /* The reference is held over the next communication step (taken as long as the last one):
      * its feedforward part is the plan's mean speed over that stretch of path (Simpson's rule),
      * not its value at the step's start, which would leave an error of the order of the step.

@@ -4,7 +4,7 @@
  * Every route the planner makes is a chain of polynomial segments with v1 = b1 constant on each,
  * so on a segment phi = phi0 + b1 tau and the measured phi says how far along the segment the arm
  * is (its path time tau), whatever motor 1's lag. Along the path the chained form is a chain of
- * integrators in tau (dz_{c+1}/dtau = b1 z_c, dz2/dtau = v2 / rate), so the error of z2..z5 against
+ * integrators in tau (dz_{c+1}/dtau = b1 z_c, dz2/dtau = v2 / rate), so the error of z2..z_{N+1} against
  * the reference at the measured tau has linear dynamics; a state feedback on dz2/dtau places its
  * poles at -gain (per second of path time). Time enters only through the progress rate, which the
  * controller sets (1 while the plan runs, a proportional pull towards the path's end after it) and
@@ -50,7 +50,7 @@ typedef struct {
     double done_time;   /* when the motion ended: the goal reached within the tolerance, no correction
                            left or possible, or tracking lost (-1: not yet) */
     double path_time;   /* tau reached on the move, 0 .. move.T (from the measured phi) */
-    double chained_error; /* largest |z_c - z_c,ref| over z2..z5 at the measured tau */
+    double chained_error; /* largest |z_c - z_c,ref| over z2..z_{N+1} at the measured tau */
     double goal_error;    /* largest |theta_j - goal_j| of the measured configuration, rad */
     double rate;          /* the progress rate commanded */
     double measured_rate; /* the progress rate measured over the last update */

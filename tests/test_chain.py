@@ -12,6 +12,7 @@ from __future__ import annotations
 import ctypes
 import math
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +21,8 @@ from oracle import chained, u2_corrected
 
 sp = pytest.importorskip("sympy")
 
-SOURCE = Path(__file__).resolve().parent.parent / "fmu_src" / "chain.c"
+SOURCE_DIR = Path(__file__).resolve().parent.parent / "fmu_src"
+SOURCE = SOURCE_DIR / "chain.c"
 MAX_JOINTS = 8
 
 
@@ -30,7 +32,10 @@ class ChainModel(ctypes.Structure):
 
 @pytest.fixture(scope="module")
 def chain(tmp_path_factory):
-    library = tmp_path_factory.mktemp("chain") / "chain.so"
+    work = tmp_path_factory.mktemp("chain")
+    library = work / "chain.so"
+    generator = [sys.executable, str(SOURCE_DIR / "chain_form.py")]
+    (work / "chain_form.h").write_text(subprocess.run(generator, check=True, capture_output=True, text=True).stdout)
     command = [
         "cc",
         "-std=c99",
@@ -40,6 +45,7 @@ def chain(tmp_path_factory):
         "-Wall",
         "-Wextra",
         "-Werror",
+        f"-I{work}",
         str(SOURCE),
         "-o",
         str(library),
@@ -145,3 +151,56 @@ def test_four_joints_are_the_papers_eq4_and_the_corrected_eq5(chain):
         a, e = c_transform(chain, [k] * 3, q)
         u1, v2 = 0.7, 0.01
         np.testing.assert_allclose((v2 - a * u1) / e, u2_corrected(k, theta, u1, v2), rtol=1e-11)
+
+
+class ChainPoint(ctypes.Structure):
+    _fields_ = [
+        ("cosine", ctypes.c_double * (MAX_JOINTS - 1)),
+        ("sine", ctypes.c_double * (MAX_JOINTS - 1)),
+        ("worst", ctypes.c_double),
+        ("a", ctypes.c_double),
+        ("e", ctypes.c_double),
+    ]
+
+
+def c_point(chain, ks, z, transform=True):
+    point = ChainPoint()
+    chain.nh_chain_point.argtypes = [
+        ctypes.POINTER(ChainModel),
+        ctypes.POINTER(ctypes.c_double),
+        ctypes.c_bool,
+        ctypes.POINTER(ChainPoint),
+    ]
+    chain.nh_chain_point.restype = ctypes.c_bool
+    inside = chain.nh_chain_point(ctypes.byref(model(ks)), array(z), transform, ctypes.byref(point))
+    return inside, point
+
+
+@pytest.mark.parametrize("n", [2, 3, 4, 5, 6, 7, 8])
+def test_the_point_solve_from_z_agrees_with_the_configuration(chain, n):
+    """From z alone (no trigonometry) the cosines, sines and the input transform must be those
+    computed from the joints: two generated functions, one from each side of the map."""
+    rng = np.random.default_rng(20 + n)
+    for _ in range(20):
+        ks = list(rng.uniform(0.3, 0.9, n - 1))
+        # (near a singular angle the inverse is ill-conditioned: a cosine is a quotient by the
+        # product of the later sines)
+        q = [rng.uniform(-3, 3), *rng.uniform(math.radians(10), math.radians(170), n)]
+        inside, point = c_point(chain, ks, c_coordinates(chain, ks, q))
+        assert inside
+        np.testing.assert_allclose(point.cosine[: n - 1], np.cos(q[1:n]), atol=1e-10)
+        np.testing.assert_allclose(point.sine[: n - 1], np.sin(q[1:n]), atol=1e-8)
+        assert point.worst == pytest.approx(max(np.cos(q[1:n]) ** 2), abs=1e-10)
+        np.testing.assert_allclose((point.a, point.e), c_transform(chain, ks, q), rtol=1e-7, atol=1e-13)
+
+
+def test_a_vanished_sine_leaves_the_earlier_cosines_undefined(chain):
+    """z_n = k_{n-1} puts theta_{n-1} at 0: its sine vanishes, so theta_{n-2} cannot be read
+    (the reported worst squared cosine is the undefined marker 4); just inside, it can."""
+    ks = [0.5844] * 4
+    z = c_coordinates(chain, ks, [0.0, 1.0, 1.2, 1.4, math.acos(0.999), 0.5])
+    inside, point = c_point(chain, ks, z)
+    assert inside and point.cosine[3] == pytest.approx(0.999)
+    z[4] = ks[3]
+    inside, point = c_point(chain, ks, z)
+    assert not inside and point.worst == 4.0 and math.isnan(point.a)
