@@ -30,20 +30,19 @@ class BuildWithFMU(build_py):
     def run(self):
         super().run()
         builder = _load_builder()
-        target = Path(self.build_lib) / "nhstudy" / "resources" / "nhstudy.fmu"
-        target3 = target.parent / "nhstudy-fmi3.fmu"
-        loop = target.parent / builder.loop_library_name()
-        studies = target.parent / "studies"  # the shipped studies, for 'nhstudy studies' and 'nhstudy run NAME'
+        resources = Path(self.build_lib) / "nhstudy" / "resources"
+        resources.mkdir(parents=True, exist_ok=True)
+        loop = resources / builder.loop_library_name()
+        studies = resources / "studies"  # the shipped studies, for 'nhstudy studies' and 'nhstudy run NAME'
         studies.mkdir(parents=True, exist_ok=True)
         for study in sorted((ROOT / "studies").glob("*.toml")):
             shutil.copyfile(study, studies / study.name)
         try:
-            builder.build_fmu(target)
-            builder.build_fmu(target3, fmi_version=3)
+            built = builder.build_all(resources)  # FMI 2 and 3 for 2 to 8 joints
             builder.build_loop_library(sorted((ROOT / "nhstudy" / "native").glob("*.c")), loop)
         except builder.BuildError as error:
             sys.exit(f"error: {error}")
-        print(f"nhstudy: built {target}, {target3} and {loop}")
+        print(f"nhstudy: built {len(built)} FMUs ({', '.join(path.name for path in built)}) and {loop}")
 
 
 class BinaryDistribution(Distribution):

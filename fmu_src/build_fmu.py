@@ -14,6 +14,7 @@ import subprocess
 import sys
 import sysconfig
 import tempfile
+import threading
 import tomllib
 import uuid
 import zipfile
@@ -589,18 +590,26 @@ def render_model_description_3(spec: Spec, token: str) -> str:
     return "\n".join(out)
 
 
+_SIBLING_LOCK = threading.Lock()  # build_all's threads must not see a module half executed
+
+
 def sibling(module: str) -> Any:
     """A module of fmu_src/ (package_docs, chain_form), loaded by path like this file itself."""
     import importlib.util
 
     name = f"nhstudy_{module}_{abs(hash(str(SOURCE_DIR)))}"
-    if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, SOURCE_DIR / f"{module}.py")
-        assert spec and spec.loader
-        loaded = importlib.util.module_from_spec(spec)
-        sys.modules[name] = loaded
-        spec.loader.exec_module(loaded)
-    return sys.modules[name]
+    with _SIBLING_LOCK:
+        if name not in sys.modules:
+            spec = importlib.util.spec_from_file_location(name, SOURCE_DIR / f"{module}.py")
+            assert spec and spec.loader
+            loaded = importlib.util.module_from_spec(spec)
+            sys.modules[name] = loaded
+            try:
+                spec.loader.exec_module(loaded)
+            except BaseException:
+                del sys.modules[name]
+                raise
+        return sys.modules[name]
 
 
 def package_docs() -> Any:
@@ -688,6 +697,28 @@ def build_fmu(
                 if path.is_file():
                     archive.write(path, path.relative_to(root).as_posix())
     return destination
+
+
+def fmu_file_name(fmi_version: int = 2, joints: int = JOINTS) -> str:
+    """The wheel's name of an FMU (nhstudy.fmu_file_name finds it by the same rule): the paper's
+    four joints keep the plain names, other n say theirs, e.g. nhstudy-6joints-fmi3.fmu."""
+    if joints == JOINTS:
+        return "nhstudy.fmu" if fmi_version == 2 else "nhstudy-fmi3.fmu"
+    return f"nhstudy-{joints}joints" + ("-fmi3" if fmi_version == 3 else "") + ".fmu"
+
+
+def build_all(directory: Path, workers: int | None = None) -> list[Path]:
+    """Every FMU the wheel ships: FMI 2 and 3 for each n from MIN_JOINTS to MAX_JOINTS, the
+    compilers running in parallel (each build is its own process tree)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    jobs = [(version, n) for n in range(MIN_JOINTS, MAX_JOINTS + 1) for version in sorted(WRAPPERS)]
+    with ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1) as pool:
+        futures = [
+            pool.submit(build_fmu, directory / fmu_file_name(version, n), fmi_version=version, joints=n)
+            for version, n in jobs
+        ]
+        return [future.result() for future in futures]
 
 
 def loop_library_name() -> str:

@@ -127,9 +127,7 @@ def chain_steps(em: Emitter, n: int, solve) -> tuple[list[Value], list[Value], V
                 c_sum = em.sub(c_sum, em.mul(float(p), em.mul(theta[i][p], sine[i][m - p])))
                 s_sum = em.add(s_sum, em.mul(float(p), em.mul(theta[i][p], cosine[i][m - p])))
             c0, s0 = cosine[i][0], sine[i][0]
-            cos_new = Affine(
-                em.sub(em.mul(c_sum, 1.0 / m), em.mul(t.value, s0)), em.sub(0.0, em.mul(t.slope, s0))
-            )
+            cos_new = Affine(em.sub(em.mul(c_sum, 1.0 / m), em.mul(t.value, s0)), em.sub(0.0, em.mul(t.slope, s0)))
             sin_new = Affine(em.add(em.mul(s_sum, 1.0 / m), em.mul(t.value, c0)), em.mul(t.slope, c0))
             fresh[i] = (t, cos_new, sin_new)
             scale = em.mul(k[i], 1.0 / (m + 1))

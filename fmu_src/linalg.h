@@ -8,6 +8,16 @@
  * Jacobi SVD; singular values below rcond * (largest) count as zero. Returns the rank used. */
 int nh_pinv_solve(const double *A, int m, int n, const double *b, double *x, double rcond);
 
+/* Scale each row of the row-major m x n A (and b alike), then each column, to a largest entry of
+ * 1, in place; column[c] receives column c's factor (the unscaled solution is column[c] y[c]). */
+void nh_equilibrate(double *A, int m, int n, double *b, double *column);
+
+/* nh_pinv_solve after scaling each row, then each column, to a largest entry of 1: the
+ * planner's Jacobians mix columns of t^0 .. t^(2N) over T = 20 s and rows of k^(N-1) .. 1, so
+ * unscaled their condition grows past 1e10 for eight joints and the SVD's cut-off drops whole
+ * directions. The solution is the same in exact arithmetic (for a full-rank A). */
+int nh_pinv_solve_scaled(const double *A, int m, int n, const double *b, double *x, double rcond);
+
 /* Real roots of a3 x^3 + a2 x^2 + a1 x + a0 (degenerating to lower degree when a3 or more
  * leading coefficients vanish), polished by Newton steps; sorted ascending. Returns the
  * count (0..3); an all-zero polynomial has none. */

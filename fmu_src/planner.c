@@ -222,7 +222,7 @@ static void plan_newton(const PlanRequest *request, Plan *plan) {
         }
         if (iteration >= request->max_iterations) break;
         /* Eq. 9: b <- b - pinv(F'(b)) F(b) */
-        nh_pinv_solve(J, NH_JOINTS, NH_COEFFICIENTS, F, step, PINV_RCOND);
+        nh_pinv_solve_scaled(J, NH_JOINTS, NH_COEFFICIENTS, F, step, PINV_RCOND);
         for (int i = 0; i < NH_COEFFICIENTS; i++) b[i] -= step[i];
     }
 }
@@ -267,9 +267,11 @@ static void solve_linear_part(const PlanRequest *request, double b1, int count, 
     for (int r = 0; r < NH_JOINTS; r++) {
         for (int i = 1; i < count; i++) M[r * (count - 1) + i - 1] = J[r * count + i];
     }
-    /* Square (the family): elimination, far cheaper than the SVD; the SVD still takes the
-     * singular and the overdetermined (closed form) cases in the least-squares sense. */
-    double LU[NH_JOINTS * NH_JOINTS];
+    /* Equilibrated first (nh_pinv_solve_scaled says why). Square (the family): elimination, far
+     * cheaper than the SVD; the SVD still takes the singular and the overdetermined (closed
+     * form) cases in the least-squares sense. */
+    double column[NH_MAX_COEFFICIENTS - 1], LU[NH_JOINTS * NH_JOINTS];
+    nh_equilibrate(M, NH_JOINTS, count - 1, F, column);
     bool solved = false;
     if (count - 1 == NH_JOINTS) {
         memcpy(LU, M, sizeof LU);
@@ -277,7 +279,7 @@ static void solve_linear_part(const PlanRequest *request, double b1, int count, 
         solved = nh_solve_dense(LU, x, NH_JOINTS) == 0 && well_solved(M, x, F);
     }
     if (!solved) nh_pinv_solve(M, NH_JOINTS, count - 1, F, x, PINV_RCOND);
-    for (int i = 1; i < count; i++) b[i] = -x[i - 1];
+    for (int i = 1; i < count; i++) b[i] = -x[i - 1] * column[i - 1];
 }
 
 static bool better(const Plan *candidate, const Plan *best, double tolerance) {

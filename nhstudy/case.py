@@ -13,9 +13,10 @@ import pandas as pd
 from nhstudy.errors import UsageError
 from nhstudy.parameters import PAPER_K, default
 
-__all__ = ["JOINTS", "MAX_CASES", "METHODS", "PAPER_K", "Case", "CaseResult", "PlanOutcome"]
+__all__ = ["JOINTS", "MAX_CASES", "MAX_JOINTS", "METHODS", "MIN_JOINTS", "PAPER_K", "Case", "CaseResult", "PlanOutcome"]
 
-JOINTS = 4
+JOINTS = 4  # the paper's manipulator, the default
+MIN_JOINTS, MAX_JOINTS = 2, 8  # an FMU is built for each n in between
 METHODS = ("newton", "exact", "family", "scp", "robust", "gentle")
 # Bounds the FMU enforces (fmu_src/model.c), checked before anything runs:
 MAX_ITERATIONS = 1_000_000  # newton_max_iterations
@@ -24,10 +25,14 @@ MAX_SAMPLES = 1_000_000  # trajectory samples of one case (memory: about 200 byt
 MAX_CASES = 10_000_000  # a study of more is refused unless the caller raises the limit
 
 
-def _angles(name: str, values: Any) -> tuple[float, ...]:
+def _angles(name: str, values: Any, joints: int | None = None) -> tuple[float, ...]:
     angles = tuple(float(v) for v in values)
-    if len(angles) != JOINTS:
-        raise UsageError(f"{name} = {list(values)} has {len(angles)} angles (expected {JOINTS})")
+    if joints is not None and len(angles) != joints:
+        raise UsageError(f"{name} = {list(values)} has {len(angles)} angles (expected {joints}, as theta_start)")
+    if not MIN_JOINTS <= len(angles) <= MAX_JOINTS:
+        raise UsageError(
+            f"{name} = {list(values)} has {len(angles)} angles (expected {MIN_JOINTS} to {MAX_JOINTS}, one per joint)"
+        )
     return angles
 
 
@@ -45,7 +50,7 @@ class Case:
     k: float = default("k")
     T: float = default("T")
     method: str = "newton"
-    b_initial: tuple[float, ...] = (0.1, 0.1, 0.1, 0.1)
+    b_initial: tuple[float, ...] = ()  # Newton's start: n numbers (empty: 0.1 each)
     tolerance: float = default("tolerance")  # the paper stops Newton at 1e-6: its plans then miss end_error_limit
     max_iterations: int = default("max_iterations")
     phi_start: float = default("phi_start")
@@ -54,17 +59,24 @@ class Case:
     domain_check_points: int = default("domain_check_points")
     u1_limit: float = default("u1_limit")  # rad/s, 0: none (the plan reports the shortest horizon within them)
     u2_limit: float = default("u2_limit")
-    joint_clearance: float = default("joint_clearance")  # feasible paths keep th1..th3 in [c, pi - c]
+    joint_clearance: float = default("joint_clearance")  # feasible paths keep th1..th(n-1) in [c, pi - c]
     end_error_limit: float = default("end_error_limit")  # rad: the plant must end this close at every joint
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "theta_start", _angles("theta_start", self.theta_start))
-        object.__setattr__(self, "theta_goal", _angles("theta_goal", self.theta_goal))
-        object.__setattr__(self, "b_initial", tuple(float(b) for b in self.b_initial))
+        joints = len(self.theta_start)
+        object.__setattr__(self, "theta_goal", _angles("theta_goal", self.theta_goal, joints))
+        b_initial = self.b_initial or (0.1,) * joints
+        object.__setattr__(self, "b_initial", tuple(float(b) for b in b_initial))
         if self.method not in METHODS:
             raise UsageError(f"method = {self.method!r} (expected one of {', '.join(METHODS)})")
-        if len(self.b_initial) != 4:
-            raise UsageError(f"b_initial = {list(self.b_initial)} (expected 4 numbers)")
+        if len(self.b_initial) != joints:
+            raise UsageError(f"b_initial = {list(self.b_initial)} (expected {joints} numbers, one per joint)")
+
+    @property
+    def joints(self) -> int:
+        """The manipulator's joint count n: the number of angles given."""
+        return len(self.theta_start)
 
     @classmethod
     def from_degrees(cls, start_deg: Any, goal_deg: Any, **settings: Any) -> Case:
@@ -85,14 +97,14 @@ class PlanOutcome:
     feasible: bool
     iterations: int
     residual: float
-    b: tuple[float, float, float, float]
+    b: tuple[float, ...]  # b1..bn
     s: float
     root_count: int
     domain_margin: float
     max_abs_u: tuple[float, float]
     horizon_min: float = float("nan")  # shortest T within the speed limits (T itself without limits)
     end_error: float = float("nan")  # rad: the plant under the plan at T, checked when it was planned
-    min_sin: float = float("nan")  # smallest sin th1..th3 along the path
+    min_sin: float = float("nan")  # smallest sin th1..th(n-1) along the path
     segments: int = 1  # polynomial segments of the route (b describes the first)
 
 
@@ -118,7 +130,7 @@ class CaseResult:
     def theta_final(self) -> np.ndarray:
         """Joint angles of the integrated plant at the last sample (rad)."""
         last = self.samples[-1]
-        return np.array([last[self.columns.index(f"theta{j}")] for j in range(1, JOINTS + 1)])
+        return np.array([last[self.columns.index(f"theta{j}")] for j in range(1, self.case.joints + 1)])
 
     @property
     def error(self) -> np.ndarray:

@@ -15,7 +15,7 @@ from typing import Any
 
 import click
 
-from nhstudy.case import JOINTS, MAX_CASES, MAX_SAMPLES, METHODS, Case
+from nhstudy.case import JOINTS, MAX_CASES, MAX_JOINTS, MAX_SAMPLES, METHODS, MIN_JOINTS, Case
 from nhstudy.errors import FMUError, UsageError
 from nhstudy.fmu import export_fmu, fmu_path, model_description
 from nhstudy.parameters import BY_OPTION, in_users_words
@@ -58,32 +58,38 @@ class OneLineErrors(click.Group):
 
 
 def parse_angles(ctx: click.Context, param: click.Parameter, value: str | None) -> tuple[float, ...] | None:
-    """'5,5,5,5' -> four angles in degrees; joints 1..3 must lie in (0, 180) deg (Eq. 10's branch)."""
+    """'5,5,5,5' -> the joint angles in degrees, one per joint (2 to 8 of them: their number is the
+    manipulator's n); joints 1..n-1 must lie in (0, 180) deg (Eq. 10's branch)."""
     if value is None:
         return None
     try:
         angles = tuple(float(part) for part in value.split(","))
     except ValueError:
-        raise click.BadParameter(f"{value!r} is not {JOINTS} comma-separated numbers (degrees)") from None
-    if len(angles) != JOINTS:
-        raise click.BadParameter(f"{value!r} has {len(angles)} angles (expected {JOINTS}, in degrees)")
-    for joint, angle in enumerate(angles[: JOINTS - 1], start=1):
+        raise click.BadParameter(f"{value!r} is not comma-separated numbers (degrees, one per joint)") from None
+    if not MIN_JOINTS <= len(angles) <= MAX_JOINTS:
+        raise click.BadParameter(
+            f"{value!r} has {len(angles)} angles (expected {MIN_JOINTS} to {MAX_JOINTS}, one per joint, in degrees)"
+        )
+    for joint, angle in enumerate(angles[:-1], start=1):
         if not 0.0 < angle < 180.0:
             raise click.BadParameter(
                 f"joint {joint} = {angle:g} deg is outside (0, 180) deg, where the chained transform is invertible"
             )
     if not math.isfinite(angles[-1]):
-        raise click.BadParameter(f"joint {JOINTS} = {angles[-1]} deg is not finite")
+        raise click.BadParameter(f"joint {len(angles)} = {angles[-1]} deg is not finite")
     return angles
 
 
-def parse_numbers(ctx: click.Context, param: click.Parameter, value: str) -> tuple[float, ...]:
+def parse_numbers(ctx: click.Context, param: click.Parameter, value: str | None) -> tuple[float, ...] | None:
+    """'0.1,0.1,0.1,0.1' -> numbers; how many the plan needs (one per joint) is checked with --start."""
+    if value is None:
+        return None
     try:
         numbers = tuple(float(part) for part in value.split(","))
     except ValueError:
-        raise click.BadParameter(f"{value!r} is not 4 comma-separated numbers") from None
-    if len(numbers) != 4:
-        raise click.BadParameter(f"{value!r} has {len(numbers)} numbers (expected 4)")
+        raise click.BadParameter(f"{value!r} is not comma-separated numbers (one per joint)") from None
+    if not all(math.isfinite(number) for number in numbers):
+        raise click.BadParameter(f"{value!r} has a number that is not finite")
     return numbers
 
 
@@ -124,15 +130,16 @@ def main() -> None:
     "--start",
     required=True,
     callback=parse_angles,
-    metavar="DEG,DEG,DEG,DEG",
-    help="Start joint angles th1..th4 in degrees; th1..th3 in (0, 180).",
+    metavar="DEG,...",
+    help="Start joint angles th1..thn in degrees, th1..th(n-1) in (0, 180); their number (2 to 8) is the "
+    "manipulator's joint count n (the paper's has 4).",
 )
 @click.option(
     "--goal",
     required=True,
     callback=parse_angles,
-    metavar="DEG,DEG,DEG,DEG",
-    help="Goal joint angles th1..th4 in degrees; th1..th3 in (0, 180).",
+    metavar="DEG,...",
+    help="Goal joint angles th1..thn in degrees, th1..th(n-1) in (0, 180); as many as --start.",
 )
 @table_option("--k")
 @table_option("--T")
@@ -143,16 +150,15 @@ def main() -> None:
     show_default=True,
     help="robust: family, exact, scp, then via a configuration (plans every reachable goal); "
     "newton: the paper's iteration from --b0 (studies/paper.toml uses it); exact: every real "
-    "root of the closed form; family: v2 cubic, b1 searched; scp: convex steps with phi as the "
+    "root of the closed form; family: v2 one degree higher, b1 searched; scp: convex steps with phi as the "
     "independent variable; gentle: the family member with the slowest motors.",
 )
 @click.option(
     "--b0",
     callback=parse_numbers,
-    default="0.1,0.1,0.1,0.1",
-    show_default=True,
-    metavar="B1,B2,B3,B4",
-    help="Newton starting guess b(0).",
+    default=None,
+    metavar="B1,...,Bn",
+    help="Newton starting guess b(0), one number per joint  [default: 0.1 each]",
 )
 @table_option("--tolerance")
 @table_option("--clearance")
@@ -181,7 +187,7 @@ def plan(
     k: float,
     T: float,
     method: str,
-    b0: tuple[float, ...],
+    b0: tuple[float, ...] | None,
     tolerance: float,
     clearance: float,
     end_error_limit: float,
@@ -209,13 +215,17 @@ def plan(
             f"--interval {interval:g}: expected a step > 0 s with at most {MAX_SAMPLES:,} samples "
             f"over T = {T:g} s (>= {T / MAX_SAMPLES:.3g} s)"
         )
+    if len(goal) != len(start):
+        raise UsageError(f"--goal has {len(goal)} angles but --start has {len(start)} (expected one per joint in both)")
+    if b0 is not None and len(b0) != len(start):
+        raise UsageError(f"--b0 has {len(b0)} numbers (expected {len(start)}, one per joint)")
     case = Case.from_degrees(
         start,
         goal,
         k=k,
         T=T,
         method=method,
-        b_initial=b0,
+        b_initial=b0 or (),
         tolerance=tolerance,
         max_iterations=max_iterations,
         joint_clearance=math.radians(clearance),
@@ -290,7 +300,7 @@ def format_plan(summary: dict[str, Any]) -> str:
         "",
         "joint   start [deg]   goal [deg]   final [deg]   error [deg]",
     ]
-    for j in range(JOINTS):
+    for j in range(len(summary["theta_start_deg"])):
         lines.append(
             f"{j + 1:>5}   {summary['theta_start_deg'][j]:>11.6g}   {summary['theta_goal_deg'][j]:>10.6g}"
             f"   {summary['theta_final_deg'][j]:>11.8f}   {summary['error_deg'][j]:>11.3e}"
@@ -521,22 +531,36 @@ def fmu() -> None:
     show_default=True,
     help="2: nhstudy.fmu (FMI 2.0); 3: nhstudy-fmi3.fmu (FMI 3.0); each with Co-Simulation and Model Exchange.",
 )
-def fmu_build(out_dir: Path, versions: str) -> None:
+@click.option(
+    "--joints",
+    type=click.IntRange(MIN_JOINTS, MAX_JOINTS),
+    default=JOINTS,
+    show_default=True,
+    help="The manipulator's joint count n; other n than 4 are named so, e.g. nhstudy-6joints.fmu.",
+)
+def fmu_build(out_dir: Path, versions: str, joints: int) -> None:
     """Write the FMUs for use in other tools.
 
     Each carries its binary, its C sources and its documentation; prints their paths.
     """
     for version in (2, 3) if versions == "all" else (int(versions),):
-        click.echo(export_fmu(out_dir, version))
+        click.echo(export_fmu(out_dir, version, joints))
 
 
 @fmu.command("info")
-def fmu_info() -> None:
+@click.option(
+    "--joints",
+    type=click.IntRange(MIN_JOINTS, MAX_JOINTS),
+    default=JOINTS,
+    show_default=True,
+    help="The joint count n of the FMU to describe.",
+)
+def fmu_info(joints: int) -> None:
     """Describe the packaged FMU: its identity, experiment and variables.
 
     Start values and ranges are shown in the CLI's units (degrees), enumerations by name.
     """
-    path = fmu_path()
+    path = fmu_path(joints=joints)
     md = model_description(path)
     interfaces = [
         name for name, present in (("Co-Simulation", md.coSimulation), ("Model Exchange", md.modelExchange)) if present

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from nhstudy.case import JOINTS, Case
+from nhstudy.case import Case
 from nhstudy.motors import (
     DigitalLoop,
     DiscreteLoop,
@@ -29,8 +29,17 @@ from nhstudy.motors import (
 )
 from nhstudy.runner import Manipulator, MotorModel
 
-PLANT = ["phi", *[f"theta{j}" for j in range(1, JOINTS + 1)]]
-CHAINED = [f"z{c}_plant" for c in range(2, JOINTS + 2)]
+
+def plant_names(joints: int) -> list[str]:
+    """The plant's configuration outputs: phi, theta1..thetan."""
+    return ["phi", *[f"theta{j}" for j in range(1, joints + 1)]]
+
+
+def chained_names(joints: int) -> list[str]:
+    """The plant's chained coordinates z2..z(n+1)."""
+    return [f"z{c}_plant" for c in range(2, joints + 2)]
+
+
 TRACKING = ["path_progress", "tracking_error"]
 
 
@@ -126,16 +135,16 @@ def cosimulate(
     times = np.arange(steps + 1) * step if digital else np.minimum(np.arange(steps + 1) * step, end)
     command = np.zeros((steps + 1, 2))
     actual = np.zeros((steps + 1, 2))
-    plant = np.zeros((steps + 1, len(PLANT)))
+    plant = np.zeros((steps + 1, len(plant_names(manipulator.joints))))
     manipulator.start(case, input_mode=mode)
     offset = 0.0  # the FMU's clock restarts at 0 with each plan
     next_replan = replan_interval if replan_interval else math.inf
     replans = 0
     horizon_index = int(np.argmin(np.abs(times - case.T)))
-    chained = np.zeros(JOINTS)
+    chained = np.zeros(manipulator.joints)
     for k in range(steps + 1):
         if k == horizon_index:
-            chained = np.array(manipulator.read(CHAINED))
+            chained = np.array(manipulator.read(chained_names(manipulator.joints)))
         _sample(manipulator, loops, ("u1_command", "u2_command"), command[k], actual[k], plant[k])
         if k == steps:
             break
@@ -180,16 +189,17 @@ def _open_loop_native(
         MotorModel.from_matrices(digital_matrices(motors[0], step)),
         MotorModel.from_matrices(digital_matrices(motors[1], step)),
     )
+    names = [*plant_names(manipulator.joints), *chained_names(manipulator.joints)]
     command, actual, sampled, (max_voltage, saturated_time) = manipulator.closed_loop(
-        models, step, steps, [*PLANT, *CHAINED], references_from=("u1_command", "u2_command"), deviation=True
+        models, step, steps, names, references_from=("u1_command", "u2_command"), deviation=True
     )
-    chained = sampled[horizon_index, len(PLANT) :]
+    chained = sampled[horizon_index, len(plant_names(manipulator.joints)) :]
     return CosimResult(
         case=case,
         times=times,
         command=command,
         actual=actual,
-        plant=sampled[:, : len(PLANT)],
+        plant=sampled[:, : len(plant_names(manipulator.joints))],
         replans=0,
         horizon_index=horizon_index,
         final_chained_error=chained - _chained_goal(manipulator, case),
@@ -262,20 +272,21 @@ def track(
             MotorModel.from_matrices(digital_matrices(motors[1], step)),
         )
         reference, actual, sampled, (max_voltage, saturated_time) = manipulator.closed_loop(
-            models, step, steps, [*PLANT, *CHAINED, *TRACKING]
+            models, step, steps, [*plant_names(manipulator.joints), *chained_names(manipulator.joints), *TRACKING]
         )
-        plant, chained = sampled[:, : len(PLANT)], sampled[horizon_index, len(PLANT) : len(PLANT) + JOINTS]
+        width = len(plant_names(manipulator.joints))
+        plant, chained = sampled[:, :width], sampled[horizon_index, width : width + manipulator.joints]
         progress, path_error = sampled[:, -2], sampled[:, -1]
     else:
         loops = _loops(motors, step, digital=True)
         reference = np.zeros((steps + 1, 2))
         actual = np.zeros((steps + 1, 2))
-        plant = np.zeros((steps + 1, len(PLANT)))
-        chained = np.zeros(JOINTS)
+        plant = np.zeros((steps + 1, len(plant_names(manipulator.joints))))
+        chained = np.zeros(manipulator.joints)
         progress, path_error = np.zeros(steps + 1), np.zeros(steps + 1)
         for k in range(steps + 1):
             if k == horizon_index:
-                chained = np.array(manipulator.read(CHAINED))
+                chained = np.array(manipulator.read(chained_names(manipulator.joints)))
             _sample(manipulator, loops, ("u1_reference", "u2_reference"), reference[k], actual[k], plant[k])
             progress[k], path_error[k] = manipulator.read(TRACKING)
             if k == steps:
@@ -287,9 +298,9 @@ def track(
     done_time = manipulator.read(["done_time"])[0]
     corrections = manipulator.read_integers(["tracking_corrections"])[0]
     lost = manipulator.read_booleans(["tracking_lost"])[0]
-    # The plan's own z2..z5 after its horizon are the goal's (to the plan's residual): no second
+    # The plan's own z2..z(n+1) after its horizon are the goal's (to the plan's residual): no second
     # start of the FMU is needed to map the goal to chained coordinates.
-    goal = np.array(manipulator.read([f"z{c}" for c in range(2, JOINTS + 2)]))
+    goal = np.array(manipulator.read([f"z{c}" for c in range(2, manipulator.joints + 2)]))
     return CosimResult(
         case=case,
         times=times,
@@ -331,7 +342,7 @@ def _sample(
     plant: np.ndarray,
 ) -> None:
     """One communication point: the two speed commands named, the loops' speeds, the plant."""
-    values = manipulator.read([*speeds, *PLANT])
+    values = manipulator.read([*speeds, *plant_names(manipulator.joints)])
     command[:] = values[:2]
     plant[:] = values[2:]
     actual[:] = [loop.speed(ref) for loop, ref in zip(loops, command, strict=True)]
@@ -340,17 +351,25 @@ def _sample(
 REPLAN_TOLERANCE = 1e-12
 
 
+def shift_polynomial(coefficients: list[float], elapsed: float) -> list[float]:
+    """The coefficients of p(t + elapsed) for p(t) = sum_q coefficients[q] t^q (binomial expansion)."""
+    return [
+        sum(coefficients[p] * math.comb(p, q) * elapsed ** (p - q) for p in range(q, len(coefficients)))
+        for q in range(len(coefficients))
+    ]
+
+
 def _replan(manipulator: Manipulator, case: Case, remaining: float, elapsed: float, mode: str) -> bool:
     """Plan again from the measured configuration; keep the old plan if the new one is not usable.
 
     Newton starts from the plan in force shifted to the present (v2 is a polynomial in time, so
     its remainder is a member of the same family): it converges in a few steps to the nearby
-    solution. The tolerance is tight because b2..b4 enter z3..z5 scaled by b1, b1^2, b1^3: at the
+    solution. The tolerance is tight because b2..bn enter z3..z(n+1) scaled by b1, b1^2, ...: at the
     paper's 1e-6 they are so loosely fixed that u2 would jump at every replan.
     """
-    measured = manipulator.read(PLANT)
-    b1, b2, b3, b4 = manipulator.read(["b1", "b2", "b3", "b4"])
-    shifted = (b1, b2 + b3 * elapsed + b4 * elapsed**2, b3 + 2 * b4 * elapsed, b4)
+    measured = manipulator.read(plant_names(manipulator.joints))
+    b = manipulator.read([f"b{i}" for i in range(1, manipulator.joints + 1)])
+    shifted = (b[0], *shift_polynomial(b[1:], elapsed))
     saved = manipulator.save_state()
     try:
         for method in ("newton", "exact"):
@@ -372,11 +391,11 @@ def _replan(manipulator: Manipulator, case: Case, remaining: float, elapsed: flo
 
 
 def _chained_goal(manipulator: Manipulator, case: Case) -> np.ndarray:
-    """z2..z5 of the goal, from the FMU's own Eq. 4 (its plan ends there: z at t >= T)."""
+    """z2..z(n+1) of the goal, from the FMU's own chained form (its plan ends there: z at t >= T)."""
     saved = manipulator.save_state()
     try:
         manipulator.start(dataclasses.replace(case, theta_start=case.theta_goal), input_mode="deviation")
-        return np.array(manipulator.read(CHAINED))
+        return np.array(manipulator.read(chained_names(manipulator.joints)))
     finally:
         manipulator.restore_state(saved)
         manipulator.free_state(saved)

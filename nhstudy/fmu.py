@@ -17,7 +17,19 @@ from fmpy.model_description import ModelDescription
 from nhstudy.errors import UsageError
 
 PACKAGED_FMU = Path(__file__).resolve().parent / "resources" / "nhstudy.fmu"
-FMU_NAMES = {2: "nhstudy.fmu", 3: "nhstudy-fmi3.fmu"}  # FMI 2 (CS and ME), FMI 3 (CS)
+FMU_NAMES = {2: "nhstudy.fmu", 3: "nhstudy-fmi3.fmu"}  # FMI 2 (CS and ME), FMI 3 (CS), four joints
+DEFAULT_JOINTS, MIN_JOINTS, MAX_JOINTS = 4, 2, 8
+
+
+def fmu_file_name(fmi_version: int = 2, joints: int = DEFAULT_JOINTS) -> str:
+    """The packaged FMU's file name: the paper's four joints keep the plain names, e.g.
+    nhstudy.fmu; other joint counts say theirs, e.g. nhstudy-6joints-fmi3.fmu. (fmu_src/build_fmu.py
+    names them alike for the wheel; a test holds the two together.)"""
+    if joints == DEFAULT_JOINTS:
+        return FMU_NAMES[fmi_version]
+    return f"nhstudy-{joints}joints" + ("-fmi3" if fmi_version == 3 else "") + ".fmu"
+
+
 SOURCE_DIR = Path(__file__).resolve().parent.parent / "fmu_src"
 
 
@@ -42,28 +54,33 @@ def load_builder(source_dir: Path = SOURCE_DIR) -> ModuleType:
 
 
 @cache
-def fmu_path(fmi_version: int = 2) -> Path:
-    """The FMU to run: $NHSTUDY_FMU (FMI 2) or $NHSTUDY_FMU3, else the packaged one, else one
-    built from the checkout; the last keeps `pytest` in a plain checkout working without an install.
-    """
+def fmu_path(fmi_version: int = 2, joints: int = DEFAULT_JOINTS) -> Path:
+    """The FMU to run: for four joints $NHSTUDY_FMU (FMI 2) or $NHSTUDY_FMU3, else the packaged
+    one, else one built from the checkout; the last keeps `pytest` in a plain checkout working
+    without an install. joints: the manipulator's n (one FMU per n)."""
     if fmi_version not in FMU_NAMES:
         raise UsageError(f"fmi version {fmi_version} (expected 2 or 3)")
+    if not MIN_JOINTS <= joints <= MAX_JOINTS:
+        raise UsageError(f"joints = {joints} (expected {MIN_JOINTS} to {MAX_JOINTS})")
     variable = "NHSTUDY_FMU" if fmi_version == 2 else "NHSTUDY_FMU3"
-    override = os.environ.get(variable)
+    override = os.environ.get(variable) if joints == DEFAULT_JOINTS else None
     if override:
         path = Path(override)
         if not path.is_file():
             raise UsageError(f"{variable}={override} is not a file")
         return path
-    packaged = PACKAGED_FMU.parent / FMU_NAMES[fmi_version]
+    packaged = PACKAGED_FMU.parent / fmu_file_name(fmi_version, joints)
     if packaged.is_file():
         return packaged
     if (SOURCE_DIR / "build_fmu.py").is_file():
         builder = load_builder()
-        digest = builder.source_digest(fmi_version=fmi_version).hex()[:16]
-        target = _cache_dir() / f"nhstudy-fmi{fmi_version}-{digest}.fmu"
+        digest = builder.source_digest(fmi_version=fmi_version, joints=joints).hex()[:16]
+        target = _cache_dir() / f"nhstudy-fmi{fmi_version}-{joints}j-{digest}.fmu"
         if not target.is_file():
-            builder.build_fmu(target, fmi_version=fmi_version)
+            # Concurrent builders (parallel test workers) each write their own file, then rename.
+            partial = target.with_name(f"{target.name}.{os.getpid()}.partial")
+            builder.build_fmu(partial, fmi_version=fmi_version, joints=joints)
+            partial.replace(target)
         return target
     raise UsageError("the nhstudy FMU is missing: reinstall with 'pip install nhstudy'")
 
@@ -95,10 +112,19 @@ def model_description(path: Path | None = None) -> ModelDescription:
     return read_model_description(str(path or fmu_path()))
 
 
-def export_fmu(out_dir: Path, fmi_version: int = 2) -> Path:
+def joint_count(description: ModelDescription) -> int:
+    """The joint count n an FMU was built for: its parameters theta1_start .. thetan_start."""
+    names = {v.name for v in description.modelVariables}
+    n = 0
+    while f"theta{n + 1}_start" in names:
+        n += 1
+    return n
+
+
+def export_fmu(out_dir: Path, fmi_version: int = 2, joints: int = DEFAULT_JOINTS) -> Path:
     """Copy an FMU (binary and sources) into out_dir for use in other tools."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    target = out_dir / FMU_NAMES[fmi_version]
-    shutil.copyfile(fmu_path(fmi_version), target)
+    target = out_dir / fmu_file_name(fmi_version, joints)
+    shutil.copyfile(fmu_path(fmi_version, joints), target)
     return target

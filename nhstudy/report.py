@@ -17,7 +17,6 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from nhstudy.case import JOINTS
 from nhstudy.errors import UsageError
 from nhstudy.results import MANIFEST, load_results, read_manifest
 
@@ -193,30 +192,35 @@ def _trajectory_plot(row: pd.Series, trajectory: pd.DataFrame) -> str:
     figure, (left, right) = plt.subplots(1, 2, figsize=(11, 3.8))
     trajectory = trajectory.dropna(subset=["z2"])  # rows of a co-simulation carry no plan values
     time = trajectory["time_s"]
-    for c in range(2, JOINTS + 2):
-        # The last chained coordinate is an angle (z5 = th4), stored in degrees like every angle;
-        # the paper plots it in rad beside the dimensionless z2..z4.
+    joints = sum(
+        1
+        for column in trajectory.columns
+        if column.startswith("theta") and column[5:-4].isdigit() and column.endswith("_deg")
+    )
+    for c in range(2, joints + 2):
+        # The last chained coordinate is an angle (z5 = th4 for four joints), stored in degrees
+        # like every angle; the paper plots it in rad beside the dimensionless others.
         values = trajectory[f"z{c}"] if f"z{c}" in trajectory else np.radians(trajectory[f"z{c}_deg"])
         left.plot(time, values, label=f"z{c}")
     left.set_xlabel("t [s]")
-    left.set_ylabel(f"z (z{JOINTS + 1} = θ{JOINTS} in rad; the others dimensionless)")
-    left.set_title("a) chained variables z2..z5")
+    left.set_ylabel(f"z (z{joints + 1} = θ{joints} in rad; the others dimensionless)")
+    left.set_title(f"a) chained variables z2..z{joints + 1}")
     left.legend(fontsize=8)
-    markers = "os^D"  # curves that lie on one another (equal joints) stay apart by their markers
+    markers = "os^Dv<>p"  # curves that lie on one another (equal joints) stay apart by their markers
     every = max(1, len(time) // 12)
-    for j in range(1, JOINTS + 1):
+    for j in range(1, joints + 1):
         (line,) = right.plot(
             time,
             trajectory[f"theta{j}_deg"],
             label=f"θ{j}",
             marker=markers[j - 1],
-            markevery=(j * every // JOINTS, every),
+            markevery=(j * every // joints, every),
             markersize=5,
             lw=1.6,
         )
         right.plot(time, trajectory[f"theta{j}_plan_deg"], ls="--", color=line.get_color(), lw=1)
-    plant = trajectory[[f"theta{j}_deg" for j in range(1, JOINTS + 1)]].to_numpy()
-    plan = trajectory[[f"theta{j}_plan_deg" for j in range(1, JOINTS + 1)]].to_numpy()
+    plant = trajectory[[f"theta{j}_deg" for j in range(1, joints + 1)]].to_numpy()
+    plan = trajectory[[f"theta{j}_plan_deg" for j in range(1, joints + 1)]].to_numpy()
     title = "b) joints (plant solid, plan dashed)"
     if np.nanmax(np.abs(plan)) > 2 * max(360.0, np.nanmax(np.abs(plant))):
         # an infeasible plan's path can run off to 1e5 deg: keep the plant readable

@@ -25,11 +25,13 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from nhstudy.case import JOINTS
+from nhstudy.case import MAX_JOINTS
 from nhstudy.errors import UsageError
 from nhstudy.study import CASE_COLUMNS
 
 CHECK_COLUMN = "row_crc32"
+# b1 = v1 is a speed; v2's terms b_i are 1/s^(i-1) (n of them for n joints)
+COEFFICIENT_COLUMNS = ["b1_rad_s", "b2_per_s", *[f"b{i}_per_s{i - 1}" for i in range(3, MAX_JOINTS + 1)]]
 DATA_COLUMNS = [
     "case_index",
     "case_id",
@@ -39,10 +41,7 @@ DATA_COLUMNS = [
     "feasible",
     "iterations",
     "residual",
-    "b1_rad_s",
-    "b2_per_s",
-    "b3_per_s2",
-    "b4_per_s3",
+    *COEFFICIENT_COLUMNS,
     "s_rad",
     "root_count",
     "domain_margin",
@@ -52,8 +51,9 @@ DATA_COLUMNS = [
     "max_abs_u1_rad_s",
     "max_abs_u2_rad_s",
     "horizon_min_s",
-    *[f"final{j}_deg" for j in range(1, JOINTS + 1)],
-    *[f"error{j}_deg" for j in range(1, JOINTS + 1)],
+    # One schema for every study: columns for MAX_JOINTS joints, those past a case's n empty.
+    *[f"final{j}_deg" for j in range(1, MAX_JOINTS + 1)],
+    *[f"error{j}_deg" for j in range(1, MAX_JOINTS + 1)],
     "max_abs_error_deg",
     "T_used_s",
     # with [motors]: the loops' analysis, tracking, and the co-simulated final errors

@@ -30,7 +30,7 @@ from fmpy.fmi2 import (
 
 from nhstudy.case import JOINTS, METHODS, Case, CaseResult, PlanOutcome
 from nhstudy.errors import FMUError
-from nhstudy.fmu import fmu_path, loop_library_path, model_description
+from nhstudy.fmu import fmu_path, joint_count, loop_library_path, model_description
 from nhstudy.parameters import fmu_values
 
 FMI2_ERROR = 3
@@ -43,11 +43,16 @@ _libc_free.argtypes = [ctypes.c_void_p]
 
 
 class Manipulator:
-    """One FMU instance that runs many cases; use as a context manager or call close()."""
+    """One FMU instance that runs many cases; use as a context manager or call close().
 
-    def __init__(self, path: Path | str | None = None, instance_name: str = "nhstudy") -> None:
-        self.path = Path(path) if path else fmu_path()
+    joints: the manipulator's n, which picks the FMU (ignored with an explicit path, whose model
+    description says its n: the `joints` attribute).
+    """
+
+    def __init__(self, path: Path | str | None = None, instance_name: str = "nhstudy", joints: int = JOINTS) -> None:
+        self.path = Path(path) if path else fmu_path(joints=joints)
         self.description = model_description(self.path)
+        self.joints = joint_count(self.description)
         self._unzip_dir = tempfile.mkdtemp(prefix="nhstudy-fmu-")
         extract(str(self.path), self._unzip_dir)
         variables = self.description.modelVariables
@@ -140,7 +145,7 @@ class Manipulator:
             "planner_method": _enumeration("PlannerMethod")[case.method],
             "input_mode": _enumeration("InputMode")[input_mode],
         }
-        for j in range(JOINTS):
+        for j in range(case.joints):
             values[f"theta{j + 1}_start"] = float(case.theta_start[j])
             values[f"theta{j + 1}_goal"] = float(case.theta_goal[j])
             values[f"b{j + 1}_initial"] = float(case.b_initial[j])
@@ -181,6 +186,8 @@ class Manipulator:
         overrides: further FMU parameters by name (floats for Reals, ints for Integers), e.g. the
         tracking controller's.
         """
+        if case.joints != self.joints:
+            raise FMUError(f"the case has {case.joints} joints but this FMU was built for {self.joints}")
         self.messages.clear()
         if not self._fresh:
             self._call("fmi2Reset")
@@ -296,13 +303,11 @@ class Manipulator:
             self._check(self._get_real(component, vrs, width, address), "fmi2GetReal")
 
     def _read_plan(self, method: str) -> PlanOutcome:
+        n = self.joints
         reals = self._get(
             "real",
             [
-                "b1",
-                "b2",
-                "b3",
-                "b4",
+                *[f"b{i}" for i in range(1, n + 1)],
                 "plan_s",
                 "plan_residual",
                 "domain_margin",
@@ -315,20 +320,21 @@ class Manipulator:
         )
         iterations, roots, segments = self._get("integer", ["plan_iterations", "plan_root_count", "plan_segments"])
         converged, feasible = self._get("boolean", ["plan_converged", "plan_feasible"])
+        rest = reals[n:]
         return PlanOutcome(
             method=method,
             converged=bool(converged),
             feasible=bool(feasible),
             iterations=int(iterations),
-            residual=reals[5],
-            b=tuple(reals[:4]),
-            s=reals[4],
+            residual=rest[1],
+            b=tuple(reals[:n]),
+            s=rest[0],
             root_count=int(roots),
-            domain_margin=reals[6],
-            max_abs_u=(reals[7], reals[8]),
-            horizon_min=reals[9],
-            end_error=reals[10],
-            min_sin=reals[11],
+            domain_margin=rest[2],
+            max_abs_u=(rest[3], rest[4]),
+            horizon_min=rest[5],
+            end_error=rest[6],
+            min_sin=rest[7],
             segments=int(segments),
         )
 
@@ -453,7 +459,7 @@ def _native_loop() -> Any:
 
 def plan_case(case: Case, output_interval: float = 0.1) -> CaseResult:
     """Plan and simulate one case with a fresh FMU instance (for one-off use; batch: Manipulator)."""
-    with Manipulator() as manipulator:
+    with Manipulator(joints=case.joints) as manipulator:
         return manipulator.run(case, output_interval=output_interval)
 
 

@@ -23,8 +23,10 @@ import pandas as pd
 from nhstudy.case import (
     JOINTS,
     MAX_CASES,
+    MAX_JOINTS,
     MAX_SAMPLES,
     METHODS,
+    MIN_JOINTS,
     Case,
 )
 from nhstudy.errors import UsageError
@@ -47,7 +49,8 @@ SCHEMA: dict[str, set[str]] = {
     },
     "study": {"name", "description"},
     # the table's parameters, where study files set them, and the keys that are not parameters
-    "sweep": {key.split(".")[1] for key in BY_STUDY_KEY if key.startswith("sweep.")} | {"method", "pairing", "stretch"},
+    "sweep": {key.split(".")[1] for key in BY_STUDY_KEY if key.startswith("sweep.")}
+    | {"method", "pairing", "stretch", "joints"},
     "planner": {key.split(".")[1] for key in BY_STUDY_KEY if key.startswith("planner.")} | {"b_initial"},
     "starts": {"list_deg", "grid_deg", "random"},
     "goals": {"list_deg", "grid_deg", "random"},
@@ -66,14 +69,16 @@ CASE_COLUMNS = [
     "k",
     "T_s",
     "method",
+    "joints",
     "bandwidth_rad_s",
     "control",
     "mismatch",
     "encoder_counts",
     "u1_limit_rad_s",
     "u2_limit_rad_s",
-    *[f"start{j}_deg" for j in range(1, JOINTS + 1)],
-    *[f"goal{j}_deg" for j in range(1, JOINTS + 1)],
+    # One schema for every study: MAX_JOINTS joints, those past a case's n empty.
+    *[f"start{j}_deg" for j in range(1, MAX_JOINTS + 1)],
+    *[f"goal{j}_deg" for j in range(1, MAX_JOINTS + 1)],
 ]
 
 
@@ -119,8 +124,8 @@ class Study:
     T: list[float]
     limits: list[tuple[float, float]]  # (u1_limit, u2_limit) pairs, rad/s, 0: none
     methods: list[str]
-    starts: np.ndarray
-    goals: np.ndarray
+    starts: dict[int, np.ndarray]  # by joint count n: (configurations, n) in degrees
+    goals: dict[int, np.ndarray]
     pairing: str
     planner: dict[str, Any]
     sample_interval: float
@@ -130,14 +135,22 @@ class Study:
     digest: str
     stretch: bool = False  # [sweep] stretch: plans over the speed limits run at the shortest T within them
     case_count: int = 0  # from the axes, before any case is built
+    joints: list[int] | None = None  # the joint counts swept (every n has as many configurations)
 
     # Cases are built on demand from their index (a mixed-radix number over the axes, the
     # configurations varying fastest): loading a study of millions of cases builds none, and a
     # run builds each in the worker that runs it.
 
     def _sizes(self) -> list[int]:
-        pairs = len(self.starts) if self.pairing == "zip" else len(self.starts) * len(self.goals)
-        return [len(self.motors), len(self.k), len(self.T), len(self.limits), len(self.methods), pairs]
+        n = self.joint_counts[0]
+        starts, goals = len(self.starts[n]), len(self.goals[n])
+        pairs = starts if self.pairing == "zip" else starts * goals
+        sizes = [len(self.motors), len(self.k), len(self.T), len(self.limits), len(self.methods), pairs]
+        return [len(self.joint_counts), *sizes]
+
+    @property
+    def joint_counts(self) -> list[int]:
+        return self.joints or [JOINTS]
 
     def _entry(self, index: int) -> tuple[int, str, Case, tuple[float, ...], tuple[float, ...], MotorSetup | None]:
         if not 0 <= index < self.case_count:
@@ -147,11 +160,13 @@ class Study:
         for size in reversed(self._sizes()):
             rest, digit = divmod(rest, size)
             digits.append(digit)
-        pair, method, limits, horizon, k, setup = digits
+        pair, method, limits, horizon, k, setup, joint_count = digits
+        n = self.joint_counts[joint_count]
+        starts, goals = self.starts[n], self.goals[n]
         if self.pairing == "zip":
-            start, goal = self.starts[pair], self.goals[pair]
+            start, goal = starts[pair], goals[pair]
         else:
-            start, goal = self.starts[pair // len(self.goals)], self.goals[pair % len(self.goals)]
+            start, goal = starts[pair // len(goals)], goals[pair % len(goals)]
         motors = self.motors[setup]
         u1_limit, u2_limit = self.limits[limits]
         if motors is not None:  # with motors, plans keep within what they can turn (unless the sweep says)
@@ -164,7 +179,7 @@ class Study:
             k=self.k[k],
             T=self.T[horizon],
             method=self.methods[method],
-            b_initial=tuple(planner["b_initial"]),
+            b_initial=tuple(planner["b_initial"]) if len(planner["b_initial"]) == len(start) else (),
             tolerance=planner["tolerance"],
             max_iterations=planner["max_iterations"],
             integrator_max_step=planner["integrator_max_step"],
@@ -294,25 +309,38 @@ class _Checker:
                 raise self.fail(key + (f"[{i}]" if isinstance(raw, list) else ""), value, refusal)
         return [parameter.to_si(value) for value in values]
 
-    def angle(self, value: Any, key: str, joint: int) -> float:
+    def angle(self, value: Any, key: str, joint: int, joints: int) -> float:
         angle = float(self.number(value, key))
-        if joint < JOINTS and not 0.0 < angle < 180.0:
-            raise self.fail(key, value, f"an angle in (0, 180) deg for joints 1..{JOINTS - 1}")
+        if joint < joints and not 0.0 < angle < 180.0:
+            raise self.fail(key, value, f"an angle in (0, 180) deg for joints 1..{joints - 1}")
         return angle
 
-    def configuration(self, value: Any, key: str) -> list[float]:
-        if not isinstance(value, list) or len(value) != JOINTS:
-            raise self.fail(key, value, f"{JOINTS} joint angles in degrees")
-        return [self.angle(v, f"{key}[{j}]", j + 1) for j, v in enumerate(value)]
+    def configuration(self, value: Any, key: str, joints: int) -> list[float]:
+        if not isinstance(value, list) or len(value) != joints:
+            raise self.fail(key, value, f"{joints} joint angles in degrees (one per joint; sweep.joints = {joints})")
+        return [self.angle(v, f"{key}[{j}]", j + 1, joints) for j, v in enumerate(value)]
 
-    def per_joint(self, value: Any, key: str) -> list[float]:
+    def per_joint(self, value: Any, key: str, joints: int) -> list[float]:
         """A bound given once for every joint or as one number per joint."""
-        values = value if isinstance(value, list) else [value] * JOINTS
-        if len(values) != JOINTS:
-            raise self.fail(key, value, f"a number or {JOINTS} numbers (degrees)")
-        return [self.angle(v, f"{key}[{j}]" if isinstance(value, list) else key, j + 1) for j, v in enumerate(values)]
+        values = value if isinstance(value, list) else [value] * joints
+        if len(values) != joints:
+            raise self.fail(key, value, f"a number or {joints} numbers (degrees; sweep.joints = {joints})")
+        return [
+            self.angle(v, f"{key}[{j}]" if isinstance(value, list) else key, j + 1, joints)
+            for j, v in enumerate(values)
+        ]
 
-    def configuration_set(self, table: Any, key: str) -> np.ndarray:
+    def listed_joints(self, table: Any) -> int | None:
+        """The joint count a set of listed configurations implies (its first one's length)."""
+        if not isinstance(table, dict):
+            return None
+        listed = table.get("list_deg") or table.get("grid_deg")
+        if isinstance(listed, list) and listed:
+            first = listed[0] if "list_deg" in table else listed
+            return len(first) if isinstance(first, list) else None
+        return None
+
+    def configuration_set(self, table: Any, key: str, joints: int) -> np.ndarray:
         self.keys(table, key, key)
         kinds = [name for name in ("list_deg", "grid_deg", "random") if name in table]
         if len(kinds) != 1:
@@ -323,14 +351,16 @@ class _Checker:
         if kind == "list_deg":
             if not isinstance(value, list) or not value:
                 raise self.fail(where, value, "a non-empty list of configurations")
-            return np.array([self.configuration(c, f"{where}[{i}]") for i, c in enumerate(value)])
+            return np.array([self.configuration(c, f"{where}[{i}]", joints) for i, c in enumerate(value)])
         if kind == "grid_deg":
-            if not isinstance(value, list) or len(value) != JOINTS:
-                raise self.fail(where, value, f"{JOINTS} per-joint axes (number, list or range)")
+            if not isinstance(value, list) or len(value) != joints:
+                raise self.fail(
+                    where, value, f"{joints} per-joint axes (number, list or range; sweep.joints = {joints})"
+                )
             axes = []
             for j, axis in enumerate(value):
                 values = self.axis(axis, f"{where}[{j}]", positive=False)
-                axes.append([self.angle(v, f"{where}[{j}]", j + 1) for v in values])
+                axes.append([self.angle(v, f"{where}[{j}]", j + 1, joints) for v in values])
             size = math.prod(len(axis) for axis in axes)
             if size > MAX_CONFIGURATIONS:
                 raise self.fail(
@@ -349,13 +379,33 @@ class _Checker:
         seed = int(self.number(value["seed"], f"{where}.seed", integer=True))
         if not 0 <= seed < 2**63:
             raise self.fail(f"{where}.seed", seed, "an integer in 0 .. 2**63 - 1")
-        low = self.per_joint(value.get("low_deg", 10.0), f"{where}.low_deg")
-        high = self.per_joint(value.get("high_deg", 170.0), f"{where}.high_deg")
-        for j in range(JOINTS):
+        low = self.per_joint(value.get("low_deg", 10.0), f"{where}.low_deg", joints)
+        high = self.per_joint(value.get("high_deg", 170.0), f"{where}.high_deg", joints)
+        for j in range(joints):
             if high[j] < low[j]:
                 raise self.fail(f"{where}.high_deg", value.get("high_deg"), "bounds >= low_deg")
-        rng = np.random.default_rng(seed)
-        return rng.uniform(low, high, size=(count, JOINTS))
+        rng = np.random.default_rng(seed)  # the same seed draws each n's configurations afresh
+        return rng.uniform(low, high, size=(count, joints))
+
+    def joint_axis(self, sweep: dict[str, Any], data: dict[str, Any]) -> list[int]:
+        """sweep.joints: an integer or a list of them in MIN_JOINTS..MAX_JOINTS; without it, as many
+        as the listed configurations have, else the paper's four."""
+        listed = [self.listed_joints(data.get(name)) for name in ("starts", "goals")]
+        implied = next((n for n in listed if n is not None), JOINTS)
+        raw = sweep.get("joints", implied)
+        values = raw if isinstance(raw, list) else [raw]
+        if not values:
+            raise self.fail("sweep.joints", raw, "a non-empty list")
+        for i, value in enumerate(values):
+            key = f"sweep.joints[{i}]" if isinstance(raw, list) else "sweep.joints"
+            if isinstance(value, bool) or not isinstance(value, int) or not MIN_JOINTS <= value <= MAX_JOINTS:
+                raise self.fail(key, value, f"an integer joint count in {MIN_JOINTS} .. {MAX_JOINTS}")
+        values = list(dict.fromkeys(values))
+        if len(values) > 1 and any(n is not None for n in listed):
+            raise self.fail(
+                "sweep.joints", raw, "one joint count where configurations are listed (random ones suit every n)"
+            )
+        return values
 
 
 def _motor_setups(table: Any, check: _Checker) -> list[MotorSetup | None]:
@@ -494,9 +544,11 @@ def load_study(path: Path | str, max_cases: int | None = None) -> Study:
         if refusal:
             raise check.fail(study_key, value, refusal)
         planner[parameter.field] = int(value) if parameter.integer else parameter.to_si(float(value))
-    b_initial = planner_table.get("b_initial", [0.1] * 4)
-    if not isinstance(b_initial, list) or len(b_initial) != 4:
-        raise check.fail("planner.b_initial", b_initial, "4 numbers")
+    joint_counts = check.joint_axis(sweep, data)
+    b_initial = planner_table.get("b_initial", [])
+    if not isinstance(b_initial, list) or (b_initial and (len(joint_counts) > 1 or len(b_initial) != joint_counts[0])):
+        expected = f"{joint_counts[0]} numbers, one per joint" if len(joint_counts) == 1 else "no list with several n"
+        raise check.fail("planner.b_initial", b_initial, f"{expected} (default 0.1 each)")
     planner["b_initial"] = [float(check.number(b, f"planner.b_initial[{i}]")) for i, b in enumerate(b_initial)]
     # The FMU refuses a horizon whose verification would need too many integrator steps: so do we.
     steps = max(horizons) / planner["integrator_max_step"]
@@ -511,23 +563,29 @@ def load_study(path: Path | str, max_cases: int | None = None) -> Study:
     if "starts" not in data or "goals" not in data:
         missing = "starts" if "starts" not in data else "goals"
         raise StudyError(f"{path}: missing table [{missing}] (expected list_deg, grid_deg or random)")
-    starts = check.configuration_set(data["starts"], "starts")
-    goals = check.configuration_set(data["goals"], "goals")
+    starts = {n: check.configuration_set(data["starts"], "starts", n) for n in joint_counts}
+    goals = {n: check.configuration_set(data["goals"], "goals", n) for n in joint_counts}
     pairing = sweep.get("pairing", "product")
     # Repeated values are one case each (a case id is its parameters), kept where they first appear.
     k_values, horizons, methods = (list(dict.fromkeys(values)) for values in (k_values, horizons, methods))
     limits = list(dict.fromkeys(limits))
     if pairing not in ("product", "zip"):
         raise check.fail("sweep.pairing", pairing, '"product" (every start with every goal) or "zip" (i-th with i-th)')
-    if pairing == "zip" and len(starts) != len(goals):
+    first = joint_counts[0]
+    if pairing == "zip" and len(starts[first]) != len(goals[first]):
         raise check.fail(
-            "sweep.pairing", pairing, f"as many starts as goals for zip (have {len(starts)} and {len(goals)})"
+            "sweep.pairing",
+            pairing,
+            f"as many starts as goals for zip (have {len(starts[first])} and {len(goals[first])})",
         )
-    if pairing == "zip":
-        pairs = _unique_rows(np.hstack([starts, goals]))
-        starts, goals = pairs[:, :JOINTS], pairs[:, JOINTS:]
-    else:
-        starts, goals = _unique_rows(starts), _unique_rows(goals)
+    for n in joint_counts:
+        if pairing == "zip":
+            pairs = _unique_rows(np.hstack([starts[n], goals[n]]))
+            starts[n], goals[n] = pairs[:, :n], pairs[:, n:]
+        else:
+            starts[n], goals[n] = _unique_rows(starts[n]), _unique_rows(goals[n])
+    if len({(len(starts[n]), len(goals[n])) for n in joint_counts}) > 1:  # (random draws of one seed repeat
+        raise check.fail("sweep.joints", joint_counts, "configurations that stay distinct for every n")
 
     output = check.keys(data.get("output", {}), "output", "output")
     sample_interval = float(check.number(output.get("sample_interval", 0.1), "output.sample_interval", True))
@@ -567,8 +625,16 @@ def load_study(path: Path | str, max_cases: int | None = None) -> Study:
             "k": k_values,
             "T": horizons,
             "methods": methods,
-            "starts": starts.tolist(),
-            "goals": goals.tolist(),
+            # (four joints alone hash as before the joints axis existed: their runs resume)
+            **(
+                {"starts": starts[JOINTS].tolist(), "goals": goals[JOINTS].tolist()}
+                if joint_counts == [JOINTS]
+                else {
+                    "joints": joint_counts,
+                    "starts": {n: a.tolist() for n, a in starts.items()},
+                    "goals": {n: a.tolist() for n, a in goals.items()},
+                }
+            ),
             "pairing": pairing,
             "planner": planner,
             "sample_interval": sample_interval,
@@ -595,6 +661,7 @@ def load_study(path: Path | str, max_cases: int | None = None) -> Study:
         text=text,
         digest=hashlib.sha256(canonical.encode()).hexdigest(),
         stretch=stretch,
+        joints=joint_counts,
     )
     study.case_count = _count_cases(study, check, max_cases)
     _check_filter(study, check)
@@ -674,6 +741,7 @@ def case_inputs(
         "k": case.k,
         "T_s": case.T,
         "method": case.method,
+        "joints": case.joints,
         "bandwidth_rad_s": motors.bandwidth if motors and motors.bandwidth is not None else "",
         "control": motors.control if motors else "",
         "mismatch": motors.mismatch if motors else "",
@@ -681,7 +749,7 @@ def case_inputs(
         "u1_limit_rad_s": case.u1_limit,
         "u2_limit_rad_s": case.u2_limit,
     }
-    for j in range(JOINTS):
+    for j in range(case.joints):
         row[f"start{j + 1}_deg"] = start_deg[j]
         row[f"goal{j + 1}_deg"] = goal_deg[j]
     return row

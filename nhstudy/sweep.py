@@ -23,10 +23,11 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from nhstudy.case import JOINTS, CaseResult
+from nhstudy.case import CaseResult
 from nhstudy.errors import FMUError, UsageError
 from nhstudy.parameters import in_users_words
 from nhstudy.results import (
+    COEFFICIENT_COLUMNS,
     DATA_COLUMNS,
     MANIFEST,
     RESULT_COLUMNS,
@@ -88,10 +89,7 @@ def case_row(planned: PlannedCase, result: CaseResult | None, elapsed: float, me
             "feasible": plan.feasible,
             "iterations": plan.iterations,
             "residual": plan.residual,
-            "b1_rad_s": plan.b[0],
-            "b2_per_s": plan.b[1],
-            "b3_per_s2": plan.b[2],
-            "b4_per_s3": plan.b[3],
+            **dict(zip(COEFFICIENT_COLUMNS, plan.b, strict=False)),
             "s_rad": plan.s,
             "root_count": plan.root_count,
             "domain_margin": plan.domain_margin,
@@ -107,7 +105,7 @@ def case_row(planned: PlannedCase, result: CaseResult | None, elapsed: float, me
             "message": in_study_words(next((m for m in result.messages if m.startswith("Warning")), "")),
         }
     )
-    for j in range(JOINTS):
+    for j in range(planned.case.joints):
         row[f"final{j + 1}_deg"] = math.degrees(result.theta_final[j])
         row[f"error{j + 1}_deg"] = errors[j]
     return row
@@ -121,12 +119,15 @@ def in_study_words(message: str) -> str:
 _local = threading.local()  # one FMU instance per worker thread (Dask workers may run threads)
 
 
-def _manipulator() -> Any:
+def _manipulator(joints: int) -> Any:
+    """This worker's FMU instance for n joints (one per n it has met: each n is its own FMU)."""
     from nhstudy.runner import Manipulator
 
-    if getattr(_local, "manipulator", None) is None:
-        _local.manipulator = Manipulator()
-    return _local.manipulator
+    if getattr(_local, "manipulators", None) is None:
+        _local.manipulators = {}
+    if joints not in _local.manipulators:
+        _local.manipulators[joints] = Manipulator(joints=joints)
+    return _local.manipulators[joints]
 
 
 @dataclass
@@ -152,13 +153,13 @@ def run_cases(chunk: list[PlannedCase], sample_interval: float) -> list[tuple[di
         started = time.perf_counter()
         try:
             interval = sample_interval if planned.keep_trajectory else planned.case.T
-            result = _manipulator().run(planned.case, output_interval=interval)
+            result = _manipulator(planned.case.joints).run(planned.case, output_interval=interval)
             if planned.stretch and result.plan.feasible and result.plan.horizon_min > planned.case.T:
                 # Over the speed limits at T: the same path fits them at horizon_min (speeds scale
                 # as 1/T), and planning there may find one that fits outright.
                 stretched = dataclasses.replace(planned.case, T=result.plan.horizon_min * (1.0 + 1e-9))
                 interval = sample_interval if planned.keep_trajectory else stretched.T
-                result = _manipulator().run(stretched, output_interval=interval)
+                result = _manipulator(stretched.joints).run(stretched, output_interval=interval)
         except FMUError as error:
             out.append((case_row(planned, None, time.perf_counter() - started, str(error)), None))
             continue
@@ -209,7 +210,7 @@ def _motor_columns(planned: PlannedCase, row: dict[str, Any]) -> pd.DataFrame | 
         row[f"m{m}_gain_crossover_rad_s"] = analysis["gain_crossover"]
         row[f"m{m}_closed_bandwidth_rad_s"] = analysis["bandwidth"]
     motors = (setup.motor1, setup.motor2)
-    manipulator = _manipulator()
+    manipulator = _manipulator(planned.case.joints)
     if setup.control == "track":
         result = track(
             manipulator,
@@ -258,7 +259,7 @@ def _motor_columns(planned: PlannedCase, row: dict[str, Any]) -> pd.DataFrame | 
         "u2_reference_rad_s": result.command[:, 1],
         "u2_actual_rad_s": result.actual[:, 1],
     }
-    for j in range(JOINTS):
+    for j in range(planned.case.joints):
         columns[f"theta{j + 1}_motors_deg"] = np.degrees(result.plant[:, j + 1])
     if result.path_error is not None:
         columns["path_progress"] = result.progress

@@ -11,7 +11,7 @@ import math
 
 import pandas as pd
 
-from nhstudy.fmu import model_description
+from nhstudy.fmu import DEFAULT_JOINTS, fmu_path, model_description
 
 # The FMU's units (modelDescription.xml) as column suffixes, and the factor to the column's unit.
 SUFFIXES = {
@@ -20,8 +20,7 @@ SUFFIXES = {
     "s": ("s", 1.0),
     "1/s": ("per_s", 1.0),
     "1/s2": ("per_s2", 1.0),
-    "1/s3": ("per_s3", 1.0),
-    "1/s4": ("per_s4", 1.0),
+    **{f"1/s{p}": (f"per_s{p}", 1.0) for p in range(3, 10)},  # v2's coefficients b4 .. b9
 }
 
 
@@ -33,10 +32,12 @@ def column_name(name: str, unit: str | None) -> str:
 def trajectory_in_degrees(trajectory: pd.DataFrame) -> pd.DataFrame:
     """The FMU's outputs over time with each column named by its unit, angles in degrees.
 
-    The units come from modelDescription.xml, so a new output is named and converted without code
-    changes.
+    The units come from modelDescription.xml (of the FMU for as many joints as the trajectory has),
+    so a new output is named and converted without code changes.
     """
-    units = {v.name: v.unit for v in model_description().modelVariables}
+    joints = sum(1 for column in trajectory.columns if column.startswith("theta") and column[5:].isdigit())
+    description = model_description(fmu_path(joints=joints if joints else DEFAULT_JOINTS))
+    units = {v.name: v.unit for v in description.modelVariables}
     renamed = {"time": "time_s"}
     converted = trajectory.copy()
     for column in trajectory.columns:

@@ -11,66 +11,28 @@ from __future__ import annotations
 
 import ctypes
 import math
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
+from native import ChainModel, compile_library
+from native import chain_model as model
+from native import doubles as array
 from oracle import chained, u2_corrected
 
 sp = pytest.importorskip("sympy")
 
-SOURCE_DIR = Path(__file__).resolve().parent.parent / "fmu_src"
-SOURCE = SOURCE_DIR / "chain.c"
 MAX_JOINTS = 8
-
-
-class ChainModel(ctypes.Structure):
-    _fields_ = [("n", ctypes.c_int), ("k", ctypes.c_double * (MAX_JOINTS - 1))]
 
 
 @pytest.fixture(scope="module")
 def chain(tmp_path_factory):
-    work = tmp_path_factory.mktemp("chain")
-    library = work / "chain.so"
-    generator = [sys.executable, str(SOURCE_DIR / "chain_form.py")]
-    (work / "chain_form.h").write_text(subprocess.run(generator, check=True, capture_output=True, text=True).stdout)
-    command = [
-        "cc",
-        "-std=c99",
-        "-O2",
-        "-fPIC",
-        "-shared",
-        "-Wall",
-        "-Wextra",
-        "-Werror",
-        f"-I{work}",
-        str(SOURCE),
-        "-o",
-        str(library),
-        "-lm",
-    ]
-    subprocess.run(command, check=True, capture_output=True)
-    lib = ctypes.CDLL(str(library))
+    lib = compile_library(["chain.c"], tmp_path_factory.mktemp("chain"), "chain")
     pointer = ctypes.POINTER(ctypes.c_double)
     lib.nh_chain_coordinates.argtypes = [ctypes.POINTER(ChainModel), pointer, pointer]
     lib.nh_chain_transform.argtypes = [ctypes.POINTER(ChainModel), pointer, pointer, pointer]
     lib.nh_chain_inverse.argtypes = [ctypes.POINTER(ChainModel), pointer, pointer]
     lib.nh_chain_inverse.restype = ctypes.c_double
     return lib
-
-
-def model(ks: list[float]) -> ChainModel:
-    m = ChainModel()
-    m.n = len(ks) + 1
-    for i, k in enumerate(ks):
-        m.k[i] = k
-    return m
-
-
-def array(values) -> ctypes.Array:
-    return (ctypes.c_double * len(values))(*values)
 
 
 def c_coordinates(chain, ks, q):

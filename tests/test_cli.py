@@ -73,8 +73,9 @@ def test_plan_table_and_csv_in_degrees(tmp_path):
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["--start", "5,5,5", "--goal", "15,15,15,15"], "has 3 angles (expected 4, in degrees)"),
-        (["--start", "5,5,x,5", "--goal", "15,15,15,15"], "is not 4 comma-separated numbers"),
+        (["--start", "5,5,5", "--goal", "15,15,15,15"], "--goal has 4 angles but --start has 3 (expected one per"),
+        (["--start", "5", "--goal", "15"], "has 1 angles (expected 2 to 8, one per joint, in degrees)"),
+        (["--start", "5,5,x,5", "--goal", "15,15,15,15"], "is not comma-separated numbers (degrees, one per joint)"),
         (["--start", "5,5,5,5", "--goal", "15,180,15,15"], "joint 2 = 180 deg is outside (0, 180) deg"),
         (["--start", "0,5,5,5", "--goal", "15,15,15,15"], "joint 1 = 0 deg is outside (0, 180) deg"),
         # The option named, not the FMU variable (issue 14, finding 5): ranges from the parameter table.

@@ -1,0 +1,65 @@
+"""An independent n-joint oracle: SymPy's chained form, SciPy's root finder and integrator.
+
+Shares no code with the C model (nor with its generator, chain_form.py): the chained
+coordinates are SymPy's repeated Lie derivatives of theta_n along the u1 field, and a plan's
+v2(t) is its polynomial. The plant theta' = (u1, u2, k cos theta_i u1) is integrated by SciPy's
+DOP853 with u1 = b1 and u2 = (v2(t) - a u1) / e, a = L_f1 z2 and e = dz2/dtheta1 taken at the
+integrated state itself: then dz2/dt = v2(t) and dz_{c+1}/dt = z_c u1 hold along it, the very
+linear chain the plan's z(t) solves from the same start, so the oracle's plant follows the plan
+with no inverse of the chained form at all. The FMU drives its plant through its own inverse
+(Eq. 10 generalised) of the plan's z(t): where that or the transform were wrong, the two part.
+"""
+
+from __future__ import annotations
+
+from functools import cache
+
+import numpy as np
+from numpy.polynomial import polynomial
+from scipy.integrate import solve_ivp
+
+
+@cache
+def chained_functions(n: int):
+    """(z2..z_{n+1}, a, e) of (k, theta1..thetan), lambdified from SymPy."""
+    import sympy as sp
+
+    theta = sp.symbols(f"theta1:{n + 1}", real=True)
+    k = sp.symbols("k", positive=True)
+
+    def lie(f):
+        return sum(sp.diff(f, theta[i + 1]) * k * sp.cos(theta[i]) for i in range(n - 1))
+
+    zs = [theta[-1]]
+    for _ in range(n - 1):
+        zs.insert(0, sp.expand(lie(zs[0])))
+    a, e = lie(zs[0]), sp.diff(zs[0], theta[0])
+    return sp.lambdify([k, theta], [zs, a, e], "numpy")
+
+
+def chained(k: float, theta) -> np.ndarray:
+    return np.array(chained_functions(len(theta))(k, list(theta))[0], dtype=float)
+
+
+def plan_v2(b, t: float) -> float:
+    """v2(t) = b2 + b3 t + ... of a plan's coefficients b."""
+    return float(polynomial.polyval(t, np.array(b[1:], dtype=float)))
+
+
+def integrate_plant(k: float, b, theta_start, T: float, times) -> np.ndarray:
+    """phi, theta1..thetan of the plant under the plan's commands at `times` (phi starts at 0)."""
+    n = len(theta_start)
+    functions = chained_functions(n)
+
+    def derivative(t, x):
+        if t > T:
+            return [0.0] * (n + 1)
+        _, a, e = functions(k, list(x[1:]))
+        u1 = b[0]
+        u2 = (plan_v2(b, t) - a * u1) / e
+        return [u1, u2, *(k * np.cos(x[1:n]) * u1)]
+
+    solution = solve_ivp(
+        derivative, (0.0, T), [0.0, *theta_start], method="DOP853", rtol=1e-12, atol=1e-13, t_eval=times, max_step=0.05
+    )
+    return solution.y.T
