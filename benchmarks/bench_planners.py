@@ -7,7 +7,10 @@ over the horizon and checks the plant's end error there too. Newton runs at its 
 tolerance 1e-12 (at the paper's 1e-6 its plans miss the 1e-8 rad limit).
 Plan time is the FMU's initialization (planning and verification), timed from Python; the
 Python/ctypes share of it is the "baseline" row (a plan the FMU refuses at once).
+With --joints N (or a list, e.g. --joints 2,3,4,5,6,7,8) the pairs have N angles and each N
+runs through its own FMU; the table then says N and the median friction-wheel excursion |S|.
 Run: python benchmarks/bench_planners.py [--pairs 10000] [--low 10] [--high 170] [--k 0.5844] [--T 20]
+     [--joints 4]
 """
 
 from __future__ import annotations
@@ -34,10 +37,16 @@ def main() -> None:
     parser.add_argument("--clearance", type=float, default=2.0, help="deg")
     parser.add_argument("--end-error-limit", type=float, default=1e-8, help="rad")
     parser.add_argument("--methods", default=",".join(METHODS))
+    parser.add_argument("--joints", default="4", help="joint count n, or a comma-separated list of them")
     args = parser.parse_args()
+    for n in (int(value) for value in args.joints.split(",")):
+        run(args, n)
+
+
+def run(args: argparse.Namespace, n: int) -> None:
     rng = np.random.default_rng(args.seed)
-    starts = rng.uniform(args.low, args.high, (args.pairs, 4))
-    goals = rng.uniform(args.low, args.high, (args.pairs, 4))
+    starts = rng.uniform(args.low, args.high, (args.pairs, n))
+    goals = rng.uniform(args.low, args.high, (args.pairs, n))
     settings = {
         "k": args.k,
         "T": args.T,
@@ -46,19 +55,19 @@ def main() -> None:
     }
     methods = args.methods.split(",")
     print(
-        f"{args.pairs} pairs uniform in [{args.low:g}, {args.high:g}] deg^4, k = {args.k}, T = {args.T} s, "
+        f"{args.pairs} pairs uniform in [{args.low:g}, {args.high:g}] deg^{n}, k = {args.k}, T = {args.T} s, "
         f"seed {args.seed}, clearance {args.clearance:g} deg, end error limit {args.end_error_limit:g} rad"
     )
     print(
-        "| method | feasible | median plan time | p99 plan time | worst plan time | median end error (verified) "
-        "| failures |"
+        "| n | method | feasible | median plan time | p99 plan time | worst plan time | median abs S (feasible) "
+        "| median end error (verified) | failures |"
     )
-    print("|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|")
     feasible_by_method = {}
     limit = args.end_error_limit
-    with Manipulator() as manipulator:
+    with Manipulator(joints=n) as manipulator:
         for method in methods:
-            times, errors, reasons, feasible = [], [], collections.Counter(), []
+            times, errors, reasons, feasible, excursions = [], [], collections.Counter(), [], []
             for start, goal in zip(starts, goals, strict=True):
                 case = Case.from_degrees(start, goal, method=method, **settings)
                 began = time.perf_counter()
@@ -66,7 +75,7 @@ def main() -> None:
                 times.append(time.perf_counter() - began)
                 if plan.feasible:
                     manipulator.step(0.0, args.T)
-                    final = np.array(manipulator.read([f"theta{j}" for j in range(1, 5)]))
+                    final = np.array(manipulator.read([f"theta{j}" for j in range(1, n + 1)]))
                     stepped = np.max(np.abs(final - np.radians(goal)))
                     if not stepped <= limit:  # the FMU's own check and its run must agree
                         raise SystemExit(
@@ -74,6 +83,7 @@ def main() -> None:
                             f"rad for {start} -> {goal}"
                         )
                     errors.append(plan.end_error)
+                    excursions.append(abs(plan.s))
                     feasible.append(True)
                 else:
                     reasons[failure_reason(plan, case)] += 1
@@ -81,23 +91,22 @@ def main() -> None:
             feasible_by_method[method] = np.array(feasible)
             failures = ", ".join(f"{n} {r}" for r, n in reasons.most_common()) or "none"
             median_error = f"{np.median(errors):.1e} rad" if errors else "-"
+            median_excursion = f"{np.median(excursions):.1f} rad" if excursions else "-"
             print(
-                f"| {method} | {np.mean(feasible):.2%} | {1e3 * np.median(times):.3f} ms | "
-                f"{1e3 * np.percentile(times, 99):.2f} ms | {1e3 * np.max(times):.1f} ms | {median_error} | "
-                f"{failures} |",
+                f"| {n} | {method} | {np.mean(feasible):.2%} | {1e3 * np.median(times):.3f} ms | "
+                f"{1e3 * np.percentile(times, 99):.2f} ms | {1e3 * np.max(times):.1f} ms | {median_excursion} | "
+                f"{median_error} | {failures} |",
                 flush=True,
             )
         baseline = []
         for _ in range(200):  # theta1 at 0: refused by the parameter check before any planning
             began = time.perf_counter()
             with contextlib.suppress(FMUError):  # the refusal is the point
-                manipulator.start(
-                    Case(theta_start=(0.0, 1.0, 1.0, 1.0), theta_goal=(1.0, 1.0, 1.0, 1.0)), stop_time=args.T
-                )
+                manipulator.start(Case(theta_start=(0.0,) + (1.0,) * (n - 1), theta_goal=(1.0,) * n), stop_time=args.T)
             baseline.append(time.perf_counter() - began)
         print(
-            f"| baseline (refused at once) | - | {1e3 * np.median(baseline):.3f} ms | "
-            f"{1e3 * np.percentile(baseline, 99):.2f} ms | {1e3 * np.max(baseline):.1f} ms | - | - |"
+            f"| {n} | baseline (refused at once) | - | {1e3 * np.median(baseline):.3f} ms | "
+            f"{1e3 * np.percentile(baseline, 99):.2f} ms | {1e3 * np.max(baseline):.1f} ms | - | - | - |"
         )
     for method in ("family", "scp", "robust"):
         for paper in ("newton", "exact"):

@@ -147,6 +147,18 @@ static void evaluate(const Plan *plan, double t, int first, int last, double z[N
     *v2 = nh_poly_slope(plan->poly[1], plan->coefficients, t);
 }
 
+double nh_plan_magnitude(const Plan *plan) {
+    double largest = 0.0;
+    for (int c = 1; c < NH_CHAIN; c++) {
+        double sum = 0.0, power = 1.0;
+        for (int p = 0; p < poly_length(plan->coefficients, c); p++, power *= plan->T) {
+            sum += fabs(plan->poly[c][p]) * power;
+        }
+        largest = fmax(largest, sum);
+    }
+    return largest;
+}
+
 void nh_plan_evaluate(const Plan *plan, double t, double z[NH_CHAIN], double *v1, double *v2) {
     evaluate(plan, t, 0, NH_CHAIN - 1, z, v1, v2);
 }

@@ -110,6 +110,10 @@ void nh_plan_from_coefficients(const PlanRequest *request, Plan *plan);
  * (zero outside [0, T]: the plan is over). */
 void nh_plan_evaluate(const Plan *plan, double t, double z[NH_CHAIN], double *v1, double *v2);
 
+/* The size of the terms that make z2..z_{N+1} at T: max over c of sum_p |poly[c][p]| T^p. Their
+ * rounding, a few ulps of this, is as close as any evaluation of the plan can come to a goal. */
+double nh_plan_magnitude(const Plan *plan);
+
 /* Like nh_plan_evaluate, but only z2..zN (the coordinates Eq. 10 and the input transform
  * read; z1 = phi and z_{N+1} = th_N are left untouched): the hot path of planned mode. */
 void nh_plan_evaluate_inputs(const Plan *plan, double t, double z[NH_CHAIN], double *v1, double *v2);

@@ -1,3 +1,4 @@
+#include <float.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -17,6 +18,7 @@
 #define PUSH 0.01      /* the hinge sits this far past the aim, in cosine */
 #define DAMPING 1e-3   /* Levenberg term: steps stay where the linearisation holds */
 #define SMOOTHING 1e-6 /* small pull toward small w: picks one path among the feasible */
+#define ROUNDING_FACTOR 256.0 /* rounding of a sum of terms: a few ulps of their size per operation */
 
 /* Excursions S = total phi travel, both signs; hard pairs need long ones (|S| ~ 16 rad). */
 static const double EXCURSIONS[] = {4.0, 6.0, 8.0, 10.0, 12.0, 14.0, 16.0, 20.0, 24.0, 32.0, 40.0};
@@ -253,6 +255,12 @@ static void route_from(const PlanRequest *request, const Chain *chain, const dou
     PlanRequest piece = *request;
     piece.T = segment_T;
     piece.domain_points = request->domain_points / SCP_INTERVALS + 2;
+    /* Each segment starts where the last one's polynomials end, the nodes come from the chain's
+     * transition maps: the two part by rounding, which accumulates along the route and grows with
+     * the chain's terms ((S tau)^d / d! times the coordinates: 1e5 for eight joints at S = 40). A
+     * segment counts as converged within what rounding of the terms so far can leave, or the
+     * tolerance where that is larger (four joints: always); the plant's check at T decides the rest. */
+    double rounding = 0.0;
     for (int i = 0; i < SCP_INTERVALS; i++) {
         Plan *segment = &route->segment[i];
         segment->coefficients = 3;
@@ -268,7 +276,8 @@ static void route_from(const PlanRequest *request, const Chain *chain, const dou
         }
         segment->converged = true; /* provisional: the residual decides */
         nh_plan_from_coefficients(&piece, segment);
-        segment->converged = segment->residual < request->tolerance;
+        rounding += nh_plan_magnitude(segment);
+        segment->converged = segment->residual < fmax(request->tolerance, ROUNDING_FACTOR * DBL_EPSILON * rounding);
         segment->feasible = segment->feasible && segment->converged; /* domain, clearance: checked */
         route->offset[i] = i * segment_T;
         double z_end[NH_CHAIN], v1, v2;

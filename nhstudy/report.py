@@ -68,6 +68,7 @@ def group_summary(results: pd.DataFrame, by: str) -> pd.DataFrame:
 
 # The swept inputs a study can have, and how to label them.
 AXES = {
+    "joints": "joint count n",
     "k": "friction ratio k",
     "T_s": "horizon T [s]",
     "u1_limit_rad_s": "motor 1 speed limit [rad/s]",
@@ -98,6 +99,22 @@ AGAINST_MOTORS = [
 MOTOR_AXES = {"mismatch", "encoder_counts"}
 
 
+def _p90(values: pd.Series) -> float:
+    return float(values.quantile(0.9))
+
+
+# Against the joint count, the paper's question: how feasibility, excursion, speed, time and the
+# end error on real motors grow with n.
+AGAINST_JOINTS: list[tuple[str, str, Any, bool]] = [
+    ("feasible", "feasible share", "mean", False),
+    ("s_rad", "median |S|, friction wheel travel [rad]", "median", False),
+    ("s_rad", "90th percentile of |S| [rad]", _p90, False),
+    ("max_abs_u2_rad_s", "largest motor 2 speed [rad/s]", "max", True),
+    ("elapsed_s", "median time per case [s]", "median", True),
+    ("max_abs_error_deg", "median end error [deg] (ideal plant)", "median", True),
+]
+
+
 def swept_axes(results: pd.DataFrame) -> list[str]:
     """The axes of the study with more than one value."""
     return [axis for axis in AXES if axis in results and pd.to_numeric(results[axis], errors="coerce").nunique() > 1]
@@ -111,7 +128,12 @@ def _against_plot(results: pd.DataFrame, axis: str) -> str:
     frame[axis] = pd.to_numeric(frame[axis], errors="coerce")
     series = ["method", "control"] if frame["control"].astype(str).str.len().gt(0).any() else ["method"]
     figure, panels = plt.subplots(2, 3, figsize=(12, 6.4))
-    shown_against = AGAINST_MOTORS if axis in MOTOR_AXES else AGAINST
+    shown_against = AGAINST_MOTORS if axis in MOTOR_AXES else (AGAINST_JOINTS if axis == "joints" else AGAINST)
+    if axis == "joints" and pd.to_numeric(frame["rest_error_deg"], errors="coerce").notna().any():
+        shown_against = [
+            *shown_against[:-1],
+            ("rest_error_deg", "median error at rest on the motors [deg]", "median", True),
+        ]
     for panel, (column, label, how, log) in zip(panels.flat, shown_against, strict=True):
         for number, (key, group) in enumerate(frame.groupby(series)):
             values = group if column == "feasible" else group[group["status"] == "ok"]

@@ -87,7 +87,7 @@ def test_random_goals_measures_the_open_problem():
     """docs/model.md: about 15% of random pairs for Newton, 33% for the best root; robust closes the
     gap (first 300 pairs here)."""
     study = load_study(STUDIES / "random_goals.toml")
-    pairs = len(study.starts)
+    pairs = len(study.starts[4])
     first_pairs = [c for c in study.cases if c.index % pairs < 300]  # 300 pairs x 3 methods
     rows = [row for row, _ in run_cases(first_pairs, 0.1)]
     share = pd.DataFrame(rows).groupby("method")["status"].apply(lambda s: (s == "ok").mean())
@@ -444,9 +444,14 @@ def test_readme_lists_every_results_column():
     listed = []
     for line in table.splitlines()[2:]:
         for name in re.findall(r"`([^`]+)`", line.split("|")[1]):
-            listed += [name.format(j=j, m=m) for j in range(1, 5) for m in (1, 2)] if "{" in name else [name]
+            if "{i" in name:  # b{i}_per_s{i-1}, i = 3..8
+                listed += [name.replace("{i-1}", str(i - 1)).replace("{i}", str(i)) for i in range(3, 9)]
+            elif "{" in name:
+                listed += [name.format(j=j, m=m) for j in range(1, 9) for m in (1, 2)]
+            else:
+                listed.append(name)
     assert set(listed) == set(RESULT_COLUMNS)
-    units = {"_deg", "_rad", "_rad_s", "_s", "_V", "_per_s", "_per_s2", "_per_s3", "_per_rad"}
+    units = {"_deg", "_rad", "_rad_s", "_s", "_V", "_per_rad", "_per_s", *(f"_per_s{p}" for p in range(2, 8))}
     assert all(any(c.endswith(u) for u in units) or c in DIMENSIONLESS for c in RESULT_COLUMNS), [
         c for c in RESULT_COLUMNS if not any(c.endswith(u) for u in units) and c not in DIMENSIONLESS
     ]
@@ -458,6 +463,7 @@ DIMENSIONLESS = {
     "case_id",
     "k",
     "method",
+    "joints",
     "control",
     "mismatch",
     "encoder_counts",
