@@ -445,7 +445,8 @@ def build_report(results: pd.DataFrame, study_text: str, name: str, outdir: Path
     if failed.empty:
         parts.append("<p>None.</p>")
     else:
-        columns = ["case_index", "case_id", "method", "k", "T_s", "status", "domain_margin", "residual", "message"]
+        columns = ["case_index", "case_id", "method", "joints", "k", "T_s", "status", "domain_margin", "residual"]
+        columns.append("message")
         shown = failed[columns].head(MAX_FAILURE_ROWS)
         parts.append(
             f"<p>{len(shown):,} of {len(failed):,} shown"

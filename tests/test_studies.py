@@ -237,7 +237,7 @@ BAD_STUDIES = [
     ("[sweep]\nT = 1e300\n", "sweep.T = 1e+300 (expected a horizon of at most"),
     (
         "[sweep]\nkk = 0.5\n",
-        "unknown key sweep.kk (expected one of: T, k, method, pairing, stretch, u1_limit, u2_limit)",
+        "unknown key sweep.kk (expected one of: T, joints, k, method, pairing, stretch, u1_limit, u2_limit)",
     ),
     ('[sweep]\nk = "big"\n', 'sweep.k = "big" (expected a number)'),
     ("[sweep]\nk = [0.5, -1]\n", "sweep.k[1] = -1 (expected a number > 0)"),
