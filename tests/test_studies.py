@@ -76,7 +76,7 @@ def test_paper_study_reproduces_the_experiments(tmp_path):
         assert trajectory["theta3_deg"].iloc[-1] == pytest.approx(row["goal3_deg"], abs=1e-5)
 
 
-@pytest.mark.parametrize("name", ["k_sweep", "horizon_sweep", "random_goals", "paper"])
+@pytest.mark.parametrize("name", ["k_sweep", "horizon_sweep", "random_goals", "paper", "joints_sweep"])
 def test_shipped_studies_are_valid(name):
     study = load_study(STUDIES / f"{name}.toml")
     assert study.cases and study.name == name
