@@ -622,7 +622,8 @@ def write_documentation(root: Path, spec: Spec, fmi_version: int) -> None:
     docs = package_docs()
     (root / "documentation").mkdir()
     (root / "documentation" / "index.html").write_text(
-        docs.render_documentation(spec.variables, spec.enumerations, VERSION, fmi_version), encoding="utf-8"
+        docs.render_documentation(spec.variables, spec.enumerations, VERSION, fmi_version, spec.joints),
+        encoding="utf-8",
     )
     icon = root / ("model.png" if fmi_version == 2 else "terminalsAndIcons/icon.png")
     icon.parent.mkdir(exist_ok=True)

@@ -97,7 +97,23 @@ def _start(variable: Any) -> str:
     return str(variable.start)
 
 
-def render_documentation(variables: Iterable[Any], enumerations: list[dict], version: str, fmi_version: int) -> str:
+def joints_note(joints: int) -> str:
+    """What differs in an FMU for other than the paper's four joints."""
+    if joints == 4:
+        return ""
+    return (
+        f"<p><b>This FMU is built for {joints} joints</b> on the same two motors: phi' = u1, th1' = u2, "
+        f"th(i+1)' = k cos(th i) u1 for i = 1..{joints - 1}. Its chained coordinates are z1 = phi, "
+        f"z{joints + 1} = th{joints} and each z_j the derivative of z_(j+1) along phi's flow; the inverse "
+        f"takes {joints - 1} arc cosines while th1..th{joints - 1} lie in (0, 180) deg, and the closed form "
+        f"is a polynomial of degree {joints - 1} in s = b1 T (the repository's docs/joints.md derives "
+        "them). The four-joint formulas below are the paper's case.</p>"
+    )
+
+
+def render_documentation(
+    variables: Iterable[Any], enumerations: list[dict], version: str, fmi_version: int, joints: int = 4
+) -> str:
     """documentation/index.html: the model, the erratum, the input modes and every variable."""
     rows = []
     for v in variables:
@@ -124,7 +140,7 @@ def render_documentation(variables: Iterable[Any], enumerations: list[dict], ver
         "<p>Co-Simulation and Model Exchange of the parallel-chain nonholonomic manipulator: plant, "
         "chained form, motion planner and path-following controller in one FMU. Angles are in rad "
         "inside the FMU (display unit deg), speeds in rad/s, times in s.</p>"
-        f"{MODEL}<h2>Planner methods and input modes</h2>{''.join(enumeration_html)}{USE}"
+        f"{joints_note(joints)}{MODEL}<h2>Planner methods and input modes</h2>{''.join(enumeration_html)}{USE}"
         f"<h2>Variables</h2><table>{header}{''.join(rows)}</table></body></html>\n"
     )
 

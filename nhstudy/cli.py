@@ -507,6 +507,13 @@ def studies_copy(name: str, destination: Path) -> None:
     click.echo(copy_study(name, destination))
 
 
+def joints_option(help_text: str) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+    """--joints N (2 to 8, default 4): which FMU a command means."""
+    return click.option(
+        "--joints", type=click.IntRange(MIN_JOINTS, MAX_JOINTS), default=JOINTS, show_default=True, help=help_text
+    )
+
+
 @main.group()
 def fmu() -> None:
     """The packaged FMUs (FMI 2.0 and 3.0, built from C).
@@ -531,13 +538,7 @@ def fmu() -> None:
     show_default=True,
     help="2: nhstudy.fmu (FMI 2.0); 3: nhstudy-fmi3.fmu (FMI 3.0); each with Co-Simulation and Model Exchange.",
 )
-@click.option(
-    "--joints",
-    type=click.IntRange(MIN_JOINTS, MAX_JOINTS),
-    default=JOINTS,
-    show_default=True,
-    help="The manipulator's joint count n; other n than 4 are named so, e.g. nhstudy-6joints.fmu.",
-)
+@joints_option("The manipulator's joint count n; other n than 4 are named so, e.g. nhstudy-6joints.fmu.")
 def fmu_build(out_dir: Path, versions: str, joints: int) -> None:
     """Write the FMUs for use in other tools.
 
@@ -548,13 +549,7 @@ def fmu_build(out_dir: Path, versions: str, joints: int) -> None:
 
 
 @fmu.command("info")
-@click.option(
-    "--joints",
-    type=click.IntRange(MIN_JOINTS, MAX_JOINTS),
-    default=JOINTS,
-    show_default=True,
-    help="The joint count n of the FMU to describe.",
-)
+@joints_option("The joint count n of the FMU to describe.")
 def fmu_info(joints: int) -> None:
     """Describe the packaged FMU: its identity, experiment and variables.
 

@@ -78,3 +78,14 @@ def test_missing_compiler_is_a_clear_build_error(monkeypatch):
     monkeypatch.setattr(build.sysconfig, "get_config_var", lambda name: None)
     with pytest.raises(build.BuildError, match=r"no C compiler found .* install one"):
         build.find_compiler()
+
+
+def test_the_wheel_and_the_package_name_each_fmu_alike():
+    """setup.py packs the FMUs under build_fmu's names; nhstudy.fmu looks for them under its own."""
+    from nhstudy.fmu import fmu_file_name
+
+    build = builder()
+    names = {(version, n): fmu_file_name(version, n) for version in (2, 3) for n in range(2, 9)}
+    assert names == {(version, n): build.fmu_file_name(version, n) for version in (2, 3) for n in range(2, 9)}
+    assert names[2, 4] == "nhstudy.fmu" and names[3, 6] == "nhstudy-6joints-fmi3.fmu"
+    assert len(set(names.values())) == 14
