@@ -200,7 +200,7 @@ def test_shipped_studies_are_listed_run_by_name_and_copied(tmp_path):
     """Issue 14, finding 7: an installed user has the studies to start from."""
     listing = run_cli("studies")
     names = [line.split()[0] for line in listing.stdout.splitlines()]
-    assert names == ["closed_loop", "horizon_sweep", "k_sweep", "motor_loop", "paper", "random_goals"]
+    assert names == ["closed_loop", "horizon_sweep", "joints_sweep", "k_sweep", "motor_loop", "paper", "random_goals"]
     assert "Newton planner" in listing.stdout
     ran = run_cli("run", "paper", "-o", str(tmp_path / "paper"), "-j", "1")
     assert ran.exit_code == 0 and "paper: 2 cases" in ran.stdout
@@ -236,11 +236,25 @@ def test_an_installed_package_has_the_studies_beside_its_fmus():
     assert sorted(path.stem for path in catalog.PACKAGED.glob("*.toml")) == [
         "closed_loop",
         "horizon_sweep",
+        "joints_sweep",
         "k_sweep",
         "motor_loop",
         "paper",
         "random_goals",
     ]
+
+
+def test_an_installed_package_ships_an_fmu_per_joint_count():
+    """The wheel carries the FMI 2 and FMI 3 FMUs for 2 to 8 joints, each built for its n."""
+    from nhstudy.fmu import PACKAGED_FMU, fmu_file_name, fmu_path, joint_count, model_description
+
+    if not PACKAGED_FMU.is_file():
+        pytest.skip("a source checkout without an installed wheel: nothing packaged to look at")
+    for n in range(2, 9):
+        for version in (2, 3):
+            assert (PACKAGED_FMU.parent / fmu_file_name(version, n)).is_file()
+        assert fmu_path(joints=n).parent == PACKAGED_FMU.parent
+        assert joint_count(model_description(fmu_path(joints=n))) == n
 
 
 def test_plan_writes_a_one_plan_report(tmp_path):
