@@ -4,8 +4,14 @@
 #include "gentle.h"
 #include "linalg.h"
 
-#define LEG_COEFFICIENTS 4 /* v2 = c0 + c1 t + c2 t^2 + c3 t^3 on each leg */
+/* v2 = c0 + c1 t + c2 t^2 + c3 t^3 on each leg (fewer where a plan holds fewer: two and three
+ * joints); eight unknowns meet up to eight end conditions in the least-norm sense */
+#define LEG_COEFFICIENTS (NH_MAX_COEFFICIENTS - 1 < 4 ? NH_MAX_COEFFICIENTS - 1 : 4)
+#define LEG_COUNT (LEG_COEFFICIENTS + 1) /* with b1 */
 #define UNKNOWNS (2 * LEG_COEFFICIENTS)
+#if UNKNOWNS > NH_LINALG_MAX || NH_JOINTS > NH_LINALG_MAX
+#error "the gentle planner's least-norm solve is NH_JOINTS x UNKNOWNS within NH_LINALG_MAX"
+#endif
 #define AMPLITUDE_SMALLEST 0.05 /* rad of phi */
 #define AMPLITUDE_LARGEST 12.0
 #define AMPLITUDE_STEPS 20      /* of each sign, geometric */
@@ -22,6 +28,7 @@ typedef struct {
 /* A leg's coefficients: b1, then v2's in t (the unknowns x are scaled by the leg's duration so
  * that the least norm weighs every power of t alike). */
 static void leg_coefficients(double b1, const double *x, double half, double b[NH_MAX_COEFFICIENTS]) {
+    memset(b, 0, sizeof(double) * NH_MAX_COEFFICIENTS);
     b[0] = b1;
     double scale = 1.0;
     for (int p = 0; p < LEG_COEFFICIENTS; p++) {
@@ -30,14 +37,14 @@ static void leg_coefficients(double b1, const double *x, double half, double b[N
     }
 }
 
-/* z2..z5 at the end of both legs, minus the goal's. */
+/* z2..z_{N+1} at the end of both legs, minus the goal's. */
 static void miss(const PlanRequest *request, double amplitude, const double x[UNKNOWNS], double F[NH_JOINTS]) {
     double half = 0.5 * request->T, b1 = amplitude / half, b[NH_MAX_COEFFICIENTS];
     double z_mid[NH_CHAIN], z_end[NH_CHAIN];
     leg_coefficients(b1, x, half, b);
-    nh_chain_end(request->z_start, b, NH_MAX_COEFFICIENTS, half, z_mid, NULL);
+    nh_chain_end(request->z_start, b, LEG_COUNT, half, z_mid, NULL);
     leg_coefficients(-b1, x + LEG_COEFFICIENTS, half, b);
-    nh_chain_end(z_mid, b, NH_MAX_COEFFICIENTS, half, z_end, NULL);
+    nh_chain_end(z_mid, b, LEG_COUNT, half, z_end, NULL);
     for (int c = 1; c < NH_CHAIN; c++) F[c - 1] = z_end[c] - request->z_goal[c];
 }
 
@@ -81,10 +88,10 @@ static void candidate(const PlanRequest *request, double amplitude, int points, 
     double z[NH_CHAIN], v1, v2;
     for (int i = 0; i < 2; i++) {
         Plan *plan = &route->segment[i];
-        plan->coefficients = NH_MAX_COEFFICIENTS;
+        plan->coefficients = LEG_COUNT;
         leg_coefficients(i == 0 ? b1 : -b1, x + i * LEG_COEFFICIENTS, half, plan->b);
         if (i == 0) {
-            nh_chain_end(request->z_start, plan->b, NH_MAX_COEFFICIENTS, half, leg.z_goal, NULL);
+            nh_chain_end(request->z_start, plan->b, LEG_COUNT, half, leg.z_goal, NULL);
         } else {
             nh_plan_evaluate(&route->segment[0], half, z, &v1, &v2);
             memcpy(leg.z_start, z, sizeof leg.z_start);

@@ -1,6 +1,6 @@
 /* The `gentle` planner: a small move for a small displacement, as closed-loop execution needs for
- * its corrections near the goal. Moving phi in one direction drags z5 by the integral of z4 (and
- * z4, z3 likewise), so a one-way path needs a long excursion just to undo that drift, however
+ * its corrections near the goal. Moving phi in one direction drags z_{N+1} by the integral of z_N (and
+ * the others likewise), so a one-way path needs a long excursion just to undo that drift, however
  * small the displacement. Out and back cancels it: phi runs out by an amplitude a and back over
  * two legs of T/2 (v1 = +-2a/T), and with v2 = 0 on both legs the path retraces itself exactly.
  * The end state is affine in the two legs' v2 coefficients (cubics), so for each amplitude the

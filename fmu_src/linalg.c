@@ -164,6 +164,13 @@ static double bracketed_root(const double *a, int degree, double low, double hig
     return x;
 }
 
+/* Whether `value` (of a at x) is zero within the rounding of its terms. */
+static bool rounds_to_zero(const double *a, int degree, double x, double value) {
+    double size = 0.0;
+    for (int p = degree; p >= 0; p--) size = size * fabs(x) + fabs(a[p]);
+    return fabs(value) <= 64.0 * DBL_EPSILON * size;
+}
+
 int nh_real_roots_polynomial(const double *coefficients, int degree, double *roots) {
     if (degree < 0 || degree > NH_MAX_POLY_DEGREE) return 0;
     double scale = 0.0;
@@ -197,14 +204,17 @@ int nh_real_roots_polynomial(const double *coefficients, int degree, double *roo
     for (int i = 0; i + 1 < end_count; i++) {
         double low = ends[i], high = ends[i + 1];
         double f_low = poly_at(a, degree, low), f_high = poly_at(a, degree, high);
-        double size = 0.0; /* the rounding scale of the value at `low` */
-        for (int p = degree; p >= 0; p--) size = size * fabs(low) + fabs(a[p]);
-        if (i > 0 && fabs(f_low) <= 64.0 * DBL_EPSILON * size) {
-            if (count == 0 || roots[count - 1] != low) roots[count++] = low; /* a touching root */
+        if (i > 0 && rounds_to_zero(a, degree, low, f_low)) {
+            roots[count++] = low; /* a touching root, at the critical point */
             continue;
         }
+        /* A critical point at `high` whose value is zero to rounding is the next stretch's
+         * touching root: its sign here is noise, and bracketing it would count it twice. */
+        bool touching_high = i + 2 < end_count && rounds_to_zero(a, degree, high, f_high);
         if (f_low == 0.0) roots[count++] = low;
-        else if ((f_low < 0.0) != (f_high < 0.0) && f_high != 0.0) roots[count++] = bracketed_root(a, degree, low, high);
+        else if (!touching_high && (f_low < 0.0) != (f_high < 0.0) && f_high != 0.0) {
+            roots[count++] = bracketed_root(a, degree, low, high);
+        }
     }
     return count;
 }

@@ -16,6 +16,10 @@
 /* The path loop's poles stay below this over the motors' lag (1/s times s): on 300 pairs 0.3
  * with gain 6 gave the smallest errors without a divergence (0.35 diverged once, 0.25 lost accuracy). */
 #define LAG_GAIN 0.3
+/* ... tuned for four joints, whose loop has four poles: with N of them the crossover grows with
+ * N lambda, so the cap scales as 4 / N (at five joints the four-joint cap lost 7 of 20 tracked
+ * pairs, 4 / 5 of it 1). */
+#define LAG_GAIN_JOINTS 4.0
 /* Tracking is lost past this path error (z2..z_{N+1}; the coordinates are at most k^(N-1)..k and pi in
  * size), or when a joint comes within half the clearance of a singular angle. */
 #define LOST_ERROR 0.05
@@ -83,7 +87,8 @@ static double goal_error(const PlanRequest *request, const double q[NH_STATES]) 
 
 /* The path loop's gain: no faster than the motors' lag allows. */
 static double loop_gain(const TrackingSettings *settings, double gain) {
-    return settings->lag > 0.0 ? fmin(gain, LAG_GAIN / settings->lag) : gain;
+    double cap = LAG_GAIN * fmin(1.0, LAG_GAIN_JOINTS / NH_JOINTS) / settings->lag;
+    return settings->lag > 0.0 ? fmin(gain, cap) : gain;
 }
 
 /* Plan a correction sequence from q (where the arm is, or comes to rest) to the goal and start

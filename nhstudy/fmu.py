@@ -55,9 +55,10 @@ def load_builder(source_dir: Path = SOURCE_DIR) -> ModuleType:
 
 @cache
 def fmu_path(fmi_version: int = 2, joints: int = DEFAULT_JOINTS) -> Path:
-    """The FMU to run: for four joints $NHSTUDY_FMU (FMI 2) or $NHSTUDY_FMU3, else the packaged
-    one, else one built from the checkout; the last keeps `pytest` in a plain checkout working
-    without an install. joints: the manipulator's n (one FMU per n)."""
+    """The FMU to run: for four joints $NHSTUDY_FMU (FMI 2) or $NHSTUDY_FMU3; for any n the one
+    named fmu_file_name(fmi_version, n) in $NHSTUDY_FMU_DIR; else the packaged one, else one
+    built from the checkout; the last keeps `pytest` in a plain checkout working without an
+    install. joints: the manipulator's n (one FMU per n)."""
     if fmi_version not in FMU_NAMES:
         raise UsageError(f"fmi version {fmi_version} (expected 2 or 3)")
     if not MIN_JOINTS <= joints <= MAX_JOINTS:
@@ -68,6 +69,12 @@ def fmu_path(fmi_version: int = 2, joints: int = DEFAULT_JOINTS) -> Path:
         path = Path(override)
         if not path.is_file():
             raise UsageError(f"{variable}={override} is not a file")
+        return path
+    directory = os.environ.get("NHSTUDY_FMU_DIR")
+    if directory:
+        path = Path(directory) / fmu_file_name(fmi_version, joints)
+        if not path.is_file():
+            raise UsageError(f"NHSTUDY_FMU_DIR={directory} has no {path.name}")
         return path
     packaged = PACKAGED_FMU.parent / fmu_file_name(fmi_version, joints)
     if packaged.is_file():

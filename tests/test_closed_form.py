@@ -136,3 +136,12 @@ def test_each_joint_count_finds_all_roots_of_a_constructed_case(chain, n):
     assert plan.root_count == n - 1
     assert np.min(np.abs(roots - plan.s)) < 1e-6 * max(1.0, abs(plan.s))
     assert len(plan.b) == n
+
+
+def test_multiple_roots_are_counted_once(linalg):
+    """(x-1)^2 (x-2)^2 (x-3) and (x-1)^4 (x-2)(x-3)(x-4): a touching root is one root, not a
+    bracketed one beside it (found by review: 0.99999998 and 1 both came back)."""
+    for roots, distinct in (([1, 1, 2, 2, 3], [1, 2, 3]), ([1, 1, 1, 1, 2, 3, 4], [1, 2, 3, 4])):
+        found = c_roots(linalg, np.poly1d(roots, r=True).coeffs[::-1])
+        assert len(found) == len(distinct)
+        np.testing.assert_allclose(found, distinct, atol=1e-3)

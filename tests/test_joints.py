@@ -163,3 +163,21 @@ def test_tracking_brings_n_joints_to_rest_at_the_goal_on_lagging_motors(n):
     assert float(np.max(np.abs(np.degrees(tracked.rest_error)))) < 1e-4
     assert float(np.max(np.abs(np.degrees(opened.final_error)))) > 0.1
     assert len(tracked.rest_error) == n
+
+
+@pytest.mark.parametrize("n", range(2, 9))
+def test_every_method_answers_for_every_joint_count(n):
+    """Each planner runs for each n (the sanitizer pass runs this through instrumented FMUs): a
+    plan or an honest refusal, never a crash; what is feasible ends at its goal."""
+    from nhstudy import METHODS
+
+    rng = np.random.default_rng(40 + n)
+    pairs = [(rng.uniform(30, 150, n), rng.uniform(30, 150, n)) for _ in range(2)]
+    with Manipulator(joints=n) as manipulator:
+        for method in METHODS:
+            for start, goal in pairs:
+                case = Case.from_degrees(start, goal, method=method)
+                result = manipulator.run(case, output_interval=case.T)
+                assert len(result.plan.b) == n and math.isfinite(result.plan.residual)
+                if result.plan.feasible:
+                    assert np.max(np.abs(result.error)) < 1e-7
