@@ -49,19 +49,19 @@ class CosimResult:
 
     case: Case
     times: np.ndarray
-    command: np.ndarray  # (n, 2) rad/s: the FMU's planned u1, u2 (of the plan in force)
-    actual: np.ndarray  # (n, 2) rad/s: the motors' output speeds
-    plant: np.ndarray  # (n, 5) rad: phi, theta1..4
+    command: np.ndarray  # (samples, 2) rad/s: the FMU's planned u1, u2 (of the plan in force)
+    actual: np.ndarray  # (samples, 2) rad/s: the motors' output speeds
+    plant: np.ndarray  # (samples, n + 1) rad: phi, theta1..thetan
     replans: int  # plans adopted after the first
     horizon_index: int  # the sample at t = T
-    final_chained_error: np.ndarray  # z2..z5 of the plant at t = T minus those of the goal
+    final_chained_error: np.ndarray  # z2..z(n+1) of the plant at t = T minus those of the goal
     control: str = "open"  # "open" or "replan" (the plan's commands), "track" (the FMU's references)
     done_time: float = math.nan  # track: when the FMU's controller said the motion was done (s)
     corrections: int = 0  # track: correction sequences it ran
     max_voltage: float = math.nan  # V: the largest motor voltage (digital loops)
     saturated_time: float = math.nan  # s: time either motor's voltage was at its limit (digital loops)
     progress: np.ndarray | None = None  # track: path_progress of the move in force at each sample
-    path_error: np.ndarray | None = None  # track: tracking_error (z2..z5 against the move) at each sample
+    path_error: np.ndarray | None = None  # track: tracking_error (z2..z(n+1) against the move) at each sample
     lost: bool = False  # track: the controller lost the path and stopped the motors
 
     @property

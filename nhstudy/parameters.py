@@ -90,7 +90,7 @@ PARAMETERS: tuple[Parameter, ...] = (
         1e-12,
         low=0.0,
         open_low=True,
-        help="Newton stops when the end error e in z2..z5 is below this (the paper: 1e-6).",
+        help="Newton stops when the end error e in z2..z(n+1) is below this (the paper: 1e-6).",
     ),
     Parameter(
         "max_iterations",
@@ -146,7 +146,7 @@ PARAMETERS: tuple[Parameter, ...] = (
         open_high=True,
         display="deg",
         unit="rad",
-        help="Joint clearance in degrees: a feasible path keeps th1..th3 in [c, 180 - c].",
+        help="Joint clearance in degrees: a feasible path keeps th1..th(n-1) in [c, 180 - c].",
     ),
     Parameter(
         "end_error_limit",

@@ -384,7 +384,7 @@ def _motor_section(results: pd.DataFrame, outdir: Path, kept: pd.DataFrame) -> l
         if tracked:
             axes[2].semilogy(cosim["time_s"], cosim["tracking_error"].clip(lower=1e-16))
             axes[2].set_xlabel("t [s]")
-            axes[2].set_ylabel("path error max |z - z_ref| (z2..z5)")
+            axes[2].set_ylabel("path error max |z - z_ref| (z2..z(n+1))")
             axes[2].set_title("tracking error along the path", fontsize=9)
         swept = str(row["bandwidth_rad_s"]) not in ("", "nan")
         bandwidth = f"{float(row['bandwidth_rad_s']):g} rad/s bandwidth" if swept else "fixed gains"
@@ -498,7 +498,7 @@ def build_plan_report(summary: dict[str, Any], trajectory: pd.DataFrame, text: s
         },
         index=[
             "domain margin (> 0: inside Eq. 10's domain)",
-            "smallest sin th1..th3",
+            "smallest sin th1..th(n-1)",
             "plant end error [rad]",
             "largest |u1| of the plan [rad/s]",
             "largest |u2| of the plan [rad/s]",
