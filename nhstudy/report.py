@@ -475,7 +475,7 @@ def build_plan_report(summary: dict[str, Any], trajectory: pd.DataFrame, text: s
 
     summary: CaseResult.summary(); trajectory: trajectory_in_degrees() of its outputs; text: the
     table `nhstudy plan` prints."""
-    verdict = "feasible" if summary["feasible"] else "not feasible"
+    status = "feasible" if summary["feasible"] else "not feasible"
     row = pd.Series(
         {
             "case_index": 0,
@@ -483,7 +483,7 @@ def build_plan_report(summary: dict[str, Any], trajectory: pd.DataFrame, text: s
             "method": summary["method"],
             "k": summary["k"],
             "T_s": summary["T"],
-            "status": verdict,
+            "status": status,
         }
     )
     margins = pd.DataFrame(
@@ -507,11 +507,12 @@ def build_plan_report(summary: dict[str, Any], trajectory: pd.DataFrame, text: s
     parts = [
         "<!DOCTYPE html><html><head><meta charset='utf-8'>",
         f"<title>nhstudy plan: {html.escape(summary['method'])}</title><style>{STYLE}</style></head><body>",
-        f"<h1>Plan: {html.escape(summary['method'])}, {verdict}</h1>",
+        f"<h1>Plan: {html.escape(summary['method'])}, {status}</h1>",
         f"<pre>{html.escape(text)}</pre>",
-        f"<p><b>{html.escape(verdict)}</b>; its commands are not applied, so the plant holds still and "
-        "the speeds below are zero.</p>"
-        if verdict
+        # (only a plan that is not feasible stands still: its commands are not applied)
+        f"<p><b>{html.escape(verdict or status)}</b>; its commands are not applied, so the plant holds still "
+        "and the speeds below are zero.</p>"
+        if not summary["feasible"]
         else "",
         "<h2>Margins and speeds</h2>",
         _table(margins),

@@ -270,5 +270,13 @@ def test_plan_writes_a_one_plan_report(tmp_path):
         assert f"<h2>{heading}</h2>" in html
     assert len(re.findall(r'<img alt="plot" src="data:image/png;base64,', html)) == 2
     assert "robust (feasible)" in html
+    assert "holds still" not in html  # a feasible plan's commands are the plant's (found wrong once)
+    infeasible = tmp_path / "infeasible.html"
+    refused = run_cli(
+        "plan", "--start", "20,20,20,20", "--goal", "160,20,160,20", "--method", "newton", "--report", str(infeasible)
+    )
+    assert refused.exit_code == 1
+    text = infeasible.read_text()
+    assert "holds still" in text and "not feasible (" in text
     missing = run_cli("plan", "--start", "20,20,20,20", "--goal", "10,10,10,10", "--report", "/nonexistent/p.html")
     assert missing.exit_code == 2 and "--report /nonexistent/p.html" in missing.stderr
