@@ -139,24 +139,28 @@ int nh_real_roots_cubic(double a3, double a2, double a1, double a0, double roots
     return count;
 }
 
-static double poly_at(const double *a, int degree, double x) {
+double nh_poly_value(const double *coefficients, int length, double t) {
     double value = 0.0;
-    for (int p = degree; p >= 0; p--) value = value * x + a[p];
+    for (int p = length - 1; p >= 0; p--) value = value * t + coefficients[p];
+    return value;
+}
+
+double nh_poly_slope(const double *coefficients, int length, double t) {
+    double value = 0.0;
+    for (int p = length - 1; p >= 1; p--) value = value * t + p * coefficients[p];
     return value;
 }
 
 /* The root of a in [low, high], where a changes sign: bisection, with a Newton step taken
  * whenever it stays inside the bracket (it converges fast near a simple root). */
 static double bracketed_root(const double *a, int degree, double low, double high) {
-    double derivative[NH_MAX_POLY_DEGREE];
-    for (int p = 1; p <= degree; p++) derivative[p - 1] = p * a[p];
-    double f_low = poly_at(a, degree, low), x = 0.5 * (low + high);
+    double f_low = nh_poly_value(a, degree + 1, low), x = 0.5 * (low + high);
     for (int i = 0; i < 200 && high - low > 4.0 * DBL_EPSILON * fmax(fabs(low), fabs(high)); i++) {
-        double f = poly_at(a, degree, x);
+        double f = nh_poly_value(a, degree + 1, x);
         if (f == 0.0) return x;
         if ((f < 0.0) == (f_low < 0.0)) low = x, f_low = f;
         else high = x;
-        double slope = poly_at(derivative, degree - 1, x), newton = x - f / slope;
+        double slope = nh_poly_slope(a, degree + 1, x), newton = x - f / slope;
         bool inside = slope != 0.0 && newton > low && newton < high;
         if (inside && fabs(newton - x) <= 2.0 * DBL_EPSILON * fabs(x)) return newton;
         x = inside ? newton : 0.5 * (low + high);
@@ -203,7 +207,7 @@ int nh_real_roots_polynomial(const double *coefficients, int degree, double *roo
     ends[end_count++] = bound;
     for (int i = 0; i + 1 < end_count; i++) {
         double low = ends[i], high = ends[i + 1];
-        double f_low = poly_at(a, degree, low), f_high = poly_at(a, degree, high);
+        double f_low = nh_poly_value(a, degree + 1, low), f_high = nh_poly_value(a, degree + 1, high);
         if (i > 0 && rounds_to_zero(a, degree, low, f_low)) {
             roots[count++] = low; /* a touching root, at the critical point */
             continue;

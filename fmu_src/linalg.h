@@ -23,6 +23,10 @@ int nh_pinv_solve_scaled(const double *A, int m, int n, const double *b, double 
  * count (0..3); an all-zero polynomial has none. */
 int nh_real_roots_cubic(double a3, double a2, double a1, double a0, double roots[3]);
 
+/* sum_p coefficients[p] t^p over `length` coefficients, and its derivative in t (Horner). */
+double nh_poly_value(const double *coefficients, int length, double t);
+double nh_poly_slope(const double *coefficients, int length, double t);
+
 #define NH_MAX_POLY_DEGREE 7 /* the closed form of eight joints */
 
 /* Real roots of sum_p coefficients[p] x^p (degree <= NH_MAX_POLY_DEGREE, lower when leading

@@ -51,18 +51,6 @@ static int poly_length(int coefficients, int c) {
     return length < NH_POLY_LEN ? length : NH_POLY_LEN;
 }
 
-double nh_poly_value(const double *coefficients, int length, double t) {
-    double value = 0.0;
-    for (int p = length - 1; p >= 0; p--) value = value * t + coefficients[p];
-    return value;
-}
-
-double nh_poly_slope(const double *coefficients, int length, double t) {
-    double value = 0.0;
-    for (int p = length - 1; p >= 1; p--) value = value * t + p * coefficients[p];
-    return value;
-}
-
 double nh_golden_minimise(double (*cost)(void *context, double x), void *context, double low,
                           double high, int steps, double *x_best) {
     const double golden = 0.6180339887498949;

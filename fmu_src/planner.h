@@ -7,6 +7,7 @@
 #include <stdbool.h>
 
 #include "chained.h"
+#include "linalg.h" /* nh_poly_value, nh_poly_slope */
 
 /* The paper's family has NH_COEFFICIENTS = NH_JOINTS (b1 and v2 of degree N-2); the `family`
  * method adds a term to v2. */
@@ -55,9 +56,6 @@ typedef struct {
     double poly[NH_CHAIN][NH_POLY_LEN]; /* z_c(t) = sum_p poly[c][p] t^p */
 } Plan;
 
-/* sum_p coefficients[p] t^p over `length` coefficients, and its derivative in t. */
-double nh_poly_value(const double *coefficients, int length, double t);
-double nh_poly_slope(const double *coefficients, int length, double t);
 
 /* Golden-section search for the smallest cost(context, x) on [low, high] in `steps` steps
  * after the first two evaluations. Returns the smallest cost seen among the last pair and

@@ -87,8 +87,8 @@ static double goal_error(const PlanRequest *request, const double q[NH_STATES]) 
 
 /* The path loop's gain: no faster than the motors' lag allows. */
 static double loop_gain(const TrackingSettings *settings, double gain) {
-    double cap = LAG_GAIN * fmin(1.0, LAG_GAIN_JOINTS / NH_JOINTS) / settings->lag;
-    return settings->lag > 0.0 ? fmin(gain, cap) : gain;
+    if (!(settings->lag > 0.0)) return gain;
+    return fmin(gain, LAG_GAIN * fmin(1.0, LAG_GAIN_JOINTS / NH_JOINTS) / settings->lag);
 }
 
 /* Plan a correction sequence from q (where the arm is, or comes to rest) to the goal and start
