@@ -373,20 +373,18 @@ def run(
         stop.set()
 
     previous = {number: signal.signal(number, interrupt) for number in (signal.SIGINT, signal.SIGTERM)}
+    # What both ways of running share; the progress bar adds its own progress callbacks.
+    settings: dict[str, Any] = {
+        "jobs": jobs,
+        "resume": resume,
+        "scheduler": scheduler,
+        "overwrite": overwrite,
+        "on_message": _note,
+        "stop": stop,
+    }
     try:
         if not show:
-            summary = run_study(
-                study,
-                outdir,
-                jobs=jobs,
-                resume=resume,
-                scheduler=scheduler,
-                overwrite=overwrite,
-                on_progress=done,
-                on_resumed=done,
-                on_message=_note,
-                stop=stop,
-            )
+            summary = run_study(study, outdir, on_progress=done, on_resumed=done, **settings)
         else:
             with click.progressbar(
                 length=study.case_count,
@@ -406,18 +404,7 @@ def run(
                     done(count)
                     bar.update(count)
 
-                summary = run_study(
-                    study,
-                    outdir,
-                    jobs=jobs,
-                    resume=resume,
-                    scheduler=scheduler,
-                    on_progress=progressed,
-                    on_resumed=resumed,
-                    overwrite=overwrite,
-                    on_message=_note,
-                    stop=stop,
-                )
+                summary = run_study(study, outdir, on_progress=progressed, on_resumed=resumed, **settings)
     except RunComplete as complete:
         click.echo(str(complete))
         return

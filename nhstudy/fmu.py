@@ -7,6 +7,7 @@ import importlib.util
 import os
 import shutil
 import sys
+from collections.abc import Iterable
 from functools import cache
 from pathlib import Path
 from types import ModuleType
@@ -119,13 +120,19 @@ def model_description(path: Path | None = None) -> ModelDescription:
     return read_model_description(str(path or fmu_path()))
 
 
-def joint_count(description: ModelDescription) -> int:
-    """The joint count n an FMU was built for: its parameters theta1_start .. thetan_start."""
-    names = {v.name for v in description.modelVariables}
+def joints_of(names: Iterable[str], suffix: str = "") -> int:
+    """How many joints a set of names has: theta1..thetan, each followed by `suffix` (e.g.
+    "_start" in a model description, "_deg" in a trajectory in degrees)."""
+    present = set(names)
     n = 0
-    while f"theta{n + 1}_start" in names:
+    while f"theta{n + 1}{suffix}" in present:
         n += 1
     return n
+
+
+def joint_count(description: ModelDescription) -> int:
+    """The joint count n an FMU was built for: its parameters theta1_start .. thetan_start."""
+    return joints_of((v.name for v in description.modelVariables), "_start")
 
 
 def export_fmu(out_dir: Path, fmi_version: int = 2, joints: int = DEFAULT_JOINTS) -> Path:

@@ -18,6 +18,7 @@ import numpy as np
 import pandas as pd
 
 from nhstudy.errors import UsageError
+from nhstudy.fmu import joints_of
 from nhstudy.results import MANIFEST, load_results, read_manifest
 
 MAX_TRAJECTORY_PLOTS = 24
@@ -214,11 +215,7 @@ def _trajectory_plot(row: pd.Series, trajectory: pd.DataFrame) -> str:
     figure, (left, right) = plt.subplots(1, 2, figsize=(11, 3.8))
     trajectory = trajectory.dropna(subset=["z2"])  # rows of a co-simulation carry no plan values
     time = trajectory["time_s"]
-    joints = sum(
-        1
-        for column in trajectory.columns
-        if column.startswith("theta") and column[5:-4].isdigit() and column.endswith("_deg")
-    )
+    joints = joints_of(trajectory.columns, "_deg")
     for c in range(2, joints + 2):
         # The last chained coordinate is an angle (z5 = th4 for four joints), stored in degrees
         # like every angle; the paper plots it in rad beside the dimensionless others.

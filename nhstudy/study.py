@@ -12,7 +12,7 @@ import json
 import math
 import tomllib
 from collections.abc import Iterable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from dataclasses import fields as dataclass_fields
 from pathlib import Path
 from typing import Any
@@ -135,22 +135,20 @@ class Study:
     digest: str
     stretch: bool = False  # [sweep] stretch: plans over the speed limits run at the shortest T within them
     case_count: int = 0  # from the axes, before any case is built
-    joints: list[int] | None = None  # the joint counts swept (every n has as many configurations)
+    joints: list[int] = field(
+        default_factory=lambda: [JOINTS]
+    )  # the joint counts swept (each with as many configurations)
 
     # Cases are built on demand from their index (a mixed-radix number over the axes, the
     # configurations varying fastest): loading a study of millions of cases builds none, and a
     # run builds each in the worker that runs it.
 
     def _sizes(self) -> list[int]:
-        n = self.joint_counts[0]
+        n = self.joints[0]
         starts, goals = len(self.starts[n]), len(self.goals[n])
         pairs = starts if self.pairing == "zip" else starts * goals
         sizes = [len(self.motors), len(self.k), len(self.T), len(self.limits), len(self.methods), pairs]
-        return [len(self.joint_counts), *sizes]
-
-    @property
-    def joint_counts(self) -> list[int]:
-        return self.joints or [JOINTS]
+        return [len(self.joints), *sizes]
 
     def _entry(self, index: int) -> tuple[int, str, Case, tuple[float, ...], tuple[float, ...], MotorSetup | None]:
         if not 0 <= index < self.case_count:
@@ -161,7 +159,7 @@ class Study:
             rest, digit = divmod(rest, size)
             digits.append(digit)
         pair, method, limits, horizon, k, setup, joint_count = digits
-        n = self.joint_counts[joint_count]
+        n = self.joints[joint_count]
         starts, goals = self.starts[n], self.goals[n]
         if self.pairing == "zip":
             start, goal = starts[pair], goals[pair]
@@ -179,7 +177,7 @@ class Study:
             k=self.k[k],
             T=self.T[horizon],
             method=self.methods[method],
-            b_initial=tuple(planner["b_initial"]) if len(planner["b_initial"]) == len(start) else (),
+            b_initial=tuple(planner["b_initial"]),  # n numbers, or none (several n): the default
             tolerance=planner["tolerance"],
             max_iterations=planner["max_iterations"],
             integrator_max_step=planner["integrator_max_step"],

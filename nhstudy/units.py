@@ -11,7 +11,7 @@ import math
 
 import pandas as pd
 
-from nhstudy.fmu import DEFAULT_JOINTS, fmu_path, model_description
+from nhstudy.fmu import DEFAULT_JOINTS, fmu_path, joints_of, model_description
 
 # The FMU's units (modelDescription.xml) as column suffixes, and the factor to the column's unit.
 SUFFIXES = {
@@ -35,7 +35,7 @@ def trajectory_in_degrees(trajectory: pd.DataFrame) -> pd.DataFrame:
     The units come from modelDescription.xml (of the FMU for as many joints as the trajectory has),
     so a new output is named and converted without code changes.
     """
-    joints = sum(1 for column in trajectory.columns if column.startswith("theta") and column[5:].isdigit())
+    joints = joints_of(trajectory.columns)
     description = model_description(fmu_path(joints=joints if joints else DEFAULT_JOINTS))
     units = {v.name: v.unit for v in description.modelVariables}
     renamed = {"time": "time_s"}
