@@ -215,17 +215,26 @@ static bool kkt_step(const Chain *chain, const double *H, const double *g, doubl
     return true;
 }
 
-/* Gauss-Newton from the least-norm path. Returns true when every sample meets the aim. */
+/* Gauss-Newton from the least-norm path. Returns true when every sample meets the aim. An
+ * excursion whose path stays far outside the domain (a cosine past 1 + FAR_OUTSIDE - aim) after
+ * two successive steps is given up: most excursions tried fail, and nearly all of those stay that
+ * far out at every step, while of the ones that succeed 1 in 200 was that far out twice (measured
+ * on 1,845 runs of 500 seeded pairs; the next excursion then serves). It halves scp's time. */
+#define FAR_OUTSIDE 1.5
+
 static bool steer(const Chain *chain, double k, double aim_cos, double omega[UNKNOWNS],
                   int *iterations) {
     memset(omega, 0, sizeof(double) * UNKNOWNS);
     if (!kkt_step(chain, NULL, NULL, omega, 1.0)) return false;
     double H[UNKNOWNS * UNKNOWNS], g[UNKNOWNS];
+    int far_in_a_row = 0;
     for (int iteration = 0; iteration < MAX_ITERATIONS; iteration++) {
         memset(H, 0, sizeof H);
         memset(g, 0, sizeof g);
         Violations v = scan(chain, k, aim_cos, omega, H, g);
         if (v.worst <= 0.0) return true;
+        far_in_a_row = iteration > 0 && v.worst > FAR_OUTSIDE ? far_in_a_row + 1 : 0;
+        if (far_in_a_row == 2) return false;
         (*iterations)++;
         if (!kkt_step(chain, H, g, omega, DAMPING + SMOOTHING)) return false;
     }
