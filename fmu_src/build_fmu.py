@@ -51,6 +51,7 @@ C_SOURCES = [  # the model, shared by every FMI wrapper
     "steering.c",
     "tracking.c",
     "integrator.c",
+    "flow.c",
     "model.c",
     "fmi_core.c",  # the FMI core both wrappers share
 ]
@@ -67,6 +68,7 @@ C_HEADERS = [  # plus GENERATED
     "steering.h",
     "tracking.h",
     "integrator.h",
+    "flow.h",
     "model.h",
     "fmi_core.h",
 ]

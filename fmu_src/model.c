@@ -4,6 +4,8 @@
 
 #include "model.h"
 
+#include "flow.h"
+
 #define NH_PI 3.14159265358979323846
 
 void nh_model_reset(ModelData *m) {
@@ -373,7 +375,26 @@ static void euler(ModelData *m, double from, double duration) {
     for (int i = 0; i < NH_STATES; i++) m->q[i] += duration * dq[i];
 }
 
+/* The speed-input modes hold u1, u2 over a step: the plant's flow is a Taylor series there
+ * (flow.h), exact to the tolerance in one step where the adaptive integrator takes two or three. */
+static ModelStatus flow(ModelData *m, double duration, char *message, size_t size) {
+    double u1 = m->real[VR_U1_EXTERNAL], u2 = m->real[VR_U2_EXTERNAL];
+    int status = nh_plant_flow(m->real[VR_K], u1, u2, duration, m->stepper.tolerance, m->stepper.max_step,
+                               NH_MAX_STEP_ATTEMPTS, m->q);
+    if (status == 0) return NH_OK;
+    if (status == -2) {
+        snprintf(message, size, "the plant's flow from t = %.17g over %.17g s needs more than %ld steps of "
+                 "integrator_max_step = %.3g s (all attempts used)", m->time, duration, NH_MAX_STEP_ATTEMPTS,
+                 m->stepper.max_step);
+    } else {
+        snprintf(message, size, "the plant's flow could not advance from t = %.17g under u1_external = %.17g, "
+                 "u2_external = %.17g (not finite)", m->time, u1, u2);
+    }
+    return NH_ERROR;
+}
+
 static ModelStatus integrate(ModelData *m, double from, double duration, char *message, size_t size) {
+    if (!follows_plan(m)) return flow(m, duration, message, size);
     /* A clock summed over many steps lands a few ulps beside a route joint, and the commands
      * jump there (a via configuration): what is left of a step that close to its end is a
      * sliver, not a task for the adaptive integrator, which can collapse on it. */

@@ -1,7 +1,7 @@
 #include <math.h>
 #include <string.h>
 
-#include "integrator.h"
+#include "flow.h"
 #include "linalg.h"
 #include "steering.h"
 
@@ -69,17 +69,6 @@ static void sequence_turns(const Nodes *nodes, double free_end, double turns[PUL
     turns[PULSES - 1] = -at + free_end;
 }
 
-typedef struct {
-    double k;
-    double direction; /* u1 = +-1: phi is the independent variable */
-} PhiFlow;
-
-static void phi_flow_derivative(void *context, double t, const double *x, double *dx) {
-    const PhiFlow *flow = context;
-    (void)t;
-    nh_plant_derivative(flow->k, x, flow->direction, 0.0, dx);
-}
-
 /* How far joints 1..N-1 stay from their singular angles 0 and pi (the last one drives nothing), rad. */
 static double margin(const double q[NH_STATES]) {
     double nearest = INFINITY;
@@ -95,12 +84,12 @@ static bool clear(const SteeringRequest *request, const double q[NH_STATES]) {
 /* Turn phi by `turn` with theta1 held; false if the flow fails. With `nearest`, the path's
  * margin (margin()) is checked every CHECK_PIECE of phi and the least one kept in it. */
 static bool turn_phi(const SteeringRequest *request, double q[NH_STATES], double turn, double *nearest) {
-    PhiFlow flow = {request->k, turn >= 0.0 ? 1.0 : -1.0};
+    double direction = turn >= 0.0 ? 1.0 : -1.0; /* u1 = +-1: phi is the independent variable */
     double count = nearest ? ceil(fabs(turn) / CHECK_PIECE) : 1.0;
     int pieces = count >= 1.0 && count <= MAX_PIECES ? (int)count : (count >= 1.0 ? MAX_PIECES : 1);
-    AdaptiveStepper stepper = {.tolerance = FLOW_TOLERANCE, .max_step = CHECK_PIECE};
     for (int i = 0; i < pieces; i++) {
-        if (nh_dopri_advance(&stepper, phi_flow_derivative, NULL, &flow, NH_STATES, 0.0, fabs(turn) / pieces, q) != 0) {
+        if (nh_plant_flow(request->k, direction, 0.0, fabs(turn) / pieces, FLOW_TOLERANCE, CHECK_PIECE,
+                          MAX_PIECES, q) != 0) {
             return false;
         }
         if (nearest) *nearest = fmin(*nearest, margin(q));
@@ -157,7 +146,7 @@ static bool solve(const SteeringRequest *request, const Nodes *nodes, const doub
         for (int j = 0; j < UNKNOWNS; j++) x[j] += scale * step[j];
         if (!residual(request, nodes, q0, goal, x, f)) return false;
     }
-    /* Where the flows' adaptive steps change with x the residual can stall near their tolerance:
+    /* Where the flows' series orders change with x the residual can stall near their tolerance:
      * that is still far below any error a sequence corrects. */
     for (int j = 0; j < UNKNOWNS; j++) {
         if (!(fabs(f[j]) < STALLED_TOLERANCE)) return false; /* NaN too */
