@@ -38,20 +38,58 @@ typedef struct {
     double integral, derivative, last_error, max_voltage, saturated_time;
 } MotorState;
 
-static double speed(const MotorModel *m, const MotorState *s) {
+/* A motor's loop as three states whatever its order: a two-state motor (no inductance) gets a
+ * first state that nothing drives and nothing reads, so the loops below have fixed bounds the
+ * compiler unrolls. Adding its zero terms changes no sum (0.0 + x is x), so the arithmetic is
+ * the same as DigitalLoop's to the bit. */
+typedef struct {
+    double a[NH_MOTOR_STATES][NH_MOTOR_STATES];
+    double b[NH_MOTOR_STATES];
+    double speed_row[NH_MOTOR_STATES];
+    double kp, ki, kd, derivative_tau, voltage_limit, period;
+    int substeps;
+    int anti_windup;
+} PaddedMotor;
+
+static void pad(const MotorModel *m, PaddedMotor *p) {
+    int shift = NH_MOTOR_STATES - m->states;
+    for (int i = 0; i < NH_MOTOR_STATES; i++) {
+        p->b[i] = p->speed_row[i] = 0.0;
+        for (int j = 0; j < NH_MOTOR_STATES; j++) p->a[i][j] = 0.0;
+    }
+    for (int i = 0; i < m->states; i++) {
+        p->b[shift + i] = m->b[i];
+        p->speed_row[shift + i] = m->speed_row[i];
+        for (int j = 0; j < m->states; j++) p->a[shift + i][shift + j] = m->a[i * m->states + j];
+    }
+    p->kp = m->kp;
+    p->ki = m->ki;
+    p->kd = m->kd;
+    p->derivative_tau = m->derivative_tau;
+    p->voltage_limit = m->voltage_limit;
+    p->period = m->period;
+    p->substeps = m->substeps;
+    p->anti_windup = m->anti_windup;
+}
+
+static double speed(const PaddedMotor *m, const MotorState *s) {
     double value = 0.0;
-    for (int i = 0; i < m->states; i++) value += m->speed_row[i] * s->x[i];
+    for (int i = 0; i < NH_MOTOR_STATES; i++) value += m->speed_row[i] * s->x[i];
     return value;
 }
 
 /* Hold the reference over one communication step; the mean output speed over it. The angle is
  * the last state. */
-static double advance(const MotorModel *m, MotorState *s, double reference, double step) {
-    double start = s->x[m->states - 1];
+static double advance(const PaddedMotor *m, MotorState *s, double reference, double step) {
+    const int angle = NH_MOTOR_STATES - 1;
+    double start = s->x[angle];
     for (int k = 0; k < m->substeps; k++) {
         double error = reference - speed(m, s);
-        s->derivative = (m->derivative_tau * s->derivative + m->kd * (error - s->last_error)) /
-                        (m->derivative_tau + m->period);
+        /* A PI loop (kd = 0) keeps its derivative term at 0 exactly: no division needed. */
+        if (m->kd != 0.0 || s->derivative != 0.0) {
+            s->derivative = (m->derivative_tau * s->derivative + m->kd * (error - s->last_error)) /
+                            (m->derivative_tau + m->period);
+        }
         s->last_error = error;
         double unlimited = m->kp * error + s->integral + s->derivative;
         double voltage = unlimited < -m->voltage_limit ? -m->voltage_limit
@@ -62,14 +100,14 @@ static double advance(const MotorModel *m, MotorState *s, double reference, doub
         double magnitude = voltage < 0.0 ? -voltage : voltage;
         if (magnitude > s->max_voltage) s->max_voltage = magnitude;
         double next[NH_MOTOR_STATES];
-        for (int i = 0; i < m->states; i++) {
+        for (int i = 0; i < NH_MOTOR_STATES; i++) {
             double sum = 0.0;
-            for (int j = 0; j < m->states; j++) sum += m->a[i * m->states + j] * s->x[j];
+            for (int j = 0; j < NH_MOTOR_STATES; j++) sum += m->a[i][j] * s->x[j];
             next[i] = sum + m->b[i] * voltage;
         }
-        for (int i = 0; i < m->states; i++) s->x[i] = next[i];
+        for (int i = 0; i < NH_MOTOR_STATES; i++) s->x[i] = next[i];
     }
-    return (s->x[m->states - 1] - start) / step;
+    return (s->x[angle] - start) / step;
 }
 
 /* Run `steps` communication steps of length `step` from time 0. Row k of references, actual
@@ -91,6 +129,9 @@ NH_EXPORT int nh_closed_loop(DoStepFunction do_step, GetRealFunction get_real, S
         motors[1].states > NH_MOTOR_STATES || motors[0].substeps < 1 || motors[1].substeps < 1) {
         return FMI2_ERROR;
     }
+    PaddedMotor padded[2];
+    pad(&motors[0], &padded[0]);
+    pad(&motors[1], &padded[1]);
     for (size_t k = 0; k <= steps; k++) {
         double *reference = references + 2 * k, mean[2];
         status = get_real(component, reference_vr, 2, reference);
@@ -99,11 +140,11 @@ NH_EXPORT int nh_closed_loop(DoStepFunction do_step, GetRealFunction get_real, S
         status = get_real(component, sample_vr, width, samples + width * k);
         if (status > worst) worst = status;
         if (status >= FMI2_ERROR) break;
-        for (int i = 0; i < 2; i++) actual[2 * k + i] = speed(&motors[i], &state[i]);
+        for (int i = 0; i < 2; i++) actual[2 * k + i] = speed(&padded[i], &state[i]);
         *completed = k + 1;
         if (k == steps) break;
         for (int i = 0; i < 2; i++) {
-            mean[i] = advance(&motors[i], &state[i], reference[i], step);
+            mean[i] = advance(&padded[i], &state[i], reference[i], step);
             if (deviation) mean[i] -= reference[i];
         }
         status = set_real(component, input_vr, 2, mean);
