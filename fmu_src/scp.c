@@ -72,11 +72,12 @@ static void build_chain(const PlanRequest *request, double S, Chain *chain) {
                    chain->beta[m]);
     }
     const int end = SUBSAMPLES - 1; /* tau = h */
-    memset(chain->node[0], 0, sizeof chain->node[0]);
+    /* Node i depends on omega_0..omega_i alone (columns 0..i+1): the rest stay zero. */
+    memset(chain->node, 0, sizeof chain->node);
     for (int r = 0; r < ENDS; r++) chain->node[0][r][0] = request->z_start[r + 1];
     for (int i = 0; i < SCP_INTERVALS; i++) {
         for (int r = 0; r < ENDS; r++) {
-            for (int c = 0; c < COLUMNS; c++) {
+            for (int c = 0; c <= i + 1; c++) {
                 double sum = 0.0;
                 for (int q = 0; q <= r; q++) sum += chain->F[end][r][q] * chain->node[i][q][c];
                 chain->node[i + 1][r][c] = sum;
@@ -93,7 +94,7 @@ static void build_chain(const PlanRequest *request, double S, Chain *chain) {
 static void node_state(const Chain *chain, int i, const double omega[UNKNOWNS], double x[ENDS]) {
     for (int r = 0; r < ENDS; r++) {
         double sum = chain->node[i][r][0];
-        for (int j = 0; j < UNKNOWNS; j++) sum += chain->node[i][r][1 + j] * omega[j];
+        for (int j = 0; j <= i; j++) sum += chain->node[i][r][1 + j] * omega[j]; /* later ones: 0 */
         x[r] = sum;
     }
 }
@@ -187,15 +188,14 @@ static Violations scan(const Chain *chain, double k, double aim_cos, const doubl
 }
 
 /* The step: minimise |r + J d|^2 + damping |d|^2 + smoothing |omega + d|^2 subject to the end
- * conditions E (omega + d) = rhs, through the KKT system. With H = I, g = 0 and omega = 0 it
- * gives the least-norm omega that meets the end conditions. */
+ * conditions E (omega + d) = rhs, through the KKT system. */
 static bool kkt_step(const Chain *chain, const double *H, const double *g, double omega[UNKNOWNS],
                      double regular) {
     double K[SYSTEM * SYSTEM] = {0.0}, x[SYSTEM];
     for (int a = 0; a < UNKNOWNS; a++) {
-        for (int b = 0; b < UNKNOWNS; b++) K[a * SYSTEM + b] = H ? H[a * UNKNOWNS + b] : 0.0;
+        for (int b = 0; b < UNKNOWNS; b++) K[a * SYSTEM + b] = H[a * UNKNOWNS + b];
         K[a * SYSTEM + a] += regular;
-        x[a] = -(g ? g[a] : 0.0) - SMOOTHING * omega[a];
+        x[a] = -g[a] - SMOOTHING * omega[a];
     }
     for (int r = 0; r < ENDS; r++) {
         double reached = 0.0;
@@ -215,6 +215,38 @@ static bool kkt_step(const Chain *chain, const double *H, const double *g, doubl
     return true;
 }
 
+/* The least-norm omega that meets the end conditions, E omega = rhs: omega = E^T y with
+ * (E E^T) y = rhs, an ENDS x ENDS solve where the KKT system with H = I is UNKNOWNS + ENDS
+ * square (the same path; every excursion's ranking starts with it). The rows of E are scaled to
+ * unit length first: they span (S tau)^r / r!, 1e7 apart for eight joints at S = 40, and the
+ * Gram matrix would square that. */
+static bool least_norm(const Chain *chain, double omega[UNKNOWNS]) {
+    const double (*E)[COLUMNS] = chain->node[SCP_INTERVALS];
+    double gram[ENDS * ENDS], y[ENDS], scale[ENDS];
+    for (int r = 0; r < ENDS; r++) {
+        double sum = 0.0;
+        for (int a = 0; a < UNKNOWNS; a++) sum += E[r][1 + a] * E[r][1 + a];
+        if (!(sum > 0.0) || !isfinite(sum)) return false;
+        scale[r] = 1.0 / sqrt(sum);
+    }
+    for (int r = 0; r < ENDS; r++) {
+        for (int q = 0; q < ENDS; q++) {
+            double sum = 0.0;
+            for (int a = 0; a < UNKNOWNS; a++) sum += E[r][1 + a] * E[q][1 + a];
+            gram[r * ENDS + q] = scale[r] * sum * scale[q];
+        }
+        y[r] = scale[r] * chain->rhs[r];
+    }
+    if (nh_solve_dense(gram, y, ENDS) != 0) return false;
+    for (int a = 0; a < UNKNOWNS; a++) {
+        double sum = 0.0;
+        for (int r = 0; r < ENDS; r++) sum += E[r][1 + a] * scale[r] * y[r];
+        if (!isfinite(sum)) return false;
+        omega[a] = sum;
+    }
+    return true;
+}
+
 /* Gauss-Newton from the least-norm path. Returns true when every sample meets the aim. An
  * excursion whose path stays far outside the domain (a cosine past 1 + FAR_OUTSIDE - aim) after
  * two successive steps is given up: most excursions tried fail, and nearly all of those stay that
@@ -224,8 +256,7 @@ static bool kkt_step(const Chain *chain, const double *H, const double *g, doubl
 
 static bool steer(const Chain *chain, double k, double aim_cos, double omega[UNKNOWNS],
                   int *iterations) {
-    memset(omega, 0, sizeof(double) * UNKNOWNS);
-    if (!kkt_step(chain, NULL, NULL, omega, 1.0)) return false;
+    if (!least_norm(chain, omega)) return false;
     double H[UNKNOWNS * UNKNOWNS], g[UNKNOWNS];
     int far_in_a_row = 0;
     for (int iteration = 0; iteration < MAX_ITERATIONS; iteration++) {
@@ -306,8 +337,7 @@ bool nh_plan_scp(const PlanRequest *request, int excursions, Route *route) {
     for (int n = 0; n < CANDIDATES; n++) {
         double S = (n % 2 ? -1.0 : 1.0) * EXCURSIONS[n / 2];
         build_chain(request, S, &chain);
-        memset(omega, 0, sizeof omega);
-        bool solved = kkt_step(&chain, NULL, NULL, omega, 1.0);
+        bool solved = least_norm(&chain, omega);
         candidates[n].S = S;
         candidates[n].merit = solved ? scan(&chain, request->k, aim_cos, omega, NULL, NULL).merit
                                      : INFINITY;
@@ -330,8 +360,7 @@ bool nh_plan_scp(const PlanRequest *request, int excursions, Route *route) {
     }
     /* Nothing met the aim: report the least-norm path of the most promising excursion. */
     build_chain(request, candidates[0].S, &chain);
-    memset(omega, 0, sizeof omega);
-    kkt_step(&chain, NULL, NULL, omega, 1.0);
+    if (!least_norm(&chain, omega)) memset(omega, 0, sizeof omega);
     route_from(request, &chain, omega, route);
     route->outcome.iterations = iterations;
     route->outcome.feasible = false;
