@@ -130,11 +130,13 @@ bool nh_model_next_event(const ModelData *m, double *time) {
 }
 
 void nh_model_update_outputs(ModelData *m) {
-    double z[NH_CHAIN], q_plan[NH_STATES], v1, v2, u1, u2;
-    nh_route_evaluate(&m->plan, m->time - m->start_time, z, &v1, &v2);
+    double z[NH_CHAIN], q_plan[NH_STATES], v1, v2, u1 = 0.0, u2 = 0.0, tau = m->time - m->start_time;
+    nh_route_evaluate(&m->plan, tau, z, &v1, &v2);
     /* Before a plan exists its k is 0: map the (zero) path with the parameter instead. */
     nh_from_chained(m->plan.count > 0 ? m->plan.k : m->real[VR_K], z, q_plan);
-    planned_speeds(m, m->time, &u1, &u2);
+    /* planned_speeds at m->time, from the same evaluation of the route (its z1..z_N are the
+     * coordinates the inputs need, to the bit). */
+    if (m->plan_usable && tau >= 0.0 && tau <= m->plan.T) nh_chained_motor_inputs(m->plan.k, z, v1, v2, &u1, &u2);
     m->real[VR_PHI] = m->q[0];
     for (int j = 0; j < NH_JOINTS; j++) {
         m->real[VR_THETA1 + j] = m->q[j + 1];

@@ -266,10 +266,11 @@ static void follow(Tracker *tracker, const TrackingSettings *settings, double ti
     nh_to_chained(k, q, z);
     int length = NH_POLY_LEN;
     tracker->chained_error = 0.0;
-    double deadband[NH_CHAIN];
-    quantisation_bounds(k, q, z, nh_poly_slope(segment->poly[1], length, at) / b1, settings->resolution, deadband);
+    double deadband[NH_CHAIN], z_at[NH_CHAIN], slope_at = nh_poly_slope(segment->poly[1], length, at);
+    for (int c = 0; c < NH_CHAIN; c++) z_at[c] = nh_poly_value(segment->poly[c], length, at);
+    quantisation_bounds(k, q, z, slope_at / b1, settings->resolution, deadband);
     for (int c = 1; c < NH_CHAIN; c++) {
-        error[c] = z[c] - nh_poly_value(segment->poly[c], length, at);
+        error[c] = z[c] - z_at[c];
         tracker->chained_error = fmax(tracker->chained_error, fabs(error[c]));
         error[c] = copysign(fmax(0.0, fabs(error[c]) - deadband[c]), error[c]);
     }
@@ -284,7 +285,7 @@ static void follow(Tracker *tracker, const TrackingSettings *settings, double ti
         gain *= sigma * lambda / (c > 1 ? b1 : 1.0);
         feedback += binomial * gain * error[c];
     }
-    double w = nh_poly_slope(segment->poly[1], length, at) - feedback;
+    double w = slope_at - feedback;
     /* The reference is held over the next communication step (taken as long as the last one):
      * its feedforward part is the plan's mean speed over that stretch of path (Simpson's rule),
      * not its value at the step's start, which would leave an error of the order of the step.
@@ -294,7 +295,8 @@ static void follow(Tracker *tracker, const TrackingSettings *settings, double ti
     double hold_shift = 0.0;
     if (settings->hold > 0.0) {
         double ahead = rate * settings->hold, z_ref[NH_CHAIN], u_ff[3], u1_ff;
-        for (int i = 0; i < 3; i++) {
+        nh_chained_motor_inputs(k, z_at, b1, slope_at, &u1_ff, &u_ff[0]); /* the stretch starts at `at` */
+        for (int i = 1; i < 3; i++) {
             double t_ref = fmax(-reach, fmin(segment->T + reach, at + 0.5 * i * ahead));
             for (int c = 0; c < NH_CHAIN; c++) z_ref[c] = nh_poly_value(segment->poly[c], length, t_ref);
             nh_chained_motor_inputs(k, z_ref, b1, nh_poly_slope(segment->poly[1], length, t_ref), &u1_ff, &u_ff[i]);
