@@ -305,18 +305,22 @@ static bool bad_access(CoreInstance *instance, const char *function, const unsig
 
 /* Outputs follow inputs, time and states lazily: Model Exchange solvers set those far more often
  * than they read outputs. Before initialization there is nothing to compute yet. */
-static void refresh(CoreInstance *instance) {
-    if (instance->outputs_stale && !(instance->state & (CORE_INSTANTIATED | CORE_INITIALIZATION))) {
-        nh_model_update_outputs(&instance->model);
+static void refresh(CoreInstance *instance, const unsigned vr[], size_t nvr) {
+    if (instance->state & (CORE_INSTANTIATED | CORE_INITIALIZATION)) {
+        instance->outputs_stale = false;
+        return;
     }
+    if (instance->outputs_stale) nh_model_update_outputs(&instance->model);
+    else nh_model_refresh_outputs(&instance->model, vr, nvr); /* after a step: what is read */
     instance->outputs_stale = false;
 }
 
-/* Reading and writing share the checks: BEGIN, arguments, references and kinds. */
+/* Reading and writing share the checks: BEGIN, arguments, references and kinds (checked before
+ * anything is computed for the references read). */
 #define ACCESS(operation, kind, reading)                                                   \
     BEGIN(operation);                                                                      \
-    if (reading) refresh(instance);                                                        \
-    if (bad_access(instance, function, vr, nvr, values, nvalues, kind, reading)) return CORE_ERROR
+    if (bad_access(instance, function, vr, nvr, values, nvalues, kind, reading)) return CORE_ERROR; \
+    if (reading) refresh(instance, vr, nvr)
 
 CoreStatus core_get_reals(CoreInstance *instance, const char *function, const unsigned vr[], size_t nvr,
                           double values[], size_t nvalues) {

@@ -21,6 +21,7 @@ void nh_model_reset(ModelData *m) {
 bool nh_model_consistent(const ModelData *m) {
     char message[8];
     if (!nh_bool_bytes_valid(&m->plan_usable) || !nh_route_consistent(&m->plan)) return false;
+    if (m->stale_outputs > NH_OUTPUTS_ALL) return false;
     for (int vr = 0; vr < VR_COUNT; vr++) {
         if (!nh_bool_bytes_valid(&m->boolean[vr])) return false;
     }
@@ -129,7 +130,7 @@ bool nh_model_next_event(const ModelData *m, double *time) {
     return true;
 }
 
-void nh_model_update_outputs(ModelData *m) {
+static void plan_outputs(ModelData *m) {
     double z[NH_CHAIN], q_plan[NH_STATES], v1, v2, u1 = 0.0, u2 = 0.0, tau = m->time - m->start_time;
     nh_route_evaluate(&m->plan, tau, z, &v1, &v2);
     /* Before a plan exists its k is 0: map the (zero) path with the parameter instead. */
@@ -137,21 +138,53 @@ void nh_model_update_outputs(ModelData *m) {
     /* planned_speeds at m->time, from the same evaluation of the route (its z1..z_N are the
      * coordinates the inputs need, to the bit). */
     if (m->plan_usable && tau >= 0.0 && tau <= m->plan.T) nh_chained_motor_inputs(m->plan.k, z, v1, v2, &u1, &u2);
-    m->real[VR_PHI] = m->q[0];
-    for (int j = 0; j < NH_JOINTS; j++) {
-        m->real[VR_THETA1 + j] = m->q[j + 1];
-        m->real[VR_THETA1_PLAN + j] = q_plan[j + 1];
-    }
+    for (int j = 0; j < NH_JOINTS; j++) m->real[VR_THETA1_PLAN + j] = q_plan[j + 1];
     for (int c = 0; c < NH_CHAIN; c++) m->real[VR_Z1 + c] = z[c];
     m->real[VR_U1_COMMAND] = u1;
     m->real[VR_U2_COMMAND] = u2;
-    m->real[VR_CONTROLLABILITY_DET] = nh_controllability_det(m->real[VR_K], m->q);
-    double z_plant[NH_CHAIN], dq[NH_STATES];
+}
+
+static void chained_outputs(ModelData *m) {
+    double z_plant[NH_CHAIN];
     nh_to_chained(m->real[VR_K], m->q, z_plant);
     for (int c = 0; c < NH_CHAIN; c++) m->real[VR_Z1_PLANT + c] = z_plant[c];
+}
+
+static void derivative_outputs(ModelData *m) {
+    double dq[NH_STATES];
     nh_model_derivatives(m, dq);
     m->real[VR_DER_PHI] = dq[0];
     for (int j = 0; j < NH_JOINTS; j++) m->real[VR_DER_THETA1 + j] = dq[j + 1];
+}
+
+static void compute(ModelData *m, unsigned groups) {
+    groups &= m->stale_outputs;
+    if (groups & NH_OUTPUTS_PLAN) plan_outputs(m);
+    if (groups & NH_OUTPUTS_CHAINED) chained_outputs(m);
+    if (groups & NH_OUTPUTS_DET) m->real[VR_CONTROLLABILITY_DET] = nh_controllability_det(m->real[VR_K], m->q);
+    if (groups & NH_OUTPUTS_DERIVATIVES) derivative_outputs(m);
+    m->stale_outputs &= ~groups;
+}
+
+static unsigned output_group(unsigned vr) {
+    if (vr >= VR_Z1 && vr < VR_Z1 + NH_CHAIN) return NH_OUTPUTS_PLAN;
+    if (vr >= VR_THETA1_PLAN && vr < VR_THETA1_PLAN + NH_JOINTS) return NH_OUTPUTS_PLAN;
+    if (vr == VR_U1_COMMAND || vr == VR_U2_COMMAND) return NH_OUTPUTS_PLAN;
+    if (vr >= VR_Z1_PLANT && vr < VR_Z1_PLANT + NH_CHAIN) return NH_OUTPUTS_CHAINED;
+    if (vr == VR_CONTROLLABILITY_DET) return NH_OUTPUTS_DET;
+    if (vr == VR_DER_PHI || (vr >= VR_DER_THETA1 && vr < VR_DER_THETA1 + NH_JOINTS)) return NH_OUTPUTS_DERIVATIVES;
+    return 0;
+}
+
+void nh_model_refresh_outputs(ModelData *m, const unsigned vr[], size_t nvr) {
+    unsigned groups = 0;
+    for (size_t i = 0; i < nvr && (groups & m->stale_outputs) != m->stale_outputs; i++) groups |= output_group(vr[i]);
+    compute(m, groups);
+}
+
+void nh_model_update_cheap_outputs(ModelData *m) {
+    m->real[VR_PHI] = m->q[0];
+    for (int j = 0; j < NH_JOINTS; j++) m->real[VR_THETA1 + j] = m->q[j + 1];
     const Tracker *tracker = &m->tracker;
     m->real[VR_U1_REFERENCE] = tracker->reference[0];
     m->real[VR_U2_REFERENCE] = tracker->reference[1];
@@ -162,6 +195,12 @@ void nh_model_update_outputs(ModelData *m) {
     m->boolean[VR_TRACKING_DONE] = tracker->phase == NH_TRACK_DONE || tracker->phase == NH_TRACK_LOST;
     m->boolean[VR_TRACKING_LOST] = tracker->phase == NH_TRACK_LOST;
     m->integer[VR_TRACKING_CORRECTIONS] = tracker->corrections;
+    m->stale_outputs = NH_OUTPUTS_ALL;
+}
+
+void nh_model_update_outputs(ModelData *m) {
+    nh_model_update_cheap_outputs(m);
+    compute(m, NH_OUTPUTS_ALL);
 }
 
 /* The configuration the controller sees: the FMU's own plant or the measured-angle inputs,
@@ -502,7 +541,7 @@ ModelStatus nh_model_step(ModelData *m, double h, char *message, size_t size) {
     m->time = end;
     m->last_step = h;
     update_tracker(m, false);
-    nh_model_update_outputs(m);
+    nh_model_update_cheap_outputs(m); /* the rest when read */
     for (int i = 0; i < NH_STATES; i++) {
         if (!isfinite(m->q[i])) {
             snprintf(message, size, "plant state became non-finite at t = %.17g (inputs "

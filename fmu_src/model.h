@@ -19,6 +19,17 @@
 
 typedef enum { NH_OK = 0, NH_WARNING, NH_ERROR } ModelStatus;
 
+/* The outputs that cost more than a copy, by what they need: after a step they are computed when
+ * read, so a master that reads a few outputs at every step (the plant and the controller's, say)
+ * does not pay for the rest. */
+typedef enum {
+    NH_OUTPUTS_PLAN = 1,        /* z1..z(N+1), theta1_plan.., u1_command, u2_command: the route at the time */
+    NH_OUTPUTS_CHAINED = 2,     /* z1_plant..: the plant's chained coordinates */
+    NH_OUTPUTS_DET = 4,         /* controllability_det */
+    NH_OUTPUTS_DERIVATIVES = 8, /* der(phi), der(theta1)..: Eq. 2 under the current speeds */
+    NH_OUTPUTS_ALL = 15
+} OutputGroup;
+
 typedef struct {
     /* Values indexed by value reference; nh_variables[vr].type says which array is live. */
     double real[VR_COUNT];
@@ -38,6 +49,7 @@ typedef struct {
     DenseStep dense;
     double ahead[NH_STATES];
     double last_step; /* the last communication step, s (0 before the first) */
+    unsigned stale_outputs; /* OutputGroup bits not computed since the last step */
 } ModelData;
 
 /* Whether restored bytes can be a model at all: counts and indices within their arrays, the
@@ -67,5 +79,11 @@ bool nh_model_next_event(const ModelData *m, double *time);
 
 /* Recompute every output from the plant state and the plan at m->time. */
 void nh_model_update_outputs(ModelData *m);
+
+/* After a step: the outputs that are copies now, the OutputGroup ones marked stale. */
+void nh_model_update_cheap_outputs(ModelData *m);
+
+/* Compute the stale groups that the given value references belong to (before they are read). */
+void nh_model_refresh_outputs(ModelData *m, const unsigned vr[], size_t nvr);
 
 #endif
