@@ -307,3 +307,31 @@ def test_an_integer_beyond_32_bits_is_refused_not_wrapped(manipulator):
 
     with pytest.raises(FMUError, match=r"newton_max_iterations = 4294967298 \(expected a 32-bit integer\)"):
         manipulator.start(experiment(1), overrides={"newton_max_iterations": 2**32 + 2})
+
+
+def test_outputs_computed_when_read_match_outputs_read_all_at_once(fmu_file, tmp_path):
+    """After a step the costlier outputs are computed when read, group by group: reading them
+    one group at a time, in any order, gives what reading all of them at once gives, and a step
+    makes them stale again (each read below is after a step that moved them)."""
+    names = ["z1", "theta2_plan", "u2_command", "z3_plant", "controllability_det", "der(theta3)", "theta3"]
+    instances = [RawFMU(fmu_file, tmp_path / name) for name in ("piecemeal", "whole")]
+    try:
+        for raw in instances:
+            raw.fmu.setupExperiment(startTime=0.0, stopTime=2.0)
+            raw.fmu.enterInitializationMode()
+            raw.fmu.exitInitializationMode()
+        piecemeal, whole = instances
+        seen = []
+        for i in range(4):
+            for raw in instances:
+                raw.fmu.doStep(i * 0.5, 0.5)
+            order = names[i:] + names[:i]  # a different group first each time
+            one_by_one = {name: piecemeal.fmu.getReal([piecemeal.vr[name]])[0] for name in order}
+            at_once = dict(zip(names, whole.fmu.getReal([whole.vr[name] for name in names]), strict=True))
+            assert one_by_one == at_once
+            seen.append(at_once)
+        for name in names:  # every one of them moves over the steps: none is left at a stale value
+            assert len({values[name] for values in seen}) == len(seen), name
+    finally:
+        for raw in instances:
+            raw.close()
