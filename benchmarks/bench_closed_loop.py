@@ -8,7 +8,7 @@ cases lost, how many plans stay within the motors' speed limits, and the cases/s
 and the Python masters on the same cases. Each row runs `settle` seconds past T (slower loops
 need longer for their correction sequences; the row says how long).
 
-    python benchmarks/bench_closed_loop.py --pairs 1000 --subset 200 --replan 50
+    python benchmarks/bench_closed_loop.py --pairs 1000 --subset 200 --replan 50 --speed 100 --runs 5
 """
 
 from __future__ import annotations
@@ -73,6 +73,8 @@ def main() -> None:
     parser.add_argument("--replan", type=int, default=50, help="pairs for the (Python) replanning row")
     parser.add_argument("--python", type=int, default=20, help="pairs for the Python masters' rate")
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--speed", type=int, default=100, help="pairs for the native master's rate, timed --runs times")
+    parser.add_argument("--runs", type=int, default=5)
     args = parser.parse_args()
     rng = np.random.default_rng(args.seed)
     nominal = MotorParameters()
@@ -161,6 +163,20 @@ def main() -> None:
             f"{np.median(extra):.2f} s, max {extra.max():.2f} s (25% of T = {0.25 * 20:.0f} s); correction "
             f"sequences per case: {dict(enumerate(sequences.tolist()))}; integrator tolerance "
             f"{cases[0].integrator_tolerance:g}"
+        )
+        # The machine's speed drifts by up to a factor 2 within minutes: the rate of the same
+        # cases, run several times, as minimum / median / maximum.
+        timed = cases[: args.speed]
+        rates = []
+        for _ in range(args.runs):
+            begin = time.perf_counter()
+            for case in timed:
+                track(manipulator, case, motors, settle=SETTLE)
+            rates.append(len(timed) / (time.perf_counter() - begin))
+        print(
+            f"native master, tracking at 20 rad/s, {len(timed)} cases run {args.runs} times (planning included, "
+            f"{SETTLE:g} s past T at 0.01 s steps): {min(rates):.0f} / {np.median(rates):.0f} / {max(rates):.0f} "
+            "cases/s (min / median / max)"
         )
         begin = time.perf_counter()
         for case in few:  # as tracking plans: within the motors' speed limits
