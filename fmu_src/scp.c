@@ -360,7 +360,12 @@ bool nh_plan_scp(const PlanRequest *request, int excursions, Route *route) {
     }
     /* Nothing met the aim: report the least-norm path of the most promising excursion. */
     build_chain(request, candidates[0].S, &chain);
-    if (!least_norm(&chain, omega)) memset(omega, 0, sizeof omega);
+    /* Through the KKT system (H = 0, unit regularisation: the same least-norm path), whose end
+     * conditions hold to rounding where the Gram matrix's solve leaves a little more, so that
+     * the report says where the path leaves the domain rather than that it missed its ends. */
+    double zero_H[UNKNOWNS * UNKNOWNS] = {0.0}, zero_g[UNKNOWNS] = {0.0};
+    memset(omega, 0, sizeof omega);
+    kkt_step(&chain, zero_H, zero_g, omega, 1.0);
     route_from(request, &chain, omega, route);
     route->outcome.iterations = iterations;
     route->outcome.feasible = false;
