@@ -46,9 +46,7 @@ typedef struct {
     double a[NH_MOTOR_STATES][NH_MOTOR_STATES];
     double b[NH_MOTOR_STATES];
     double speed_row[NH_MOTOR_STATES];
-    double kp, ki, kd, derivative_tau, voltage_limit, period;
-    int substeps;
-    int anti_windup;
+    const MotorModel *loop; /* the gains, limits and periods as given */
 } PaddedMotor;
 
 static void pad(const MotorModel *m, PaddedMotor *p) {
@@ -62,14 +60,7 @@ static void pad(const MotorModel *m, PaddedMotor *p) {
         p->speed_row[shift + i] = m->speed_row[i];
         for (int j = 0; j < m->states; j++) p->a[shift + i][shift + j] = m->a[i * m->states + j];
     }
-    p->kp = m->kp;
-    p->ki = m->ki;
-    p->kd = m->kd;
-    p->derivative_tau = m->derivative_tau;
-    p->voltage_limit = m->voltage_limit;
-    p->period = m->period;
-    p->substeps = m->substeps;
-    p->anti_windup = m->anti_windup;
+    p->loop = m;
 }
 
 static double speed(const PaddedMotor *m, const MotorState *s) {
@@ -80,11 +71,12 @@ static double speed(const PaddedMotor *m, const MotorState *s) {
 
 /* Hold the reference over one communication step; the mean output speed over it. The angle is
  * the last state. */
-static double advance(const PaddedMotor *m, MotorState *s, double reference, double step) {
+static double advance(const PaddedMotor *padded, MotorState *s, double reference, double step) {
+    const MotorModel *m = padded->loop;
     const int angle = NH_MOTOR_STATES - 1;
     double start = s->x[angle];
     for (int k = 0; k < m->substeps; k++) {
-        double error = reference - speed(m, s);
+        double error = reference - speed(padded, s);
         /* A PI loop (kd = 0) keeps its derivative term at 0 exactly: no division needed. */
         if (m->kd != 0.0 || s->derivative != 0.0) {
             s->derivative = (m->derivative_tau * s->derivative + m->kd * (error - s->last_error)) /
@@ -102,8 +94,8 @@ static double advance(const PaddedMotor *m, MotorState *s, double reference, dou
         double next[NH_MOTOR_STATES];
         for (int i = 0; i < NH_MOTOR_STATES; i++) {
             double sum = 0.0;
-            for (int j = 0; j < NH_MOTOR_STATES; j++) sum += m->a[i][j] * s->x[j];
-            next[i] = sum + m->b[i] * voltage;
+            for (int j = 0; j < NH_MOTOR_STATES; j++) sum += padded->a[i][j] * s->x[j];
+            next[i] = sum + padded->b[i] * voltage;
         }
         for (int i = 0; i < NH_MOTOR_STATES; i++) s->x[i] = next[i];
     }
