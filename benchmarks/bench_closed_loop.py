@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import math
 import sys
 import time
@@ -120,17 +121,13 @@ def main() -> None:
             ("track, 20 rad/s, inertia +30%, torque constant -30%", (MotorParameters(mismatch=0.3),) * 2, None, SETTLE),
             ("track, 20 rad/s, 14-bit encoders", motors, encoders, SETTLE),
         ):
-            line, results = measure(
-                label,
-                subset,
-                lambda c, p=pair, s=settings, t=settle: track(manipulator, c, p, settle=t, settings=s),
-                settle=settle,
-            )
+            run = functools.partial(track, manipulator, motors=pair, settle=settle, settings=settings)
+            line, results = measure(label, subset, run, settle=settle)
             print(line, flush=True)
             if settings is encoders:
                 counts = 360.0 / 16384
-                within = np.mean(np.array([rest_error(r) for r in results]) < 2 * counts)
-                encoder_line = f"14-bit encoders: {within:.1%} within 2 counts ({2 * counts:.4f} deg)"
+                share = float(np.mean(np.array([rest_error(r) for r in results]) < 2 * counts))
+                encoder_line = f"14-bit encoders: {share:.1%} within 2 counts ({2 * counts:.4f} deg)"
         print(
             measure(
                 "replan every 0.5 s, 20 rad/s (Python master)",
