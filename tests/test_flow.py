@@ -7,9 +7,8 @@ import ctypes
 
 import numpy as np
 import pytest
+from native import compile_library
 from scipy.integrate import solve_ivp
-
-from tests.native import compile_library
 
 K = 0.5844
 
