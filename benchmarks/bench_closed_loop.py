@@ -163,18 +163,22 @@ def main() -> None:
         )
         # The machine's speed drifts by up to a factor 2 within minutes: the rate of the same
         # cases, run several times, as minimum / median / maximum.
+        # Run as long as the table's rows, and as long as issue 10 allows a case to take (T + 25%:
+        # every case at 20 rad/s is done by then), alternately.
         timed = cases[: args.speed]
-        rates = []
+        rates: dict[float, list[float]] = {SETTLE: [], 0.25 * 20.0: []}
         for _ in range(args.runs):
-            begin = time.perf_counter()
-            for case in timed:
-                track(manipulator, case, motors, settle=SETTLE)
-            rates.append(len(timed) / (time.perf_counter() - begin))
-        print(
-            f"native master, tracking at 20 rad/s, {len(timed)} cases run {args.runs} times (planning included, "
-            f"{SETTLE:g} s past T at 0.01 s steps): {min(rates):.0f} / {np.median(rates):.0f} / {max(rates):.0f} "
-            "cases/s (min / median / max)"
-        )
+            for settle, measured in rates.items():
+                begin = time.perf_counter()
+                for case in timed:
+                    track(manipulator, case, motors, settle=settle)
+                measured.append(len(timed) / (time.perf_counter() - begin))
+        for settle, measured in rates.items():
+            print(
+                f"native master, tracking at 20 rad/s, {len(timed)} cases run {args.runs} times (planning included, "
+                f"{settle:g} s past T at 0.01 s steps): {min(measured):.0f} / {np.median(measured):.0f} / "
+                f"{max(measured):.0f} cases/s (min / median / max)"
+            )
         begin = time.perf_counter()
         for case in few:  # as tracking plans: within the motors' speed limits
             overrides = tracking_parameters(case, motors, TrackingSettings())
