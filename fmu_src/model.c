@@ -86,11 +86,16 @@ static bool is_tracking(const ModelData *m) {
     return mode == INPUT_MODE_TRACKING || mode == INPUT_MODE_TRACKING_MEASURED;
 }
 
+/* Whether the plan commands the motors at plan time tau (zero speeds before and after it). */
+static bool plan_commands(const ModelData *m, double tau) {
+    return m->plan_usable && !(tau < 0.0 || tau > m->plan.T);
+}
+
 static void planned_speeds(const ModelData *m, double t, double *u1, double *u2) {
     *u1 = 0.0;
     *u2 = 0.0;
     double tau = t - m->start_time;
-    if (!m->plan_usable || tau < 0.0 || tau > m->plan.T) return;
+    if (!plan_commands(m, tau)) return;
     double z[NH_CHAIN] = {0.0}, v1, v2;
     nh_route_evaluate_inputs(&m->plan, tau, z, &v1, &v2);
     nh_chained_motor_inputs(m->plan.k, z, v1, v2, u1, u2);
@@ -137,7 +142,7 @@ static void plan_outputs(ModelData *m) {
     nh_from_chained(m->plan.count > 0 ? m->plan.k : m->real[VR_K], z, q_plan);
     /* planned_speeds at m->time, from the same evaluation of the route (its z1..z_N are the
      * coordinates the inputs need, to the bit). */
-    if (m->plan_usable && tau >= 0.0 && tau <= m->plan.T) nh_chained_motor_inputs(m->plan.k, z, v1, v2, &u1, &u2);
+    if (plan_commands(m, tau)) nh_chained_motor_inputs(m->plan.k, z, v1, v2, &u1, &u2);
     for (int j = 0; j < NH_JOINTS; j++) m->real[VR_THETA1_PLAN + j] = q_plan[j + 1];
     for (int c = 0; c < NH_CHAIN; c++) m->real[VR_Z1 + c] = z[c];
     m->real[VR_U1_COMMAND] = u1;
