@@ -224,17 +224,19 @@ static bool least_norm(const Chain *chain, double omega[UNKNOWNS]) {
     const double (*E)[COLUMNS] = chain->node[SCP_INTERVALS];
     double gram[ENDS * ENDS], y[ENDS], scale[ENDS];
     for (int r = 0; r < ENDS; r++) {
-        double sum = 0.0;
-        for (int a = 0; a < UNKNOWNS; a++) sum += E[r][1 + a] * E[r][1 + a];
-        if (!(sum > 0.0) || !isfinite(sum)) return false;
-        scale[r] = 1.0 / sqrt(sum);
-    }
-    for (int r = 0; r < ENDS; r++) {
         for (int q = 0; q < ENDS; q++) {
             double sum = 0.0;
             for (int a = 0; a < UNKNOWNS; a++) sum += E[r][1 + a] * E[q][1 + a];
-            gram[r * ENDS + q] = scale[r] * sum * scale[q];
+            gram[r * ENDS + q] = sum;
         }
+    }
+    for (int r = 0; r < ENDS; r++) { /* the rows' lengths are the diagonal */
+        double length_squared = gram[r * ENDS + r];
+        if (!(length_squared > 0.0) || !isfinite(length_squared)) return false;
+        scale[r] = 1.0 / sqrt(length_squared);
+    }
+    for (int r = 0; r < ENDS; r++) {
+        for (int q = 0; q < ENDS; q++) gram[r * ENDS + q] = scale[r] * gram[r * ENDS + q] * scale[q];
         y[r] = scale[r] * chain->rhs[r];
     }
     if (nh_solve_dense(gram, y, ENDS) != 0) return false;
@@ -251,7 +253,8 @@ static bool least_norm(const Chain *chain, double omega[UNKNOWNS]) {
  * excursion whose path stays far outside the domain (a cosine past 1 + FAR_OUTSIDE - aim) after
  * two successive steps is given up: most excursions tried fail, and nearly all of those stay that
  * far out at every step, while of the ones that succeed 1 in 200 was that far out twice (measured
- * on 1,845 runs of 500 seeded pairs; the next excursion then serves). It halves scp's time. */
+ * on 1,845 runs of 500 seeded pairs; the next excursion then serves). On those runs it left
+ * 40% of the scans. */
 #define FAR_OUTSIDE 1.5
 
 static bool steer(const Chain *chain, double k, double aim_cos, double omega[UNKNOWNS],
