@@ -569,13 +569,17 @@ static bool plan_leg(const PlanRequest *request, Route *leg) {
     return nh_plan_scp(request, SCP_LEG_EXCURSIONS, leg);
 }
 
-/* Two legs of half the horizon each, start -> via -> goal, written into route. */
-static bool plan_through_via(const PlanRequest *request, const double q_via[NH_STATES], Route *route) {
+/* Two legs of half the horizon each, start -> via -> goal, written into route. With
+ * `within_limits`, a first leg beyond the motors' limits ends the try: the route could not
+ * keep within them. */
+static bool plan_through_via(const PlanRequest *request, const double q_via[NH_STATES], bool within_limits,
+                             Route *route) {
     PlanRequest first = *request, second = *request;
     Route rest;
     first.T = second.T = 0.5 * request->T;
     nh_to_chained(request->k, q_via, first.z_goal);
     if (!plan_leg(&first, route)) return false;
+    if (within_limits && !nh_route_within_limits(request, route)) return false;
     double z_end[NH_CHAIN], v1, v2;
     nh_route_evaluate(route, route->T, z_end, &v1, &v2);
     memcpy(second.z_start, first.z_goal, sizeof second.z_start);
@@ -655,6 +659,15 @@ static bool accept(const PlanRequest *request, Route *route, Fallback *fallback)
     return false;
 }
 
+/* Whether a candidate serves robust: verified on the plant and within the motors' limits. A
+ * candidate beyond the limits is verified only while no spare is held, since it could only
+ * become the spare, and the first one verified already is: on pairs that need the limits,
+ * verifying the candidates they then reject was a third of robust's time. */
+static bool serves(const PlanRequest *request, Route *route, Fallback *fallback) {
+    if (fallback->held && !nh_route_within_limits(request, route)) return false;
+    return verify(request, route) && accept(request, route, fallback);
+}
+
 void nh_plan_route(const PlanRequest *request, Route *route) {
     if (request->method == PLANNER_METHOD_GENTLE) {
         nh_plan_gentle(request, route);
@@ -684,11 +697,11 @@ void nh_plan_route(const PlanRequest *request, Route *route) {
     direct.method = PLANNER_METHOD_EXACT;
     nh_plan(&direct, &closed);
     single(&closed, route);
-    if (verify(request, route) && accept(request, route, &spare)) {
+    if (serves(request, route, &spare)) {
         route->outcome.iterations = tried;
         return;
     }
-    if (nh_plan_scp(request, SCP_ALL_EXCURSIONS, route) && verify(request, route) && accept(request, route, &spare)) {
+    if (nh_plan_scp(request, SCP_ALL_EXCURSIONS, route) && serves(request, route, &spare)) {
         route->outcome.iterations += tried;
         return;
     }
@@ -699,7 +712,7 @@ void nh_plan_route(const PlanRequest *request, Route *route) {
         double q_via[NH_STATES] = {0.0};
         for (int j = 0; j + 1 < NH_JOINTS; j++) q_via[j + 1] = via_angle(order[n], j);
         q_via[NH_JOINTS] = 0.5 * (request->q_start[NH_JOINTS] + request->q_goal[NH_JOINTS]);
-        if (plan_through_via(request, q_via, route) && verify(request, route) && accept(request, route, &spare)) {
+        if (plan_through_via(request, q_via, spare.held, route) && serves(request, route, &spare)) {
             route->outcome.iterations += tried;
             return;
         }
