@@ -701,7 +701,7 @@ void nh_plan_route(const PlanRequest *request, Route *route) {
         route->outcome.iterations = tried;
         return;
     }
-    if (nh_plan_scp(request, SCP_ALL_EXCURSIONS, route) && serves(request, route, &spare)) {
+    if (nh_plan_scp_ranks(request, 0, SCP_FIRST_EXCURSIONS, route) && serves(request, route, &spare)) {
         route->outcome.iterations += tried;
         return;
     }
@@ -718,6 +718,14 @@ void nh_plan_route(const PlanRequest *request, Route *route) {
         }
         tried += 1;
     }
+    /* scp's less likely excursions last: robust plans every pair it planned with all of them
+     * at once, and sooner. */
+    if (nh_plan_scp_ranks(request, SCP_FIRST_EXCURSIONS, SCP_ALL_EXCURSIONS - SCP_FIRST_EXCURSIONS, route) &&
+        serves(request, route, &spare)) {
+        route->outcome.iterations += tried;
+        return;
+    }
+    tried += route->outcome.iterations;
     if (spare.held) {
         *route = spare.route;
         route->outcome.iterations = tried;

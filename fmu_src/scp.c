@@ -332,6 +332,10 @@ static void route_from(const PlanRequest *request, const Chain *chain, const dou
 }
 
 bool nh_plan_scp(const PlanRequest *request, int excursions, Route *route) {
+    return nh_plan_scp_ranks(request, 0, excursions, route);
+}
+
+bool nh_plan_scp_ranks(const PlanRequest *request, int first, int excursions, Route *route) {
     Chain chain;
     double omega[UNKNOWNS];
     double aim_sin = sin(asin(fmin(1.0, fmax(0.0, request->min_sin))) + EXTRA_CLEARANCE);
@@ -353,7 +357,7 @@ bool nh_plan_scp(const PlanRequest *request, int excursions, Route *route) {
     }
     qsort(candidates, CANDIDATES, sizeof candidates[0], by_merit);
     int iterations = 0;
-    for (int n = 0; n < CANDIDATES && n < excursions; n++) {
+    for (int n = first < 0 ? 0 : first; n < CANDIDATES && n < first + excursions; n++) {
         if (!isfinite(candidates[n].merit)) break;
         build_chain(request, candidates[n].S, &chain);
         if (!steer(&chain, request->k, aim_cos, omega, &iterations)) continue;

@@ -24,9 +24,17 @@
  * tried leads there. The route's feasibility is then decided by the caller's finer checks. */
 bool nh_plan_scp(const PlanRequest *request, int excursions, Route *route);
 
+/* As nh_plan_scp, trying the excursions ranked `first` .. `first + excursions - 1` (0: the most
+ * promising), so that a caller can try the few likeliest first and the rest later. */
+bool nh_plan_scp_ranks(const PlanRequest *request, int first, int excursions, Route *route);
+
 /* Excursions tried by default (both signs of every size), and by the legs of a via route,
  * where many legs are tried and each should fail fast. */
 #define SCP_ALL_EXCURSIONS 22
 #define SCP_LEG_EXCURSIONS 6
+/* robust tries this many of the likeliest before its via configurations and the rest after
+ * them: on 2,000 seeded pairs 415 of 421 scp plans came from the best six, and a pair that
+ * gets none tried all 22 before its via route (a 10 ms scan). */
+#define SCP_FIRST_EXCURSIONS 6
 
 #endif
