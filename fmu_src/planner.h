@@ -83,8 +83,8 @@ typedef struct {
 } Route;
 
 /* Plan a route: one segment for newton, exact and family, SCP_INTERVALS for scp; for robust,
- * the family, else the closed form, else scp, else two family segments through a via
- * configuration. */
+ * the family, else the closed form, else scp's likeliest excursions, else two legs (family or
+ * scp) through a via configuration, else scp's other excursions. */
 void nh_plan_route(const PlanRequest *request, Route *route);
 
 /* Whether the route's largest speeds keep within request->u_limit (where set). */
