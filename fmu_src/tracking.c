@@ -221,6 +221,40 @@ static double scheduled_duration(const Tracker *tracker, double ramp) {
     return total;
 }
 
+/* A segment that does not move phi turns theta1 alone, or nothing (start = goal). The family
+ * plans one for a goal that differs from the start in theta1 only, and from five joints on it
+ * can be the only plan there is. The measured phi cannot say how far along such a segment the arm
+ * is, so its path time is the schedule's. Motor 2 follows the segment's theta1 as planned (led by
+ * the lag, like follow's feedforward) with a proportional pull on theta1's error, at the same
+ * bounded gain as the path loop; motor 1 holds. Once the schedule is over its rate is 0, and
+ * the route ends as any other: stopped, then corrected from rest. */
+static void turn_theta1(Tracker *tracker, const TrackingSettings *settings, double time, const double q[NH_STATES],
+                        const Plan *segment) {
+    const Route *move = &tracker->move;
+    double pace = scheduled_duration(tracker, settings->ramp_time) / move->T;
+    double elapsed = pace * (time - tracker->move_start);
+    double scheduled, nominal, scheduled_ahead, nominal_ahead;
+    schedule(tracker, settings->ramp_time, elapsed, &scheduled, &nominal);
+    schedule(tracker, settings->ramp_time, elapsed + pace * settings->lag, &scheduled_ahead, &nominal_ahead);
+    double start = move->offset[tracker->segment];
+    double tau = fmax(0.0, fmin(segment->T, scheduled - start));
+    double tau_ahead = fmax(0.0, fmin(segment->T, scheduled_ahead - start));
+    double z[NH_CHAIN], z_ahead[NH_CHAIN], measured[NH_CHAIN], planned[NH_STATES], v1, v2, u1, u2_ahead;
+    nh_plan_evaluate(segment, tau, z, &v1, &v2);
+    nh_from_chained(move->k, z, planned);
+    nh_plan_evaluate(segment, tau_ahead, z_ahead, &v1, &v2);
+    nh_chained_motor_inputs(move->k, z_ahead, 0.0, v2, &u1, &u2_ahead); /* per unit rate */
+    nh_to_chained(move->k, q, measured);
+    tracker->chained_error = 0.0;
+    for (int c = 1; c < NH_CHAIN; c++) tracker->chained_error = fmax(tracker->chained_error, fabs(measured[c] - z[c]));
+    tracker->path_time = start + tau;
+    tracker->rate = pace * nominal;
+    tracker->reference[0] = 0.0;
+    double u2 = pace * nominal_ahead * u2_ahead + loop_gain(settings, settings->gain) * (planned[1] - q[1]);
+    double limit = settings->u_limit[1]; /* the schedule runs in time: at the limit, theta1 lags */
+    tracker->reference[1] = limit > 0.0 ? fmax(-limit, fmin(limit, u2)) : u2;
+}
+
 /* References for the move in force; fills everything but the phase. */
 static void follow(Tracker *tracker, const TrackingSettings *settings, double time, const double q[NH_STATES]) {
     const Route *move = &tracker->move;
@@ -236,11 +270,8 @@ static void follow(Tracker *tracker, const TrackingSettings *settings, double ti
         }
     }
     double b1 = segment->b[0], k = move->k;
-    if (!(fabs(b1) > MIN_WHEEL_SPEED)) { /* a segment that does not move phi (e.g. start = goal) */
-        tracker->rate = 0.0;
-        tracker->reference[0] = tracker->reference[1] = 0.0;
-        tracker->path_time = move->offset[tracker->segment] + segment->T;
-        tracker->chained_error = 0.0;
+    if (!(fabs(b1) > MIN_WHEEL_SPEED)) {
+        turn_theta1(tracker, settings, time, q, segment);
         return;
     }
     tracker->path_time = move->offset[tracker->segment] + tau;
