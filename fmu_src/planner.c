@@ -556,6 +556,22 @@ static int via_order(const double q_start[NH_STATES], const double q_goal[NH_STA
     return count;
 }
 
+/* Via configurations tried after the grid's: the midpoint of start and goal pulled toward
+ * 90 deg (joints 1..N-1 at 90 + pull (midpoint - 90)), the last joint halfway, at the start's or
+ * at the goal's. From five joints on the grid's sines of 50 deg are not always enough: on 40
+ * seeded five-joint pairs these served 5 of the 18 that no grid via did. */
+static const double VIA_PULLS[3] = {0.3, 0.0, 0.6};
+static const double VIA_LAST_SHARES[3] = {0.5, 0.0, 1.0}; /* of the way from start to goal */
+#define PULLED_VIAS 9
+
+static void pulled_via(const double q_start[NH_STATES], const double q_goal[NH_STATES], int index,
+                       double q_via[NH_STATES]) {
+    const double right = 90.0 * NH_DEG, pull = VIA_PULLS[index / 3], share = VIA_LAST_SHARES[index % 3];
+    q_via[0] = 0.0;
+    for (int j = 1; j < NH_JOINTS; j++) q_via[j] = right + pull * (0.5 * (q_start[j] + q_goal[j]) - right);
+    q_via[NH_JOINTS] = q_start[NH_JOINTS] + share * (q_goal[NH_JOINTS] - q_start[NH_JOINTS]);
+}
+
 /* One leg of a via route: the family, else scp. */
 static bool plan_leg(const PlanRequest *request, Route *leg) {
     Plan plan;
@@ -708,10 +724,14 @@ void nh_plan_route(const PlanRequest *request, Route *route) {
     tried += route->outcome.iterations;
     long order[VIA_TRIES];
     int vias = via_order(request->q_start, request->q_goal, order);
-    for (int n = 0; n < vias; n++) {
+    for (int n = 0; n < vias + PULLED_VIAS; n++) {
         double q_via[NH_STATES] = {0.0};
-        for (int j = 0; j + 1 < NH_JOINTS; j++) q_via[j + 1] = via_angle(order[n], j);
-        q_via[NH_JOINTS] = 0.5 * (request->q_start[NH_JOINTS] + request->q_goal[NH_JOINTS]);
+        if (n < vias) {
+            for (int j = 0; j + 1 < NH_JOINTS; j++) q_via[j + 1] = via_angle(order[n], j);
+            q_via[NH_JOINTS] = 0.5 * (request->q_start[NH_JOINTS] + request->q_goal[NH_JOINTS]);
+        } else {
+            pulled_via(request->q_start, request->q_goal, n - vias, q_via);
+        }
         if (plan_through_via(request, q_via, spare.held, route) && serves(request, route, &spare)) {
             route->outcome.iterations += tried;
             return;
