@@ -84,7 +84,8 @@ typedef struct {
 
 /* Plan a route: one segment for newton, exact and family, SCP_INTERVALS for scp; for robust,
  * the family, else the closed form, else scp's likeliest excursions, else two legs (family or
- * scp) through a via configuration, else scp's other excursions. */
+ * scp) through a via configuration (a grid's, then the midpoint pulled toward 90 deg), else
+ * scp's other excursions. */
 void nh_plan_route(const PlanRequest *request, Route *route);
 
 /* Whether the route's largest speeds keep within request->u_limit (where set). */
