@@ -3,7 +3,8 @@
  *
  * Every route the planner makes is a chain of polynomial segments with v1 = b1 constant on each,
  * so on a segment phi = phi0 + b1 tau and the measured phi says how far along the segment the arm
- * is (its path time tau), whatever motor 1's lag. Along the path the chained form is a chain of
+ * is (its path time tau), whatever motor 1's lag (a segment with b1 = 0 turns theta1 alone: its
+ * path time is the schedule's). Along the path the chained form is a chain of
  * integrators in tau (dz_{c+1}/dtau = b1 z_c, dz2/dtau = v2 / rate), so the error of z2..z_{N+1} against
  * the reference at the measured tau has linear dynamics; a state feedback on dz2/dtau places its
  * poles at -gain (per second of path time). Time enters only through the progress rate, which the
