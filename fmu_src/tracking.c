@@ -25,7 +25,8 @@
 #define LOST_ERROR 0.05
 /* The schedule stops where motor 2's planned speed jumps by more than this, rad/s. */
 #define JUMP_SPEED 1e-3
-/* A segment whose b1 (phi's speed) is below this does not move phi: nothing to follow on it. */
+/* A segment whose b1 (phi's speed) is below this does not move phi: theta1 turns alone on it, or
+ * nothing does (turn_theta1). */
 #define MIN_WHEEL_SPEED 1e-12
 
 
@@ -226,8 +227,10 @@ static double scheduled_duration(const Tracker *tracker, double ramp) {
  * can be the only plan there is. The measured phi cannot say how far along such a segment the arm
  * is, so its path time is the schedule's. Motor 2 follows the segment's theta1 as planned (led by
  * the lag, like follow's feedforward) with a proportional pull on theta1's error, at the same
- * bounded gain as the path loop; motor 1 holds. Once the schedule is over its rate is 0, and
- * the route ends as any other: stopped, then corrected from rest. */
+ * bounded gain as the path loop; motor 1 holds. Its rate is the schedule's plus theta1's share
+ * of the segment's travel still to go, so a lagging or clipped motor 2 is awaited; then the route
+ * ends as any other: stopped, then corrected from rest. Only a route's last segment may be of
+ * this kind (the segment in force follows the measured phi: robust makes no other). */
 static void turn_theta1(Tracker *tracker, const TrackingSettings *settings, double time, const double q[NH_STATES],
                         const Plan *segment) {
     const Route *move = &tracker->move;
@@ -247,8 +250,15 @@ static void turn_theta1(Tracker *tracker, const TrackingSettings *settings, doub
     nh_to_chained(move->k, q, measured);
     tracker->chained_error = 0.0;
     for (int c = 1; c < NH_CHAIN; c++) tracker->chained_error = fmax(tracker->chained_error, fabs(measured[c] - z[c]));
+    double ends[2][NH_STATES];
+    for (int i = 0; i < 2; i++) {
+        double z_end[NH_CHAIN];
+        nh_plan_evaluate(segment, i * segment->T, z_end, &v1, &v2);
+        nh_from_chained(move->k, z_end, ends[i]);
+    }
+    double travel = fabs(ends[1][1] - ends[0][1]);
     tracker->path_time = start + tau;
-    tracker->rate = pace * nominal;
+    tracker->rate = pace * nominal + (travel > 0.0 ? fabs(ends[1][1] - q[1]) / travel : 0.0);
     tracker->reference[0] = 0.0;
     double u2 = pace * nominal_ahead * u2_ahead + loop_gain(settings, settings->gain) * (planned[1] - q[1]);
     double limit = settings->u_limit[1]; /* the schedule runs in time: at the limit, theta1 lags */
@@ -355,7 +365,7 @@ static double measured_rate(Tracker *tracker, double time, const double q[NH_STA
     double rate = INFINITY;
     double b1 = tracker->move.segment[tracker->segment].b[0];
     if (!(fabs(b1) > MIN_WHEEL_SPEED)) {
-        rate = 0.0; /* nothing moves on such a segment */
+        rate = 0.0; /* phi stands still: turn_theta1's rate says how far theta1 has to go */
     } else if (isfinite(tracker->last_time) && time > tracker->last_time) {
         double moved = fmax(0.0, fabs(q[0] - tracker->last_phi) - resolution);
         rate = moved / fabs(b1) / (time - tracker->last_time);

@@ -181,28 +181,3 @@ def test_every_method_answers_for_every_joint_count(n):
                 assert len(result.plan.b) == n and math.isfinite(result.plan.residual)
                 if result.plan.feasible:
                     assert np.max(np.abs(result.error)) < 1e-7
-
-
-def test_a_plan_that_turns_theta1_alone_is_tracked():
-    """From (15, 23, 99, 47, 93) deg no five-joint plan that moves phi keeps the clearance, and
-    robust reaches (165, 23, 99, 47, 93) with the family's member s = 0: theta1 turns alone on a
-    segment where phi stands still. The tracker once took such a segment for one with nothing to
-    do and finished 150 deg off the goal (reporting done, not lost); it follows the segment's
-    theta1 in time now. Ideal motors with no corrections end where the plan does; the default
-    motors end within 1e-4 deg at rest, and a motor 2 limited to 0.1 rad/s still gets there."""
-    from nhstudy.cosim import TrackingSettings, track
-    from nhstudy.motors import MotorParameters
-
-    start, goal = [15.0, 23.0, 99.0, 47.0, 93.0], [165.0, 23.0, 99.0, 47.0, 93.0]
-    case = Case.from_degrees(start, goal, method="robust")
-    motors = (MotorParameters(), MotorParameters())
-    with Manipulator(joints=5) as manipulator:
-        plan = manipulator.start(case)
-        assert plan.feasible and plan.s == 0.0 and plan.segments == 1
-        ideal = track(manipulator, case, None, settings=TrackingSettings(max_corrections=0), settle=2.0)
-        tracked = track(manipulator, case, motors, settle=8.0)
-        slow = track(manipulator, Case(**{**case.__dict__, "u2_limit": 0.1}), motors, settle=30.0)
-    assert float(np.max(np.abs(np.degrees(ideal.rest_error)))) < 1e-6
-    assert not tracked.lost and float(np.max(np.abs(np.degrees(tracked.rest_error)))) < 1e-4
-    assert float(np.max(np.abs(slow.command[:, 1]))) == pytest.approx(0.1, abs=1e-12)  # held at the limit
-    assert not slow.lost and float(np.max(np.abs(np.degrees(slow.rest_error)))) < 1e-3

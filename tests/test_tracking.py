@@ -14,6 +14,7 @@ from nhstudy.case import Case
 from nhstudy.cosim import TrackingSettings, cosimulate, track
 from nhstudy.errors import FMUError
 from nhstudy.motors import MotorParameters, speed_limit
+from nhstudy.runner import Manipulator
 
 DEFAULT_MOTORS = (MotorParameters(), MotorParameters())
 
@@ -292,3 +293,28 @@ def test_tracking_measured_reads_the_angle_inputs_not_its_own_plant(manipulator)
         else:
             assert error[3] == pytest.approx(-bias, abs=1e-5)
             assert np.max(np.abs(error[:3])) < 1e-5
+
+
+def test_a_plan_that_turns_theta1_alone_is_tracked():
+    """From (15, 23, 99, 47, 93) deg no five-joint plan that moves phi keeps the clearance, and
+    robust reaches (165, 23, 99, 47, 93) with the family's member s = 0: theta1 turns alone on a
+    segment where phi stands still. The tracker once took such a segment for one with nothing to
+    do and finished 150 deg off the goal (reporting done, not lost); it follows the segment's
+    theta1 in time now. Ideal motors with no corrections end where the plan does; the default
+    motors end within 1e-4 deg at rest, and a motor 2 clipped at 0.1 rad/s (a quarter of the
+    plan's speed) is awaited and still gets there."""
+    start, goal = [15.0, 23.0, 99.0, 47.0, 93.0], [165.0, 23.0, 99.0, 47.0, 93.0]
+    case = Case.from_degrees(start, goal, method="robust")
+    clipped = Case(**{**case.__dict__, "u2_limit": 0.1})
+    with Manipulator(joints=5) as manipulator:
+        for planned in (case, clipped):
+            plan = manipulator.start(planned)
+            assert plan.feasible and plan.s == 0.0 and plan.segments == 1
+        assert plan.max_abs_u[1] > 0.1  # the clipped case's plan needs more than its limit
+        ideal = track(manipulator, case, None, settings=TrackingSettings(max_corrections=0), settle=2.0)
+        tracked = track(manipulator, case, DEFAULT_MOTORS, settle=8.0)
+        slow = track(manipulator, clipped, DEFAULT_MOTORS, settle=30.0)
+    assert rest_error_deg(ideal) < 1e-6
+    assert not tracked.lost and rest_error_deg(tracked) < 1e-4
+    assert float(np.max(np.abs(slow.command[:, 1]))) == pytest.approx(0.1, abs=1e-12)  # held at the limit
+    assert not slow.lost and rest_error_deg(slow) < 1e-3
