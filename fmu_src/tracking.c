@@ -222,6 +222,25 @@ static double scheduled_duration(const Tracker *tracker, double ramp) {
     return total;
 }
 
+/* The schedule at `time` and `lag` ahead of it (the motors lag their references by about that),
+ * its rates per second of time: with its ramps it runs in the route's own time T, its middle a
+ * little faster. */
+typedef struct {
+    double path_time, rate;             /* at `time` */
+    double path_time_ahead, rate_ahead; /* at time + lag */
+} Scheduled;
+
+static Scheduled scheduled_at(const Tracker *tracker, const TrackingSettings *settings, double time) {
+    double pace = scheduled_duration(tracker, settings->ramp_time) / tracker->move.T;
+    double elapsed = pace * (time - tracker->move_start);
+    Scheduled clock;
+    schedule(tracker, settings->ramp_time, elapsed, &clock.path_time, &clock.rate);
+    schedule(tracker, settings->ramp_time, elapsed + pace * settings->lag, &clock.path_time_ahead, &clock.rate_ahead);
+    clock.rate *= pace;
+    clock.rate_ahead *= pace;
+    return clock;
+}
+
 /* A segment that does not move phi turns theta1 alone, or nothing (start = goal). The family
  * plans one for a goal that differs from the start in theta1 only, and from five joints on it
  * can be the only plan there is. The measured phi cannot say how far along such a segment the arm
@@ -234,14 +253,10 @@ static double scheduled_duration(const Tracker *tracker, double ramp) {
 static void turn_theta1(Tracker *tracker, const TrackingSettings *settings, double time, const double q[NH_STATES],
                         const Plan *segment) {
     const Route *move = &tracker->move;
-    double pace = scheduled_duration(tracker, settings->ramp_time) / move->T;
-    double elapsed = pace * (time - tracker->move_start);
-    double scheduled, nominal, scheduled_ahead, nominal_ahead;
-    schedule(tracker, settings->ramp_time, elapsed, &scheduled, &nominal);
-    schedule(tracker, settings->ramp_time, elapsed + pace * settings->lag, &scheduled_ahead, &nominal_ahead);
+    Scheduled clock = scheduled_at(tracker, settings, time);
     double start = move->offset[tracker->segment];
-    double tau = fmax(0.0, fmin(segment->T, scheduled - start));
-    double tau_ahead = fmax(0.0, fmin(segment->T, scheduled_ahead - start));
+    double tau = fmax(0.0, fmin(segment->T, clock.path_time - start));
+    double tau_ahead = fmax(0.0, fmin(segment->T, clock.path_time_ahead - start));
     double z[NH_CHAIN], z_ahead[NH_CHAIN], measured[NH_CHAIN], planned[NH_STATES], v1, v2, u1, u2_ahead;
     nh_plan_evaluate(segment, tau, z, &v1, &v2);
     nh_from_chained(move->k, z, planned);
@@ -258,9 +273,9 @@ static void turn_theta1(Tracker *tracker, const TrackingSettings *settings, doub
     }
     double travel = fabs(ends[1][1] - ends[0][1]);
     tracker->path_time = start + tau;
-    tracker->rate = pace * nominal + (travel > 0.0 ? fabs(ends[1][1] - q[1]) / travel : 0.0);
+    tracker->rate = clock.rate + (travel > 0.0 ? fabs(ends[1][1] - q[1]) / travel : 0.0);
     tracker->reference[0] = 0.0;
-    double u2 = pace * nominal_ahead * u2_ahead + loop_gain(settings, settings->gain) * (planned[1] - q[1]);
+    double u2 = clock.rate_ahead * u2_ahead + loop_gain(settings, settings->gain) * (planned[1] - q[1]);
     double limit = settings->u_limit[1]; /* the schedule runs in time: at the limit, theta1 lags */
     tracker->reference[1] = limit > 0.0 ? fmax(-limit, fmin(limit, u2)) : u2;
 }
@@ -287,13 +302,8 @@ static void follow(Tracker *tracker, const TrackingSettings *settings, double ti
     tracker->path_time = move->offset[tracker->segment] + tau;
     /* The motors lag their references by about settings->lag: the scheduled rate is taken that
      * much ahead, and so is the feedforward below (a lead that makes up for the lag). */
-    double scheduled, nominal, scheduled_ahead, nominal_ahead;
-    /* The schedule with its ramps runs in the route's own time T: its middle a little faster. */
-    double pace = scheduled_duration(tracker, settings->ramp_time) / move->T, elapsed = pace * (time - tracker->move_start);
-    schedule(tracker, settings->ramp_time, elapsed, &scheduled, &nominal);
-    schedule(tracker, settings->ramp_time, elapsed + pace * settings->lag, &scheduled_ahead, &nominal_ahead);
-    nominal *= pace;
-    nominal_ahead *= pace;
+    Scheduled clock = scheduled_at(tracker, settings, time);
+    double scheduled = clock.path_time, nominal_ahead = clock.rate_ahead;
     /* The pull on the progress is a loop through motor 1 as well: the same bound on its gain. */
     double pull = loop_gain(settings, settings->progress_gain);
     double rate = nominal_ahead + pull * (scheduled - tracker->path_time);
