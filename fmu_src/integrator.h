@@ -1,5 +1,5 @@
-/* Adaptive Dormand-Prince 5(4) for the plant: error-controlled steps, so the smooth parts of
- * a plan take few steps and the fast start of joint 1 takes many. */
+/* Adaptive Dormand-Prince 8(5,3) (DOP853) for the plant: error-controlled steps, so the smooth
+ * parts of a plan take few steps and the fast start of joint 1 takes many. */
 #ifndef NH_INTEGRATOR_H
 #define NH_INTEGRATOR_H
 
@@ -32,25 +32,27 @@ typedef void (*StepObserver)(void *context, double t, const double *x);
 int nh_dopri_advance(AdaptiveStepper *stepper, DerivativeFunction f, StepObserver observer,
                      void *context, int n, double t, double duration, double *x);
 
-/* One accepted step with what it takes to interpolate inside it (Dormand and Prince's dense
- * output, order 4): plain data, part of a saved FMU state. */
+/* One accepted step with what it takes to interpolate inside it (DOP853's continuous extension,
+ * order 7): plain data, part of a saved FMU state. */
 typedef struct {
     double t0, h, t1; /* the step spans [t0, t1]; t1 = t0 + h but for a step landing on its end */
     int n;
     int has_end_derivative; /* end_derivative may start the next step (first same as last) */
-    double coefficients[5][NH_MAX_STATES];
+    int has_interpolant;    /* coefficients hold the extension (a sample falls inside the step) */
+    double coefficients[8][NH_MAX_STATES];
     double end_derivative[NH_MAX_STATES];
 } DenseStep;
 
 /* One accepted step from (t, x), the last one landing on `end` exactly, with the controller of
  * nh_dopri_advance: a run of these calls takes the steps that nh_dopri_advance takes from t to
  * end, whatever times the caller samples in between. fresh: t is where the inputs may have
- * jumped (a segment's start). x becomes the state at dense->t1. Returns 0, or -1 as
- * nh_dopri_advance. */
+ * jumped (a segment's start). x becomes the state at dense->t1. A step that ends after `sample`
+ * gets its interpolant (three more derivative evaluations; dense->has_interpolant); pass
+ * INFINITY where nothing inside will be sampled. Returns 0, or -1 as nh_dopri_advance. */
 int nh_dopri_step(AdaptiveStepper *stepper, DerivativeFunction f, void *context, int n, double t, double end,
-                  int fresh, double *x, DenseStep *dense);
+                  int fresh, double sample, double *x, DenseStep *dense);
 
-/* The state at t in [dense->t0, dense->t1]. */
+/* The state at t in [dense->t0, dense->t1], for a step with has_interpolant. */
 void nh_dense_evaluate(const DenseStep *dense, double t, double *x);
 
 #endif

@@ -36,6 +36,10 @@ bool nh_model_consistent(const ModelData *m) {
         if (!(d->n == 0 || d->n == NH_STATES) || !isfinite(d->t0) || !isfinite(d->t1) || !(d->t1 >= d->t0)) {
             return false;
         }
+        /* A step the time lies inside is sampled again: it was made with its interpolant. */
+        if (!(d->has_interpolant == 0 || d->has_interpolant == 1) || (m->time < d->t1 && !d->has_interpolant)) {
+            return false;
+        }
         for (int i = 0; i < NH_STATES; i++) {
             if (!isfinite(m->ahead[i])) return false;
         }
@@ -120,6 +124,38 @@ static void plant_derivative(void *context, double t, const double *q, double *d
     double u1, u2;
     motor_speeds(m, t, &u1, &u2);
     nh_plant_derivative(m->real[VR_K], q, u1, u2, dq);
+}
+
+/* The plant on one segment of the route (planned and deviation modes): the segment's commands up
+ * to and at its end, as the verification integrates it (verify.c), so that a step landing on a
+ * joint never sees the next segment's commands and both take the same steps. */
+typedef struct {
+    const ModelData *m;
+    int segment;
+} SegmentPlant;
+
+static void segment_plant_derivative(void *context, double t, const double *q, double *dq) {
+    const SegmentPlant *plant = context;
+    const ModelData *m = plant->m;
+    double z[NH_CHAIN] = {0.0}, v1, v2, u1, u2;
+    nh_route_evaluate_segment_inputs(&m->plan, plant->segment, t - m->start_time, z, &v1, &v2);
+    nh_chained_motor_inputs(m->plan.k, z, v1, v2, &u1, &u2);
+    if (m->integer[VR_INPUT_MODE] == INPUT_MODE_DEVIATION) {
+        u1 += m->real[VR_U1_EXTERNAL];
+        u2 += m->real[VR_U2_EXTERNAL];
+    }
+    nh_plant_derivative(m->real[VR_K], q, u1, u2, dq);
+}
+
+/* The segment the plant integrates on from t (before the horizon), or -1 (after it: no
+ * commands): the last one whose start is at or before t, in the times segment_end compares. */
+static int segment_from(const ModelData *m, double t) {
+    if (!m->plan_usable || m->plan.count < 1 || !(t >= m->start_time && t < m->start_time + m->plan.T)) return -1;
+    int segment = 0;
+    for (int i = 1; i < m->plan.count; i++) {
+        if (m->start_time + m->plan.offset[i] <= t) segment = i;
+    }
+    return segment;
 }
 
 void nh_model_derivatives(const ModelData *m, double dq[NH_STATES]) {
@@ -449,9 +485,12 @@ static ModelStatus integrate(ModelData *m, double from, double duration, char *m
         euler(m, from, duration);
         return NH_OK;
     }
-    if (nh_dopri_advance(&m->stepper, plant_derivative, NULL, m, NH_STATES, from, duration, m->q) == 0) {
-        return NH_OK;
-    }
+    SegmentPlant plant = {m, segment_from(m, from)};
+    int status = plant.segment >= 0
+                     ? nh_dopri_advance(&m->stepper, segment_plant_derivative, NULL, &plant, NH_STATES, from, duration,
+                                        m->q)
+                     : nh_dopri_advance(&m->stepper, plant_derivative, NULL, m, NH_STATES, from, duration, m->q);
+    if (status == 0) return NH_OK;
     double left = from + duration - m->stepper.reached;
     if (left >= 0.0 && left < sliver) {
         euler(m, m->stepper.reached, left);
@@ -496,8 +535,9 @@ static ModelStatus run_ahead_to(ModelData *m, double end, char *message, size_t 
         double from = m->dense.t1;
         int fresh = !m->dense.has_end_derivative; /* at the start or on a joint */
         m->stepper.max_attempts = NH_MAX_STEP_ATTEMPTS - (m->stepper.steps + m->stepper.rejected - attempts_before);
-        if (nh_dopri_step(&m->stepper, plant_derivative, m, NH_STATES, from, segment_end(m, from), fresh, m->ahead,
-                          &m->dense) != 0) {
+        SegmentPlant plant = {m, segment_from(m, from)};
+        if (nh_dopri_step(&m->stepper, segment_plant_derivative, &plant, NH_STATES, from, segment_end(m, from), fresh,
+                          end, m->ahead, &m->dense) != 0) {
             snprintf(message, size, "the integrator could not advance past t = %.17g (step size collapsed or "
                      "%ld attempts used: integrator_tolerance = %.3g is too tight for the motion there)", from,
                      NH_MAX_STEP_ATTEMPTS, m->stepper.tolerance);
@@ -509,8 +549,15 @@ static ModelStatus run_ahead_to(ModelData *m, double end, char *message, size_t 
     double joint = segment_end(m, m->dense.t0);
     if (fabs(end - joint) <= NH_JOINT_SNAP * fmax(1.0, fabs(joint)) && m->dense.t1 == joint) end = joint;
     /* Past the horizon the commands are zero: the plant holds the state it reached there. */
-    if (end >= m->dense.t1) memcpy(m->q, m->ahead, sizeof m->q);
-    else nh_dense_evaluate(&m->dense, fmax(end, m->dense.t0), m->q);
+    if (end >= m->dense.t1) {
+        memcpy(m->q, m->ahead, sizeof m->q);
+    } else if (m->dense.has_interpolant) {
+        nh_dense_evaluate(&m->dense, fmax(end, m->dense.t0), m->q);
+    } else { /* nh_dopri_step extends every step a sample falls inside: not reached */
+        snprintf(message, size, "no interpolant for t = %.17g inside the step [%.17g, %.17g]", end, m->dense.t0,
+                 m->dense.t1);
+        return NH_ERROR;
+    }
     return NH_OK;
 }
 

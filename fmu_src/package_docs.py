@@ -63,7 +63,7 @@ FMU use <code>tracking_measured</code> and connect the measured angles to <code>
 <code>input_mode_number</code> instead: nonzero values override the enumerations.</li>
 <li>Model Exchange: the horizon <code>T</code> is a time event (the planned commands stop there). The
 default experiment's tolerance (1e-10) keeps a variable-step solver within about 1e-8 rad of the
-plan; Co-Simulation integrates with the FMU's own adaptive Dormand-Prince method
+plan; Co-Simulation integrates with the FMU's own adaptive Dormand-Prince 8(5,3) method
 (<code>integrator_tolerance</code>) on any communication grid, and under the speed inputs, which
 the master holds over a step (<code>external</code>, <code>tracking</code>), with a Taylor series
 of the plant's flow to the same tolerance.</li>

@@ -782,6 +782,13 @@ void nh_route_evaluate(const Route *route, double t, double z[NH_CHAIN], double 
     if (t > route->T) *v1 = *v2 = 0.0;
 }
 
+void nh_route_evaluate_segment_inputs(const Route *route, int i, double t, double z[NH_CHAIN], double *v1,
+                                      double *v2) {
+    if (unplanned(i >= 0 && i < route->count ? i : -1, z, v1, v2)) return;
+    const Plan *segment = &route->segment[i];
+    nh_plan_evaluate_inputs(segment, fmin(fmax(t - route->offset[i], 0.0), segment->T), z, v1, v2);
+}
+
 void nh_route_evaluate_inputs(const Route *route, double t, double z[NH_CHAIN], double *v1, double *v2) {
     int i = segment_at(route, t);
     if (unplanned(i, z, v1, v2)) return;

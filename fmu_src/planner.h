@@ -102,6 +102,14 @@ void nh_route_summarise(Route *route);
 void nh_route_evaluate(const Route *route, double t, double z[NH_CHAIN], double *v1, double *v2);
 void nh_route_evaluate_inputs(const Route *route, double t, double z[NH_CHAIN], double *v1, double *v2);
 
+/* Segment i's chained coordinates z2..zN and inputs at route time t, on its own polynomial also
+ * at and a rounding past its end (t clamped to the segment), where nh_route_evaluate_inputs
+ * already reads the next segment: what an integrator step that lands on the joint must see, or
+ * its last stages would carry the next segment's commands (a jump at a via configuration) into
+ * this one. Zero for no segment i. */
+void nh_route_evaluate_segment_inputs(const Route *route, int i, double t, double z[NH_CHAIN], double *v1,
+                                      double *v2);
+
 /* Fill plan->poly, residual, margin and feasible for coefficients already in plan->b. */
 void nh_plan_from_coefficients(const PlanRequest *request, Plan *plan);
 

@@ -6,6 +6,7 @@
 
 typedef struct {
     const Route *route;
+    int segment; /* the one being integrated, to its end (nh_route_evaluate_segment_inputs) */
     double min_sin;
 } Commanded;
 
@@ -16,9 +17,10 @@ static void watch_clearance(void *context, double t, const double *q) {
 }
 
 static void commanded_plant(void *context, double t, const double *q, double *dq) {
-    const Route *route = ((const Commanded *)context)->route;
+    const Commanded *commanded = context;
+    const Route *route = commanded->route;
     double z[NH_CHAIN] = {0.0}, v1, v2, u1, u2;
-    nh_route_evaluate_inputs(route, t, z, &v1, &v2);
+    nh_route_evaluate_segment_inputs(route, commanded->segment, t, z, &v1, &v2);
     nh_chained_motor_inputs(route->k, z, v1, v2, &u1, &u2);
     nh_plant_derivative(route->k, q, u1, u2, dq);
 }
@@ -28,7 +30,7 @@ double nh_route_plant_error(const Route *route, const double q_start[NH_STATES],
                             double *min_sin, double q_end[NH_STATES]) {
     double q[NH_STATES];
     memcpy(q, q_start, sizeof q);
-    Commanded context = {route, 1.0};
+    Commanded context = {route, 0, 1.0};
     watch_clearance(&context, 0.0, q);
     *min_sin = context.min_sin;
     AdaptiveStepper stepper = {.tolerance = tolerance, .max_step = max_step};
@@ -36,8 +38,9 @@ double nh_route_plant_error(const Route *route, const double q_start[NH_STATES],
         double from = route->offset[i];
         double to = i + 1 < route->count ? route->offset[i + 1] : route->T;
         if (!(to > from)) continue;
-        /* A step ends on each joint of two segments: an input kink or jump never sits inside
-         * a step (the last stage there already reads the next segment, as it should). */
+        /* A step ends on each joint of two segments, and its stages read this segment's
+         * commands up to the joint: an input kink or jump never sits inside a step. */
+        context.segment = i;
         stepper.max_attempts = NH_VERIFY_MAX_ATTEMPTS - (stepper.steps + stepper.rejected);
         if (stepper.max_attempts <= 0 ||
             nh_dopri_advance(&stepper, commanded_plant, watch_clearance, &context, NH_STATES, from,

@@ -216,7 +216,7 @@ def test_fmi3_model_exchange_agrees_with_fmi2(fmu_file):
     assert np.max(np.abs(np.degrees([runs[1][f"theta{j}"][-1] for j in range(1, 5)]) - 15.0)) < 1e-6
 
 
-VIA = ([140.614, 70.711, 166.600, 104.399], [106.809, 112.079, 118.232, 34.126])
+VIA = ([159.797, 70.461, 133.944, 16.491], [57.785, 122.415, 82.36, 152.377])
 
 
 def grid_cases():

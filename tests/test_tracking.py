@@ -212,7 +212,7 @@ def test_any_communication_grid_steps_across_a_via_joint(manipulator, interval):
     1e-11 s short of the joint used to leave a sliver the integrator collapsed on (issue 11). Every
     grid now runs to the end and agrees with the default grid's plant within the plan's own
     accuracy (end_error_limit, 1e-8 rad; measured 0.9-1.8e-9 rad: different step sequences)."""
-    case = Case.from_degrees([140.614, 70.711, 166.600, 104.399], [106.809, 112.079, 118.232, 34.126], method="robust")
+    case = Case.from_degrees([159.797, 70.461, 133.944, 16.491], [57.785, 122.415, 82.36, 152.377], method="robust")
     reference = manipulator.run(case, output_interval=0.1)
     assert reference.plan.segments == 2
     fine = manipulator.run(case, output_interval=interval)

@@ -1,0 +1,159 @@
+"""The plant's integrator (fmu_src/integrator.c, DOP853) on problems with known solutions.
+
+A wrong coefficient among the hundred-odd of the 8(5,3) pair would not show as a crash: the
+method would still converge, only at a lower order. So these tests measure the order: with the
+tolerance out of the way every step is accepted and as long as max_step, and halving the step
+must divide the error by about 2^8 (the solution) and by 2^7 or more (the continuous extension
+between the steps). The same measurement of Euler's method, a negative control, gives 2.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+
+import numpy as np
+import pytest
+from native import compile_library
+
+MAX_STATES = 16  # NH_MAX_STATES in integrator.h
+DERIVATIVE = ctypes.CFUNCTYPE(
+    None, ctypes.c_void_p, ctypes.c_double, ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_double)
+)
+
+
+class Stepper(ctypes.Structure):
+    _fields_ = [
+        ("tolerance", ctypes.c_double),
+        ("max_step", ctypes.c_double),
+        ("next_step", ctypes.c_double),
+        ("steps", ctypes.c_long),
+        ("rejected", ctypes.c_long),
+        ("reached", ctypes.c_double),
+        ("max_attempts", ctypes.c_long),
+    ]
+
+
+class DenseStep(ctypes.Structure):
+    _fields_ = [
+        ("t0", ctypes.c_double),
+        ("h", ctypes.c_double),
+        ("t1", ctypes.c_double),
+        ("n", ctypes.c_int),
+        ("has_end_derivative", ctypes.c_int),
+        ("has_interpolant", ctypes.c_int),
+        ("coefficients", (ctypes.c_double * MAX_STATES) * 8),
+        ("end_derivative", ctypes.c_double * MAX_STATES),
+    ]
+
+
+@pytest.fixture(scope="module")
+def integrator(tmp_path_factory):
+    library = compile_library(["integrator.c"], tmp_path_factory.mktemp("integrator"), "integrator")
+    library.nh_dopri_advance.restype = ctypes.c_int
+    library.nh_dopri_advance.argtypes = [
+        ctypes.POINTER(Stepper),
+        DERIVATIVE,
+        ctypes.c_void_p,
+        ctypes.c_void_p,
+        ctypes.c_int,
+        ctypes.c_double,
+        ctypes.c_double,
+        ctypes.POINTER(ctypes.c_double),
+    ]
+    library.nh_dopri_step.restype = ctypes.c_int
+    library.nh_dopri_step.argtypes = [
+        ctypes.POINTER(Stepper),
+        DERIVATIVE,
+        ctypes.c_void_p,
+        ctypes.c_int,
+        ctypes.c_double,
+        ctypes.c_double,
+        ctypes.c_int,
+        ctypes.c_double,
+        ctypes.POINTER(ctypes.c_double),
+        ctypes.POINTER(DenseStep),
+    ]
+    library.nh_dense_evaluate.restype = None
+    library.nh_dense_evaluate.argtypes = [ctypes.POINTER(DenseStep), ctypes.c_double, ctypes.POINTER(ctypes.c_double)]
+    return library
+
+
+def exact(t: float) -> float:
+    return math.exp(math.sin(t))
+
+
+@DERIVATIVE
+def growth(_context, t, x, dx):  # y' = cos(t) y: y = exp(sin t) from y(0) = 1
+    dx[0] = math.cos(t) * x[0]
+
+
+def fixed_steps(integrator, h: float, duration: float = 2.0) -> float:
+    """The error at the end of `duration` in steps of exactly h (none rejected)."""
+    stepper = Stepper(tolerance=1e3, max_step=h, next_step=h)
+    x = (ctypes.c_double * 1)(1.0)
+    assert integrator.nh_dopri_advance(ctypes.byref(stepper), growth, None, None, 1, 0.0, duration, x) == 0
+    assert stepper.rejected == 0 and stepper.steps == round(duration / h)
+    return abs(x[0] - exact(duration))
+
+
+def interpolation_error(integrator, h: float, duration: float = 2.0) -> float:
+    """The largest error of the continuous extension at 0.3 and 0.7 of every step of exactly h."""
+    stepper = Stepper(tolerance=1e3, max_step=h, next_step=h)
+    x = (ctypes.c_double * 1)(1.0)
+    dense = DenseStep()
+    worst, t = 0.0, 0.0
+    while t < duration - 1e-12:
+        status = integrator.nh_dopri_step(ctypes.byref(stepper), growth, None, 1, t, duration, 0, t, x, dense)
+        assert status == 0 and dense.has_interpolant == 1
+        for fraction in (0.3, 0.7):
+            at = dense.t0 + fraction * dense.h
+            y = (ctypes.c_double * 1)()
+            integrator.nh_dense_evaluate(ctypes.byref(dense), at, y)
+            worst = max(worst, abs(y[0] - exact(at)))
+        t = dense.t1
+    return worst
+
+
+def observed_order(error_of_step) -> float:
+    return math.log2(error_of_step(0.2) / error_of_step(0.1))
+
+
+def test_the_solution_is_of_order_eight(integrator):
+    order = observed_order(lambda h: fixed_steps(integrator, h))
+    assert 7.5 < order < 9.0, order
+
+
+def test_the_continuous_extension_is_of_order_seven_or_more(integrator):
+    order = observed_order(lambda h: interpolation_error(integrator, h))
+    assert order > 6.5, order
+
+
+def test_the_order_measurement_tells_euler_apart():
+    """Negative control: the same measurement of Euler's method finds order 1."""
+
+    def euler(h: float, duration: float = 2.0) -> float:
+        y, t = 1.0, 0.0
+        for _ in range(round(duration / h)):
+            y, t = y + h * math.cos(t) * y, t + h
+        return abs(y - exact(duration))
+
+    assert observed_order(euler) < 1.5
+
+
+def test_adaptive_steps_meet_the_tolerance(integrator):
+    """At the plans' tolerance the error control keeps the global error near it, in far fewer
+    steps than a fixed step of that accuracy would take; a step that passes the sample gets its
+    interpolant and one that ends before it does not."""
+    stepper = Stepper(tolerance=1e-12, max_step=10.0)
+    x = (ctypes.c_double * 1)(1.0)
+    assert integrator.nh_dopri_advance(ctypes.byref(stepper), growth, None, None, 1, 0.0, 20.0, x) == 0
+    assert abs(x[0] - exact(20.0)) < 1e-10
+    assert stepper.steps < 400
+    stepper = Stepper(tolerance=1e-12, max_step=0.5)
+    x = (ctypes.c_double * 1)(1.0)
+    dense = DenseStep()
+    integrator.nh_dopri_step(ctypes.byref(stepper), growth, None, 1, 0.0, 20.0, 1, math.inf, x, dense)
+    assert dense.has_interpolant == 0 and dense.t1 > 0.0
+    integrator.nh_dopri_step(ctypes.byref(stepper), growth, None, 1, dense.t1, 20.0, 0, dense.t1, x, dense)
+    assert dense.has_interpolant == 1
