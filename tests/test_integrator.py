@@ -12,7 +12,6 @@ from __future__ import annotations
 import ctypes
 import math
 
-import numpy as np
 import pytest
 from native import compile_library
 
