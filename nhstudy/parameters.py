@@ -108,7 +108,7 @@ PARAMETERS: tuple[Parameter, ...] = (
         "integrator_max_step",
         "planner.integrator_max_step",
         None,
-        0.5,
+        2.0,
         low=0.0,
         open_low=True,
         unit="s",
