@@ -228,6 +228,7 @@ static int accepted_step(AdaptiveStepper *stepper, DerivativeFunction f, void *c
         *h = fmin(*h, stepper->max_step);
         *last = reaches(t, *h, end);
         *step = *last ? end - t : *h;
+        if (!(*step > 0.0)) return -1; /* a step that does not advance (a restored max_step of 0, NaN) */
         double error = attempt(f, context, n, t, *step, x, k, stepper->tolerance, x_new);
         double factor = step_factor(error);
         if (error <= 1.0) {
@@ -249,7 +250,7 @@ static int accepted_step(AdaptiveStepper *stepper, DerivativeFunction f, void *c
  * tolerance 1e-12). Hairer's starting step (his code's hinit) from the derivative and its
  * change over a small Euler step, one more evaluation; never longer than the proposal. */
 static double starting_step(const AdaptiveStepper *stepper, DerivativeFunction f, void *context, int n, double t,
-                            const double *x, const double *dx, double proposal) {
+                            double end, const double *x, const double *dx, double proposal) {
     double state_norm = 0.0, slope_norm = 0.0;
     for (int i = 0; i < n; i++) {
         double scale = stepper->tolerance * (1.0 + fabs(x[i]));
@@ -258,6 +259,7 @@ static double starting_step(const AdaptiveStepper *stepper, DerivativeFunction f
     }
     double h = state_norm <= 1e-10 || slope_norm <= 1e-10 ? 1e-6 : 0.01 * sqrt(state_norm / slope_norm);
     h = fmin(h, stepper->max_step);
+    if (end > t) h = fmin(h, end - t); /* the probe stays on the segment: past it the commands differ */
     double euler[NH_MAX_STATES] = {0.0}, slope[NH_MAX_STATES] = {0.0};
     for (int i = 0; i < n; i++) euler[i] = x[i] + h * dx[i];
     f(context, t + h, euler, slope);
@@ -268,7 +270,9 @@ static double starting_step(const AdaptiveStepper *stepper, DerivativeFunction f
     }
     double largest = fmax(sqrt(change) / h, sqrt(slope_norm));
     double estimate = largest <= 1e-15 ? fmax(1e-6, h * 1e-3) : pow(0.01 / largest, 1.0 / 8.0);
-    return fmin(fmin(100.0 * h, estimate), fmin(proposal, stepper->max_step));
+    double step = fmin(fmin(100.0 * h, estimate), fmin(proposal, stepper->max_step));
+    /* Not finite or not positive (a slope that overflows the norms): the controller's floor. */
+    return step > 0.0 && isfinite(step) ? step : fmax(1e-12, 1e-12 * fabs(t));
 }
 
 static long attempt_limit(const AdaptiveStepper *stepper) {
@@ -286,7 +290,7 @@ int nh_dopri_advance(AdaptiveStepper *stepper, DerivativeFunction f, StepObserve
     double end = t + duration;
     /* k1 is evaluated afresh at every call: inputs may have changed since the last one. */
     f(context, t, x, k[0]);
-    double h = starting_step(stepper, f, context, n, t, x, k[0],
+    double h = starting_step(stepper, f, context, n, t, end, x, k[0],
                              stepper->next_step > 0.0 ? stepper->next_step : stepper->max_step);
     long attempts = 0, limit = attempt_limit(stepper);
     while (t < end) {
@@ -353,7 +357,7 @@ int nh_dopri_step(AdaptiveStepper *stepper, DerivativeFunction f, void *context,
      * same steps to the bit. */
     if (fresh || !dense->has_end_derivative) { /* then the same starting step too */
         f(context, t, x, k[0]);
-        h = starting_step(stepper, f, context, n, t, x, k[0], h);
+        h = starting_step(stepper, f, context, n, t, end, x, k[0], h);
     } else {
         memcpy(k[0], dense->end_derivative, sizeof(double) * (size_t)n);
     }

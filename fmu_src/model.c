@@ -1,3 +1,4 @@
+#include <limits.h>
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
@@ -7,6 +8,8 @@
 #include "flow.h"
 
 #define NH_PI 3.14159265358979323846
+/* Counts of steps a restored state may carry: far beyond any run, far below overflow. */
+#define NH_MAX_STATE_STEPS (LONG_MAX / 2)
 
 void nh_model_reset(ModelData *m) {
     memset(m, 0, sizeof *m);
@@ -40,11 +43,33 @@ bool nh_model_consistent(const ModelData *m) {
         if (!(d->has_interpolant == 0 || d->has_interpolant == 1) || (m->time < d->t1 && !d->has_interpolant)) {
             return false;
         }
+        if (!(d->has_end_derivative == 0 || d->has_end_derivative == 1)) return false;
+        if (d->has_interpolant || d->has_end_derivative) {
+            if (d->n != NH_STATES || !(d->h > 0.0) || !isfinite(d->h) || !(d->t1 - d->t0 <= 2.0 * d->h)) return false;
+            for (int i = 0; i < NH_STATES; i++) {
+                if (!isfinite(d->end_derivative[i])) return false;
+                for (int c = 0; c < 8; c++) {
+                    if (!isfinite(d->coefficients[c][i])) return false;
+                }
+            }
+        }
         for (int i = 0; i < NH_STATES; i++) {
             if (!isfinite(m->ahead[i])) return false;
         }
     }
     if (!isfinite(m->time) || !isfinite(m->start_time) || !(m->last_step >= 0.0) || !isfinite(m->last_step)) {
+        return false;
+    }
+    /* The integrator's own state (all zero before initialization sets it): a step bound of 0
+     * would never advance, a count at its limit would overflow. */
+    const AdaptiveStepper *stepper = &m->stepper;
+    bool unset = stepper->tolerance == 0.0 && stepper->max_step == 0.0 && stepper->next_step == 0.0 &&
+                 stepper->steps == 0 && stepper->rejected == 0 && stepper->max_attempts == 0;
+    if (!unset && (!(stepper->tolerance > 0.0) || !isfinite(stepper->tolerance) || !(stepper->max_step > 0.0) ||
+        !isfinite(stepper->max_step) || !(stepper->next_step >= 0.0) || !isfinite(stepper->next_step) ||
+        stepper->steps < 0 || stepper->steps > NH_MAX_STATE_STEPS || stepper->rejected < 0 ||
+        stepper->rejected > NH_MAX_STATE_STEPS || stepper->max_attempts < 0 ||
+        stepper->max_attempts > NH_MAX_STEP_ATTEMPTS || !isfinite(stepper->reached))) {
         return false;
     }
     for (int i = 0; i < NH_STATES; i++) {
@@ -536,8 +561,11 @@ static ModelStatus run_ahead_to(ModelData *m, double end, char *message, size_t 
         int fresh = !m->dense.has_end_derivative; /* at the start or on a joint */
         m->stepper.max_attempts = NH_MAX_STEP_ATTEMPTS - (m->stepper.steps + m->stepper.rejected - attempts_before);
         SegmentPlant plant = {m, segment_from(m, from)};
-        if (nh_dopri_step(&m->stepper, segment_plant_derivative, &plant, NH_STATES, from, segment_end(m, from), fresh,
+        /* max_attempts 0 would mean no limit of this call's own: the budget is spent. */
+        if (m->stepper.max_attempts <= 0 ||
+            nh_dopri_step(&m->stepper, segment_plant_derivative, &plant, NH_STATES, from, segment_end(m, from), fresh,
                           end, m->ahead, &m->dense) != 0) {
+            m->stepper.max_attempts = 0;
             snprintf(message, size, "the integrator could not advance past t = %.17g (step size collapsed or "
                      "%ld attempts used: integrator_tolerance = %.3g is too tight for the motion there)", from,
                      NH_MAX_STEP_ATTEMPTS, m->stepper.tolerance);

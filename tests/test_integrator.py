@@ -156,3 +156,17 @@ def test_adaptive_steps_meet_the_tolerance(integrator):
     assert dense.has_interpolant == 0 and dense.t1 > 0.0
     integrator.nh_dopri_step(ctypes.byref(stepper), growth, None, 1, dense.t1, 20.0, 0, dense.t1, x, dense)
     assert dense.has_interpolant == 1
+
+
+def test_a_step_bound_of_zero_fails_instead_of_stepping_in_place(integrator):
+    """A restored FMU state can carry max_step = 0: the integrator must answer -1, not accept
+    zero-length steps (planned mode's loop waits for the steps to pass the sample, so it would
+    never return). The model also refuses such states; this is the integrator's own guard."""
+    for bound in (0.0, -1.0):  # (NaN is no bound to fmin: the steps go on as without one)
+        stepper = Stepper(tolerance=1e-12, max_step=bound)
+        x = (ctypes.c_double * 1)(1.0)
+        dense = DenseStep()
+        status = integrator.nh_dopri_step(ctypes.byref(stepper), growth, None, 1, 0.0, 1.0, 1, 0.5, x, dense)
+        assert status == -1 and stepper.steps == 0, bound
+        stepper = Stepper(tolerance=1e-12, max_step=bound)
+        assert integrator.nh_dopri_advance(ctypes.byref(stepper), growth, None, None, 1, 0.0, 1.0, x) == -1
