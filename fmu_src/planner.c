@@ -156,22 +156,35 @@ void nh_plan_evaluate_inputs(const Plan *plan, double t, double z[NH_CHAIN], dou
 }
 
 /* One pass along the sampled path: the worst domain margin and the largest motor speeds.
- * Both are monotone in squares, so the loop tracks squares and takes roots once. */
-static void scan_path(Plan *plan, int points) {
+ * Both are monotone in squares, so the loop tracks squares and takes roots once. Every
+ * SCAN_STRIDE-th sample comes first, since a bad stretch shows in a few samples: with a finite
+ * give_up the scan stops as soon as the worst squared cosine reaches it (a candidate that can
+ * no longer win), returns that and leaves the plan's margin unset. A scan that finishes gives
+ * the same result in any order. Returns the worst squared cosine. */
+#define SCAN_STRIDE 8
+
+static double scan_path(Plan *plan, int points, double give_up) {
     if (points < 2) points = 2;
     double z[NH_CHAIN] = {0.0}, v1, v2, u2_squared, worst = 0.0, largest_u2_squared = 0.0;
     bool inside_somewhere = false;
-    for (int i = 0; i < points; i++) {
-        double t = plan->T * (double)i / (double)(points - 1);
-        nh_plan_evaluate_inputs(plan, t, z, &v1, &v2);
-        double here = nh_chained_scan_point(plan->k, z, v1, v2, &u2_squared);
-        if (here > worst) worst = here;
-        if (here < 1.0) inside_somewhere = true;
-        if (u2_squared > largest_u2_squared) largest_u2_squared = u2_squared;
+    for (int pass = 0; pass < 2; pass++) {
+        for (int i = pass; i < points; i += pass == 0 ? SCAN_STRIDE : 1) {
+            if (pass == 1 && i % SCAN_STRIDE == 0) continue; /* the first pass had it */
+            double t = plan->T * (double)i / (double)(points - 1);
+            nh_plan_evaluate_inputs(plan, t, z, &v1, &v2);
+            double here = nh_chained_scan_point(plan->k, z, v1, v2, &u2_squared);
+            if (here > worst) {
+                worst = here;
+                if (worst >= give_up) return worst;
+            }
+            if (here < 1.0) inside_somewhere = true;
+            if (u2_squared > largest_u2_squared) largest_u2_squared = u2_squared;
+        }
     }
     plan->margin = nh_margin_from_worst(worst);
     plan->max_abs_u[0] = inside_somewhere ? fabs(plan->b[0]) : 0.0; /* u1 = v1 = b1 throughout */
     plan->max_abs_u[1] = sqrt(largest_u2_squared);
+    return worst;
 }
 
 /* Converged, inside Eq. 10's domain at every sample, and clear of the singular joint angles by
@@ -195,7 +208,7 @@ static void fill_path(const PlanRequest *request, Plan *plan) {
 /* Polynomials, residual and the margin over `points` samples, for coefficients in plan->b. */
 static void evaluate_plan(const PlanRequest *request, Plan *plan, int points) {
     fill_path(request, plan);
-    scan_path(plan, points);
+    scan_path(plan, points, INFINITY);
     plan->feasible = within_domain(request, plan);
 }
 
@@ -291,18 +304,23 @@ static bool better(const Plan *candidate, const Plan *best, double tolerance) {
 
 #define EXACT_POLISH_STEPS 4
 
+/* Every real root's plan is a candidate; the best (better() above) is the plan. A candidate's
+ * scan stops once it cannot beat the best so far (the margin falls as the worst squared cosine
+ * grows), so only the winners are scanned to the end: the choice is the one full scans of every
+ * candidate would make. */
 static void plan_exact(const PlanRequest *request, Plan *plan) {
     double polynomial[NH_JOINTS], roots[NH_JOINTS - 1];
     nh_closed_form_polynomial(request->z_start, request->z_goal, polynomial);
     int count = nh_real_roots_polynomial(polynomial, NH_JOINTS - 1, roots);
     bool have_best = false;
+    double best_worst = INFINITY; /* of the best so far, when it reaches the goal */
     Plan candidate;
     for (int r = 0; r < count; r++) {
         memset(&candidate, 0, sizeof candidate);
         candidate.coefficients = NH_COEFFICIENTS;
         solve_linear_part(request, roots[r] / request->T, NH_COEFFICIENTS, candidate.b);
         candidate.converged = true; /* provisional: decided on the residual below */
-        nh_plan_from_coefficients(request, &candidate);
+        fill_path(request, &candidate);
         if (candidate.residual >= request->tolerance) {
             /* The root carries the polynomial's rounding, amplified for long excursions: a few
              * Newton steps from the root's coefficients polish it below a tight tolerance. */
@@ -313,12 +331,18 @@ static void plan_exact(const PlanRequest *request, Plan *plan) {
             plan_newton(&polish, &polished);
             if (polished.converged) {
                 memcpy(candidate.b, polished.b, sizeof polished.b);
-                nh_plan_from_coefficients(request, &candidate);
+                fill_path(request, &candidate);
             }
         }
+        bool reaches = candidate.residual < request->tolerance;
+        bool contest = have_best && reaches && plan->residual < request->tolerance;
+        double worst = scan_path(&candidate, request->domain_points, contest ? best_worst : INFINITY);
+        if (contest && worst >= best_worst) continue; /* no larger margin than the best's */
+        candidate.feasible = within_domain(request, &candidate);
         if (!have_best || better(&candidate, plan, request->tolerance)) {
             *plan = candidate;
             have_best = true;
+            best_worst = reaches ? worst : INFINITY;
         }
     }
     if (!have_best) { /* no real root: report the zero input, whose path stays at the start */

@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass
+from functools import cache
 from typing import Any
 
 PAPER_K = 0.5844  # docs/model.md: the value the paper's printed boundary values imply
@@ -189,13 +190,20 @@ BY_OPTION = {parameter.option: parameter for parameter in PARAMETERS if paramete
 BY_STUDY_KEY = {parameter.study_key: parameter for parameter in PARAMETERS if parameter.study_key}
 
 
+@cache
+def _word(name: str) -> re.Pattern[str]:
+    return re.compile(rf"\b{re.escape(name)}\b")
+
+
 def in_users_words(message: str, where: str) -> str:
     """The FMU names its variables; a user of a study file (where="study") or of the CLI
     (where="cli") needs the keys or options: say which is which, after the message."""
+    if not message:
+        return message
     named = []
     for parameter in PARAMETERS:
         key = parameter.study_key if where == "study" else parameter.option
-        if key and key != parameter.fmu and re.search(rf"\b{parameter.fmu}\b", message):
+        if key and key != parameter.fmu and _word(parameter.fmu).search(message):
             named.append(f"{parameter.fmu} is {key}" + (" (in deg)" if parameter.display == "deg" else ""))
     if not named:
         return message

@@ -11,6 +11,7 @@ import ctypes
 import math
 import shutil
 import tempfile
+from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 from typing import Any, ClassVar
@@ -80,6 +81,18 @@ class Manipulator:
         self._fmu.instantiate(callbacks=self._callbacks, loggingOn=False)
         self._fresh = True
         dll = self._fmu.dll
+        # Each case makes about ten FMI calls; fmpy's wrappers convert lists and check every
+        # call in Python, which cost as much as the model's own work for a short case. These are
+        # the same C functions with their argument types declared once.
+        self._fmi = {name: _bind(dll, name, argtypes) for name, argtypes in _SIGNATURES.items()}
+        self._kinds = {v.name: _KIND[v.type] for v in variables if v.type in _KIND}
+        self._layouts: dict[tuple[str, ...], _Layout] = {}
+        n = self.joints
+        self._plan_reads = (
+            self._buffer("real", [*[f"b{i}" for i in range(1, n + 1)], *_PLAN_REALS]),
+            self._buffer("integer", ["plan_iterations", "plan_root_count", "plan_segments"]),
+            self._buffer("boolean", ["plan_converged", "plan_feasible"]),
+        )
         self._do_step = dll.fmi2DoStep
         self._do_step.argtypes = [fmi2Component, fmi2Real, fmi2Real, ctypes.c_int]
         self._do_step.restype = ctypes.c_int
@@ -104,38 +117,60 @@ class Manipulator:
             raise FMUError(errors[-1].split(": ", 1)[1] if errors else f"{call} returned {_STATUS[status]}")
 
     def _call(self, name: str, *args: Any) -> int:
-        function = getattr(self._fmu, name)
-        try:
-            status = function(self._fmu.component, *args)
-        except Exception as error:  # fmpy raises on error statuses; the log has the reason
-            status = getattr(error, "status", FMI2_ERROR)
+        status = self._fmi[name](self._fmu.component, *args)
         self._check(status, name)
-        return status
+        return int(status)
 
     def _set(self, values: dict[str, float | int]) -> None:
         """One fmi2SetReal and one fmi2SetInteger for all values: per-call overhead dominates."""
-        reals = [(self.vr[n], v) for n, v in values.items() if isinstance(v, float)]
-        integers = [(self.vr[n], v) for n, v in values.items() if not isinstance(v, float)]
-        for name, value in values.items():  # ctypes would wrap them silently (2**32 + 2 became 2)
-            if not isinstance(value, float) and not -(2**31) <= value < 2**31:
+        keys = tuple(values)
+        layout = self._layouts.get(keys)
+        if layout is None:
+            layout = self._layouts[keys] = self._layout(keys)
+        for name in layout.integers:  # ctypes would wrap them silently (2**32 + 2 became 2)
+            value = values[name]
+            if not (isinstance(value, (int, np.integer)) and not isinstance(value, bool) and -(2**31) <= value < 2**31):
                 raise FMUError(f"{name} = {value} (expected a 32-bit integer)")
-        setters: tuple[tuple[str, Any, list[tuple[int, Any]]], ...] = (
-            ("fmi2SetReal", fmi2Real, reals),
-            ("fmi2SetInteger", ctypes.c_int, integers),
+        if layout.reals:
+            try:
+                reals = (fmi2Real * len(layout.reals))(*[values[name] for name in layout.reals])
+            except TypeError:
+                name = next(n for n in layout.reals if not isinstance(values[n], (int, float)))
+                raise FMUError(f"{name} = {values[name]!r} (expected a number)") from None
+            self._call("fmi2SetReal", layout.real_vrs, len(layout.reals), reals)
+        if layout.integers:
+            integers = (ctypes.c_int * len(layout.integers))(*[int(values[name]) for name in layout.integers])
+            self._call("fmi2SetInteger", layout.integer_vrs, len(layout.integers), integers)
+
+    def _layout(self, keys: tuple[str, ...]) -> _Layout:
+        """Which of these variables are Reals and which Integers (enumerations included), with
+        their value references: worked out once per set of names."""
+        unknown = [name for name in keys if self._kinds.get(name) not in ("real", "integer")]
+        if unknown:
+            raise FMUError(f"{unknown[0]}: not a Real or Integer variable of this FMU")
+        reals = tuple(name for name in keys if self._kinds[name] == "real")
+        integers = tuple(name for name in keys if self._kinds[name] == "integer")
+        return _Layout(
+            reals=reals,
+            integers=integers,
+            real_vrs=(fmi2ValueReference * len(reals))(*[self.vr[name] for name in reals]),
+            integer_vrs=(fmi2ValueReference * len(integers))(*[self.vr[name] for name in integers]),
         )
-        for setter, ctype, pairs in setters:
-            if pairs:
-                self._call(
-                    setter,
-                    (fmi2ValueReference * len(pairs))(*[vr for vr, _ in pairs]),
-                    len(pairs),
-                    (ctype * len(pairs))(*[v for _, v in pairs]),
-                )
+
+    def _buffer(self, kind: str, names: list[str]) -> tuple[str, Any, int, Any]:
+        """A getter call's arguments, allocated once: (function, value references, count, values)."""
+        value_type = fmi2Real if kind == "real" else ctypes.c_int
+        getter = {"real": "fmi2GetReal", "integer": "fmi2GetInteger", "boolean": "fmi2GetBoolean"}[kind]
+        vrs = (fmi2ValueReference * len(names))(*[self.vr[name] for name in names])
+        return getter, vrs, len(names), (value_type * len(names))()
+
+    def _read(self, buffer: tuple[str, Any, int, Any]) -> list[Any]:
+        getter, vrs, count, values = buffer
+        self._call(getter, vrs, count, values)
+        return list(values)
 
     def _get(self, kind: str, names: list[str]) -> list[Any]:
-        vrs = [self.vr[name] for name in names]
-        getter = {"real": self._fmu.getReal, "integer": self._fmu.getInteger, "boolean": self._fmu.getBoolean}[kind]
-        return list(getter(vrs))
+        return self._read(self._buffer(kind, names))
 
     @staticmethod
     def parameters_for(case: Case, input_mode: str = "planned") -> dict[str, float | int]:
@@ -304,22 +339,10 @@ class Manipulator:
 
     def _read_plan(self, method: str) -> PlanOutcome:
         n = self.joints
-        reals = self._get(
-            "real",
-            [
-                *[f"b{i}" for i in range(1, n + 1)],
-                "plan_s",
-                "plan_residual",
-                "domain_margin",
-                "u1_max_abs",
-                "u2_max_abs",
-                "horizon_min",
-                "plan_end_error",
-                "plan_min_sin",
-            ],
-        )
-        iterations, roots, segments = self._get("integer", ["plan_iterations", "plan_root_count", "plan_segments"])
-        converged, feasible = self._get("boolean", ["plan_converged", "plan_feasible"])
+        reals_buffer, integers_buffer, booleans_buffer = self._plan_reads
+        reals = self._read(reals_buffer)
+        iterations, roots, segments = self._read(integers_buffer)
+        converged, feasible = self._read(booleans_buffer)
         rest = reals[n:]
         return PlanOutcome(
             method=method,
@@ -353,6 +376,51 @@ class Manipulator:
     def __del__(self) -> None:
         with contextlib.suppress(Exception):  # interpreter shutdown may have torn down ctypes
             self.close()
+
+
+# The plan's Real outputs after its coefficients b1..bn, in _read_plan's order.
+_PLAN_REALS = (
+    "plan_s",
+    "plan_residual",
+    "domain_margin",
+    "u1_max_abs",
+    "u2_max_abs",
+    "horizon_min",
+    "plan_end_error",
+    "plan_min_sin",
+)
+_KIND = {"Real": "real", "Integer": "integer", "Enumeration": "integer", "Boolean": "boolean"}
+_POINTER = ctypes.c_void_p
+# The FMI 2 functions a case calls, after the component: argument types (fmi2Boolean is an int).
+_SIGNATURES: dict[str, list[Any]] = {
+    "fmi2Reset": [],
+    "fmi2SetupExperiment": [ctypes.c_int, fmi2Real, fmi2Real, ctypes.c_int, fmi2Real],
+    "fmi2EnterInitializationMode": [],
+    "fmi2ExitInitializationMode": [],
+    "fmi2Terminate": [],
+    "fmi2SetReal": [_POINTER, ctypes.c_size_t, _POINTER],
+    "fmi2SetInteger": [_POINTER, ctypes.c_size_t, _POINTER],
+    "fmi2GetReal": [_POINTER, ctypes.c_size_t, _POINTER],
+    "fmi2GetInteger": [_POINTER, ctypes.c_size_t, _POINTER],
+    "fmi2GetBoolean": [_POINTER, ctypes.c_size_t, _POINTER],
+}
+
+
+def _bind(dll: Any, name: str, argtypes: list[Any]) -> Any:
+    function = dll[name]  # a function object of our own: fmpy's keep their argument types
+    function.argtypes = [fmi2Component, *argtypes]
+    function.restype = ctypes.c_int
+    return function
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """A set of variables to set in one go: the Reals and the Integers, with value references."""
+
+    reals: tuple[str, ...]
+    integers: tuple[str, ...]
+    real_vrs: Any
+    integer_vrs: Any
 
 
 @cache

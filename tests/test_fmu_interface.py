@@ -309,6 +309,30 @@ def test_an_integer_beyond_32_bits_is_refused_not_wrapped(manipulator):
         manipulator.start(experiment(1), overrides={"newton_max_iterations": 2**32 + 2})
 
 
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        ({"newton_max_iterations": 2.5}, r"newton_max_iterations = 2.5 \(expected a 32-bit integer\)"),
+        ({"newton_max_iterations": True}, r"newton_max_iterations = True \(expected a 32-bit integer\)"),
+        ({"integrator_tolerance": "tight"}, r"integrator_tolerance = 'tight' \(expected a number\)"),
+        ({"no_such_parameter": 1.0}, r"no_such_parameter: not a Real or Integer variable of this FMU"),
+        ({"plan_feasible": 1}, r"plan_feasible: not a Real or Integer variable of this FMU"),
+    ],
+)
+def test_values_are_set_by_the_variables_declared_type(manipulator, override, message):
+    """The runner sets each variable through the setter of its type in the model description,
+    not of the Python value's: a value of another type is refused by name before any FMI call,
+    and the instance still runs the next case."""
+    from conftest import experiment
+
+    from nhstudy.errors import FMUError
+
+    with pytest.raises(FMUError, match=message):
+        manipulator.start(experiment(1), overrides=override)
+    plan = manipulator.start(experiment(1), overrides={"newton_max_iterations": 50, "integrator_tolerance": 1e-12})
+    assert plan.feasible
+
+
 def test_outputs_computed_when_read_match_outputs_read_all_at_once(fmu_file, tmp_path):
     """After a step the costlier outputs are computed when read, group by group: reading them
     one group at a time, in any order, gives what reading all of them at once gives, and a step
