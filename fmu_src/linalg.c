@@ -139,18 +139,6 @@ int nh_real_roots_cubic(double a3, double a2, double a1, double a0, double roots
     return count;
 }
 
-double nh_poly_value(const double *coefficients, int length, double t) {
-    double value = 0.0;
-    for (int p = length - 1; p >= 0; p--) value = value * t + coefficients[p];
-    return value;
-}
-
-double nh_poly_slope(const double *coefficients, int length, double t) {
-    double value = 0.0;
-    for (int p = length - 1; p >= 1; p--) value = value * t + p * coefficients[p];
-    return value;
-}
-
 /* The root of a in [low, high], where a changes sign: bisection, with a Newton step taken
  * whenever it stays inside the bracket (it converges fast near a simple root). */
 static double bracketed_root(const double *a, int degree, double low, double high) {

@@ -23,9 +23,20 @@ int nh_pinv_solve_scaled(const double *A, int m, int n, const double *b, double 
  * count (0..3); an all-zero polynomial has none. */
 int nh_real_roots_cubic(double a3, double a2, double a1, double a0, double roots[3]);
 
-/* sum_p coefficients[p] t^p over `length` coefficients, and its derivative in t (Horner). */
-double nh_poly_value(const double *coefficients, int length, double t);
-double nh_poly_slope(const double *coefficients, int length, double t);
+/* sum_p coefficients[p] t^p over `length` coefficients, and its derivative in t (Horner). Inline:
+ * the domain scans and the verifying integration evaluate a handful of short polynomials at
+ * every sample, where the calls themselves cost about as much as the arithmetic. */
+static inline double nh_poly_value(const double *coefficients, int length, double t) {
+    double value = 0.0;
+    for (int p = length - 1; p >= 0; p--) value = value * t + coefficients[p];
+    return value;
+}
+
+static inline double nh_poly_slope(const double *coefficients, int length, double t) {
+    double value = 0.0;
+    for (int p = length - 1; p >= 1; p--) value = value * t + p * coefficients[p];
+    return value;
+}
 
 #define NH_MAX_POLY_DEGREE 7 /* the closed form of eight joints */
 

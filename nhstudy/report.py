@@ -5,6 +5,7 @@ from __future__ import annotations
 import base64
 import html
 import io
+import re
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -16,6 +17,7 @@ matplotlib.use("Agg")  # reports are written without a display
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
+from matplotlib.ticker import LogFormatter
 
 from nhstudy.errors import UsageError
 from nhstudy.fmu import joints_of
@@ -35,7 +37,40 @@ td:last-child { white-space: normal; text-align: left; }
 """
 
 
-def _png(figure: plt.Figure) -> str:
+class PlainLogLabels(LogFormatter):
+    """Log-axis tick labels such as 10⁻⁹ and 2×10⁻⁹ in plain text (Unicode superscripts).
+
+    Matplotlib's default writes them in mathtext, and parsing it was a third of the report's time
+    for a study of 10,000 cases; plain text looks the same to a reader.
+    """
+
+    def __call__(self, x: float, pos: int | None = None) -> str:
+        return superscript_exponent(super().__call__(x, pos))
+
+
+_SUPERSCRIPTS = str.maketrans("0123456789", "⁰¹²³⁴⁵⁶⁷⁸⁹")
+_E_NOTATION = re.compile(r"(\d+(?:\.\d+)?)e([+\-−]?)0*(\d+)")
+
+
+def superscript_exponent(label: str) -> str:
+    """'1e−09' as '10⁻⁹', '2e+05' as '2×10⁵'; any other label as it is."""
+    match = _E_NOTATION.fullmatch(label)
+    if match is None:
+        return label
+    mantissa, sign, exponent = match.groups()
+    power = "10" + ("⁻" if sign in ("-", "−") else "") + exponent.translate(_SUPERSCRIPTS)
+    return power if mantissa == "1" else f"{mantissa}×{power}"
+
+
+def _png(figure: plt.Figure, tight_layout: bool = False) -> str:
+    """The figure as an embedded PNG; its log axes labelled in plain text, laid out tight if asked."""
+    for axes in figure.axes:
+        for axis in (axes.xaxis, axes.yaxis):
+            if axis.get_scale() == "log":
+                axis.set_major_formatter(PlainLogLabels())
+                axis.set_minor_formatter(PlainLogLabels(labelOnlyBase=False))
+    if tight_layout:
+        figure.tight_layout()
     buffer = io.BytesIO()
     figure.savefig(buffer, format="png", dpi=90, bbox_inches="tight")
     plt.close(figure)
@@ -136,9 +171,11 @@ def _against_plot(results: pd.DataFrame, axis: str) -> str:
             ("rest_error_deg", "median error at rest on the motors [deg]", "median", True),
         ]
     for panel, (column, label, how, log) in zip(panels.flat, shown_against, strict=True):
+        plotted = []  # the scale follows what is drawn, not the infeasible cases' values
         for number, (key, group) in enumerate(frame.groupby(series)):
             values = group if column == "feasible" else group[group["status"] == "ok"]
             line = pd.to_numeric(values[column], errors="coerce").groupby(values[axis]).agg(how).dropna()
+            plotted.append(line)
             name = key if isinstance(key, str) else ", ".join(str(k) for k in key)
             panel.plot(
                 line.index,
@@ -149,7 +186,7 @@ def _against_plot(results: pd.DataFrame, axis: str) -> str:
             )
         panel.set_xlabel(AXES[axis])
         panel.set_ylabel(label, fontsize=9)
-        shown = pd.to_numeric(frame[column], errors="coerce")
+        shown = pd.concat(plotted) if plotted else pd.Series(dtype=float)
         shown = shown[shown > 0]
         if log and len(shown) and shown.max() > 20 * shown.min():  # log only where values span decades
             panel.set_yscale("log")
@@ -166,8 +203,7 @@ def _against_plot(results: pd.DataFrame, axis: str) -> str:
         else "the share over all cases, the rest over the feasible ones"
     )
     figure.suptitle(f"against {AXES[axis]} ({what})", fontsize=10)
-    figure.tight_layout()
-    return _png(figure)
+    return _png(figure, tight_layout=True)
 
 
 def feasibility_map(results: pd.DataFrame) -> pd.DataFrame:
@@ -309,8 +345,7 @@ def _motor_section(results: pd.DataFrame, outdir: Path, kept: pd.DataFrame) -> l
         axis.yaxis.set_major_locator(plt.MaxNLocator(integer=True))
     axes[0][0].set_ylabel("cases")
     figure.suptitle("end error at rest, by control mode", fontsize=10)
-    figure.tight_layout()
-    parts.append(_png(figure))
+    parts.append(_png(figure, tight_layout=True))
     bandwidths = pd.to_numeric(motors["bandwidth_rad_s"], errors="coerce")
     if bandwidths.nunique() > 1:
         figure, plot = plt.subplots(figsize=(6.5, 4.2))
@@ -386,8 +421,7 @@ def _motor_section(results: pd.DataFrame, outdir: Path, kept: pd.DataFrame) -> l
         swept = str(row["bandwidth_rad_s"]) not in ("", "nan")
         bandwidth = f"{float(row['bandwidth_rad_s']):g} rad/s bandwidth" if swept else "fixed gains"
         figure.suptitle(f"case {row['case_index']} ({row['control']}): motor speeds at {bandwidth}", fontsize=10)
-        figure.tight_layout()
-        parts.append(_png(figure))
+        parts.append(_png(figure, tight_layout=True))
     return parts
 
 
