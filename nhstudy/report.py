@@ -5,8 +5,14 @@ from __future__ import annotations
 import base64
 import html
 import io
+import multiprocessing
+import os
 import re
+import sys
+import threading
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -69,12 +75,65 @@ def _png(figure: plt.Figure, tight_layout: bool = False) -> str:
             if axis.get_scale() == "log":
                 axis.set_major_formatter(PlainLogLabels())
                 axis.set_minor_formatter(PlainLogLabels(labelOnlyBase=False))
-    if tight_layout:
-        figure.tight_layout()
     buffer = io.BytesIO()
-    figure.savefig(buffer, format="png", dpi=90, bbox_inches="tight")
+    if tight_layout:  # laid out to fit: cropping it again would cost one more drawing of it
+        figure.tight_layout()
+        figure.savefig(buffer, format="png", dpi=90)
+    else:
+        figure.savefig(buffer, format="png", dpi=90, bbox_inches="tight")
     plt.close(figure)
     return f'<img alt="plot" src="data:image/png;base64,{base64.b64encode(buffer.getvalue()).decode()}">'
+
+
+# -- rendering plots side by side ----------------------------------------------------------------
+
+
+@dataclass
+class _Plot:
+    """A plot of the report not drawn yet: the function that returns its <img> and its arguments.
+    The report's plots are independent, so they can be drawn in parallel."""
+
+    render: Callable[..., str]
+    args: tuple[Any, ...]
+
+
+# The plots being drawn, for the forked workers to read by index: a fork hands them the data
+# without pickling a study's results once per plot.
+_pending: list[_Plot] = []
+
+
+def _draw_pending(index: int) -> str:
+    plot = _pending[index]
+    return plot.render(*plot.args)
+
+
+def _can_fork() -> bool:
+    """Forking copies only the calling thread: safe here only while no other thread runs (and
+    only Linux is known to be fine with a forked matplotlib)."""
+    return sys.platform.startswith("linux") and threading.active_count() == 1
+
+
+def _warm_up() -> None:
+    """Load the fonts and the renderer's caches by drawing a small figure with text."""
+    figure = plt.figure(figsize=(1, 1))
+    figure.text(0.5, 0.5, "0.1 [deg]")
+    figure.canvas.draw()
+    plt.close(figure)
+
+
+def draw_plots(plots: list[_Plot], jobs: int | None = None) -> list[str]:
+    """Each plot's <img>, in order; on up to `jobs` forked processes (default: one per core)."""
+    global _pending
+    jobs = min(jobs or os.cpu_count() or 1, len(plots))
+    if jobs < 2 or not _can_fork():
+        return [plot.render(*plot.args) for plot in plots]
+    _warm_up()  # once here rather than in every worker
+    _pending = plots
+    try:
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("fork")) as pool:
+            return list(pool.map(_draw_pending, range(len(plots))))
+    finally:
+        _pending = []
 
 
 def _table(frame: pd.DataFrame, index: bool = True) -> str:
@@ -425,15 +484,17 @@ def _motor_section(results: pd.DataFrame, outdir: Path, kept: pd.DataFrame) -> l
     return parts
 
 
-def build_report(results: pd.DataFrame, study_text: str, name: str, outdir: Path) -> str:
-    """The report as one HTML string; trajectories are read from outdir where results name them."""
+def build_report(results: pd.DataFrame, study_text: str, name: str, outdir: Path, jobs: int | None = None) -> str:
+    """The report as one HTML string; trajectories are read from outdir where results name them.
+    The plots against the axes, of the errors and of the kept trajectories are drawn on up to
+    `jobs` processes (default: one per core)."""
     counts = results["status"].value_counts()
     outcome = pd.DataFrame(
         {"cases": [int(counts.get(s, 0)) for s in ("ok", "infeasible", "not_converged", "error")]},
         index=["ok (feasible)", "infeasible", "not converged", "error"],
     )
     share = float((results["status"] == "ok").mean()) if len(results) else 0.0
-    parts = [
+    parts: list[str | _Plot] = [
         "<!DOCTYPE html><html><head><meta charset='utf-8'>",
         f"<title>nhstudy report: {html.escape(name)}</title><style>{STYLE}</style></head><body>",
         f"<h1>Study {html.escape(name)}</h1>",
@@ -446,7 +507,7 @@ def build_report(results: pd.DataFrame, study_text: str, name: str, outdir: Path
     ]
     axes = swept_axes(results)
     for axis in axes:  # what the study asked: every outcome against each axis it sweeps
-        parts += [f"<h2>Against {html.escape(AXES[axis])}</h2>", _against_plot(results, axis)]
+        parts += [f"<h2>Against {html.escape(AXES[axis])}</h2>", _Plot(_against_plot, (results, axis))]
         if axis not in MOTOR_AXES:  # the plans do not depend on the motors' axes: no table of them
             summary = group_summary(results, axis)
             summary.index = [
@@ -457,8 +518,8 @@ def build_report(results: pd.DataFrame, study_text: str, name: str, outdir: Path
         parts.append("<p class='note'>The study sweeps no axis (one k, one T): no plots against them.</p>")
     if "k" in axes and "T_s" in axes:
         grid = feasibility_map(results)
-        parts += ["<h2>Feasibility map over k × T</h2>", _feasibility_plot(grid)]
-    parts += ["<h2>Error distributions</h2>", _distribution_plots(results)]
+        parts += ["<h2>Feasibility map over k × T</h2>", _Plot(_feasibility_plot, (grid,))]
+    parts += ["<h2>Error distributions</h2>", _Plot(_distribution_plots, (results,))]
     kept = results[results["trajectory"] != ""]
     parts.append("<h2>Trajectories</h2>")
     if kept.empty:
@@ -466,7 +527,7 @@ def build_report(results: pd.DataFrame, study_text: str, name: str, outdir: Path
     for _, row in kept.head(MAX_TRAJECTORY_PLOTS).iterrows():
         path = outdir / row["trajectory"]
         if path.is_file():
-            parts.append(_trajectory_plot(row, pd.read_csv(path)))
+            parts.append(_Plot(_trajectory_plot, (row, pd.read_csv(path))))
     if len(kept) > MAX_TRAJECTORY_PLOTS:
         parts.append(f"<p class='note'>{len(kept) - MAX_TRAJECTORY_PLOTS} more trajectories are in trajectories/.</p>")
     if "rest_error_deg" in results and pd.to_numeric(results["rest_error_deg"], errors="coerce").notna().any():
@@ -486,7 +547,8 @@ def build_report(results: pd.DataFrame, study_text: str, name: str, outdir: Path
         )
         parts.append(_table(shown, index=False))
     parts += ["<h2>Study file</h2>", f"<pre>{html.escape(study_text)}</pre>", "</body></html>"]
-    return "\n".join(parts)
+    drawn = iter(draw_plots([part for part in parts if isinstance(part, _Plot)], jobs))
+    return "\n".join(next(drawn) if isinstance(part, _Plot) else part for part in parts)
 
 
 def _speeds_plot(trajectory: pd.DataFrame) -> str:
@@ -556,9 +618,10 @@ def build_plan_report(summary: dict[str, Any], trajectory: pd.DataFrame, text: s
     return "\n".join(parts)
 
 
-def write_report(outdir: Path | str, on_message: Callable[[str], None] | None = None) -> Path:
+def write_report(outdir: Path | str, on_message: Callable[[str], None] | None = None, jobs: int | None = None) -> Path:
     """Build OUTDIR/report.html from OUTDIR/results.csv (no case is rerun). on_message hears one
-    line if damaged or duplicate rows were left out."""
+    line if damaged or duplicate rows were left out; the plots are drawn on up to `jobs`
+    processes (default: one per core)."""
     outdir = Path(outdir)
     results = load_results(outdir, on_dropped=on_message)
     manifest = read_manifest(outdir / MANIFEST) if (outdir / MANIFEST).is_file() else {}
@@ -567,7 +630,7 @@ def write_report(outdir: Path | str, on_message: Callable[[str], None] | None = 
         raise UsageError(f"{outdir}: results.csv has no cases yet")
     path = outdir / "report.html"
     try:
-        path.write_text(build_report(results, study_text, manifest.get("study", outdir.name), outdir))
+        path.write_text(build_report(results, study_text, manifest.get("study", outdir.name), outdir, jobs))
     except OSError as error:
         raise UsageError(f"{path}: cannot write the report ({error.strerror})") from None
     return path

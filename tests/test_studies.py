@@ -18,6 +18,7 @@ from click.testing import CliRunner
 from conftest import REPO
 
 from nhstudy.cli import main
+from nhstudy.report import write_report
 from nhstudy.study import load_study
 from nhstudy.sweep import TIMING_COLUMNS, load_results, run_cases, run_study
 
@@ -343,6 +344,33 @@ def test_report_is_one_file_with_the_tables_and_plots(tmp_path):
     rebuilt = CliRunner().invoke(main, ["report", str(tmp_path / "out")])
     assert rebuilt.exit_code == 0
     assert (tmp_path / "out" / "report.html").read_text() == html
+
+
+def test_plots_drawn_in_parallel_are_the_plots_drawn_one_by_one(tmp_path, monkeypatch):
+    """The report's plots are drawn on forked processes where that is safe: the page is the one a
+    single process draws, byte for byte, and the plots really were drawn elsewhere (a call
+    counted in a forked worker does not count here; drawn alone, both count here)."""
+    from nhstudy import report
+
+    study = load_study(write_study(tmp_path, count=6))
+    run_study(study, tmp_path / "out", jobs=1, report=False)
+    drawn_here = []
+    against = report._against_plot
+
+    def counted(*args):
+        drawn_here.append(os.getpid())
+        return against(*args)
+
+    monkeypatch.setattr(report, "_against_plot", counted)
+    write_report(tmp_path / "out", jobs=1)
+    alone = (tmp_path / "out" / "report.html").read_text()
+    assert len(drawn_here) == 2  # against k and against T, in this process
+    if not report._can_fork():
+        pytest.skip("forking is not safe here (not Linux, or other threads run)")
+    drawn_here.clear()
+    write_report(tmp_path / "out", jobs=2)
+    assert (tmp_path / "out" / "report.html").read_text() == alone
+    assert drawn_here == []
 
 
 def test_results_columns_and_failed_row_reasons(tmp_path):
