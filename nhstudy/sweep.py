@@ -390,6 +390,16 @@ def _check(stop: threading.Event | None) -> None:
         raise Interrupted
 
 
+def _resolve_fmus(study: Study) -> None:
+    """Find (in a checkout: build) each FMU the study needs and read its model description here,
+    once: forked workers inherit both instead of each doing it again (in a source checkout that
+    was a third of a small study's run) and never race to build the same FMU."""
+    from nhstudy.fmu import fmu_path, model_description
+
+    for joints in study.joints:
+        model_description(fmu_path(joints=joints))
+
+
 def _run_local(
     study: Study, chunks: Iterator[list[int]], sample_interval: float, jobs: int, stop: threading.Event | None = None
 ) -> Iterator[Outcome]:
@@ -401,6 +411,7 @@ def _run_local(
     # A bounded window of chunks in flight: finished results are handed on and dropped, so the main
     # process's memory does not grow with the study. Each worker gets the study once and builds
     # the cases of the index chunks it is sent.
+    _resolve_fmus(study)
     pool = ProcessPoolExecutor(max_workers=jobs, initializer=_start_worker, initargs=(os.getpid(), study))
     pending: set[Any] = set()
     try:
