@@ -28,6 +28,9 @@ int nh_real_roots_cubic(double a3, double a2, double a1, double a0, double roots
  * every sample, where the calls themselves cost about as much as the arithmetic. */
 static inline double nh_poly_value(const double *coefficients, int length, double t) {
     double value = 0.0;
+#if defined(__GNUC__) && !defined(__clang__) /* clang unrolls constant trip counts by itself */
+#pragma GCC unroll 16
+#endif
     for (int p = length - 1; p >= 0; p--) value = value * t + coefficients[p];
     return value;
 }

@@ -119,11 +119,23 @@ static double end_error(const double z_end[NH_CHAIN], const double z_goal[NH_CHA
     return sqrt(sum);
 }
 
+/* z_first..z_last at t, for plans of `coefficients` coefficients. Inline with a constant count,
+ * every length is a constant and the Horner loops unroll: the scans and the verifying
+ * integration evaluate the inputs z2..z_N at every sample. */
+static inline void chain_values(const Plan *plan, int coefficients, double t, int first, int last,
+                                double z[NH_CHAIN]) {
+    for (int c = first; c <= last; c++) z[c] = nh_poly_value(plan->poly[c], poly_length(coefficients, c), t);
+}
+
 static void evaluate(const Plan *plan, double t, int first, int last, double z[NH_CHAIN], double *v1,
                      double *v2) {
     double clamped = t < 0.0 ? 0.0 : (t > plan->T ? plan->T : t);
-    for (int c = first; c <= last; c++) {
-        z[c] = nh_poly_value(plan->poly[c], poly_length(plan->coefficients, c), clamped);
+    if (first == 1 && last == NH_CHAIN - 2 && plan->coefficients == NH_COEFFICIENTS) {
+        chain_values(plan, NH_COEFFICIENTS, clamped, 1, NH_CHAIN - 2, z); /* newton, exact */
+    } else if (first == 1 && last == NH_CHAIN - 2 && plan->coefficients == NH_MAX_COEFFICIENTS) {
+        chain_values(plan, NH_MAX_COEFFICIENTS, clamped, 1, NH_CHAIN - 2, z); /* family */
+    } else {
+        chain_values(plan, plan->coefficients, clamped, first, last, z);
     }
     if (t < 0.0 || t > plan->T) {
         *v1 = 0.0;
@@ -175,7 +187,9 @@ static double scan_path(Plan *plan, int points, double give_up) {
             double here = nh_chained_scan_point(plan->k, z, v1, v2, &u2_squared);
             if (here > worst) {
                 worst = here;
-                if (worst >= give_up) return worst;
+                /* (an unbounded give_up never stops: a sample off the scale, worst = inf,
+                 * must still leave the margin it makes) */
+                if (give_up < INFINITY && worst >= give_up) return worst;
             }
             if (here < 1.0) inside_somewhere = true;
             if (u2_squared > largest_u2_squared) largest_u2_squared = u2_squared;

@@ -28,6 +28,7 @@ from matplotlib.ticker import LogFormatter
 from nhstudy.errors import UsageError
 from nhstudy.fmu import joints_of
 from nhstudy.results import MANIFEST, load_results, read_manifest
+from nhstudy.workers import die_with_parent
 
 MAX_TRAJECTORY_PLOTS = 24
 MAX_FAILURE_ROWS = 30  # the rest are in results.csv; the table says how many it shows
@@ -130,7 +131,9 @@ def draw_plots(plots: list[_Plot], jobs: int | None = None) -> list[str]:
     _warm_up()  # once here rather than in every worker
     _pending = plots
     try:
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("fork")) as pool:
+        context = multiprocessing.get_context("fork")
+        parent = (os.getpid(),)  # killed or interrupted, the report's workers end with it
+        with ProcessPoolExecutor(jobs, mp_context=context, initializer=die_with_parent, initargs=parent) as pool:
             return list(pool.map(_draw_pending, range(len(plots))))
     finally:
         _pending = []

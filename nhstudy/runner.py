@@ -11,6 +11,7 @@ import ctypes
 import math
 import shutil
 import tempfile
+from collections.abc import Iterable
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
@@ -132,11 +133,7 @@ class Manipulator:
             if not (isinstance(value, (int, np.integer)) and not isinstance(value, bool) and -(2**31) <= value < 2**31):
                 raise FMUError(f"{name} = {value} (expected a 32-bit integer)")
         if layout.reals:
-            try:
-                reals = (fmi2Real * len(layout.reals))(*[values[name] for name in layout.reals])
-            except TypeError:
-                name = next(n for n in layout.reals if not isinstance(values[n], (int, float)))
-                raise FMUError(f"{name} = {values[name]!r} (expected a number)") from None
+            reals = (fmi2Real * len(layout.reals))(*[_real(name, values[name]) for name in layout.reals])
             self._call("fmi2SetReal", layout.real_vrs, len(layout.reals), reals)
         if layout.integers:
             integers = (ctypes.c_int * len(layout.integers))(*[int(values[name]) for name in layout.integers])
@@ -157,8 +154,9 @@ class Manipulator:
             integer_vrs=(fmi2ValueReference * len(integers))(*[self.vr[name] for name in integers]),
         )
 
-    def _buffer(self, kind: str, names: list[str]) -> tuple[str, Any, int, Any]:
+    def _buffer(self, kind: str, names: Iterable[str]) -> tuple[str, Any, int, Any]:
         """A getter call's arguments, allocated once: (function, value references, count, values)."""
+        names = list(names)
         value_type = fmi2Real if kind == "real" else ctypes.c_int
         getter = {"real": "fmi2GetReal", "integer": "fmi2GetInteger", "boolean": "fmi2GetBoolean"}[kind]
         vrs = (fmi2ValueReference * len(names))(*[self.vr[name] for name in names])
@@ -169,7 +167,7 @@ class Manipulator:
         self._call(getter, vrs, count, values)
         return list(values)
 
-    def _get(self, kind: str, names: list[str]) -> list[Any]:
+    def _get(self, kind: str, names: Iterable[str]) -> list[Any]:
         return self._read(self._buffer(kind, names))
 
     @staticmethod
@@ -404,6 +402,16 @@ _SIGNATURES: dict[str, list[Any]] = {
     "fmi2GetInteger": [_POINTER, ctypes.c_size_t, _POINTER],
     "fmi2GetBoolean": [_POINTER, ctypes.c_size_t, _POINTER],
 }
+
+
+def _real(name: str, value: Any) -> float:
+    """A Real variable's value as a C double: a number (not a bool), within double's range."""
+    if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_)):
+        try:
+            return float(value)
+        except OverflowError:
+            pass
+    raise FMUError(f"{name} = {value!r} (expected a number)")
 
 
 def _bind(dll: Any, name: str, argtypes: list[Any]) -> Any:

@@ -6,7 +6,6 @@ a killed run loses at most the cases in flight, and --resume runs only the rest.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import itertools
 import math
@@ -44,6 +43,7 @@ from nhstudy.results import (
 )
 from nhstudy.study import PlannedCase, Study, case_inputs
 from nhstudy.units import trajectory_in_degrees
+from nhstudy.workers import die_with_parent
 
 
 @dataclass
@@ -356,29 +356,7 @@ def _run_in_worker(indices: list[int], sample_interval: float) -> ChunkResult:
 
 def _start_worker(parent: int, study: Study) -> None:
     _worker["study"] = study
-    _die_with_parent(parent)
-
-
-def _die_with_parent(parent: int) -> None:
-    """In each worker: end when the main process ends, however it ends (kill -9 included), so no
-    worker goes on holding the output files and the caller's stdout. Linux tells the worker at
-    once (PR_SET_PDEATHSIG); elsewhere a thread notices that the parent has changed."""
-    import signal
-    import sys
-
-    if sys.platform.startswith("linux"):
-        import ctypes
-
-        with contextlib.suppress(OSError, AttributeError):  # no prctl: the thread below still watches
-            ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the main process handles ^C for the run
-
-    def watch() -> None:
-        while os.getppid() == parent:
-            time.sleep(0.5)
-        os._exit(1)
-
-    threading.Thread(target=watch, daemon=True).start()
+    die_with_parent(parent)
 
 
 class Interrupted(Exception):  # noqa: N818 (a request to stop, not an error)

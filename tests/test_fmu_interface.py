@@ -315,6 +315,13 @@ def test_an_integer_beyond_32_bits_is_refused_not_wrapped(manipulator):
         ({"newton_max_iterations": 2.5}, r"newton_max_iterations = 2.5 \(expected a 32-bit integer\)"),
         ({"newton_max_iterations": True}, r"newton_max_iterations = True \(expected a 32-bit integer\)"),
         ({"integrator_tolerance": "tight"}, r"integrator_tolerance = 'tight' \(expected a number\)"),
+        ({"integrator_tolerance": "1e-12"}, r"integrator_tolerance = '1e-12' \(expected a number\)"),
+        ({"integrator_tolerance": True}, r"integrator_tolerance = True \(expected a number\)"),
+        ({"integrator_tolerance": 10**400}, r"integrator_tolerance = 1000000000.* \(expected a number\)"),
+        (
+            {"integrator_max_step": np.float32(0.5), "integrator_tolerance": "x"},
+            r"^integrator_tolerance = 'x' \(expected a number\)",
+        ),
         ({"no_such_parameter": 1.0}, r"no_such_parameter: not a Real or Integer variable of this FMU"),
         ({"plan_feasible": 1}, r"plan_feasible: not a Real or Integer variable of this FMU"),
     ],
@@ -329,7 +336,8 @@ def test_values_are_set_by_the_variables_declared_type(manipulator, override, me
 
     with pytest.raises(FMUError, match=message):
         manipulator.start(experiment(1), overrides=override)
-    plan = manipulator.start(experiment(1), overrides={"newton_max_iterations": 50, "integrator_tolerance": 1e-12})
+    numpy_values = {"newton_max_iterations": np.int64(50), "integrator_tolerance": np.float64(1e-12)}
+    plan = manipulator.start(experiment(1), overrides=numpy_values)
     assert plan.feasible
 
 
