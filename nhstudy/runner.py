@@ -133,7 +133,9 @@ class Manipulator:
             if not (isinstance(value, (int, np.integer)) and not isinstance(value, bool) and -(2**31) <= value < 2**31):
                 raise FMUError(f"{name} = {value} (expected a 32-bit integer)")
         if layout.reals:
-            reals = (fmi2Real * len(layout.reals))(*[_real(name, values[name]) for name in layout.reals])
+            given = [values[name] for name in layout.reals]
+            checked = [v if type(v) is float else _real(n, v) for n, v in zip(layout.reals, given, strict=True)]
+            reals = (fmi2Real * len(layout.reals))(*checked)  # (plain floats need no check: the usual case)
             self._call("fmi2SetReal", layout.real_vrs, len(layout.reals), reals)
         if layout.integers:
             integers = (ctypes.c_int * len(layout.integers))(*[int(values[name]) for name in layout.integers])
