@@ -30,7 +30,7 @@ from fmpy.fmi2 import (
     fmi2ValueReference,
 )
 
-from nhstudy.case import JOINTS, METHODS, Case, CaseResult, PlanOutcome
+from nhstudy.case import JOINTS, MAX_SAMPLES, METHODS, Case, CaseResult, PlanOutcome
 from nhstudy.errors import FMUError
 from nhstudy.fmu import fmu_path, joint_count, loop_library_path, model_description
 from nhstudy.parameters import fmu_values
@@ -196,9 +196,18 @@ class Manipulator:
         stop = case.T if stop_time is None else stop_time
         if not (output_interval > 0 and math.isfinite(output_interval)):
             raise FMUError(f"output_interval = {output_interval} (expected a number > 0)")
+        if not (stop > 0 and math.isfinite(stop)):
+            raise FMUError(f"stop_time = {stop} (expected a time > 0 s)")
+        # Bounded before the FMU plans, and before allocating: a sweep's stretched horizon (the
+        # shortest T within tiny speed limits) can be far longer than any T its study checked.
+        steps = max(1, math.ceil(stop / output_interval - 1e-9))
+        if steps > MAX_SAMPLES:
+            raise FMUError(
+                f"output_interval = {output_interval:g} s gives {steps:,} samples over {stop:g} s "
+                f"(expected at most {MAX_SAMPLES:,})"
+            )
         plan = self.start(case, stop_time=stop)
 
-        steps = max(1, math.ceil(stop / output_interval - 1e-9))
         samples = np.empty((steps + 1, len(self.output_names) + 1))
         samples[:, 0] = np.minimum(np.arange(steps + 1) * output_interval, stop)
         (self._step_native if native else self._step_python)(samples)

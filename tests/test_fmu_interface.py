@@ -310,6 +310,26 @@ def test_an_integer_beyond_32_bits_is_refused_not_wrapped(manipulator):
 
 
 @pytest.mark.parametrize(
+    ("interval", "stop", "message"),
+    [
+        (1e-7, None, r"output_interval = 1e-07 s gives 200,000,000 samples over 20 s \(expected at most 1,000,000\)"),
+        (0.1, 1e12, r"output_interval = 0.1 s gives 10,000,000,000,000 samples over 1e\+12 s"),
+        (0.1, float("inf"), r"stop_time = inf \(expected a time > 0 s\)"),
+        (0.0, None, r"output_interval = 0.0 \(expected a number > 0\)"),
+    ],
+)
+def test_a_run_refuses_more_samples_than_it_may_allocate(manipulator, interval, stop, message):
+    """The samples array is bounded before it is allocated (and before the FMU plans)."""
+    from conftest import experiment
+
+    from nhstudy.errors import FMUError
+
+    with pytest.raises(FMUError, match=message):
+        manipulator.run(experiment(1), output_interval=interval, stop_time=stop)
+    assert manipulator.run(experiment(1), output_interval=1.0).plan.feasible  # the instance goes on
+
+
+@pytest.mark.parametrize(
     ("override", "message"),
     [
         ({"newton_max_iterations": 2.5}, r"newton_max_iterations = 2.5 \(expected a 32-bit integer\)"),
