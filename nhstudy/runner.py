@@ -196,17 +196,18 @@ class Manipulator:
         stop = case.T if stop_time is None else stop_time
         if not (output_interval > 0 and math.isfinite(output_interval)):
             raise FMUError(f"output_interval = {output_interval} (expected a number > 0)")
-        if not (stop > 0 and math.isfinite(stop)):
-            raise FMUError(f"stop_time = {stop} (expected a time > 0 s)")
+        if stop_time is not None and not (stop_time > 0 and math.isfinite(stop_time)):
+            raise FMUError(f"stop_time = {stop_time} (expected a time > 0 s)")
         # Bounded before the FMU plans, and before allocating: a sweep's stretched horizon (the
         # shortest T within tiny speed limits) can be far longer than any T its study checked.
-        steps = max(1, math.ceil(stop / output_interval - 1e-9))
-        if steps > MAX_SAMPLES:
+        # (A T that is no time at all is the FMU's to refuse, by its name, at initialization.)
+        if stop > 0 and math.isfinite(stop) and math.ceil(stop / output_interval - 1e-9) > MAX_SAMPLES:
             raise FMUError(
-                f"output_interval = {output_interval:g} s gives {steps:,} samples over {stop:g} s "
-                f"(expected at most {MAX_SAMPLES:,})"
+                f"output_interval = {output_interval:g} s gives {math.ceil(stop / output_interval - 1e-9):,} "
+                f"samples over {stop:g} s (expected at most {MAX_SAMPLES:,})"
             )
         plan = self.start(case, stop_time=stop)
+        steps = max(1, math.ceil(stop / output_interval - 1e-9))
 
         samples = np.empty((steps + 1, len(self.output_names) + 1))
         samples[:, 0] = np.minimum(np.arange(steps + 1) * output_interval, stop)
