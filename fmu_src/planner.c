@@ -130,9 +130,10 @@ static inline void chain_values(const Plan *plan, int coefficients, double t, in
 static void evaluate(const Plan *plan, double t, int first, int last, double z[NH_CHAIN], double *v1,
                      double *v2) {
     double clamped = t < 0.0 ? 0.0 : (t > plan->T ? plan->T : t);
-    if (first == 1 && last == NH_CHAIN - 2 && plan->coefficients == NH_COEFFICIENTS) {
+    bool inputs = first == 1 && last == NH_CHAIN - 2;
+    if (inputs && plan->coefficients == NH_COEFFICIENTS) {
         chain_values(plan, NH_COEFFICIENTS, clamped, 1, NH_CHAIN - 2, z); /* newton, exact */
-    } else if (first == 1 && last == NH_CHAIN - 2 && plan->coefficients == NH_MAX_COEFFICIENTS) {
+    } else if (inputs && plan->coefficients == NH_MAX_COEFFICIENTS) {
         chain_values(plan, NH_MAX_COEFFICIENTS, clamped, 1, NH_CHAIN - 2, z); /* family */
     } else {
         chain_values(plan, plan->coefficients, clamped, first, last, z);

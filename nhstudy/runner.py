@@ -94,19 +94,11 @@ class Manipulator:
             self._buffer("integer", ["plan_iterations", "plan_root_count", "plan_segments"]),
             self._buffer("boolean", ["plan_converged", "plan_feasible"]),
         )
-        self._do_step = dll.fmi2DoStep
-        self._do_step.argtypes = [fmi2Component, fmi2Real, fmi2Real, ctypes.c_int]
-        self._do_step.restype = ctypes.c_int
-        self._get_real = dll.fmi2GetReal
-        self._get_real.argtypes = [fmi2Component, ctypes.POINTER(fmi2ValueReference), ctypes.c_size_t, ctypes.c_void_p]
-        self._get_real.restype = ctypes.c_int
+        self._do_step, self._get_real = self._fmi["fmi2DoStep"], self._fmi["fmi2GetReal"]
         self._output_vrs = (fmi2ValueReference * len(self.output_names))(*[self.vr[name] for name in self.output_names])
-        self._set_real = dll.fmi2SetReal
         self._loop = _native_loop()
-        self._loop_functions = (
-            ctypes.cast(self._do_step, ctypes.c_void_p),
-            ctypes.cast(self._get_real, ctypes.c_void_p),
-            ctypes.cast(self._set_real, ctypes.c_void_p),
+        self._loop_functions = tuple(
+            ctypes.cast(self._fmi[name], ctypes.c_void_p) for name in ("fmi2DoStep", "fmi2GetReal", "fmi2SetReal")
         )
 
     # -- FMI calls with errors turned into exceptions that carry the FMU's message -------------
@@ -201,13 +193,13 @@ class Manipulator:
         # Bounded before the FMU plans, and before allocating: a sweep's stretched horizon (the
         # shortest T within tiny speed limits) can be far longer than any T its study checked.
         # (A T that is no time at all is the FMU's to refuse, by its name, at initialization.)
-        if stop > 0 and math.isfinite(stop) and math.ceil(stop / output_interval - 1e-9) > MAX_SAMPLES:
+        steps = max(1, math.ceil(stop / output_interval - 1e-9)) if stop > 0 and math.isfinite(stop) else 1
+        if steps > MAX_SAMPLES:
             raise FMUError(
-                f"output_interval = {output_interval:g} s gives {math.ceil(stop / output_interval - 1e-9):,} "
-                f"samples over {stop:g} s (expected at most {MAX_SAMPLES:,})"
+                f"output_interval = {output_interval:g} s gives {steps:,} samples over {stop:g} s "
+                f"(expected at most {MAX_SAMPLES:,})"
             )
         plan = self.start(case, stop_time=stop)
-        steps = max(1, math.ceil(stop / output_interval - 1e-9))
 
         samples = np.empty((steps + 1, len(self.output_names) + 1))
         samples[:, 0] = np.minimum(np.arange(steps + 1) * output_interval, stop)
@@ -408,6 +400,7 @@ _SIGNATURES: dict[str, list[Any]] = {
     "fmi2EnterInitializationMode": [],
     "fmi2ExitInitializationMode": [],
     "fmi2Terminate": [],
+    "fmi2DoStep": [fmi2Real, fmi2Real, ctypes.c_int],
     "fmi2SetReal": [_POINTER, ctypes.c_size_t, _POINTER],
     "fmi2SetInteger": [_POINTER, ctypes.c_size_t, _POINTER],
     "fmi2GetReal": [_POINTER, ctypes.c_size_t, _POINTER],
