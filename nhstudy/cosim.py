@@ -189,23 +189,27 @@ def _open_loop_native(
         MotorModel.from_matrices(digital_matrices(motors[0], step)),
         MotorModel.from_matrices(digital_matrices(motors[1], step)),
     )
-    names = [*plant_names(manipulator.joints), *chained_names(manipulator.joints)]
-    command, actual, sampled, (max_voltage, saturated_time) = manipulator.closed_loop(
-        models, step, steps, names, references_from=("u1_command", "u2_command"), deviation=True
+    run = manipulator.closed_loop(
+        models,
+        step,
+        steps,
+        plant_names(manipulator.joints),
+        references_from=("u1_command", "u2_command"),
+        deviation=True,
+        once=(horizon_index, chained_names(manipulator.joints)),
     )
-    chained = sampled[horizon_index, len(plant_names(manipulator.joints)) :]
     return CosimResult(
         case=case,
         times=times,
-        command=command,
-        actual=actual,
-        plant=sampled[:, : len(plant_names(manipulator.joints))],
+        command=run.references,
+        actual=run.actual,
+        plant=run.samples,
         replans=0,
         horizon_index=horizon_index,
-        final_chained_error=chained - _chained_goal(manipulator, case),
+        final_chained_error=run.once - _chained_goal(manipulator, case),
         control="open",
-        max_voltage=max_voltage,
-        saturated_time=saturated_time,
+        max_voltage=run.max_voltage,
+        saturated_time=run.saturated_time,
     )
 
 
@@ -271,12 +275,16 @@ def track(
             MotorModel.from_matrices(digital_matrices(motors[0], step)),
             MotorModel.from_matrices(digital_matrices(motors[1], step)),
         )
-        reference, actual, sampled, (max_voltage, saturated_time) = manipulator.closed_loop(
-            models, step, steps, [*plant_names(manipulator.joints), *chained_names(manipulator.joints), *TRACKING]
+        run = manipulator.closed_loop(
+            models,
+            step,
+            steps,
+            [*plant_names(manipulator.joints), *TRACKING],
+            once=(horizon_index, chained_names(manipulator.joints)),
         )
-        width = len(plant_names(manipulator.joints))
-        plant, chained = sampled[:, :width], sampled[horizon_index, width : width + manipulator.joints]
-        progress, path_error = sampled[:, -2], sampled[:, -1]
+        reference, actual, chained = run.references, run.actual, run.once
+        plant, progress, path_error = run.samples[:, : -len(TRACKING)], run.samples[:, -2], run.samples[:, -1]
+        max_voltage, saturated_time = run.max_voltage, run.saturated_time
     else:
         loops = _loops(motors, step, digital=True)
         reference = np.zeros((steps + 1, 2))

@@ -259,22 +259,27 @@ class Manipulator:
         samples: list[str],
         references_from: tuple[str, str] = ("u1_reference", "u2_reference"),
         deviation: bool = False,
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[float, float]]:
+        once: tuple[int, list[str]] = (0, []),
+    ) -> ClosedLoopRun:
         """Step the started FMU with two digital motor loops, natively.
 
         The loops follow the outputs `references_from` (the tracking controller's references, or
         the plan's u1_command, u2_command with `deviation`: the FMU in input mode deviation then
-        gets the motors' mean speeds less the commands). Returns references and motor speeds
-        (steps + 1, 2), the sampled Real outputs (steps + 1, len(samples)) at every k * step, and
-        (largest voltage, time saturated).
+        gets the motors' mean speeds less the commands). The Real outputs `samples` are read at
+        every k * step; `once` = (k, names): outputs read at step k only (those that cost a
+        computation, such as the chained coordinates).
         """
-        references = np.zeros((steps + 1, 2))
+        if steps < 1 or steps > MAX_SAMPLES:
+            raise FMUError(f"closed loop: {steps:,} steps (expected 1 to {MAX_SAMPLES:,})")
+        names = [*references_from, *samples]
+        read = np.zeros((steps + 1, len(names)))
         actual = np.zeros((steps + 1, 2))
-        sampled = np.zeros((steps + 1, len(samples)))
+        once_index, once_names = once
+        once_values = np.zeros(len(once_names))
         stats = np.zeros(2)
         completed = ctypes.c_size_t(0)
-        vr_array = fmi2ValueReference * 2
-        sample_vr = (fmi2ValueReference * len(samples))(*[self.vr[name] for name in samples])
+        sample_vr = (fmi2ValueReference * len(names))(*[self.vr[name] for name in names])
+        once_vr = (fmi2ValueReference * max(1, len(once_names)))(*[self.vr[name] for name in once_names])
         pair = (MotorModel * 2)(*motors)
         status = _closed_loop()(
             *self._loop_functions,
@@ -282,19 +287,21 @@ class Manipulator:
             pair,
             float(step),
             int(steps),
-            vr_array(*[self.vr[name] for name in references_from]),
-            vr_array(self.vr["u1_external"], self.vr["u2_external"]),
+            (fmi2ValueReference * 2)(self.vr["u1_external"], self.vr["u2_external"]),
             int(deviation),
             sample_vr,
-            len(samples),
-            references.ctypes.data,
+            len(names),
+            read.ctypes.data,
             actual.ctypes.data,
-            sampled.ctypes.data,
+            int(once_index),
+            once_vr,
+            len(once_names),
+            once_values.ctypes.data,
             stats.ctypes.data,
             ctypes.byref(completed),
         )
         self._check(status, "fmi2DoStep (native closed loop)")
-        return references, actual, sampled, (float(stats[0]), float(stats[1]))
+        return ClosedLoopRun(read[:, :2], actual, read[:, 2:], once_values, float(stats[0]), float(stats[1]))
 
     def save_state(self) -> Any:
         """An FMU state to return to with restore_state (fmi2GetFMUstate)."""
@@ -427,6 +434,21 @@ def _bind(dll: Any, name: str, argtypes: list[Any]) -> Any:
 
 
 @dataclass(frozen=True)
+class ClosedLoopRun:
+    """What Manipulator.closed_loop returns: per communication point k * step (rows), the motors'
+    speed references and actual speeds (2 columns each) and the sampled outputs; the outputs
+    read once at the step asked for; the largest voltage of either motor and their summed time
+    saturated, s."""
+
+    references: np.ndarray
+    actual: np.ndarray
+    samples: np.ndarray
+    once: np.ndarray
+    max_voltage: float
+    saturated_time: float
+
+
+@dataclass(frozen=True)
 class _Layout:
     """A set of variables to set in one go: the Reals and the Integers, with value references."""
 
@@ -503,12 +525,14 @@ def _closed_loop() -> Any:
         ctypes.c_double,
         ctypes.c_size_t,
         pointer,
-        pointer,
         ctypes.c_int,
         pointer,
         ctypes.c_size_t,
         pointer,
         pointer,
+        ctypes.c_size_t,
+        pointer,
+        ctypes.c_size_t,
         pointer,
         pointer,
         ctypes.POINTER(ctypes.c_size_t),

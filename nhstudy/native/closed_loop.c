@@ -70,74 +70,85 @@ static double speed(const PaddedMotor *m, const MotorState *s) {
 }
 
 /* Hold the reference over one communication step; the mean output speed over it. The angle is
- * the last state. */
+ * the last state. The loop state lives in locals for the whole step: stores through `s` would
+ * alias the matrices for the compiler and keep every value in memory (this loop is the largest
+ * single cost of a closed-loop case). The arithmetic and its order are DigitalLoop's. */
 static double advance(const PaddedMotor *padded, MotorState *s, double reference, double step) {
     const MotorModel *m = padded->loop;
-    const int angle = NH_MOTOR_STATES - 1;
-    double start = s->x[angle];
-    for (int k = 0; k < m->substeps; k++) {
-        double error = reference - speed(padded, s);
+    const double (*a)[NH_MOTOR_STATES] = padded->a;
+    const double *b = padded->b, *row = padded->speed_row;
+    const double kp = m->kp, ki = m->ki, kd = m->kd, tau = m->derivative_tau, period = m->period;
+    const double limit = m->voltage_limit;
+    const int anti_windup = m->anti_windup, substeps = m->substeps;
+    double x0 = s->x[0], x1 = s->x[1], x2 = s->x[2];
+    double integral = s->integral, derivative = s->derivative, last_error = s->last_error;
+    double max_voltage = s->max_voltage, saturated_time = s->saturated_time;
+    const double start = x2;
+    for (int k = 0; k < substeps; k++) {
+        double error = reference - (((0.0 + row[0] * x0) + row[1] * x1) + row[2] * x2);
         /* A PI loop (kd = 0) keeps its derivative term at 0 exactly: no division needed. */
-        if (m->kd != 0.0 || s->derivative != 0.0) {
-            s->derivative = (m->derivative_tau * s->derivative + m->kd * (error - s->last_error)) /
-                            (m->derivative_tau + m->period);
-        }
-        s->last_error = error;
-        double unlimited = m->kp * error + s->integral + s->derivative;
-        double voltage = unlimited < -m->voltage_limit ? -m->voltage_limit
-                         : (unlimited > m->voltage_limit ? m->voltage_limit : unlimited);
+        if (kd != 0.0 || derivative != 0.0) derivative = (tau * derivative + kd * (error - last_error)) / (tau + period);
+        last_error = error;
+        double unlimited = kp * error + integral + derivative;
+        double voltage = unlimited < -limit ? -limit : (unlimited > limit ? limit : unlimited);
         int saturated = voltage != unlimited;
-        if (!(saturated && m->anti_windup) || error * unlimited < 0.0) s->integral += m->ki * m->period * error;
-        if (saturated) s->saturated_time += m->period;
+        if (!(saturated && anti_windup) || error * unlimited < 0.0) integral += ki * period * error;
+        if (saturated) saturated_time += period;
         double magnitude = voltage < 0.0 ? -voltage : voltage;
-        if (magnitude > s->max_voltage) s->max_voltage = magnitude;
-        double next[NH_MOTOR_STATES];
-        for (int i = 0; i < NH_MOTOR_STATES; i++) {
-            double sum = 0.0;
-            for (int j = 0; j < NH_MOTOR_STATES; j++) sum += padded->a[i][j] * s->x[j];
-            next[i] = sum + padded->b[i] * voltage;
-        }
-        for (int i = 0; i < NH_MOTOR_STATES; i++) s->x[i] = next[i];
+        if (magnitude > max_voltage) max_voltage = magnitude;
+        double n0 = (((0.0 + a[0][0] * x0) + a[0][1] * x1) + a[0][2] * x2) + b[0] * voltage;
+        double n1 = (((0.0 + a[1][0] * x0) + a[1][1] * x1) + a[1][2] * x2) + b[1] * voltage;
+        double n2 = (((0.0 + a[2][0] * x0) + a[2][1] * x1) + a[2][2] * x2) + b[2] * voltage;
+        x0 = n0, x1 = n1, x2 = n2;
     }
-    return (s->x[angle] - start) / step;
+    s->x[0] = x0, s->x[1] = x1, s->x[2] = x2;
+    s->integral = integral, s->derivative = derivative, s->last_error = last_error;
+    s->max_voltage = max_voltage, s->saturated_time = saturated_time;
+    return (x2 - start) / step;
 }
 
-/* Run `steps` communication steps of length `step` from time 0. Row k of references, actual
- * (2 columns each) and samples (width columns) holds the values at k * step. The FMU gets the
- * motors' mean speeds over each step, less the reference when `deviation` is set (open loop:
- * input mode deviation adds them to its own plan). stats receives the largest voltage of
- * either motor and their summed time saturated. Returns the worst FMI status, stopping at the
- * first error; *completed counts the rows written. */
+/* Run `steps` communication steps of length `step` from time 0. Row k of samples (width columns)
+ * holds the Real outputs sample_vr at k * step, and the first two of them are the speed
+ * references the motors follow (the tracking controller's, or the plan's commands); row k of
+ * actual holds the motors' speeds then. The FMU gets the motors' mean speeds over each step,
+ * less the reference when `deviation` is set (open loop: input mode deviation adds them to its
+ * own plan). The outputs once_vr (once_width of them, e.g. the chained coordinates, which cost
+ * a transform to compute) are read into once_values at step `once` only. stats receives the
+ * largest voltage of either motor and their summed time saturated. Returns the worst FMI
+ * status, stopping at the first error; *completed counts the rows written. */
 NH_EXPORT int nh_closed_loop(DoStepFunction do_step, GetRealFunction get_real, SetRealFunction set_real,
                              void *component, const MotorModel motors[2], double step, size_t steps,
-                             const unsigned int reference_vr[2], const unsigned int input_vr[2], int deviation,
-                             const unsigned int *sample_vr, size_t width, double *references,
-                             double *actual, double *samples, double stats[2], size_t *completed) {
+                             const unsigned int input_vr[2], int deviation, const unsigned int *sample_vr,
+                             size_t width, double *samples, double *actual, size_t once,
+                             const unsigned int *once_vr, size_t once_width, double *once_values,
+                             double stats[2], size_t *completed) {
     MotorState state[2] = {{{0.0}, 0.0, 0.0, 0.0, 0.0, 0.0}, {{0.0}, 0.0, 0.0, 0.0, 0.0, 0.0}};
     int worst = 0, status;
     *completed = 0;
     stats[0] = stats[1] = 0.0;
     if (motors[0].states < 2 || motors[0].states > NH_MOTOR_STATES || motors[1].states < 2 ||
-        motors[1].states > NH_MOTOR_STATES || motors[0].substeps < 1 || motors[1].substeps < 1) {
+        motors[1].states > NH_MOTOR_STATES || motors[0].substeps < 1 || motors[1].substeps < 1 || width < 2) {
         return FMI2_ERROR;
     }
     PaddedMotor padded[2];
     pad(&motors[0], &padded[0]);
     pad(&motors[1], &padded[1]);
     for (size_t k = 0; k <= steps; k++) {
-        double *reference = references + 2 * k, mean[2];
-        status = get_real(component, reference_vr, 2, reference);
+        double *row = samples + width * k, mean[2];
+        status = get_real(component, sample_vr, width, row);
         if (status > worst) worst = status;
         if (status >= FMI2_ERROR) break;
-        status = get_real(component, sample_vr, width, samples + width * k);
-        if (status > worst) worst = status;
-        if (status >= FMI2_ERROR) break;
+        if (k == once && once_width > 0) {
+            status = get_real(component, once_vr, once_width, once_values);
+            if (status > worst) worst = status;
+            if (status >= FMI2_ERROR) break;
+        }
         for (int i = 0; i < 2; i++) actual[2 * k + i] = speed(&padded[i], &state[i]);
         *completed = k + 1;
         if (k == steps) break;
         for (int i = 0; i < 2; i++) {
-            mean[i] = advance(&padded[i], &state[i], reference[i], step);
-            if (deviation) mean[i] -= reference[i];
+            mean[i] = advance(&padded[i], &state[i], row[i], step);
+            if (deviation) mean[i] -= row[i];
         }
         status = set_real(component, input_vr, 2, mean);
         if (status > worst) worst = status;
