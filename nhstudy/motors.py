@@ -20,6 +20,7 @@ import control
 import numpy as np
 
 from nhstudy.errors import UsageError
+from nhstudy.loop_step import DigitalLoopMatrices, composed_step
 
 
 @dataclass(frozen=True)
@@ -267,26 +268,6 @@ class DiscreteLoop:
         self.x = self._steady * self.speed(reference)
 
 
-@dataclass(frozen=True)
-class DigitalLoopMatrices:
-    """A motor discretised at the control period (zero-order hold on the voltage), as plain arrays.
-
-    State x = [current, motor-shaft speed, output angle] (without inductance: [speed, angle]);
-    x+ = a x + b V; the output speed is speed_row @ x. The same numbers drive the native master.
-    """
-
-    a: np.ndarray
-    b: np.ndarray
-    speed_row: np.ndarray
-    kp: float
-    ki: float
-    kd: float
-    derivative_tau: float  # s: the derivative's filter time constant
-    voltage_limit: float  # V (inf: none)
-    period: float  # s
-    substeps: int  # control periods per communication step
-
-
 @lru_cache(maxsize=256)
 def digital_matrices(p: MotorParameters, step: float) -> DigitalLoopMatrices:
     """The matrices of p's digital loop for a communication step (a whole number of control periods)."""
@@ -350,6 +331,16 @@ class DigitalLoop:
         self._a = [[float(v) for v in row] for row in self.m.a]
         self._b = [float(v) for v in self.m.b]
         self._speed_row = [float(v) for v in self.m.speed_row]
+        composed = composed_step(self.m)
+        self._composed = (
+            None
+            if composed is None
+            else (
+                [[float(v) for v in row] for row in composed.voltage_rows],
+                [[float(v) for v in row] for row in composed.end],
+                composed.bound,
+            )
+        )
         self.x = [0.0] * len(self._b)
         self.integral = 0.0
         self.derivative = 0.0
@@ -365,6 +356,8 @@ class DigitalLoop:
         """Hold `reference` over one communication step; return the mean output speed over it."""
         m = self.m
         start = self.x[-1]
+        if self._composed is not None and self.derivative == 0.0 and self._composed_step(reference):
+            return (self.x[-1] - start) / self.step
         for _ in range(m.substeps):
             error = reference - _dot(self._speed_row, self.x)
             self.derivative = (m.derivative_tau * self.derivative + m.kd * (error - self.last_error)) / (
@@ -381,6 +374,23 @@ class DigitalLoop:
             self.max_voltage = max(self.max_voltage, abs(voltage))
             self.x = [_dot(row, self.x) + b * voltage for row, b in zip(self._a, self._b, strict=True)]
         return (self.x[-1] - start) / self.step
+
+    def _composed_step(self, reference: float) -> bool:
+        """The whole step from the composed map; False, with nothing changed, if a voltage would
+        come near the limit (the substeps then decide on saturation and anti-windup). last_error
+        is read by a derivative term only, which a composed loop has not."""
+        assert self._composed is not None
+        rows, end, bound = self._composed
+        s = [*self.x, self.integral, reference]
+        largest = 0.0
+        for row in rows:
+            magnitude = abs(_dot(row, s))
+            if not magnitude < bound:  # NaN too
+                return False
+            largest = max(largest, magnitude)
+        *self.x, self.integral = [_dot(row, s) for row in end]
+        self.max_voltage = max(self.max_voltage, largest)
+        return True
 
     def rebase(self, reference: float) -> None:
         """Replanning keeps the loop as it is: a digital loop has no closed-form steady state to jump to."""

@@ -33,6 +33,7 @@ from fmpy.fmi2 import (
 from nhstudy.case import JOINTS, MAX_SAMPLES, METHODS, Case, CaseResult, PlanOutcome
 from nhstudy.errors import FMUError
 from nhstudy.fmu import fmu_path, joint_count, loop_library_path, model_description
+from nhstudy.loop_step import MAX_COMPOSED_SUBSTEPS, composed_step
 from nhstudy.parameters import fmu_values
 
 FMI2_ERROR = 3
@@ -483,6 +484,10 @@ class MotorModel(ctypes.Structure):
         ("period", ctypes.c_double),
         ("substeps", ctypes.c_int),
         ("anti_windup", ctypes.c_int),
+        ("composed_substeps", ctypes.c_int),
+        ("voltage_rows", ctypes.c_double * (MAX_COMPOSED_SUBSTEPS * 5)),
+        ("end", ctypes.c_double * (4 * 5)),
+        ("composed_bound", ctypes.c_double),
     ]
 
     @classmethod
@@ -504,6 +509,14 @@ class MotorModel(ctypes.Structure):
         )
         model.substeps = int(m.substeps)
         model.anti_windup = int(anti_windup)
+        composed = composed_step(m)
+        if composed is not None:  # row-major, n + 2 columns (the C side pads them as it pads a)
+            model.composed_substeps = int(m.substeps)
+            for index, value in enumerate(composed.voltage_rows.ravel()):
+                model.voltage_rows[index] = float(value)
+            for index, value in enumerate(composed.end.ravel()):
+                model.end[index] = float(value)
+            model.composed_bound = float(composed.bound)
         return model
 
 

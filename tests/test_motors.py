@@ -15,12 +15,14 @@ from conftest import experiment
 
 from nhstudy.cosim import cosimulate
 from nhstudy.errors import UsageError
+from nhstudy.loop_step import composed_step
 from nhstudy.motors import (
     DigitalLoop,
     DiscreteLoop,
     MotorParameters,
     analyse,
     analyse_loop,
+    digital_matrices,
     first_order,
     gains,
     group_delay,
@@ -316,6 +318,45 @@ def test_anti_windup_keeps_the_overshoot_after_saturation_small():
     wound = _run(DigitalLoop(MotorParameters(), 0.01, anti_windup=False), references)
     assert np.max(held[100:]) < 12.0 and np.min(held[150:]) == pytest.approx(5.0, rel=0.01)
     assert np.max(np.abs(wound[110:] - 5.0)) > 3 * np.max(np.abs(held[110:] - 5.0))
+
+
+def _substeps_only(p, step=0.01):
+    loop = DigitalLoop(p, step)
+    loop._composed = None  # every step by its substeps, as before the composed map
+    return loop
+
+
+@pytest.mark.parametrize(
+    "p", [MotorParameters(), MotorParameters(inductance=0.0), MotorParameters(mismatch=0.3, supply_voltage=3.0)]
+)
+def test_composed_step_is_the_substeps_to_rounding_and_leaves_saturation_to_them(p):
+    """The whole step from one linear map (ComposedStep) against the substeps it replaces, on a
+    reference that saturates the supply for a while (3 V, 12 V at 30 rad/s) and is unsaturated
+    before and after: the speeds agree to 1e-12, and the saturated time, the largest voltage and
+    the anti-windup's integral are the substeps' exactly where they took over."""
+    t = np.arange(400) * 0.01
+    references = 4.0 * np.sin(2.0 * t) + np.where((t > 1.0) & (t < 1.5), 30.0, 0.0)
+    composed, substeps = DigitalLoop(p, 0.01), _substeps_only(p)
+    a, b = _run(composed, references), _run(substeps, references)
+    assert np.max(np.abs(a - b)) <= 1e-12 * np.max(np.abs(b))
+    assert composed.saturated_time == pytest.approx(substeps.saturated_time, abs=1e-12) and substeps.saturated_time > 0
+    assert composed.max_voltage == pytest.approx(substeps.max_voltage, rel=1e-12)
+    assert composed.integral == pytest.approx(substeps.integral, rel=1e-9, abs=1e-12)
+
+
+def test_composed_step_is_refused_near_saturation():
+    """A step whose voltage would reach the limit is not composed (the negative control of the
+    bound: with it removed the composed map would run the loop unsaturated, ignoring the supply)."""
+    loop = DigitalLoop(MotorParameters(), 0.01)
+    assert not loop._composed_step(60.0) and loop.x == [0.0, 0.0, 0.0]  # nothing changed
+    rows, end, _bound = loop._composed
+    loop._composed = (rows, end, float("inf"))
+    assert loop._composed_step(60.0) and loop.max_voltage > 12.0  # what the bound prevents
+
+
+def test_composed_step_leaves_a_pid_loop_to_the_substeps():
+    assert composed_step(digital_matrices(MotorParameters(), 0.01)) is not None
+    assert composed_step(digital_matrices(MotorParameters(kp=0.2, ki=20.0, kd=0.001), 0.01)) is None
 
 
 def test_mismatch_slows_the_simulated_motor_but_not_its_gains():

@@ -1,8 +1,8 @@
 /* The native closed-loop co-simulation master: two digital motor loops and the FMU in tracking
  * mode, stepped together with no Python in the loop.
  *
- * It does what nhstudy.cosim.track does with nhstudy.motors.DigitalLoop, in the same order and
- * with the same arithmetic, so that both give the same trajectories: at every communication point
+ * It does what nhstudy.cosim.track does with nhstudy.motors.DigitalLoop, in the same order, so
+ * that both give the same trajectories (to rounding: see composed_advance): at every communication point
  * it reads the FMU's speed references and the sampled outputs, advances each motor over the step
  * (its digital PI at the control period, voltage-limited with anti-windup, the motor discretised
  * by python-control's c2d and passed in as matrices), gives the FMU the motors' mean speeds and
@@ -17,6 +17,8 @@
 
 #define FMI2_ERROR 3
 #define NH_MOTOR_STATES 3
+#define NH_AUGMENTED (NH_MOTOR_STATES + 2) /* x0, x1, x2, the integral, the reference */
+#define NH_MAX_COMPOSED 64                   /* nhstudy.motors.MAX_COMPOSED_SUBSTEPS */
 
 typedef int (*DoStepFunction)(void *component, double current, double step, int no_set_prior);
 typedef int (*GetRealFunction)(void *component, const unsigned int vr[], size_t nvr, double value[]);
@@ -31,6 +33,13 @@ typedef struct {
     double kp, ki, kd, derivative_tau, voltage_limit, period;
     int substeps;
     int anti_windup;
+    /* nhstudy.motors.ComposedStep on the augmented state (x, integral, reference), row-major with
+     * states + 2 columns: voltage rows for composed_substeps substeps (0: no composed map; else
+     * equal to substeps), the end map's states + 1 rows, and the largest voltage it serves. */
+    int composed_substeps;
+    double voltage_rows[NH_MAX_COMPOSED * NH_AUGMENTED];
+    double end[(NH_AUGMENTED - 1) * NH_AUGMENTED];
+    double composed_bound;
 } MotorModel;
 
 typedef struct {
@@ -47,7 +56,14 @@ typedef struct {
     double b[NH_MOTOR_STATES];
     double speed_row[NH_MOTOR_STATES];
     const MotorModel *loop; /* the gains, limits and periods as given */
+    /* The composed map (MotorModel's), padded likewise: substep k's voltage is voltage_row[k] . s
+     * and the step ends at end . s, s = (x0, x1, x2, integral, reference). */
+    int composed;
+    double voltage_row[NH_MAX_COMPOSED][NH_AUGMENTED];
+    double end[NH_AUGMENTED - 1][NH_AUGMENTED];
 } PaddedMotor;
+
+
 
 static void pad(const MotorModel *m, PaddedMotor *p) {
     int shift = NH_MOTOR_STATES - m->states;
@@ -61,6 +77,23 @@ static void pad(const MotorModel *m, PaddedMotor *p) {
         for (int j = 0; j < m->states; j++) p->a[shift + i][shift + j] = m->a[i * m->states + j];
     }
     p->loop = m;
+    /* Column j of the unpadded augmented state: x_j, then the integral and the reference. */
+    int columns = m->states + 2;
+    p->composed = m->composed_substeps > 0;
+    for (int k = 0; k < NH_MAX_COMPOSED; k++) {
+        for (int j = 0; j < NH_AUGMENTED; j++) p->voltage_row[k][j] = 0.0;
+    }
+    for (int i = 0; i < NH_AUGMENTED - 1; i++) {
+        for (int j = 0; j < NH_AUGMENTED; j++) p->end[i][j] = 0.0;
+    }
+    for (int j = 0; j < columns; j++) {
+        int column = j < m->states ? shift + j : j - m->states + NH_MOTOR_STATES;
+        for (int k = 0; k < m->composed_substeps; k++) p->voltage_row[k][column] = m->voltage_rows[k * columns + j];
+        for (int i = 0; i < m->states + 1; i++) {
+            int row = i < m->states ? shift + i : NH_MOTOR_STATES;
+            p->end[row][column] = m->end[i * columns + j];
+        }
+    }
 }
 
 static double speed(const PaddedMotor *m, const MotorState *s) {
@@ -69,11 +102,40 @@ static double speed(const PaddedMotor *m, const MotorState *s) {
     return value;
 }
 
+/* A whole step of a PI loop at once, from its composed map (nhstudy.motors.ComposedStep), as
+ * DigitalLoop._composed_step: about a sixth of the substeps' work. False, with nothing changed,
+ * when a voltage would come near its limit (the substeps then decide on saturation and
+ * anti-windup). last_error is read by a derivative term only, which a composed loop has not. */
+static double augmented_dot(const double row[NH_AUGMENTED], const double s[NH_AUGMENTED]) {
+    return ((((0.0 + row[0] * s[0]) + row[1] * s[1]) + row[2] * s[2]) + row[3] * s[3]) + row[4] * s[4];
+}
+
+static int composed_advance(const PaddedMotor *p, MotorState *s, double reference, double step, double *mean) {
+    const MotorModel *m = p->loop;
+    if (!p->composed || s->derivative != 0.0) return 0;
+    const double augmented[NH_AUGMENTED] = {s->x[0], s->x[1], s->x[2], s->integral, reference};
+    double largest = 0.0;
+    for (int k = 0; k < m->substeps; k++) {
+        double voltage = augmented_dot(p->voltage_row[k], augmented);
+        double magnitude = voltage < 0.0 ? -voltage : voltage;
+        if (!(magnitude < m->composed_bound)) return 0; /* NaN too */
+        if (magnitude > largest) largest = magnitude;
+    }
+    double next[NH_AUGMENTED - 1];
+    for (int i = 0; i < NH_AUGMENTED - 1; i++) next[i] = augmented_dot(p->end[i], augmented);
+    *mean = (next[2] - s->x[2]) / step;
+    s->x[0] = next[0], s->x[1] = next[1], s->x[2] = next[2], s->integral = next[3];
+    if (largest > s->max_voltage) s->max_voltage = largest;
+    return 1;
+}
+
 /* Hold the reference over one communication step; the mean output speed over it. The angle is
  * the last state. The loop state lives in locals for the whole step: stores through `s` would
  * alias the matrices for the compiler and keep every value in memory (this loop is the largest
  * single cost of a closed-loop case). The arithmetic and its order are DigitalLoop's. */
 static double advance(const PaddedMotor *padded, MotorState *s, double reference, double step) {
+    double mean;
+    if (composed_advance(padded, s, reference, step, &mean)) return mean;
     const MotorModel *m = padded->loop;
     const double (*a)[NH_MOTOR_STATES] = padded->a;
     const double *b = padded->b, *row = padded->speed_row;
@@ -129,6 +191,10 @@ NH_EXPORT int nh_closed_loop(DoStepFunction do_step, GetRealFunction get_real, S
     if (motors[0].states < 2 || motors[0].states > NH_MOTOR_STATES || motors[1].states < 2 ||
         motors[1].states > NH_MOTOR_STATES || motors[0].substeps < 1 || motors[1].substeps < 1 || width < 2) {
         return FMI2_ERROR;
+    }
+    for (int i = 0; i < 2; i++) {
+        int composed = motors[i].composed_substeps;
+        if (composed != 0 && (composed != motors[i].substeps || composed > NH_MAX_COMPOSED)) return FMI2_ERROR;
     }
     PaddedMotor padded[2];
     pad(&motors[0], &padded[0]);
