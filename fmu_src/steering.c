@@ -12,6 +12,10 @@
  * most k times as far). */
 #define CHECK_PIECE 0.05
 #define MAX_PIECES 10000
+/* Unchecked (Newton's residuals), the flow takes steps up to this long, rad of phi: its series
+ * grows its order to keep the tolerance (flow.h), and a few long steps cost far less than many
+ * short ones (steps of CHECK_PIECE took 4.5 times the instructions for the same plans). */
+#define FREE_STEP 1.0
 /* Newton's method on the N end conditions: converged below this (rad), at most this many
  * iterations, steps no longer than this (rad) so that a far start does not jump out of the domain. */
 #define NEWTON_TOLERANCE 1e-13
@@ -88,8 +92,8 @@ static bool turn_phi(const SteeringRequest *request, double q[NH_STATES], double
     double count = nearest ? ceil(fabs(turn) / CHECK_PIECE) : 1.0;
     int pieces = count >= 1.0 && count <= MAX_PIECES ? (int)count : (count >= 1.0 ? MAX_PIECES : 1);
     for (int i = 0; i < pieces; i++) {
-        if (nh_plant_flow(request->k, direction, 0.0, fabs(turn) / pieces, FLOW_TOLERANCE, CHECK_PIECE,
-                          MAX_PIECES, q) != 0) {
+        if (nh_plant_flow(request->k, direction, 0.0, fabs(turn) / pieces, FLOW_TOLERANCE,
+                          nearest ? CHECK_PIECE : FREE_STEP, MAX_PIECES, q) != 0) {
             return false;
         }
         if (nearest) *nearest = fmin(*nearest, margin(q));
