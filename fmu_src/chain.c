@@ -36,6 +36,14 @@ void nh_chain_coordinates(const ChainModel *model, const double *q, double *z) {
     z[model->n] = q[model->n];
 }
 
+void nh_chain_coordinates_transform(const ChainModel *model, const double *q, double *z, double *a, double *e) {
+    *a = *e = NAN;
+    if (!valid_joints(model)) return;
+    configuration(model, q, z, a, e);
+    z[0] = q[0];
+    z[model->n] = q[model->n];
+}
+
 void nh_chain_transform(const ChainModel *model, const double *q, double *a, double *e) {
     double z[NH_CHAIN_MAX_JOINTS + 1];
     *a = *e = NAN;

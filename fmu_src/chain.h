@@ -35,6 +35,9 @@ typedef struct {
  * 2 .. NH_CHAIN_MAX_JOINTS gets nothing written (the transform: NaN; the inverse: -inf). */
 void nh_chain_coordinates(const ChainModel *model, const double *q, double *z);
 
+/* Both at once: z from q, and the input transform at q (one set of sines and cosines). */
+void nh_chain_coordinates_transform(const ChainModel *model, const double *q, double *z, double *a, double *e);
+
 /* The input transform at q: v1 = u1 and v2 = a u1 + e u2, with a = L_f1 z2 and e = dz2/dtheta1
  * (for n = 4, e = -k^3 s1 s2 s3: u2 is defined off the singular set). */
 void nh_chain_transform(const ChainModel *model, const double *q, double *a, double *e);

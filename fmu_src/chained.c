@@ -20,6 +20,11 @@ void nh_to_chained(double k, const double q[NH_STATES], double z[NH_CHAIN]) {
     nh_chain_coordinates(&model, q, z);
 }
 
+void nh_to_chained_transform(double k, const double q[NH_STATES], double z[NH_CHAIN], double *a, double *e) {
+    ChainModel model = manipulator(k);
+    nh_chain_coordinates_transform(&model, q, z, a, e);
+}
+
 DomainMargin nh_margin_from_worst(double worst) {
     DomainMargin margin;
     margin.min_slack = 1.0 - sqrt(worst);

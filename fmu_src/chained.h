@@ -10,6 +10,9 @@
  * z2 = k^3 (c1 s2 s3 - c2^2 c3), z3 = -k^2 c2 s3, z4 = k c3, z5 = th4. */
 void nh_to_chained(double k, const double q[NH_STATES], double z[NH_CHAIN]);
 
+/* The same, and the input transform at q (v2 = a u1 + e u2), from one set of sines and cosines. */
+void nh_to_chained_transform(double k, const double q[NH_STATES], double z[NH_CHAIN], double *a, double *e);
+
 /* How far a point (or a path) of z is inside Eq. 10's domain. */
 typedef struct {
     double min_sin;   /* min of sin th1..th_{N-1} on the branch th in (0, pi) */

@@ -313,8 +313,8 @@ static void follow(Tracker *tracker, const TrackingSettings *settings, double ti
     double sigma = rate >= 0.0 ? 1.0 : -1.0;
     double reach = EXTRAPOLATION * segment->T;
     double at = fmax(-reach, fmin(segment->T + reach, tau));
-    double z[NH_CHAIN], error[NH_CHAIN];
-    nh_to_chained(k, q, z);
+    double z[NH_CHAIN], error[NH_CHAIN], a_measured, e_measured;
+    nh_to_chained_transform(k, q, z, &a_measured, &e_measured);
     int length = NH_POLY_LEN;
     tracker->chained_error = 0.0;
     double deadband[NH_CHAIN], z_at[NH_CHAIN], slope_at = nh_poly_slope(segment->poly[1], length, at);
@@ -357,8 +357,12 @@ static void follow(Tracker *tracker, const TrackingSettings *settings, double ti
     }
     /* Both speeds are proportional to the rate: per unit of it, u1 = b1 and u2 = (a b1 - w) / d.
      * A limit scales the rate, so the arm slows on the path instead of leaving it. */
-    double u1_measured, u2_measured; /* the transform at the measured configuration, per unit rate */
-    bool inside = nh_chained_motor_inputs(k, z, b1, w, &u1_measured, &u2_measured) < 1.0;
+    /* The transform at the measured configuration, per unit rate: u2 = (w - a b1) / e, where the
+     * joints are on the chained form's branch (off it joints_clear loses the track). It comes
+     * with z from the same sines and cosines; no inverse from z is needed. */
+    bool inside = true;
+    for (int j = 1; j < NH_JOINTS; j++) inside = inside && q[j] > 0.0 && q[j] < NH_TRACK_PI;
+    double u2_measured = inside ? (w - a_measured * b1) / e_measured : 0.0;
     double per_rate[2] = {b1, inside ? u2_measured + hold_shift : 0.0};
     for (int i = 0; i < 2; i++) {
         double limit = settings->u_limit[i];
