@@ -611,36 +611,43 @@ static void pulled_via(const double q_start[NH_STATES], const double q_goal[NH_S
     q_via[NH_JOINTS] = q_start[NH_JOINTS] + share * (q_goal[NH_JOINTS] - q_start[NH_JOINTS]);
 }
 
-/* One leg of a via route: the family, else scp. */
-static bool plan_leg(const PlanRequest *request, Route *leg) {
+/* How a via try ended: a route written, none, or none from the family alone where scp was not
+ * allowed to try a leg (robust's first pass over the vias leaves those for a second). */
+typedef enum { VIA_ROUTE, VIA_NONE, VIA_NEEDS_SCP } ViaTry;
+
+/* One leg of a via route: the family, else scp (if `scp`). */
+static ViaTry plan_leg(const PlanRequest *request, bool scp, Route *leg) {
     Plan plan;
     PlanRequest family = *request;
     family.method = PLANNER_METHOD_FAMILY;
     plan_family(&family, &plan);
     if (plan.feasible) {
         single(&plan, leg);
-        return true;
+        return VIA_ROUTE;
     }
-    return nh_plan_scp(request, SCP_LEG_EXCURSIONS, leg);
+    if (!scp) return VIA_NEEDS_SCP;
+    return nh_plan_scp(request, SCP_LEG_EXCURSIONS, leg) ? VIA_ROUTE : VIA_NONE;
 }
 
 /* Two legs of half the horizon each, start -> via -> goal, written into route. With
  * `within_limits`, a first leg beyond the motors' limits ends the try: the route could not
  * keep within them. */
-static bool plan_through_via(const PlanRequest *request, const double q_via[NH_STATES], bool within_limits,
-                             Route *route) {
+static ViaTry plan_through_via(const PlanRequest *request, const double q_via[NH_STATES], bool within_limits,
+                               bool scp, Route *route) {
     PlanRequest first = *request, second = *request;
     Route rest;
     first.T = second.T = 0.5 * request->T;
     nh_to_chained(request->k, q_via, first.z_goal);
-    if (!plan_leg(&first, route)) return false;
-    if (within_limits && !nh_route_within_limits(request, route)) return false;
+    ViaTry leg = plan_leg(&first, scp, route);
+    if (leg != VIA_ROUTE) return leg;
+    if (within_limits && !nh_route_within_limits(request, route)) return VIA_NONE;
     double z_end[NH_CHAIN], v1, v2;
     nh_route_evaluate(route, route->T, z_end, &v1, &v2);
     memcpy(second.z_start, first.z_goal, sizeof second.z_start);
     second.z_start[0] = z_end[0]; /* phi runs on continuously */
-    if (!plan_leg(&second, &rest)) return false;
-    if (route->count + rest.count > NH_MAX_SEGMENTS) return false;
+    leg = plan_leg(&second, scp, &rest);
+    if (leg != VIA_ROUTE) return leg;
+    if (route->count + rest.count > NH_MAX_SEGMENTS) return VIA_NONE;
     int iterations = route->outcome.iterations + rest.outcome.iterations;
     for (int i = 0; i < rest.count; i++) {
         route->segment[route->count + i] = rest.segment[i];
@@ -650,7 +657,7 @@ static bool plan_through_via(const PlanRequest *request, const double q_via[NH_S
     route->T = request->T;
     nh_route_summarise(route);
     route->outcome.iterations = iterations;
-    return true;
+    return VIA_ROUTE;
 }
 
 void nh_route_summarise(Route *route) {
@@ -763,19 +770,32 @@ void nh_plan_route(const PlanRequest *request, Route *route) {
     tried += route->outcome.iterations;
     long order[VIA_TRIES];
     int vias = via_order(request->q_start, request->q_goal, order);
-    for (int n = 0; n < vias + PULLED_VIAS; n++) {
-        double q_via[NH_STATES] = {0.0};
-        if (n < vias) {
-            for (int j = 0; j + 1 < NH_JOINTS; j++) q_via[j + 1] = via_angle(order[n], j);
-            q_via[NH_JOINTS] = 0.5 * (request->q_start[NH_JOINTS] + request->q_goal[NH_JOINTS]);
-        } else {
-            pulled_via(request->q_start, request->q_goal, n - vias, q_via);
+    /* Within speed limits, two passes over the vias: legs the family plans first, then the
+     * vias where a leg needed scp (a few milliseconds a leg, against a fraction of one for the
+     * family). Such pairs often find a route within the limits at a later via with family legs:
+     * the 40 slowest of 1,000 tracked pairs took a median 23.5 ms with the scp legs tried in via
+     * order, 13.4 ms so (the same 34 within the limits). Without limits the first via with an
+     * scp leg usually serves, and one pass is faster (p99 11.5 against 16 to 21 ms). */
+    bool limited = request->u_limit[0] > 0.0 || request->u_limit[1] > 0.0;
+    bool needs_scp[VIA_TRIES + PULLED_VIAS] = {false};
+    for (int pass = limited ? 0 : 1; pass < 2; pass++) {
+        for (int n = 0; n < vias + PULLED_VIAS; n++) {
+            if (pass == 1 && limited && !needs_scp[n]) continue;
+            double q_via[NH_STATES] = {0.0};
+            if (n < vias) {
+                for (int j = 0; j + 1 < NH_JOINTS; j++) q_via[j + 1] = via_angle(order[n], j);
+                q_via[NH_JOINTS] = 0.5 * (request->q_start[NH_JOINTS] + request->q_goal[NH_JOINTS]);
+            } else {
+                pulled_via(request->q_start, request->q_goal, n - vias, q_via);
+            }
+            ViaTry result = plan_through_via(request, q_via, spare.held, pass == 1, route);
+            needs_scp[n] = result == VIA_NEEDS_SCP;
+            if (result == VIA_ROUTE && serves(request, route, &spare)) {
+                route->outcome.iterations += tried;
+                return;
+            }
+            tried += 1;
         }
-        if (plan_through_via(request, q_via, spare.held, route) && serves(request, route, &spare)) {
-            route->outcome.iterations += tried;
-            return;
-        }
-        tried += 1;
     }
     /* scp's less likely excursions last: robust plans every pair it planned with all of them
      * at once, and sooner. */
