@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -178,6 +179,16 @@ def cosimulate(
     )
 
 
+@lru_cache(maxsize=256)
+def _motor_models(motors: tuple[MotorParameters, MotorParameters], step: float) -> tuple[MotorModel, MotorModel]:
+    """The native master's two motor loops (shared: closed_loop copies them, nothing writes them).
+    Cached: building one, with its composed step, took about 0.2 ms, a twentieth of a case."""
+    return (
+        MotorModel.from_matrices(digital_matrices(motors[0], step)),
+        MotorModel.from_matrices(digital_matrices(motors[1], step)),
+    )
+
+
 def _open_loop_native(
     manipulator: Manipulator, case: Case, motors: tuple[MotorParameters, MotorParameters], step: float, settle: float
 ) -> CosimResult:
@@ -185,12 +196,8 @@ def _open_loop_native(
     times = np.arange(steps + 1) * step
     manipulator.start(case, input_mode="deviation")
     horizon_index = int(np.argmin(np.abs(times - case.T)))
-    models = (
-        MotorModel.from_matrices(digital_matrices(motors[0], step)),
-        MotorModel.from_matrices(digital_matrices(motors[1], step)),
-    )
     run = manipulator.closed_loop(
-        models,
+        _motor_models(motors, step),
         step,
         steps,
         plant_names(manipulator.joints),
@@ -271,12 +278,8 @@ def track(
     manipulator.start(case, input_mode="tracking", overrides=tracking_parameters(case, motors, settings))
     horizon_index = int(np.argmin(np.abs(times - case.T)))
     if native and motors is not None:
-        models = (
-            MotorModel.from_matrices(digital_matrices(motors[0], step)),
-            MotorModel.from_matrices(digital_matrices(motors[1], step)),
-        )
         run = manipulator.closed_loop(
-            models,
+            _motor_models(motors, step),
             step,
             steps,
             [*plant_names(manipulator.joints), *TRACKING],
