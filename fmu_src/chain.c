@@ -28,14 +28,6 @@ static void configuration(const ChainModel *model, const double *q, double *z, d
     CONFIGURATION[model->n](model->k, cosine, sine, z, a, e);
 }
 
-void nh_chain_coordinates(const ChainModel *model, const double *q, double *z) {
-    double a, e;
-    if (!valid_joints(model)) return;
-    configuration(model, q, z, &a, &e);
-    z[0] = q[0];
-    z[model->n] = q[model->n];
-}
-
 void nh_chain_coordinates_transform(const ChainModel *model, const double *q, double *z, double *a, double *e) {
     *a = *e = NAN;
     if (!valid_joints(model)) return;
@@ -44,11 +36,14 @@ void nh_chain_coordinates_transform(const ChainModel *model, const double *q, do
     z[model->n] = q[model->n];
 }
 
+void nh_chain_coordinates(const ChainModel *model, const double *q, double *z) {
+    double a, e;
+    nh_chain_coordinates_transform(model, q, z, &a, &e);
+}
+
 void nh_chain_transform(const ChainModel *model, const double *q, double *a, double *e) {
     double z[NH_CHAIN_MAX_JOINTS + 1];
-    *a = *e = NAN;
-    if (!valid_joints(model)) return;
-    configuration(model, q, z, a, e);
+    nh_chain_coordinates_transform(model, q, z, a, e);
 }
 
 bool nh_chain_point(const ChainModel *model, const double *z, bool transform, ChainPoint *point) {

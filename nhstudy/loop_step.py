@@ -36,6 +36,7 @@ class DigitalLoopMatrices:
 # cannot decide differently on saturation. Shared with the native master through MotorModel.
 SATURATION_MARGIN = 1e-9
 MAX_COMPOSED_SUBSTEPS = 64  # the native master's room for voltage rows
+MAX_AUGMENTED = 5  # the native master's augmented state: at most 3 motor states, integral, reference
 
 
 @dataclass(frozen=True)
@@ -45,7 +46,8 @@ class ComposedStep:
     On the augmented state s = [x..., integral, reference] (the reference held over the step) the
     loop is linear until the voltage reaches its limit: substep k's voltage is voltage_rows[k] @ s
     and the step ends at end @ s (x and the integral). Summing these few products instead of
-    running the substeps is about six times less work, and it is the native master's largest cost.
+    running the substeps is about six times less work; the substeps were the native master's
+    largest cost.
     """
 
     voltage_rows: np.ndarray  # (substeps, states + 2)

@@ -33,7 +33,7 @@ from fmpy.fmi2 import (
 from nhstudy.case import JOINTS, MAX_SAMPLES, METHODS, Case, CaseResult, PlanOutcome
 from nhstudy.errors import FMUError
 from nhstudy.fmu import fmu_path, joint_count, loop_library_path, model_description
-from nhstudy.loop_step import MAX_COMPOSED_SUBSTEPS, composed_step
+from nhstudy.loop_step import MAX_AUGMENTED, MAX_COMPOSED_SUBSTEPS, composed_step
 from nhstudy.parameters import fmu_values
 
 FMI2_ERROR = 3
@@ -485,8 +485,8 @@ class MotorModel(ctypes.Structure):
         ("substeps", ctypes.c_int),
         ("anti_windup", ctypes.c_int),
         ("composed_substeps", ctypes.c_int),
-        ("voltage_rows", ctypes.c_double * (MAX_COMPOSED_SUBSTEPS * 5)),
-        ("end", ctypes.c_double * (4 * 5)),
+        ("voltage_rows", ctypes.c_double * (MAX_COMPOSED_SUBSTEPS * MAX_AUGMENTED)),
+        ("end", ctypes.c_double * ((MAX_AUGMENTED - 1) * MAX_AUGMENTED)),
         ("composed_bound", ctypes.c_double),
     ]
 

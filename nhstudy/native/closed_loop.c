@@ -1,8 +1,8 @@
 /* The native closed-loop co-simulation master: two digital motor loops and the FMU in tracking
  * mode, stepped together with no Python in the loop.
  *
- * It does what nhstudy.cosim.track does with nhstudy.motors.DigitalLoop, in the same order, so
- * that both give the same trajectories (to rounding: see composed_advance): at every communication point
+ * It does what nhstudy.cosim.track does with nhstudy.motors.DigitalLoop, in the same order and
+ * with the same arithmetic, so that both give the same trajectories: at every communication point
  * it reads the FMU's speed references and the sampled outputs, advances each motor over the step
  * (its digital PI at the control period, voltage-limited with anti-windup, the motor discretised
  * by python-control's c2d and passed in as matrices), gives the FMU the motors' mean speeds and
@@ -18,7 +18,7 @@
 #define FMI2_ERROR 3
 #define NH_MOTOR_STATES 3
 #define NH_AUGMENTED (NH_MOTOR_STATES + 2) /* x0, x1, x2, the integral, the reference */
-#define NH_MAX_COMPOSED 64                   /* nhstudy.motors.MAX_COMPOSED_SUBSTEPS */
+#define NH_MAX_COMPOSED 64                   /* nhstudy.loop_step.MAX_COMPOSED_SUBSTEPS */
 
 typedef int (*DoStepFunction)(void *component, double current, double step, int no_set_prior);
 typedef int (*GetRealFunction)(void *component, const unsigned int vr[], size_t nvr, double value[]);
@@ -33,7 +33,7 @@ typedef struct {
     double kp, ki, kd, derivative_tau, voltage_limit, period;
     int substeps;
     int anti_windup;
-    /* nhstudy.motors.ComposedStep on the augmented state (x, integral, reference), row-major with
+    /* nhstudy.loop_step.ComposedStep on the augmented state (x, integral, reference), row-major with
      * states + 2 columns: voltage rows for composed_substeps substeps (0: no composed map; else
      * equal to substeps), the end map's states + 1 rows, and the largest voltage it serves. */
     int composed_substeps;
@@ -56,14 +56,12 @@ typedef struct {
     double b[NH_MOTOR_STATES];
     double speed_row[NH_MOTOR_STATES];
     const MotorModel *loop; /* the gains, limits and periods as given */
-    /* The composed map (MotorModel's), padded likewise: substep k's voltage is voltage_row[k] . s
-     * and the step ends at end . s, s = (x0, x1, x2, integral, reference). */
-    int composed;
+    /* The composed map (MotorModel's, if composed_substeps > 0), padded likewise: substep k's
+     * voltage is voltage_row[k] . s and the step ends at end . s, s = (x0, x1, x2, integral,
+     * reference). */
     double voltage_row[NH_MAX_COMPOSED][NH_AUGMENTED];
     double end[NH_AUGMENTED - 1][NH_AUGMENTED];
 } PaddedMotor;
-
-
 
 static void pad(const MotorModel *m, PaddedMotor *p) {
     int shift = NH_MOTOR_STATES - m->states;
@@ -79,7 +77,6 @@ static void pad(const MotorModel *m, PaddedMotor *p) {
     p->loop = m;
     /* Column j of the unpadded augmented state: x_j, then the integral and the reference. */
     int columns = m->states + 2;
-    p->composed = m->composed_substeps > 0;
     for (int k = 0; k < NH_MAX_COMPOSED; k++) {
         for (int j = 0; j < NH_AUGMENTED; j++) p->voltage_row[k][j] = 0.0;
     }
@@ -102,7 +99,7 @@ static double speed(const PaddedMotor *m, const MotorState *s) {
     return value;
 }
 
-/* A whole step of a PI loop at once, from its composed map (nhstudy.motors.ComposedStep), as
+/* A whole step of a PI loop at once, from its composed map (nhstudy.loop_step.ComposedStep), as
  * DigitalLoop._composed_step: about a sixth of the substeps' work. False, with nothing changed,
  * when a voltage would come near its limit (the substeps then decide on saturation and
  * anti-windup). last_error is read by a derivative term only, which a composed loop has not. */
@@ -112,7 +109,7 @@ static double augmented_dot(const double row[NH_AUGMENTED], const double s[NH_AU
 
 static int composed_advance(const PaddedMotor *p, MotorState *s, double reference, double step, double *mean) {
     const MotorModel *m = p->loop;
-    if (!p->composed || s->derivative != 0.0) return 0;
+    if (m->composed_substeps == 0 || s->derivative != 0.0) return 0;
     const double augmented[NH_AUGMENTED] = {s->x[0], s->x[1], s->x[2], s->integral, reference};
     double largest = 0.0;
     for (int k = 0; k < m->substeps; k++) {
@@ -130,9 +127,9 @@ static int composed_advance(const PaddedMotor *p, MotorState *s, double referenc
 }
 
 /* Hold the reference over one communication step; the mean output speed over it. The angle is
- * the last state. The loop state lives in locals for the whole step: stores through `s` would
- * alias the matrices for the compiler and keep every value in memory (this loop is the largest
- * single cost of a closed-loop case). The arithmetic and its order are DigitalLoop's. */
+ * the last state. The composed map takes the step where it can; else the substeps, with the loop
+ * state in locals for the whole step (stores through `s` would alias the matrices for the
+ * compiler and keep every value in memory). The arithmetic and its order are DigitalLoop's. */
 static double advance(const PaddedMotor *padded, MotorState *s, double reference, double step) {
     double mean;
     if (composed_advance(padded, s, reference, step, &mean)) return mean;
