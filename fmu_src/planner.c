@@ -220,10 +220,25 @@ static void fill_path(const PlanRequest *request, Plan *plan) {
     plan->residual = end_error(z_end, request->z_goal, F);
 }
 
-/* Polynomials, residual and the margin over `points` samples, for coefficients in plan->b. */
+/* Polynomials, residual and the margin over `points` samples, for coefficients in plan->b.
+ * With request->feasibility_only the scan stops at the first sample whose squared cosine shows
+ * the clearance broken (on the slowest tracked pairs, whose via legs mostly fail, the legs'
+ * full fine scans were a sixth of the planning); such a plan is infeasible, its margin unset. */
 static void evaluate_plan(const PlanRequest *request, Plan *plan, int points) {
     fill_path(request, plan);
-    scan_path(plan, points, INFINITY);
+    if (request->feasibility_only && plan->converged) {
+        double broken = fmin(1.0, 1.0 - request->min_sin * request->min_sin);
+        double worst = scan_path(plan, points, broken);
+        /* The whole scan's worst is at least this one, so its margin fails too, as
+         * within_domain would judge it (an early stop within rounding of `broken` scans on). */
+        if (worst >= broken && !(worst < 1.0 && sqrt(1.0 - worst) >= request->min_sin)) {
+            plan->feasible = false;
+            return;
+        }
+        if (worst >= broken) scan_path(plan, points, INFINITY);
+    } else {
+        scan_path(plan, points, INFINITY);
+    }
     plan->feasible = within_domain(request, plan);
 }
 
@@ -615,15 +630,19 @@ static void pulled_via(const double q_start[NH_STATES], const double q_goal[NH_S
  * allowed to try a leg (robust's first pass over the vias leaves those for a second). */
 typedef enum { VIA_ROUTE, VIA_NONE, VIA_NEEDS_SCP } ViaTry;
 
-/* One leg of a via route: the family, else scp (if `scp`). */
-static ViaTry plan_leg(const PlanRequest *request, bool scp, Route *leg) {
-    Plan plan;
-    PlanRequest family = *request;
-    family.method = PLANNER_METHOD_FAMILY;
-    plan_family(&family, &plan);
-    if (plan.feasible) {
-        single(&plan, leg);
-        return VIA_ROUTE;
+/* One leg of a via route: the family, else scp (if `scp`). `family_fails`: the family is known
+ * to fail on this very leg (robust's first pass tried it), so scp comes at once. */
+static ViaTry plan_leg(const PlanRequest *request, bool scp, bool family_fails, Route *leg) {
+    if (!family_fails) {
+        Plan plan;
+        PlanRequest family = *request;
+        family.method = PLANNER_METHOD_FAMILY;
+        family.feasibility_only = true;
+        plan_family(&family, &plan);
+        if (plan.feasible) {
+            single(&plan, leg);
+            return VIA_ROUTE;
+        }
     }
     if (!scp) return VIA_NEEDS_SCP;
     return nh_plan_scp(request, SCP_LEG_EXCURSIONS, leg) ? VIA_ROUTE : VIA_NONE;
@@ -631,21 +650,26 @@ static ViaTry plan_leg(const PlanRequest *request, bool scp, Route *leg) {
 
 /* Two legs of half the horizon each, start -> via -> goal, written into route. With
  * `within_limits`, a first leg beyond the motors' limits ends the try: the route could not
- * keep within them. */
+ * keep within them. *scp_leg: which leg (1 or 2) needed scp where scp was not allowed, else 0;
+ * passed back in as `family_fails_leg`, the family is not tried again on that leg (the legs
+ * before it are planned as they were, so it is the same request). */
 static ViaTry plan_through_via(const PlanRequest *request, const double q_via[NH_STATES], bool within_limits,
-                               bool scp, Route *route) {
+                               bool scp, int family_fails_leg, int *scp_leg, Route *route) {
     PlanRequest first = *request, second = *request;
     Route rest;
+    *scp_leg = 0;
     first.T = second.T = 0.5 * request->T;
     nh_to_chained(request->k, q_via, first.z_goal);
-    ViaTry leg = plan_leg(&first, scp, route);
+    ViaTry leg = plan_leg(&first, scp, family_fails_leg == 1, route);
+    if (leg == VIA_NEEDS_SCP) *scp_leg = 1;
     if (leg != VIA_ROUTE) return leg;
     if (within_limits && !nh_route_within_limits(request, route)) return VIA_NONE;
     double z_end[NH_CHAIN], v1, v2;
     nh_route_evaluate(route, route->T, z_end, &v1, &v2);
     memcpy(second.z_start, first.z_goal, sizeof second.z_start);
     second.z_start[0] = z_end[0]; /* phi runs on continuously */
-    leg = plan_leg(&second, scp, &rest);
+    leg = plan_leg(&second, scp, family_fails_leg == 2, &rest);
+    if (leg == VIA_NEEDS_SCP) *scp_leg = 2;
     if (leg != VIA_ROUTE) return leg;
     if (route->count + rest.count > NH_MAX_SEGMENTS) return VIA_NONE;
     int iterations = route->outcome.iterations + rest.outcome.iterations;
@@ -777,10 +801,10 @@ void nh_plan_route(const PlanRequest *request, Route *route) {
      * order, 13.4 ms so (the same 34 within the limits). Without limits the first via with an
      * scp leg usually serves, and one pass is faster (p99 11.5 against 16 to 21 ms). */
     bool limited = request->u_limit[0] > 0.0 || request->u_limit[1] > 0.0;
-    bool needs_scp[VIA_TRIES + PULLED_VIAS] = {false};
+    int scp_leg[VIA_TRIES + PULLED_VIAS] = {0}; /* the first pass's leg that needed scp, or 0 */
     for (int pass = limited ? 0 : 1; pass < 2; pass++) {
         for (int n = 0; n < vias + PULLED_VIAS; n++) {
-            if (pass == 1 && limited && !needs_scp[n]) continue;
+            if (pass == 1 && limited && !scp_leg[n]) continue;
             double q_via[NH_STATES] = {0.0};
             if (n < vias) {
                 for (int j = 0; j + 1 < NH_JOINTS; j++) q_via[j + 1] = via_angle(order[n], j);
@@ -788,8 +812,8 @@ void nh_plan_route(const PlanRequest *request, Route *route) {
             } else {
                 pulled_via(request->q_start, request->q_goal, n - vias, q_via);
             }
-            ViaTry result = plan_through_via(request, q_via, spare.held, pass == 1, route);
-            needs_scp[n] = result == VIA_NEEDS_SCP;
+            int family_fails_leg = pass == 1 ? scp_leg[n] : 0;
+            ViaTry result = plan_through_via(request, q_via, spare.held, pass == 1, family_fails_leg, &scp_leg[n], route);
             if (result == VIA_ROUTE && serves(request, route, &spare)) {
                 route->outcome.iterations += tried;
                 return;

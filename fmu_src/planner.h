@@ -35,6 +35,9 @@ typedef struct {
     double integrator_tolerance; /* of the verifying integration */
     double integrator_max_step;
     double u_limit[2]; /* motor speed limits (rad/s; 0: none): the gentle method's yardstick */
+    /* Only whether the plan is feasible matters (a via leg): the fine domain scan stops at the
+     * first sample past the clearance, and an infeasible plan's margin is left unset. */
+    bool feasibility_only;
 } PlanRequest;
 
 typedef struct {
