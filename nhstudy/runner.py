@@ -166,12 +166,15 @@ class Manipulator:
         return self._read(self._buffer(kind, names))
 
     @staticmethod
-    def parameters_for(case: Case, input_mode: str = "planned") -> dict[str, float | int]:
-        """The FMU parameter values for a case, enumerations by their modelDescription values."""
+    def parameters_for(case: Case, input_mode: str = "planned", path: Path | None = None) -> dict[str, float | int]:
+        """The FMU parameter values for a case, enumerations by their modelDescription values.
+
+        ``path``: the FMU whose enumerations count (default: the default FMU, built if missing).
+        """
         values: dict[str, float | int] = {
             **fmu_values(case),  # the scalar settings, by the parameter table
-            "planner_method": _enumeration("PlannerMethod")[case.method],
-            "input_mode": _enumeration("InputMode")[input_mode],
+            "planner_method": _enumeration("PlannerMethod", path)[case.method],
+            "input_mode": _enumeration("InputMode", path)[input_mode],
         }
         for j in range(case.joints):
             values[f"theta{j + 1}_start"] = float(case.theta_start[j])
@@ -230,7 +233,7 @@ class Manipulator:
         if not self._fresh:
             self._call("fmi2Reset")
         self._fresh = False
-        self._set({**self.parameters_for(case, input_mode), **(overrides or {})})
+        self._set({**self.parameters_for(case, input_mode, self.path), **(overrides or {})})
         self._call("fmi2SetupExperiment", 0, 0.0, 0.0, int(stop_time is not None), float(stop_time or 0.0))
         self._call("fmi2EnterInitializationMode")
         self._call("fmi2ExitInitializationMode")
@@ -460,9 +463,12 @@ class _Layout:
 
 
 @cache
-def _enumeration(name: str) -> dict[str, int]:
-    """Item values of an enumeration type of the FMU, by item name."""
-    for declared in model_description().typeDefinitions:
+def _enumeration(name: str, path: Path | None = None) -> dict[str, int]:
+    """Item values of an enumeration type of the FMU at ``path`` (the default FMU), by item name.
+
+    An explicit path matters: an FMU given by path must not need the default one built.
+    """
+    for declared in model_description(path).typeDefinitions:
         if declared.name == name:
             return {item.name: int(item.value) for item in declared.items}
     raise KeyError(name)

@@ -387,3 +387,23 @@ def test_outputs_computed_when_read_match_outputs_read_all_at_once(fmu_file, tmp
     finally:
         for raw in instances:
             raw.close()
+
+
+def test_an_fmu_given_by_path_needs_no_default_fmu(fmu_file, tmp_path, monkeypatch):
+    """Manipulator(path) reads its enumerations from that FMU: with the default FMU's build made
+    to fail (a broken source tree, another n), a case still starts and plans."""
+    import nhstudy.fmu
+    import nhstudy.runner
+
+    copied = tmp_path / "mine.fmu"
+    copied.write_bytes(fmu_file.read_bytes())
+
+    def no_default(*_args, **_kwargs):
+        raise AssertionError("the default FMU was asked for")
+
+    monkeypatch.setattr(nhstudy.fmu, "fmu_path", no_default)
+    nhstudy.runner._enumeration.cache_clear()  # earlier tests filled it from the default FMU
+    with Manipulator(copied) as mine:
+        plan = mine.start(experiment(1))
+    assert plan.feasible and plan.end_error < 1e-6  # Experiment 1 runs at the paper's tolerance
+    nhstudy.runner._enumeration.cache_clear()
