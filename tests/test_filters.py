@@ -3,8 +3,6 @@ oracle), and refusing everything that is not a plain condition."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pandas as pd
 import pytest
@@ -90,9 +88,12 @@ ATTACKS = [
 @pytest.mark.parametrize("text", ATTACKS)
 def test_refuses_code_and_garbage(frame, text, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
+    # The attacks that write aim at a marker of this test's own: a shared /tmp/x left by anyone
+    # else (a file or a directory) can neither fail nor pass the test.
+    marker = tmp_path / "attacked"
     with pytest.raises(FilterError):
-        select(frame, text)
-    assert not Path("/tmp/x").exists() or Path("/tmp/x").read_text() != "written"
+        select(frame, text.replace("/tmp/x", str(marker)))
+    assert not marker.exists()
 
 
 def test_bounds_length_and_depth(frame):
