@@ -137,6 +137,9 @@ bool core_outputs_missing(CoreInstance *instance, const char *function, CoreOper
 
 /* ---- instances ----------------------------------------------------------------------------- */
 
+/* Steps of a plan's verifying integration kept for stepping (about 2 kB each). */
+#define NH_LOG_CAPACITY 1024
+
 CoreInstance *core_instantiate(const char *function, int fmi_version, CoreInterface interface,
                                const char *name, const char *token, bool logging_on,
                                CoreForward forward, void *environment, void (*callback)(void)) {
@@ -162,6 +165,11 @@ CoreInstance *core_instantiate(const char *function, int fmi_version, CoreInterf
     strcpy(copy, name);
     *instance = probe;
     instance->name = copy;
+    /* Without room for the log the instance works as well, integrating twice. A plan's
+     * verification takes a median 32 steps and at most 483 on 600 seeded plans (robust's
+     * candidates included): longer ones integrate again. */
+    instance->log.steps = calloc(NH_LOG_CAPACITY, sizeof(LoggedStep));
+    instance->log.capacity = instance->log.steps ? NH_LOG_CAPACITY : 0;
     instance->interface = interface;
     instance->logging_on = logging_on;
     instance->state = CORE_INSTANTIATED;
@@ -210,7 +218,7 @@ CoreStatus core_enter_initialization(CoreInstance *instance, const char *functio
 CoreStatus core_exit_initialization(CoreInstance *instance, const char *function) {
     BEGIN(OP_EXIT_INITIALIZATION);
     char message[MESSAGE_SIZE];
-    ModelStatus status = nh_model_initialize(&instance->model, instance->start_time, message, sizeof message);
+    ModelStatus status = nh_model_initialize(&instance->model, &instance->log, instance->start_time, message, sizeof message);
     if (status == NH_ERROR) return fail(instance, "%s: %s", function, message);
     instance->state = instance->interface == CORE_CO_SIMULATION ? CORE_STEP_MODE : CORE_EVENT_MODE;
     instance->outputs_stale = false;
@@ -230,6 +238,7 @@ CoreStatus core_terminate(CoreInstance *instance, const char *function) {
 CoreStatus core_reset(CoreInstance *instance, const char *function) {
     BEGIN(OP_RESET);
     nh_model_reset(&instance->model);
+    instance->log.usable = 0;
     instance->state = CORE_INSTANTIATED;
     instance->start_time = 0.0;
     instance->stop_time_defined = false;
@@ -442,7 +451,7 @@ CoreStatus core_do_step(CoreInstance *instance, const char *function, double cur
     }
     model->time = current;
     char message[MESSAGE_SIZE];
-    if (nh_model_step(model, step, message, sizeof message) != NH_OK) {
+    if (nh_model_step(model, &instance->log, step, message, sizeof message) != NH_OK) {
         return fail(instance, "%s: %s", function, message);
     }
     instance->outputs_stale = false;
@@ -662,6 +671,7 @@ CoreStatus core_set_state(CoreInstance *instance, const char *function, const vo
                          saved->interface == CORE_CO_SIMULATION ? "Co-Simulation" : "Model Exchange");
     }
     instance->model = saved->model;
+    instance->log.usable = 0; /* it may hold another plan's steps than the restored one */
     instance->state = saved->state;
     instance->stop_time_defined = saved->stop_time_defined;
     instance->start_time = saved->start_time;
@@ -746,6 +756,7 @@ void core_free(CoreInstance *instance) {
         instance->saved = next;
     }
     free(instance->name);
+    free(instance->log.steps);
     free(instance);
 }
 

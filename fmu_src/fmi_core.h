@@ -79,6 +79,9 @@ struct CoreInstance {
     void *environment;
     void (*callback)(void);
     CoreSavedNode *saved; /* the FMU states this instance handed out and has not freed */
+    /* The plan's verifying integration, for planned-mode stepping to replay (not part of the
+     * FMU state: a restored state does not use it). No steps (NULL) if it could not be had. */
+    StepLog log;
 };
 
 #define CORE_TIME_VR 0u /* FMI 3's independent variable `time`: readable, never settable */

@@ -283,6 +283,39 @@ static long attempt_limit(const AdaptiveStepper *stepper) {
 
 int nh_dopri_advance(AdaptiveStepper *stepper, DerivativeFunction f, StepObserver observer,
                      void *context, int n, double t, double duration, double *x) {
+    return nh_dopri_advance_logged(stepper, f, observer, context, n, t, duration, x, NULL);
+}
+
+/* A logged step; `proposal_in` as nh_dopri_step would find it in the stepper. */
+typedef struct {
+    double t, step, t1, end, proposal_in, proposal;
+    int first, last;
+    long rejected;
+} StepFacts;
+
+static void log_step(StepLog *log, int n, const StepFacts *facts, const double *x, const double *x_new, Stages k) {
+    if (!log) return;
+    if (log->count >= log->capacity) {
+        log->overflowed = 1;
+        return;
+    }
+    LoggedStep *logged = &log->steps[log->count++];
+    logged->t0 = facts->t;
+    logged->step = facts->step;
+    logged->t1 = facts->t1;
+    logged->end = facts->end;
+    logged->first = facts->first;
+    logged->last = facts->last;
+    logged->proposal_in = facts->proposal_in;
+    logged->proposal = facts->proposal;
+    logged->rejected = facts->rejected;
+    memcpy(logged->x, x, sizeof(double) * (size_t)n);
+    memcpy(logged->x_new, x_new, sizeof(double) * (size_t)n);
+    for (int s = 0; s < NH_LOGGED_STAGES; s++) memcpy(logged->k[s], k[s], sizeof(double) * (size_t)n);
+}
+
+int nh_dopri_advance_logged(AdaptiveStepper *stepper, DerivativeFunction f, StepObserver observer,
+                            void *context, int n, double t, double duration, double *x, StepLog *log) {
     stepper->reached = t;
     if (duration <= 0.0) return 0;
     Stages k;
@@ -293,12 +326,21 @@ int nh_dopri_advance(AdaptiveStepper *stepper, DerivativeFunction f, StepObserve
     double h = starting_step(stepper, f, context, n, t, end, x, k[0],
                              stepper->next_step > 0.0 ? stepper->next_step : stepper->max_step);
     long attempts = 0, limit = attempt_limit(stepper);
+    /* nh_dopri_step takes the call's first step from the stepper's proposal, the later ones from
+     * the one before (which it keeps in the stepper): the proposals it would find, logged. */
+    double proposal_in = stepper->next_step;
+    int first = 1;
     while (t < end) {
         double step;
         int last;
+        long rejected = stepper->rejected;
         if (accepted_step(stepper, f, context, n, t, end, x, k, x_new, &h, &step, &last, &attempts, limit) != 0) {
             return -1;
         }
+        StepFacts facts = {t, step, last ? end : t + step, end, proposal_in, h, first, last, stepper->rejected - rejected};
+        log_step(log, n, &facts, x, x_new, k);
+        proposal_in = h;
+        first = 0;
         t = last ? end : t + step;
         stepper->reached = t;
         for (int i = 0; i < n; i++) {
@@ -384,6 +426,27 @@ int nh_dopri_step(AdaptiveStepper *stepper, DerivativeFunction f, void *context,
     stepper->reached = dense->t1;
     stepper->next_step = h;
     return 0;
+}
+
+void nh_dopri_replay(const LoggedStep *logged, AdaptiveStepper *stepper, DerivativeFunction f, void *context,
+                     int n, double sample, double *x, DenseStep *dense) {
+    Stages k;
+    for (int s = 0; s < NH_LOGGED_STAGES; s++) memcpy(k[s], logged->k[s], sizeof(double) * (size_t)n);
+    stepper->steps++;
+    stepper->rejected += logged->rejected;
+    dense->t0 = logged->t0;
+    dense->h = logged->step;
+    dense->t1 = logged->t1;
+    dense->n = n;
+    dense->has_interpolant = dense->t1 > sample;
+    if (dense->has_interpolant) extend(f, context, n, logged->t0, logged->step, logged->x, logged->x_new, k, dense);
+    for (int i = 0; i < n; i++) {
+        dense->end_derivative[i] = k[STAGES][i];
+        x[i] = logged->x_new[i];
+    }
+    dense->has_end_derivative = !logged->last;
+    stepper->reached = dense->t1;
+    stepper->next_step = logged->proposal;
 }
 
 void nh_dense_evaluate(const DenseStep *dense, double t, double *x) {

@@ -32,6 +32,38 @@ typedef void (*StepObserver)(void *context, double t, const double *x);
 int nh_dopri_advance(AdaptiveStepper *stepper, DerivativeFunction f, StepObserver observer,
                      void *context, int n, double t, double duration, double *x);
 
+/* An accepted step of nh_dopri_advance as a later run of nh_dopri_step over the same span
+ * would take it (the same steps to the bit): its stages K[0..12] (K[12], the end derivative,
+ * starts the next step), so that replaying it costs only the continuous extension, and only
+ * where a sample falls inside. A plan's verification logs its steps and planned-mode stepping
+ * replays them: the plant is integrated once. Plain data. */
+#define NH_LOGGED_STAGES 13
+typedef struct {
+    double t0, step, t1;  /* t1 = t0 + step but for a step landing on the call's end */
+    double end;           /* the call's end */
+    int first;            /* the call's first step (its K[0] evaluated afresh) */
+    int last;             /* the step landed on the call's end (the next call starts afresh) */
+    double proposal_in;   /* the stepper's proposal before the step (next_step; 0: none) */
+    double proposal;      /* the controller's next step after it */
+    long rejected;        /* attempts rejected before it was accepted */
+    double x[NH_MAX_STATES], x_new[NH_MAX_STATES];
+    double k[NH_LOGGED_STAGES][NH_MAX_STATES];
+} LoggedStep;
+
+/* Room for `capacity` steps (the caller's memory). count: the steps logged; once more were
+ * taken than there is room for, overflowed is set and the log is incomplete (not to replay). */
+typedef struct {
+    int capacity;
+    int count;
+    int overflowed;
+    int usable;  /* the owner's judgement: the log holds the steps of the plan in force */
+    LoggedStep *steps;
+} StepLog;
+
+/* nh_dopri_advance, appending every accepted step to log (NULL: none). */
+int nh_dopri_advance_logged(AdaptiveStepper *stepper, DerivativeFunction f, StepObserver observer,
+                            void *context, int n, double t, double duration, double *x, StepLog *log);
+
 /* One accepted step with what it takes to interpolate inside it (DOP853's continuous extension,
  * order 7): plain data, part of a saved FMU state. */
 typedef struct {
@@ -51,6 +83,12 @@ typedef struct {
  * INFINITY where nothing inside will be sampled. Returns 0, or -1 as nh_dopri_advance. */
 int nh_dopri_step(AdaptiveStepper *stepper, DerivativeFunction f, void *context, int n, double t, double end,
                   int fresh, double sample, double *x, DenseStep *dense);
+
+/* What nh_dopri_step does for the step `logged`, without taking it again: x becomes its end
+ * state, dense and the stepper as nh_dopri_step leaves them (the extension, three evaluations of
+ * f, only if the step ends after `sample`). */
+void nh_dopri_replay(const LoggedStep *logged, AdaptiveStepper *stepper, DerivativeFunction f, void *context,
+                     int n, double sample, double *x, DenseStep *dense);
 
 /* The state at t in [dense->t0, dense->t1], for a step with has_interpolant. */
 void nh_dense_evaluate(const DenseStep *dense, double t, double *x);

@@ -325,7 +325,8 @@ static ModelStatus check_all(const ModelData *m, char *message, size_t size) {
     return NH_OK;
 }
 
-ModelStatus nh_model_initialize(ModelData *m, double start_time, char *message, size_t size) {
+ModelStatus nh_model_initialize(ModelData *m, StepLog *log, double start_time, char *message, size_t size) {
+    if (log) log->count = 0, log->overflowed = 0, log->usable = 0;
     ModelStatus status = check_all(m, message, size);
     if (status != NH_OK) return status;
     /* The Integer stand-ins for importers without enumerations win where set. */
@@ -380,7 +381,13 @@ ModelStatus nh_model_initialize(ModelData *m, double start_time, char *message, 
         m->plan.k = k;
         m->plan.T = request.T;
     } else {
-        nh_plan_route(&request, &m->plan);
+        nh_plan_route_logged(&request, &m->plan, log);
+        /* Robust verifies several candidates and may return one verified before the last: the
+         * log serves only if its integration ends where the plan's verification did. */
+        if (log && log->count > 0 && !log->overflowed && m->plan.outcome.verified) {
+            const LoggedStep *last = &log->steps[log->count - 1];
+            log->usable = memcmp(last->x_new, m->plan.outcome.q_end, sizeof(double) * NH_STATES) == 0;
+        }
     }
 
     const Plan *plan = &m->plan.outcome;
@@ -540,8 +547,31 @@ static double segment_end(const ModelData *m, double t) {
     return end;
 }
 
-/* Planned mode: step the plant on its own steps until they pass `end`, then sample it there. */
-static ModelStatus run_ahead_to(ModelData *m, double end, char *message, size_t size) {
+/* The logged step that starts exactly where the plant stands ahead (from, m->ahead, the
+ * stepper's proposal, the first-same-as-last derivative) and ends its call at `call_end`, as
+ * nh_dopri_step would take it; NULL if there is none. */
+static const LoggedStep *logged_step(const ModelData *m, const StepLog *log, double from, double call_end) {
+    if (!log || !log->usable || log->count < 1 || m->start_time != 0.0) return NULL;
+    int low = 0, high = log->count - 1; /* the steps' starts increase */
+    while (low < high) {
+        int middle = low + (high - low) / 2;
+        if (log->steps[middle].t0 < from) low = middle + 1;
+        else high = middle;
+    }
+    const LoggedStep *step = &log->steps[low];
+    size_t bytes = sizeof(double) * NH_STATES;
+    int fresh = !m->dense.has_end_derivative;
+    if (step->t0 != from || step->end != call_end || step->first != fresh ||
+        step->proposal_in != m->stepper.next_step || memcmp(step->x, m->ahead, bytes) != 0) {
+        return NULL;
+    }
+    if (!fresh && memcmp(step->k[0], m->dense.end_derivative, bytes) != 0) return NULL;
+    return step;
+}
+
+/* Planned mode: step the plant on its own steps until they pass `end`, then sample it there.
+ * The steps the plan's verification logged are replayed, not taken again. */
+static ModelStatus run_ahead_to(ModelData *m, const StepLog *log, double end, char *message, size_t size) {
     if (!m->running_ahead) {
         m->running_ahead = true;
         memset(&m->dense, 0, sizeof m->dense);
@@ -561,6 +591,11 @@ static ModelStatus run_ahead_to(ModelData *m, double end, char *message, size_t 
         int fresh = !m->dense.has_end_derivative; /* at the start or on a joint */
         m->stepper.max_attempts = NH_MAX_STEP_ATTEMPTS - (m->stepper.steps + m->stepper.rejected - attempts_before);
         SegmentPlant plant = {m, segment_from(m, from)};
+        const LoggedStep *logged = logged_step(m, log, from, segment_end(m, from));
+        if (logged) {
+            nh_dopri_replay(logged, &m->stepper, segment_plant_derivative, &plant, NH_STATES, end, m->ahead, &m->dense);
+            continue;
+        }
         /* max_attempts 0 would mean no limit of this call's own: the budget is spent. */
         if (m->stepper.max_attempts <= 0 ||
             nh_dopri_step(&m->stepper, segment_plant_derivative, &plant, NH_STATES, from, segment_end(m, from), fresh,
@@ -589,7 +624,7 @@ static ModelStatus run_ahead_to(ModelData *m, double end, char *message, size_t 
     return NH_OK;
 }
 
-ModelStatus nh_model_step(ModelData *m, double h, char *message, size_t size) {
+ModelStatus nh_model_step(ModelData *m, StepLog *log, double h, char *message, size_t size) {
     if (!(h > 0.0) || !isfinite(h)) {
         snprintf(message, size, "invalid communication step size %.17g (expected > 0)", h);
         return NH_ERROR;
@@ -603,7 +638,7 @@ ModelStatus nh_model_step(ModelData *m, double h, char *message, size_t size) {
     double t = m->time, end = m->time + h;
     ModelStatus status = NH_OK;
     if (m->integer[VR_INPUT_MODE] == INPUT_MODE_PLANNED && m->plan_usable) {
-        status = run_ahead_to(m, end, message, size);
+        status = run_ahead_to(m, log, end, message, size);
         t = end;
     }
     /* The planned commands kink where two segments of the route join and stop at the horizon:

@@ -65,11 +65,17 @@ ModelStatus nh_model_check_real(ValueReference vr, double value, char *message, 
 ModelStatus nh_model_check_integer(ValueReference vr, int value, char *message, size_t size);
 
 /* Validate every parameter, plan, and put the plant at the start configuration. NH_WARNING
- * when the plan did not converge or leaves the domain (the plant then holds still). */
-ModelStatus nh_model_initialize(ModelData *m, double start_time, char *message, size_t size);
+ * when the plan did not converge or leaves the domain (the plant then holds still). log (the
+ * caller's, NULL: none; not part of the model's state) gets the plan's verifying integration,
+ * which planned-mode stepping then replays instead of integrating again (the same steps: the
+ * results are the same to the bit). */
+ModelStatus nh_model_initialize(ModelData *m, StepLog *log, double start_time, char *message, size_t size);
 
-/* Advance the plant from m->time over h (> 0) and refresh the outputs. */
-ModelStatus nh_model_step(ModelData *m, double h, char *message, size_t size);
+/* Advance the plant from m->time over h (> 0) and refresh the outputs. log: as given to
+ * nh_model_initialize, or NULL; a step is replayed from it only where the model is exactly where
+ * the logged step starts (time, state, step proposal, first-same-as-last derivative). The caller
+ * sets log->usable to 0 when it restores another state. */
+ModelStatus nh_model_step(ModelData *m, StepLog *log, double h, char *message, size_t size);
 
 /* Eq. 2 at the model's time and plant state, under the current motor speeds. */
 void nh_model_derivatives(const ModelData *m, double dq[NH_STATES]);

@@ -705,7 +705,7 @@ void nh_route_summarise(Route *route) {
 
 /* Integrate the plant under a route that stays in the domain: it stays feasible only if every
  * joint ends within end_error_limit of the goal. */
-static bool verify(const PlanRequest *request, Route *route) {
+static bool verify(const PlanRequest *request, Route *route, StepLog *log) {
     Plan *o = &route->outcome;
     o->verified = false;
     o->end_error = 0.0;
@@ -714,7 +714,7 @@ static bool verify(const PlanRequest *request, Route *route) {
     double plant_min_sin;
     o->end_error = nh_route_plant_error(route, request->q_start, request->q_goal,
                                         request->integrator_tolerance, request->integrator_max_step,
-                                        &plant_min_sin, o->q_end);
+                                        &plant_min_sin, o->q_end, log);
     /* The plant's own clearance, between the samples of the domain check too. */
     o->margin.min_sin = fmin(o->margin.min_sin, plant_min_sin);
     o->feasible = o->end_error >= 0.0 && o->end_error <= request->end_error_limit &&
@@ -749,20 +749,24 @@ static bool accept(const PlanRequest *request, Route *route, Fallback *fallback)
  * candidate beyond the limits is verified only while no spare is held, since it could only
  * become the spare, and the first one verified already is: on pairs that need the limits,
  * verifying the candidates they then reject was a third of robust's time. */
-static bool serves(const PlanRequest *request, Route *route, Fallback *fallback) {
+static bool serves(const PlanRequest *request, Route *route, Fallback *fallback, StepLog *log) {
     if (fallback->held && !nh_route_within_limits(request, route)) return false;
-    return verify(request, route) && accept(request, route, fallback);
+    return verify(request, route, log) && accept(request, route, fallback);
 }
 
 void nh_plan_route(const PlanRequest *request, Route *route) {
+    nh_plan_route_logged(request, route, NULL);
+}
+
+void nh_plan_route_logged(const PlanRequest *request, Route *route, StepLog *log) {
     if (request->method == PLANNER_METHOD_GENTLE) {
         nh_plan_gentle(request, route);
-        verify(request, route);
+        verify(request, route, log);
         return;
     }
     if (request->method == PLANNER_METHOD_SCP) {
         nh_plan_scp(request, SCP_ALL_EXCURSIONS, route);
-        verify(request, route);
+        verify(request, route, log);
         return;
     }
     Plan plan;
@@ -770,7 +774,7 @@ void nh_plan_route(const PlanRequest *request, Route *route) {
     if (request->method == PLANNER_METHOD_ROBUST) direct.method = PLANNER_METHOD_FAMILY;
     nh_plan(&direct, &plan);
     single(&plan, route);
-    bool done = verify(request, route);
+    bool done = verify(request, route, log);
     if (request->method != PLANNER_METHOD_ROBUST) return;
     if (done && nh_route_within_limits(request, route)) return;
     Fallback spare = {.held = false};
@@ -783,11 +787,11 @@ void nh_plan_route(const PlanRequest *request, Route *route) {
     direct.method = PLANNER_METHOD_EXACT;
     nh_plan(&direct, &closed);
     single(&closed, route);
-    if (serves(request, route, &spare)) {
+    if (serves(request, route, &spare, log)) {
         route->outcome.iterations = tried;
         return;
     }
-    if (nh_plan_scp_ranks(request, 0, SCP_FIRST_EXCURSIONS, route) && serves(request, route, &spare)) {
+    if (nh_plan_scp_ranks(request, 0, SCP_FIRST_EXCURSIONS, route) && serves(request, route, &spare, log)) {
         route->outcome.iterations += tried;
         return;
     }
@@ -814,7 +818,7 @@ void nh_plan_route(const PlanRequest *request, Route *route) {
             }
             int family_fails_leg = pass == 1 ? scp_leg[n] : 0;
             ViaTry result = plan_through_via(request, q_via, spare.held, pass == 1, family_fails_leg, &scp_leg[n], route);
-            if (result == VIA_ROUTE && serves(request, route, &spare)) {
+            if (result == VIA_ROUTE && serves(request, route, &spare, log)) {
                 route->outcome.iterations += tried;
                 return;
             }
@@ -824,7 +828,7 @@ void nh_plan_route(const PlanRequest *request, Route *route) {
     /* scp's less likely excursions last: robust plans every pair it planned with all of them
      * at once, and sooner. */
     if (nh_plan_scp_ranks(request, SCP_FIRST_EXCURSIONS, SCP_ALL_EXCURSIONS - SCP_FIRST_EXCURSIONS, route) &&
-        serves(request, route, &spare)) {
+        serves(request, route, &spare, log)) {
         route->outcome.iterations += tried;
         return;
     }

@@ -7,7 +7,8 @@
 #include <stdbool.h>
 
 #include "chained.h"
-#include "linalg.h" /* nh_poly_value, nh_poly_slope */
+#include "integrator.h" /* StepLog */
+#include "linalg.h"     /* nh_poly_value, nh_poly_slope */
 
 /* The paper's family has NH_COEFFICIENTS = NH_JOINTS (b1 and v2 of degree N-2); the `family`
  * method adds a term to v2. */
@@ -90,6 +91,10 @@ typedef struct {
  * scp) through a via configuration (a grid's, then the midpoint pulled toward 90 deg), else
  * scp's other excursions. */
 void nh_plan_route(const PlanRequest *request, Route *route);
+
+/* nh_plan_route, every verification of a candidate logging its integrator steps into log (the
+ * last one verified stays there: the route returned need not be that one, see verify.h). */
+void nh_plan_route_logged(const PlanRequest *request, Route *route, StepLog *log);
 
 /* Whether the route's largest speeds keep within request->u_limit (where set). */
 bool nh_route_within_limits(const PlanRequest *request, const Route *route);

@@ -27,8 +27,9 @@ static void commanded_plant(void *context, double t, const double *q, double *dq
 
 double nh_route_plant_error(const Route *route, const double q_start[NH_STATES],
                             const double q_goal[NH_STATES], double tolerance, double max_step,
-                            double *min_sin, double q_end[NH_STATES]) {
+                            double *min_sin, double q_end[NH_STATES], StepLog *log) {
     double q[NH_STATES];
+    if (log) log->count = 0, log->overflowed = 0;
     memcpy(q, q_start, sizeof q);
     Commanded context = {route, 0, 1.0};
     watch_clearance(&context, 0.0, q);
@@ -43,8 +44,8 @@ double nh_route_plant_error(const Route *route, const double q_start[NH_STATES],
         context.segment = i;
         stepper.max_attempts = NH_VERIFY_MAX_ATTEMPTS - (stepper.steps + stepper.rejected);
         if (stepper.max_attempts <= 0 ||
-            nh_dopri_advance(&stepper, commanded_plant, watch_clearance, &context, NH_STATES, from,
-                             to - from, q) != 0) {
+            nh_dopri_advance_logged(&stepper, commanded_plant, watch_clearance, &context, NH_STATES, from,
+                                    to - from, q, log) != 0) {
             *min_sin = context.min_sin;
             return -1.0;
         }

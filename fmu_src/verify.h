@@ -3,6 +3,7 @@
 #ifndef NH_VERIFY_H
 #define NH_VERIFY_H
 
+#include "integrator.h" /* StepLog */
 #include "planner.h"
 
 /* Step attempts the verification may use in all: typical plans take a few hundred; a plan
@@ -15,9 +16,10 @@
  * Returns a negative value when the integrator gives up or the attempts run out. min_sin: the
  * smallest sin th1..th3 of the plant at the integrator's accepted steps, which crowd where the
  * path nears a singularity (u2 ~ 1 / (s1 s2 s3)): a check between the domain samples. q_end: the
- * plant at T (stepping in planned mode takes the same steps, so it reaches the same state). */
+ * plant at T (stepping in planned mode takes the same steps, so it reaches the same state).
+ * log (NULL: none) is emptied and gets the accepted steps, for that stepping to replay. */
 double nh_route_plant_error(const Route *route, const double q_start[NH_STATES],
                             const double q_goal[NH_STATES], double tolerance, double max_step,
-                            double *min_sin, double q_end[NH_STATES]);
+                            double *min_sin, double q_end[NH_STATES], StepLog *log);
 
 #endif

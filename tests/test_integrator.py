@@ -12,8 +12,11 @@ from __future__ import annotations
 import ctypes
 import math
 
+import numpy as np
 import pytest
 from native import compile_library
+
+from nhstudy import Case
 
 MAX_STATES = 16  # NH_MAX_STATES in integrator.h
 DERIVATIVE = ctypes.CFUNCTYPE(
@@ -170,3 +173,37 @@ def test_a_step_bound_of_zero_fails_instead_of_stepping_in_place(integrator):
         assert status == -1 and stepper.steps == 0, bound
         stepper = Stepper(tolerance=1e-12, max_step=bound)
         assert integrator.nh_dopri_advance(ctypes.byref(stepper), growth, None, None, 1, 0.0, 1.0, x) == -1
+
+
+def _stepped(manipulator, step: float, steps: int) -> np.ndarray:
+    names = ["phi", "theta1", "theta2", "theta3", "theta4"]
+    rows = []
+    for i in range(steps):
+        manipulator.step(i * step, step)
+        rows.append(manipulator.read(names))
+    return np.array(rows)
+
+
+@pytest.mark.parametrize("method", ["exact", "robust"])
+def test_stepping_replays_the_verification_to_the_bit(manipulator, method):
+    """Planned-mode stepping replays the steps the plan's verification took (integrators.h's
+    StepLog) instead of integrating again. A restored FMU state does not use the log and
+    integrates afresh: both give the same plant to the bit, on a grid that falls inside the
+    steps and one that is longer than many of them."""
+    rng = np.random.default_rng(4)
+    start, goal = rng.uniform(10, 170, 4), rng.uniform(10, 170, 4)
+    case = (
+        Case.from_degrees([5, 5, 5, 5], [15, 15, 15, 15], method=method)
+        if method == "exact"
+        else Case.from_degrees(start, goal, method=method)
+    )
+    for step, steps in ((0.037, 541), (1.3, 16)):  # both past T = 20 s
+        plan = manipulator.start(case)
+        assert plan.feasible
+        saved = manipulator.save_state()
+        replayed = _stepped(manipulator, step, steps)
+        manipulator.restore_state(saved)
+        integrated = _stepped(manipulator, step, steps)
+        manipulator.free_state(saved)
+        assert np.array_equal(replayed, integrated)
+        assert np.max(np.abs(replayed[-1, 1:] - case.theta_goal)) < 1e-8  # it is the plan, at its goal
