@@ -13,7 +13,18 @@ import pandas as pd
 from nhstudy.errors import UsageError
 from nhstudy.parameters import PAPER_K, default
 
-__all__ = ["JOINTS", "MAX_CASES", "MAX_JOINTS", "METHODS", "MIN_JOINTS", "PAPER_K", "Case", "CaseResult", "PlanOutcome"]
+__all__ = [
+    "JOINTS",
+    "MAX_CASES",
+    "MAX_JOINTS",
+    "MAX_VERIFY_STEPS",
+    "METHODS",
+    "MIN_JOINTS",
+    "PAPER_K",
+    "Case",
+    "CaseResult",
+    "PlanOutcome",
+]
 
 JOINTS = 4  # the paper's manipulator, the default
 MIN_JOINTS, MAX_JOINTS = 2, 8  # an FMU is built for each n in between
@@ -22,6 +33,7 @@ METHODS = ("newton", "exact", "family", "scp", "robust", "gentle")
 MAX_ITERATIONS = 1_000_000  # newton_max_iterations
 MAX_DOMAIN_POINTS = 10_000_000  # domain_check_points
 MAX_SAMPLES = 1_000_000  # trajectory samples of one case (memory: about 200 bytes each)
+MAX_VERIFY_STEPS = 1e7  # the FMU's NH_MAX_SUBSTEPS_PER_CALL: steps of integrator_max_step over T
 MAX_CASES = 10_000_000  # a study of more is refused unless the caller raises the limit
 
 

@@ -15,7 +15,7 @@ from typing import Any
 
 import click
 
-from nhstudy.case import JOINTS, MAX_CASES, MAX_JOINTS, MAX_SAMPLES, METHODS, MIN_JOINTS, Case
+from nhstudy.case import JOINTS, MAX_CASES, MAX_JOINTS, MAX_SAMPLES, MAX_VERIFY_STEPS, METHODS, MIN_JOINTS, Case
 from nhstudy.errors import FMUError, UsageError
 from nhstudy.fmu import export_fmu, fmu_path, model_description
 from nhstudy.parameters import BY_OPTION, in_users_words
@@ -118,7 +118,7 @@ def table_option(option: str) -> Callable[[Callable[..., Any]], Callable[..., An
 @click.group(cls=OneLineErrors, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="nhstudy")
 def main() -> None:
-    """Plan and study the two-motor, four-joint nonholonomic manipulator through its FMU.
+    """Plan and study the two-motor nonholonomic manipulator (2 to 8 joints) through its FMU.
 
     Angles on this command line are in degrees, as in the paper; the FMU itself works in SI
     units (rad, rad/s, s).
@@ -210,6 +210,12 @@ def plan(
             raise UsageError(
                 f"{option} {target}: the folder {target.parent} does not exist (expected a file in an existing folder)"
             )
+    longest = MAX_VERIFY_STEPS * Case.integrator_max_step  # what the FMU's verification can integrate
+    if longest < T:
+        raise UsageError(
+            f"--T {T:g}: expected a horizon of at most {longest:g} s (the plan's verification takes at most "
+            f"{MAX_VERIFY_STEPS:,.0f} steps of {Case.integrator_max_step:g} s)"
+        )
     if not (interval > 0 and math.isfinite(interval) and T / interval <= MAX_SAMPLES):
         raise UsageError(
             f"--interval {interval:g}: expected a step > 0 s with at most {MAX_SAMPLES:,} samples "
@@ -235,23 +241,27 @@ def plan(
     if csv_path is not None:
         trajectory_in_degrees(result.trajectory).to_csv(csv_path, index=False)
     summary = result.summary()
-    verdict = ""
+    verdict, status = "", None
     if not summary["feasible"]:
         reason = next((m for m in result.messages if m.startswith("Warning")), "Warning: the plan is not feasible")
         reason = in_users_words(reason.removeprefix("Warning: "), "cli")
-        verdict = f"not feasible ({reason}){_alternative(case)}"
+        if reason.startswith("not planned"):  # a start or goal inside the clearance: no method can plan it
+            status = "not planned: a start or goal angle lies within the clearance"
+            verdict = f"not feasible ({reason}); no method plans it (try a smaller --clearance)"
+        else:
+            verdict = f"not feasible ({reason}){_alternative(case)}"
     if report_path is not None:
         from nhstudy.report import build_plan_report
 
         report_path.write_text(
-            build_plan_report(summary, trajectory_in_degrees(result.trajectory), format_plan(summary), verdict)
+            build_plan_report(summary, trajectory_in_degrees(result.trajectory), format_plan(summary, status), verdict)
         )
     if as_json:
         click.echo(json.dumps(summary))
         if not summary["feasible"]:
             sys.exit(1)
         return
-    click.echo(format_plan(summary))
+    click.echo(format_plan(summary, status))
     if csv_path is not None:
         click.echo(f"trajectory: {csv_path}")
     if report_path is not None:
@@ -275,9 +285,10 @@ def _alternative(case: Case) -> str:
     return "; no other method plans it at these settings (try a longer --T or a smaller --clearance)"
 
 
-def format_plan(summary: dict[str, Any]) -> str:
-    """The human-readable table `nhstudy plan` prints."""
-    verdict = (
+def format_plan(summary: dict[str, Any], status: str | None = None) -> str:
+    """The human-readable table `nhstudy plan` prints; ``status`` says why there is no plan where the
+    summary cannot (it is the planner's: converged or not)."""
+    verdict = status or (
         "feasible" if summary["feasible"] else ("converged, infeasible" if summary["converged"] else "did not converge")
     )
     b = "  ".join(f"{value:.7g}" for value in summary["b"])
@@ -289,7 +300,7 @@ def format_plan(summary: dict[str, Any]) -> str:
         + (
             f"plant end error {summary['plan_end_error']:.3g} rad"
             if summary["feasible"] or summary["plan_end_error"]
-            else "not run on the plant (the path leaves the domain)"
+            else f"not run on the plant ({'not planned' if status else 'the path leaves the domain'})"
         ),
         (
             f"b           {b}   (s = b1*T = {summary['s']:.5f})"

@@ -25,6 +25,7 @@ from nhstudy.case import (
     MAX_CASES,
     MAX_JOINTS,
     MAX_SAMPLES,
+    MAX_VERIFY_STEPS,
     METHODS,
     MIN_JOINTS,
     Case,
@@ -61,7 +62,6 @@ SCHEMA: dict[str, set[str]] = {
     "motor": {f.name for f in dataclass_fields(MotorParameters)},
 }
 MAX_AXIS = 100_000
-MAX_VERIFY_STEPS = 1e7  # the FMU's NH_MAX_SUBSTEPS_PER_CALL: steps of integrator_max_step over T
 MAX_STUDY_BYTES = 10_000_000  # a study file is configuration, not data
 MAX_CONFIGURATIONS = 1_000_000  # starts or goals of one study, checked before any is generated
 CONTROLS = ("open", "replan", "track")  # the plan's commands; replanned at an interval; the FMU's tracking
@@ -543,11 +543,6 @@ def load_study(path: Path | str, max_cases: int | None = None) -> Study:
             raise check.fail(study_key, value, refusal)
         planner[parameter.field] = int(value) if parameter.integer else parameter.to_si(float(value))
     joint_counts = check.joint_axis(sweep, data)
-    b_initial = planner_table.get("b_initial", [])
-    if not isinstance(b_initial, list) or (b_initial and (len(joint_counts) > 1 or len(b_initial) != joint_counts[0])):
-        expected = f"{joint_counts[0]} numbers, one per joint" if len(joint_counts) == 1 else "no list with several n"
-        raise check.fail("planner.b_initial", b_initial, f"{expected} (default 0.1 each)")
-    planner["b_initial"] = [float(check.number(b, f"planner.b_initial[{i}]")) for i, b in enumerate(b_initial)]
     # The FMU refuses a horizon whose verification would need too many integrator steps: so do we.
     steps = max(horizons) / planner["integrator_max_step"]
     if steps > MAX_VERIFY_STEPS:
@@ -563,6 +558,12 @@ def load_study(path: Path | str, max_cases: int | None = None) -> Study:
         raise StudyError(f"{path}: missing table [{missing}] (expected list_deg, grid_deg or random)")
     starts = {n: check.configuration_set(data["starts"], "starts", n) for n in joint_counts}
     goals = {n: check.configuration_set(data["goals"], "goals", n) for n in joint_counts}
+    # After the configurations: a list of the wrong length is theirs to name, not b_initial's.
+    b_initial = planner_table.get("b_initial", [])
+    if not isinstance(b_initial, list) or (b_initial and (len(joint_counts) > 1 or len(b_initial) != joint_counts[0])):
+        expected = f"{joint_counts[0]} numbers, one per joint" if len(joint_counts) == 1 else "no list with several n"
+        raise check.fail("planner.b_initial", b_initial, f"{expected} (default 0.1 each)")
+    planner["b_initial"] = [float(check.number(b, f"planner.b_initial[{i}]")) for i, b in enumerate(b_initial)]
     pairing = sweep.get("pairing", "product")
     # Repeated values are one case each (a case id is its parameters), kept where they first appear.
     k_values, horizons, methods = (list(dict.fromkeys(values)) for values in (k_values, horizons, methods))
@@ -615,6 +616,28 @@ def load_study(path: Path | str, max_cases: int | None = None) -> Study:
                 f"a step giving at most {MAX_SAMPLES:,} co-simulation steps "
                 f"over T + settle = {max(horizons) + setup.settle:g} s",
             )
+    study = Study(
+        path=path,
+        name=name,
+        description=description,
+        k=k_values,
+        T=horizons,
+        limits=limits,
+        methods=methods,
+        starts=starts,
+        goals=goals,
+        pairing=pairing,
+        planner=planner,
+        sample_interval=sample_interval,
+        keep=keep,
+        motors=motors,
+        text=text,
+        digest="",
+        stretch=stretch,
+        joints=joint_counts,
+    )
+    # Counted and refused before the digest, which writes every configuration out as text.
+    study.case_count = _count_cases(study, check, max_cases)
     motor_keys = [None if m is None else repr(m) for m in motors]
     canonical = json.dumps(
         {
@@ -641,27 +664,7 @@ def load_study(path: Path | str, max_cases: int | None = None) -> Study:
         },
         sort_keys=True,
     )
-    study = Study(
-        path=path,
-        name=name,
-        description=description,
-        k=k_values,
-        T=horizons,
-        limits=limits,
-        methods=methods,
-        starts=starts,
-        goals=goals,
-        pairing=pairing,
-        planner=planner,
-        sample_interval=sample_interval,
-        keep=keep,
-        motors=motors,
-        text=text,
-        digest=hashlib.sha256(canonical.encode()).hexdigest(),
-        stretch=stretch,
-        joints=joint_counts,
-    )
-    study.case_count = _count_cases(study, check, max_cases)
+    study.digest = hashlib.sha256(canonical.encode()).hexdigest()
     _check_filter(study, check)
     return study
 
@@ -695,10 +698,9 @@ def _count_cases(study: Study, check: _Checker, max_cases: int) -> int:
     """The number of cases, from the axes alone, refused above max_cases before anything is built."""
     total = math.prod(study._sizes())
     if total > max_cases:
-        raise check.fail(
-            "sweep",
-            f"{total} cases",
-            f"at most {max_cases:,} cases in one study (split it, or raise the limit with --max-cases)",
+        raise StudyError(
+            f"{check.path}: {total:,} cases (expected at most {max_cases:,} in one study: split it, or raise "
+            "the limit with --max-cases)"
         )
     return total
 
@@ -720,8 +722,9 @@ def _unique_rows(rows: np.ndarray) -> np.ndarray:
     """Rows in their order of first appearance, each once (a repeated configuration is one case)."""
     if len(rows) == 0:
         return rows
-    _, first = np.unique(rows, axis=0, return_index=True)
-    return rows[np.sort(first)]
+    # pandas hashes the rows: a million configurations in a fraction of a second, where
+    # np.unique(axis=0) sorted them for seconds
+    return rows[~pd.DataFrame(rows).duplicated().to_numpy()]
 
 
 def case_inputs(

@@ -45,6 +45,8 @@ from nhstudy.study import PlannedCase, Study, case_inputs
 from nhstudy.units import trajectory_in_degrees
 from nhstudy.workers import die_with_parent
 
+MAX_JOBS_PER_CORE = 4  # local worker processes per core at most (each holds an FMU, about 150 MB)
+
 
 @dataclass
 class RunSummary:
@@ -461,9 +463,14 @@ def run_study(
     """
     started = time.perf_counter()
     outdir = Path(outdir)
-    jobs = jobs or os.cpu_count() or 1
-    if jobs < 1:
-        raise UsageError(f"-j {jobs} (expected a number of workers >= 1)")
+    cores = os.cpu_count() or 1
+    jobs = jobs or cores
+    if not 1 <= jobs <= MAX_JOBS_PER_CORE * cores:
+        # -j 100000 started workers until the kernel's out-of-memory killer ended the run.
+        raise UsageError(
+            f"-j {jobs} (expected 1 to {MAX_JOBS_PER_CORE * cores} worker processes: at most "
+            f"{MAX_JOBS_PER_CORE} per core on this machine's {cores} cores)"
+        )
     try:
         outdir.mkdir(parents=True, exist_ok=True)
     except OSError as error:
@@ -516,6 +523,7 @@ def _run_locked(
     remaining = study.case_count - len(done)
     if on_resumed:
         on_resumed(len(done))
+    jobs = max(1, min(jobs, remaining))  # no worker without a case to run
     workers = 1 if scheduler is None and jobs == 1 else max(jobs, 2)
     # Several chunks per worker keep them all busy to the end; bounded so a kill loses little.
     size = chunk_size or max(1, min(256, math.ceil(remaining / (4 * workers)) if remaining else 1))

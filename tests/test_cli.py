@@ -81,6 +81,8 @@ def test_plan_table_and_csv_in_degrees(tmp_path):
         # The option named, not the FMU variable (issue 14, finding 5): ranges from the parameter table.
         (["--start", "5,5,5,5", "--goal", "15,15,15,15", "--k", "-1"], "'--k': -1 (expected a number > 0)"),
         (["--start", "5,5,5,5", "--goal", "15,15,15,15", "--T", "0"], "'--T': 0 (expected a number > 0 s)"),
+        # A newcomer's: the refusal named --interval, which they had not typed.
+        (["--start", "5,5,5,5", "--goal", "15,15,15,15", "--T", "1e300"], "--T 1e+300: expected a horizon of at most"),
         (
             ["--start", "5,5,5,5", "--goal", "15,15,15,15", "--clearance", "95"],
             "'--clearance': 95 (expected an angle in [0, 90) deg)",
@@ -104,6 +106,26 @@ def test_bad_input_is_one_line_and_exit_2(args, message):
     assert len(lines) == 1, result.stderr
     assert lines[0].startswith("Error: ") and message in lines[0]
     assert "Traceback" not in result.output
+
+
+def test_a_start_inside_the_clearance_is_not_planned_and_says_so():
+    """A newcomer's: the table said "did not converge" and "the path leaves the domain", and the
+    advice was a longer --T, for a start no method may plan from."""
+    result = run_cli("plan", "--start", "1,5,5,5", "--goal", "15,15,15,15")
+    assert result.exit_code == 1
+    assert "(not planned: a start or goal angle lies within the clearance)" in result.stdout
+    assert "did not converge" not in result.stdout and "leaves the domain" not in result.stdout
+    assert "try a smaller --clearance" in result.stderr and "--T" not in result.stderr
+
+
+def test_run_refuses_more_workers_than_the_machine_can_hold(tmp_path):
+    """-j 100000 started worker processes (each with an FMU) until the out-of-memory killer ended
+    the run: now one line names -j and the most this machine allows, before any worker starts."""
+    result = run_cli("run", "paper", "-o", str(tmp_path / "out"), "-j", "100000")
+    assert result.exit_code == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("Error: -j 100000 (expected 1 to "), result.stderr
+    assert "per core" in lines[0] and not (tmp_path / "out" / "results.csv").exists()
 
 
 def test_help_says_degrees():

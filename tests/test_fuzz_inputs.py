@@ -183,7 +183,11 @@ STUDY_HEAD = "[starts]\nlist_deg = [[5, 5, 5, 5]]\n[goals]\nlist_deg = [[15, 15,
         (
             "[sweep]\nk = {from = 0.1, to = 1, count = 100000}\nT = {from = 1, to = 100, count = 100000}\n"
             + STUDY_HEAD,
-            'sweep = "10000000000 cases" (expected at most 10,000,000 cases',
+            "10,000,000,000 cases (expected at most 10,000,000 in one study",
+        ),
+        (  # a newcomer's: 22 s and 1 GB before the refusal (the digest wrote every draw out as text)
+            "[starts]\nrandom = {count = 1000000, seed = 1}\n[goals]\nrandom = {count = 1000000, seed = 2}\n",
+            "1,000,000,000,000 cases (expected at most 10,000,000 in one study",
         ),
     ],
 )
