@@ -15,12 +15,15 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, fields, replace
 from functools import lru_cache
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
 
 from nhstudy.errors import UsageError
 from nhstudy.loop_step import DigitalLoopMatrices, composed_step
+
+if TYPE_CHECKING:  # python-control takes about 2 s to import: only what builds or analyses a loop needs it
+    import control
 
 
 @dataclass(frozen=True)
@@ -68,6 +71,8 @@ class MotorParameters:
 
 def motor(p: MotorParameters) -> control.TransferFunction:
     """Voltage to output-shaft speed."""
+    import control
+
     electrical = [p.inductance, p.resistance]
     mechanical = [p.inertia, p.damping]
     denominator = np.polyadd(np.polymul(electrical, mechanical), [p.torque_constant**2])
@@ -134,6 +139,8 @@ def gains(p: MotorParameters) -> tuple[float, float, float]:
 
 
 def controller(p: MotorParameters) -> control.TransferFunction:
+    import control
+
     kp, ki, kd = gains(p)
     s = control.tf("s")
     law = kp + ki / s
@@ -148,6 +155,8 @@ def open_loop(p: MotorParameters) -> control.TransferFunction:
 
 def closed_loop(p: MotorParameters) -> control.TransferFunction:
     """Speed reference to output speed."""
+    import control
+
     return control.feedback(open_loop(p), 1)
 
 
@@ -195,6 +204,8 @@ def analyse(
     gains_: tuple[float, float, float] = (math.nan, math.nan, math.nan),
 ) -> LoopAnalysis:
     """Analyse an open loop (and its closed loop) with python-control."""
+    import control
+
     gain_margin, phase_margin, phase_crossover, gain_crossover = control.margin(loop)
     step = control.step_info(closed)
     crossover = gain_crossover if math.isfinite(gain_crossover) and gain_crossover > 0 else 1.0
@@ -231,6 +242,8 @@ class DiscreteLoop:
     """
 
     def __init__(self, p: MotorParameters, step: float) -> None:
+        import control
+
         system = control.ss(closed_loop(p))
         a, b, c, d = (np.asarray(m, dtype=float) for m in (system.A, system.B, system.C, system.D))
         n = a.shape[0]
@@ -271,6 +284,8 @@ class DiscreteLoop:
 @lru_cache(maxsize=256)
 def digital_matrices(p: MotorParameters, step: float) -> DigitalLoopMatrices:
     """The matrices of p's digital loop for a communication step (a whole number of control periods)."""
+    import control
+
     substeps = max(1, round(step / p.control_period))
     period = step / substeps
     # (the period is adjusted to divide the step exactly)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import math
+import subprocess
+import sys
 from pathlib import Path
 
 import pandas as pd
@@ -302,3 +304,16 @@ def test_plan_writes_a_one_plan_report(tmp_path):
     assert "holds still" in text and "not feasible (" in text
     missing = run_cli("plan", "--start", "20,20,20,20", "--goal", "10,10,10,10", "--report", "/nonexistent/p.html")
     assert missing.exit_code == 2 and "--report /nonexistent/p.html" in missing.stderr
+
+
+def test_the_cli_refuses_before_python_control_is_imported():
+    """python-control takes about 2 s to import: a refused study file waited 3 s for its one line.
+    Only what builds or analyses a motor loop imports it now (a fresh interpreter, since this
+    one has it loaded)."""
+    code = (
+        "import sys\n"
+        "import nhstudy.cli, nhstudy.study, nhstudy.sweep, nhstudy.runner, nhstudy.motors\n"
+        "print('control' in sys.modules)\n"
+    )
+    shown = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert shown.stdout.strip() == "False"
