@@ -285,6 +285,10 @@ def _alternative(case: Case) -> str:
     return "; no other method plans it at these settings (try a longer --T or a smaller --clearance)"
 
 
+# What the FMU's plan_iterations counts, by method (variables.toml's description says it too).
+_ITERATIONS = {"newton": "Newton steps", "exact": "a closed form: none"}
+
+
 def format_plan(summary: dict[str, Any], status: str | None = None) -> str:
     """The human-readable table `nhstudy plan` prints; ``status`` says why there is no plan where the
     summary cannot (it is the planner's: converged or not)."""
@@ -294,7 +298,7 @@ def format_plan(summary: dict[str, Any], status: str | None = None) -> str:
     b = "  ".join(f"{value:.7g}" for value in summary["b"])
     lines = [
         f"method      {summary['method']} ({verdict})",
-        f"iterations  {summary['iterations']}"
+        f"iterations  {summary['iterations']} ({_ITERATIONS.get(summary['method'], 'candidates and steps tried')})"
         + (f"   real roots {summary['root_count']}" if summary["method"] == "exact" else ""),
         f"residual    {summary['residual']:.3g}   domain margin {summary['domain_margin']:.4g}   "
         + (
