@@ -101,7 +101,8 @@ def table_option(option: str) -> Callable[[Callable[..., Any]], Callable[..., An
     def check(ctx: click.Context, param: click.Parameter, value: Any) -> Any:
         refusal = parameter.refusal(value)
         if refusal:
-            raise click.BadParameter(f"{value:g} (expected {refusal})")
+            shown = str(value) if isinstance(value, int) else f"{value:g}"  # an integer as typed, not 1e+12
+            raise click.BadParameter(f"{shown} (expected {refusal})")
         return value
 
     return click.option(

@@ -99,6 +99,10 @@ def test_plan_table_and_csv_in_degrees(tmp_path):
             ["--start", "5,5,5,5", "--goal", "15,15,15,15", "--max-iterations", "0"],
             "Invalid value for '--max-iterations': 0 (expected an integer in 1 .. 1000000)",
         ),
+        (
+            ["--start", "5,5,5,5", "--goal", "15,15,15,15", "--max-iterations", "1000000000000"],
+            "'--max-iterations': 1000000000000 (expected an integer in 1 .. 1000000)",
+        ),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(args, message):
