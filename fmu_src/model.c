@@ -594,6 +594,7 @@ static ModelStatus run_ahead_to(ModelData *m, const StepLog *log, double end, ch
         const LoggedStep *logged = logged_step(m, log, from, segment_end(m, from));
         if (logged) {
             nh_dopri_replay(logged, &m->stepper, segment_plant_derivative, &plant, NH_STATES, end, m->ahead, &m->dense);
+            m->dense.t0 = from; /* as nh_dopri_step keeps it: a start time of -0.0 stays -0.0 in the state */
             continue;
         }
         /* max_attempts 0 would mean no limit of this call's own: the budget is spent. */
