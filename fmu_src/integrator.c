@@ -288,7 +288,7 @@ int nh_dopri_advance(AdaptiveStepper *stepper, DerivativeFunction f, StepObserve
 
 /* A logged step; `proposal_in` as nh_dopri_step would find it in the stepper. */
 typedef struct {
-    double t, step, t1, end, proposal_in, proposal;
+    double t, step, end, proposal_in, proposal;
     int first, last;
     long rejected;
 } StepFacts;
@@ -302,7 +302,6 @@ static void log_step(StepLog *log, int n, const StepFacts *facts, const double *
     LoggedStep *logged = &log->steps[log->count++];
     logged->t0 = facts->t;
     logged->step = facts->step;
-    logged->t1 = facts->t1;
     logged->end = facts->end;
     logged->first = facts->first;
     logged->last = facts->last;
@@ -337,7 +336,7 @@ int nh_dopri_advance_logged(AdaptiveStepper *stepper, DerivativeFunction f, Step
         if (accepted_step(stepper, f, context, n, t, end, x, k, x_new, &h, &step, &last, &attempts, limit) != 0) {
             return -1;
         }
-        StepFacts facts = {t, step, last ? end : t + step, end, proposal_in, h, first, last, stepper->rejected - rejected};
+        StepFacts facts = {t, step, end, proposal_in, h, first, last, stepper->rejected - rejected};
         log_step(log, n, &facts, x, x_new, k);
         proposal_in = h;
         first = 0;
@@ -389,6 +388,29 @@ static void extend(DerivativeFunction f, void *context, int n, double t, double 
     }
 }
 
+/* What an accepted step from (t, x) to x_new leaves behind, taken (nh_dopri_step) or replayed
+ * (nh_dopri_replay) alike: the dense step, x_out at its end (x_out may be x) and the stepper's
+ * proposal for the next one. */
+static void close_step(AdaptiveStepper *stepper, DerivativeFunction f, void *context, int n, double t, double step,
+                       double end, int last, double proposal, double sample, const double *x, const double *x_new,
+                       Stages k, double *x_out, DenseStep *dense) {
+    dense->t0 = t;
+    dense->h = step;
+    dense->t1 = last ? end : t + step;
+    dense->n = n;
+    /* Only a step that a sample falls inside needs its continuous extension (three more
+     * evaluations): the others are passed through. */
+    dense->has_interpolant = dense->t1 > sample;
+    if (dense->has_interpolant) extend(f, context, n, t, step, x, x_new, k, dense);
+    for (int i = 0; i < n; i++) {
+        dense->end_derivative[i] = k[STAGES][i];
+        x_out[i] = x_new[i];
+    }
+    dense->has_end_derivative = !last; /* past a segment's end the next call starts fresh */
+    stepper->reached = dense->t1;
+    stepper->next_step = proposal;
+}
+
 int nh_dopri_step(AdaptiveStepper *stepper, DerivativeFunction f, void *context, int n, double t, double end,
                   int fresh, double sample, double *x, DenseStep *dense) {
     Stages k;
@@ -410,43 +432,18 @@ int nh_dopri_step(AdaptiveStepper *stepper, DerivativeFunction f, void *context,
                       attempt_limit(stepper)) != 0) {
         return -1;
     }
-    dense->t0 = t;
-    dense->h = step;
-    dense->t1 = last ? end : t + step;
-    dense->n = n;
-    /* Only a step that a sample falls inside needs its continuous extension (three more
-     * evaluations): the others are passed through. */
-    dense->has_interpolant = dense->t1 > sample;
-    if (dense->has_interpolant) extend(f, context, n, t, step, x, x_new, k, dense);
-    for (int i = 0; i < n; i++) {
-        dense->end_derivative[i] = k[STAGES][i];
-        x[i] = x_new[i];
-    }
-    dense->has_end_derivative = !last; /* past a segment's end the next call starts fresh */
-    stepper->reached = dense->t1;
-    stepper->next_step = h;
+    close_step(stepper, f, context, n, t, step, end, last, h, sample, x, x_new, k, x, dense);
     return 0;
 }
 
 void nh_dopri_replay(const LoggedStep *logged, AdaptiveStepper *stepper, DerivativeFunction f, void *context,
-                     int n, double sample, double *x, DenseStep *dense) {
+                     int n, double t, double sample, double *x, DenseStep *dense) {
     Stages k;
     for (int s = 0; s < NH_LOGGED_STAGES; s++) memcpy(k[s], logged->k[s], sizeof(double) * (size_t)n);
     stepper->steps++;
     stepper->rejected += logged->rejected;
-    dense->t0 = logged->t0;
-    dense->h = logged->step;
-    dense->t1 = logged->t1;
-    dense->n = n;
-    dense->has_interpolant = dense->t1 > sample;
-    if (dense->has_interpolant) extend(f, context, n, logged->t0, logged->step, logged->x, logged->x_new, k, dense);
-    for (int i = 0; i < n; i++) {
-        dense->end_derivative[i] = k[STAGES][i];
-        x[i] = logged->x_new[i];
-    }
-    dense->has_end_derivative = !logged->last;
-    stepper->reached = dense->t1;
-    stepper->next_step = logged->proposal;
+    close_step(stepper, f, context, n, t, logged->step, logged->end, logged->last, logged->proposal, sample, logged->x,
+               logged->x_new, k, x, dense);
 }
 
 void nh_dense_evaluate(const DenseStep *dense, double t, double *x) {

@@ -39,7 +39,7 @@ int nh_dopri_advance(AdaptiveStepper *stepper, DerivativeFunction f, StepObserve
  * replays them: the plant is integrated once. Plain data. */
 #define NH_LOGGED_STAGES 13
 typedef struct {
-    double t0, step, t1;  /* t1 = t0 + step but for a step landing on the call's end */
+    double t0, step;      /* the step spans [t0, t0 + step], or [t0, end] for the call's last */
     double end;           /* the call's end */
     int first;            /* the call's first step (its K[0] evaluated afresh) */
     int last;             /* the step landed on the call's end (the next call starts afresh) */
@@ -84,11 +84,11 @@ typedef struct {
 int nh_dopri_step(AdaptiveStepper *stepper, DerivativeFunction f, void *context, int n, double t, double end,
                   int fresh, double sample, double *x, DenseStep *dense);
 
-/* What nh_dopri_step does for the step `logged`, without taking it again: x becomes its end
- * state, dense and the stepper as nh_dopri_step leaves them (the extension, three evaluations of
- * f, only if the step ends after `sample`). */
+/* What nh_dopri_step from t does for the step `logged` (which starts at t), without taking it
+ * again: x becomes its end state, dense and the stepper as nh_dopri_step leaves them (the
+ * extension, three evaluations of f, only if the step ends after `sample`). */
 void nh_dopri_replay(const LoggedStep *logged, AdaptiveStepper *stepper, DerivativeFunction f, void *context,
-                     int n, double sample, double *x, DenseStep *dense);
+                     int n, double t, double sample, double *x, DenseStep *dense);
 
 /* The state at t in [dense->t0, dense->t1], for a step with has_interpolant. */
 void nh_dense_evaluate(const DenseStep *dense, double t, double *x);

@@ -591,15 +591,16 @@ static ModelStatus run_ahead_to(ModelData *m, const StepLog *log, double end, ch
         int fresh = !m->dense.has_end_derivative; /* at the start or on a joint */
         m->stepper.max_attempts = NH_MAX_STEP_ATTEMPTS - (m->stepper.steps + m->stepper.rejected - attempts_before);
         SegmentPlant plant = {m, segment_from(m, from)};
-        const LoggedStep *logged = logged_step(m, log, from, segment_end(m, from));
+        double call_end = segment_end(m, from);
+        const LoggedStep *logged = logged_step(m, log, from, call_end);
         if (logged) {
-            nh_dopri_replay(logged, &m->stepper, segment_plant_derivative, &plant, NH_STATES, end, m->ahead, &m->dense);
-            m->dense.t0 = from; /* as nh_dopri_step keeps it: a start time of -0.0 stays -0.0 in the state */
+            nh_dopri_replay(logged, &m->stepper, segment_plant_derivative, &plant, NH_STATES, from, end, m->ahead,
+                            &m->dense);
             continue;
         }
         /* max_attempts 0 would mean no limit of this call's own: the budget is spent. */
         if (m->stepper.max_attempts <= 0 ||
-            nh_dopri_step(&m->stepper, segment_plant_derivative, &plant, NH_STATES, from, segment_end(m, from), fresh,
+            nh_dopri_step(&m->stepper, segment_plant_derivative, &plant, NH_STATES, from, call_end, fresh,
                           end, m->ahead, &m->dense) != 0) {
             m->stepper.max_attempts = 0;
             snprintf(message, size, "the integrator could not advance past t = %.17g (step size collapsed or "
