@@ -24,6 +24,7 @@ __all__ = [
     "Case",
     "CaseResult",
     "PlanOutcome",
+    "too_long_to_verify",
 ]
 
 JOINTS = 4  # the paper's manipulator, the default
@@ -35,6 +36,12 @@ MAX_DOMAIN_POINTS = 10_000_000  # domain_check_points
 MAX_SAMPLES = 1_000_000  # trajectory samples of one case (memory: about 200 bytes each)
 MAX_VERIFY_STEPS = 1e7  # the FMU's NH_MAX_SUBSTEPS_PER_CALL: steps of integrator_max_step over T
 MAX_CASES = 10_000_000  # a study of more is refused unless the caller raises the limit
+
+
+def too_long_to_verify(T: float, integrator_max_step: float) -> bool:
+    """Whether the FMU refuses horizon T: its verification takes at most MAX_VERIFY_STEPS steps of
+    integrator_max_step (the same test as model.c's, so the CLI and study files refuse what it would)."""
+    return T / integrator_max_step > MAX_VERIFY_STEPS
 
 
 def _angles(name: str, values: Any, joints: int | None = None) -> tuple[float, ...]:

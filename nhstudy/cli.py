@@ -15,7 +15,17 @@ from typing import Any
 
 import click
 
-from nhstudy.case import JOINTS, MAX_CASES, MAX_JOINTS, MAX_SAMPLES, MAX_VERIFY_STEPS, METHODS, MIN_JOINTS, Case
+from nhstudy.case import (
+    JOINTS,
+    MAX_CASES,
+    MAX_JOINTS,
+    MAX_SAMPLES,
+    MAX_VERIFY_STEPS,
+    METHODS,
+    MIN_JOINTS,
+    Case,
+    too_long_to_verify,
+)
 from nhstudy.errors import FMUError, UsageError
 from nhstudy.fmu import export_fmu, fmu_path, model_description
 from nhstudy.parameters import BY_OPTION, in_users_words
@@ -211,8 +221,8 @@ def plan(
             raise UsageError(
                 f"{option} {target}: the folder {target.parent} does not exist (expected a file in an existing folder)"
             )
-    longest = MAX_VERIFY_STEPS * Case.integrator_max_step  # what the FMU's verification can integrate
-    if longest < T:
+    if too_long_to_verify(T, Case.integrator_max_step):
+        longest = MAX_VERIFY_STEPS * Case.integrator_max_step
         raise UsageError(
             f"--T {T:g}: expected a horizon of at most {longest:g} s (the plan's verification takes at most "
             f"{MAX_VERIFY_STEPS:,.0f} steps of {Case.integrator_max_step:g} s)"

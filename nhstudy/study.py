@@ -29,6 +29,7 @@ from nhstudy.case import (
     METHODS,
     MIN_JOINTS,
     Case,
+    too_long_to_verify,
 )
 from nhstudy.errors import UsageError
 from nhstudy.filters import FilterError, select
@@ -544,8 +545,7 @@ def load_study(path: Path | str, max_cases: int | None = None) -> Study:
         planner[parameter.field] = int(value) if parameter.integer else parameter.to_si(float(value))
     joint_counts = check.joint_axis(sweep, data)
     # The FMU refuses a horizon whose verification would need too many integrator steps: so do we.
-    steps = max(horizons) / planner["integrator_max_step"]
-    if steps > MAX_VERIFY_STEPS:
+    if too_long_to_verify(max(horizons), planner["integrator_max_step"]):
         raise check.fail(
             "sweep.T",
             max(horizons),

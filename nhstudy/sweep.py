@@ -523,15 +523,15 @@ def _run_locked(
     remaining = study.case_count - len(done)
     if on_resumed:
         on_resumed(len(done))
-    jobs = max(1, min(jobs, remaining))  # no worker without a case to run
-    workers = 1 if scheduler is None and jobs == 1 else max(jobs, 2)
+    running = max(1, min(jobs, remaining))  # no worker without a case to run (the report still uses jobs)
+    workers = 1 if scheduler is None and running == 1 else max(running, 2)
     # Several chunks per worker keep them all busy to the end; bounded so a kill loses little.
     size = chunk_size or max(1, min(256, math.ceil(remaining / (4 * workers)) if remaining else 1))
     chunks = _chunks((index for index in range(study.case_count) if index not in done), size)
     source: Iterable[Outcome] = (
         _run_dask(study, chunks, study.sample_interval, scheduler)
         if scheduler
-        else _run_local(study, chunks, study.sample_interval, jobs, stop)
+        else _run_local(study, chunks, study.sample_interval, running, stop)
     )
     try:
         (outdir / "trajectories").mkdir(exist_ok=True)
