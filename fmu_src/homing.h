@@ -1,0 +1,50 @@
+/* Routes of pure motions through the home configuration, for any number of joints.
+ *
+ * A pure motion turns one motor only: joint 1 alone (phi held, nothing else moves), or the
+ * friction wheel alone (joint 1 held; joints 2..n move along phi). With joints 1..j-2 at 90 deg
+ * a wheel motion leaves joints 1..j-1 where they are and moves joint j at the constant rate
+ * k cos(theta_{j-1}): so joint j can be set exactly by a wheel motion between a sequence that
+ * takes joint j-1 from 90 deg to 90 + delta and that sequence reversed (which undoes its effect
+ * on joint j exactly). Applied from joint 1 up, this takes any configuration to home (joints
+ * 1..n-1 at 90 deg); a route is start -> home, the last joint set at home, home -> goal (the
+ * goal's homing reversed). Only the joints after the one being set drift, and the search is
+ * over the choices that keep them inside the clearance: the sign and size of each level's
+ * delta, the pieces a homing move is cut into, and a first wheel motion. docs/joints.md
+ * explains it. FMI-free. */
+#ifndef NH_HOMING_H
+#define NH_HOMING_H
+
+#include <stdbool.h>
+
+#include "kinematics.h"
+
+#define NH_PURE_MAX_MOTIONS 4096
+
+typedef enum { PURE_JOINT1 = 0, PURE_WHEEL = 1 } PureKind;
+
+typedef struct {
+    int count;
+    unsigned char kind[NH_PURE_MAX_MOTIONS]; /* PureKind */
+    double amount[NH_PURE_MAX_MOTIONS];      /* joint 1's or the wheel's travel (rad) */
+} PureRoute;
+
+/* The planner's working space (about 150 kB: an FMU instance owns one). */
+typedef struct {
+    PureRoute start_home, goal_home, last, scratch, prefix;
+} HomingWork;
+
+/* A route of pure motions from q_start to q_goal (phi, theta1..thetaN) keeping joints 1..N-1
+ * within [asin(min_sin), pi - asin(min_sin)]; the last joint turns freely. Returns the
+ * route's smallest distance to those bounds (rad) as the planner's flows saw it, negative
+ * where no route was found (route then holds the best try, or nothing). `tolerance`: the
+ * flows' accuracy. The route's end meets q_goal to about that tolerance times its motions. */
+double nh_plan_homing(double k, const double q_start[NH_STATES], const double q_goal[NH_STATES], double min_sin,
+                      double tolerance, HomingWork *work, PureRoute *route);
+
+/* Apply motions first..last-1 of route to q (the plant's exact flows at `tolerance`). Returns
+ * the smallest distance of joints 1..N-1 to the bounds on the way (sampled at the flows'
+ * steps), or -INFINITY where a flow failed. */
+double nh_homing_apply(double k, const PureRoute *route, int first, int last, double min_sin, double tolerance,
+                       double q[NH_STATES]);
+
+#endif
