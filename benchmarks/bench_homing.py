@@ -2,9 +2,12 @@
 
 On seeded random pairs uniform in [--low, --high]^n deg (k = 0.5844, the 2 deg clearance): the
 share planned, plan time (minimum / median / p99 / maximum), motions per route and their wheel
-travel. Each planned route is replayed by the plant's own flows from the start, and its end
-error reported (it must be far below the 1e-8 rad that a plan may miss by). The planner is not
-in the FMU yet: this benchmark compiles it alone.
+travel. Each route is then timed over --T (fmu_src/pure.c: minimum-jerk profiles, durations
+shared for the default motors' speed limits) and verified as the FMU verifies a plan: the plant
+integrated by the FMU's DOP853 at 1e-12 under the timed commands must end within 1e-8 rad of the
+goal with joints 1..n-1 inside the clearance. Printed: the share verified, the median largest
+motor speeds at --T, and the median shortest horizon within the motors' limits. The planner is
+not in the FMU yet: this benchmark compiles it alone.
 Run: python benchmarks/bench_homing.py [--joints 4,5,6,7,8] [--pairs 300] [--pairs-above-6 40]
 """
 
@@ -34,14 +37,18 @@ class PureRoute(ctypes.Structure):
     ]
 
 
+class PureTiming(ctypes.Structure):
+    _fields_ = [("count", ctypes.c_int), ("T", ctypes.c_double), ("offset", ctypes.c_double * (MAX_MOTIONS + 1))]
+
+
 class HomingWork(ctypes.Structure):
-    _fields_ = [(name, PureRoute) for name in ("start_home", "goal_home", "last", "scratch", "prefix")]
+    _fields_ = [(name, PureRoute) for name in ("start_home", "goal_home", "last", "scratch")]
 
 
 def library(n: int, work: Path) -> ctypes.CDLL:
     (work / "variables.h").write_text(f"#define NH_JOINTS {n}\n")
     target = work / f"homing{n}.so"
-    sources = [str(SOURCES / name) for name in ("homing.c", "flow.c")]
+    sources = [str(SOURCES / name) for name in ("homing.c", "flow.c", "pure.c", "integrator.c", "kinematics.c")]
     command = ["cc", "-std=c99", "-O2", "-fPIC", "-shared", f"-I{work}", f"-I{SOURCES}", *sources, "-o", str(target)]
     subprocess.run([*command, "-lm"], check=True)
     lib = ctypes.CDLL(str(target))
@@ -52,6 +59,15 @@ def library(n: int, work: Path) -> ctypes.CDLL:
     lib.nh_homing_apply.restype = ctypes.c_double
     lib.nh_homing_apply.argtypes = [ctypes.c_double, ctypes.POINTER(PureRoute), ctypes.c_int, ctypes.c_int]
     lib.nh_homing_apply.argtypes += [ctypes.c_double, ctypes.c_double, states]
+    lib.nh_pure_time.restype = ctypes.c_double
+    lib.nh_pure_time.argtypes = [ctypes.POINTER(PureRoute), ctypes.c_double, ctypes.c_double * 2]
+    lib.nh_pure_time.argtypes += [ctypes.POINTER(PureTiming)]
+    lib.nh_pure_peak_speeds.restype = None
+    lib.nh_pure_peak_speeds.argtypes = [ctypes.POINTER(PureRoute), ctypes.POINTER(PureTiming), ctypes.c_double * 2]
+    lib.nh_pure_plant_error.restype = ctypes.c_double
+    lib.nh_pure_plant_error.argtypes = [ctypes.c_double, ctypes.POINTER(PureRoute), ctypes.POINTER(PureTiming)]
+    lib.nh_pure_plant_error.argtypes += [states, states, ctypes.c_double, ctypes.c_double, ctypes.c_long]
+    lib.nh_pure_plant_error.argtypes += [ctypes.POINTER(ctypes.c_double), states]
     return lib
 
 
@@ -62,7 +78,9 @@ def run(n: int, pairs: int, args: argparse.Namespace, work: Path) -> str:
     min_sin = math.sin(math.radians(args.clearance))
     rng = np.random.default_rng(args.seed)
     times, motions, travel, errors = [], [], [], []
-    planned = 0
+    timing, limits = PureTiming(), (ctypes.c_double * 2)(args.speed_limit, args.speed_limit)
+    peaks, shortest = [], []
+    planned = verified = 0
     for done in range(1, pairs + 1):
         start = np.concatenate([[0.0], np.radians(rng.uniform(args.low, args.high, n))])
         goal = np.concatenate([[0.0], np.radians(rng.uniform(args.low, args.high, n))])
@@ -77,14 +95,28 @@ def run(n: int, pairs: int, args: argparse.Namespace, work: Path) -> str:
             motions.append(route.count)
             wheel = [abs(route.amount[i]) for i in range(route.count) if route.kind[i] == 1]
             travel.append(sum(wheel))
+            shortest.append(lib.nh_pure_time(route, args.T, limits, timing))
+            peak, plant_min_sin, end = (ctypes.c_double * 2)(), ctypes.c_double(), states()
+            lib.nh_pure_peak_speeds(route, timing, peak)
+            peaks.append(tuple(peak))
+            ends = states(*start), states(*goal)
+            error = lib.nh_pure_plant_error(K, route, timing, *ends, 1e-12, 2.0, 200_000, plant_min_sin, end)
+            verified += 0.0 <= error <= 1e-8 and plant_min_sin.value >= min_sin
         if done % max(1, pairs // 10) == 0:
             print(f"  {n} joints: {done} of {pairs} pairs, {planned} planned", file=sys.stderr, flush=True)
     ms = np.array(times) * 1e3
     return (
         f"| {n} | {pairs} | {planned / pairs:.1%} | {ms.min():.2g} / {np.median(ms):.3g} / "
         f"{np.percentile(ms, 99):.3g} / {ms.max():.3g} ms | {np.median(motions) if motions else 0:.0f} | "
-        f"{np.median(travel) if travel else 0:.0f} rad | {max(errors) if errors else 0:.1e} rad |"
+        f"{np.median(travel) if travel else 0:.0f} rad | {max(errors) if errors else 0:.1e} rad | "
+        f"{verified / pairs:.1%} | {median(peaks, 0):.3g} / {median(peaks, 1):.3g} rad/s | {median(shortest):.3g} s |"
     )
+
+
+def median(values: list, column: int | None = None) -> float:
+    if not values:
+        return math.nan
+    return float(np.median([v[column] for v in values] if column is not None else values))
 
 
 def main() -> None:
@@ -96,11 +128,20 @@ def main() -> None:
     parser.add_argument("--high", type=float, default=170.0, help="deg")
     parser.add_argument("--clearance", type=float, default=2.0, help="deg")
     parser.add_argument("--seed", type=int, default=2026)
+    parser.add_argument("--T", type=float, default=20.0, help="s")
+    parser.add_argument(
+        "--speed-limit", type=float, default=None, help="rad/s, both motors (default: the default motors' limit)"
+    )
     args = parser.parse_args()
+    if args.speed_limit is None:
+        from nhstudy.motors import MotorParameters, speed_limit
+
+        args.speed_limit = speed_limit(MotorParameters())
     lines = [
         "| n | pairs | planned | plan time, min / median / p99 / max | motions (median) "
-        "| wheel travel (median) | largest end error |",
-        "|---|---|---|---|---|---|---|",
+        f"| wheel travel (median) | largest end error | verified at T = {args.T:g} s | largest u1 / u2 (median) "
+        f"| shortest T within {args.speed_limit:.3g} rad/s (median) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     with tempfile.TemporaryDirectory(prefix="bench-homing-") as work:
         for n in (int(x) for x in args.joints.split(",")):

@@ -14,26 +14,47 @@
 /* How much room a route should leave before the search stops looking for a better one: a
  * sampled path can pass a bound between samples by a second-order amount. */
 #define ENOUGH_MARGIN (1.0 * DEG)
-/* A homing move is cut into this many pieces, their deltas' signs alternating where the choice
- * says so: the wheel then turns back and forth, and the later joints' drift largely cancels. */
-#define HOMING_PARTS 4
+/* Joint 1's own swing (level 2's delta) stops this far inside the clearance: a joint-1 motion
+ * costs nothing, and the largest swing makes the wheel motions shortest and the drift least. */
+#define JOINT1_ROOM (2.0 * DEG)
+/* Flow steps one homing search may take (its cost: about 0.3 to 0.8 s; eight joints' searches
+ * found 7 of 20 routes with this, 8 with three times as much). */
+#define SEARCH_BUDGET 1000000L
+
+/* The pieces a homing move is cut into, fewest first (the fewest motions), their deltas' signs
+ * alternating where the choice says so: the wheel then turns back and forth, and the later
+ * joints' drift largely cancels. Four pieces alone gave 2.7 times the motions (233 against 86
+ * for five joints) and fewer seven-joint routes. Sixteen pieces, or two in the inner swings
+ * too, planned 0 and 1 more of 100 six-joint pairs. */
+static const int PIECES[] = {1, 2, 4};
+#define PIECE_COUNT (int)(sizeof PIECES / sizeof PIECES[0])
+/* The sizes of the deltas for levels 3..N. Seven sizes from 15 to 80 deg planned no more pairs
+ * than these three, only slower. */
+static const double SIZES[] = {45.0 * DEG, 20.0 * DEG, 70.0 * DEG};
+#define SIZE_COUNT (int)(sizeof SIZES / sizeof SIZES[0])
+/* First motions tried where no homing from the configuration itself keeps the bounds: joint 1
+ * set to one of these, then the wheel turned by one of those. */
+static const double FIRST_JOINT1[] = {2.5 * DEG, 177.5 * DEG, 90.0 * DEG, 45.0 * DEG, 135.0 * DEG};
+static const double FIRST_WHEEL[] = {1.0, -1.0, 2.0, -2.0, 0.5, -0.5, 3.0, -3.0};
+#define FIRST_JOINT1_COUNT (int)(sizeof FIRST_JOINT1 / sizeof FIRST_JOINT1[0])
+#define FIRST_WHEEL_COUNT (int)(sizeof FIRST_WHEEL / sizeof FIRST_WHEEL[0])
 
 typedef struct {
     double k, low, high, tolerance;
     double q[NH_STATES];
-    double margin;     /* smallest distance to the bounds so far */
-    double give_up;    /* a margin below this ends the walk (the try cannot win) */
-    PureRoute *route;  /* motions are recorded here, or not at all (NULL) */
+    double margin;    /* smallest distance to the bounds so far */
+    double give_up;   /* a margin below this ends the walk (the try cannot win) */
+    PureRoute *route; /* motions are recorded here, or not at all (NULL) */
+    long *budget;     /* flow steps the search may still take (NULL: no bound) */
 } Walker;
 
-/* The choices a homing walk is made of. */
+/* The choices a walk is made of, by level j = 2..N (the level that moves joint j). */
 typedef struct {
-    double delta[NH_JOINTS + 1]; /* for moving joint j (2..N): joint j-1's excursion from 90 deg */
-    int parts;                   /* pieces a homing move is cut into */
-    bool alternate;              /* pieces alternate their deltas' signs */
+    double delta[NH_JOINTS + 1];   /* joint j-1's excursion from 90 deg, signed */
+    bool alternate[NH_JOINTS + 1]; /* moving joint j in pieces: they alternate their deltas' signs */
 } Choice;
 
-static bool walking(const Walker *w) { return w->margin >= w->give_up; }
+static bool walking(const Walker *w) { return w->margin >= w->give_up && (!w->budget || *w->budget > 0); }
 
 static void observe(Walker *w) {
     for (int j = 1; j < NH_JOINTS; j++) {
@@ -70,6 +91,7 @@ static void turn_wheel(Walker *w, double amount) {
     while (left > 0.0 && walking(w)) {
         double room = fmax(w->margin, 0.0) - w->give_up;
         double h = fmin(left, fmin(LONGEST_SAMPLE, fmax(SHORTEST_SAMPLE, 0.5 * room / w->k)));
+        if (w->budget) --*w->budget;
         if (nh_plant_flow(w->k, direction, 0.0, h, w->tolerance, h, 4, w->q) != 0) {
             w->margin = -INFINITY;
             return;
@@ -86,7 +108,9 @@ static void replay_reversed(Walker *w, int first, int last) {
     }
 }
 
-/* Joint j to `target`, joints 1..j-1 at 90 deg before (j >= 3) and after (j >= 2). */
+/* Joint j to `target` in `parts` pieces, joints 1..j-1 at 90 deg before (j >= 3) and after
+ * (j >= 2). Each piece: joint j-1 out to 90 + delta (its own move, one piece), the wheel, and
+ * that swing reversed. */
 static void move(Walker *w, const Choice *c, int j, double target, int parts) {
     if (j == 1) {
         turn_joint1(w, target - w->q[1]);
@@ -95,7 +119,7 @@ static void move(Walker *w, const Choice *c, int j, double target, int parts) {
     double from = w->q[j];
     for (int p = 0; p < parts && walking(w); p++) {
         double goal = from + (target - from) * (p + 1) / parts;
-        double delta = (c->alternate && p % 2 == 1) ? -c->delta[j] : c->delta[j];
+        double delta = (c->alternate[j] && p % 2 == 1) ? -c->delta[j] : c->delta[j];
         int first = w->route->count;
         double before = w->q[j];
         move(w, c, j - 1, RIGHT_ANGLE + delta, 1);
@@ -107,61 +131,19 @@ static void move(Walker *w, const Choice *c, int j, double target, int parts) {
 }
 
 static void start_walk(Walker *w, double k, const double q[NH_STATES], double low, double tolerance,
-                       double give_up, PureRoute *route) {
+                       PureRoute *route) {
     w->k = k;
     w->low = low;
     w->high = HALF_TURN - low;
     w->tolerance = tolerance;
     memcpy(w->q, q, sizeof w->q);
     w->margin = INFINITY;
-    w->give_up = give_up;
+    w->give_up = -INFINITY;
     w->route = route;
-    route->count = 0;
+    w->budget = NULL;
+    if (route) route->count = 0;
     observe(w);
 }
-
-/* Level 2's delta is joint 1's own excursion, a pure motion that costs nothing: as far as the
- * bounds allow, for the shortest wheel motions and the least drift of the later joints. */
-static void fill_choice(Choice *c, double low, double size, unsigned signs, bool alternate, int parts) {
-    for (int j = 2; j <= NH_JOINTS; j++) {
-        double magnitude = j == 2 ? RIGHT_ANGLE - low - 2.0 * DEG : size;
-        c->delta[j] = ((signs >> (j - 2)) & 1u) ? magnitude : -magnitude;
-    }
-    c->alternate = alternate;
-    c->parts = parts;
-}
-
-/* The deltas tried for levels 3..N (seven joints, 30 seeded pairs: 80% planned with these, 73%
- * with 45, 20 and 70 deg). */
-static const double SIZES[] = {30.0 * DEG, 60.0 * DEG, 15.0 * DEG, 80.0 * DEG};
-#define SIZE_COUNT (int)(sizeof SIZES / sizeof SIZES[0])
-
-typedef enum { WALK_HOME, WALK_LAST } WalkKind;
-
-/* One walk under choice c from q: home (joints 1..N-1 to 90 deg) or, from home, the last joint
- * to `last_target`. Writes into route; returns its margin. */
-static double walk(double k, const double q[NH_STATES], double low, double tolerance, double give_up,
-                   const Choice *c, WalkKind kind, double last_target, const PureRoute *prefix, PureRoute *route) {
-    Walker w;
-    start_walk(&w, k, q, low, tolerance, give_up, route);
-    for (int i = 0; i < prefix->count && walking(&w); i++) {
-        if (prefix->kind[i] == PURE_JOINT1) turn_joint1(&w, prefix->amount[i]);
-        else turn_wheel(&w, prefix->amount[i]);
-    }
-    if (kind == WALK_HOME) {
-        for (int j = 1; j < NH_JOINTS && walking(&w); j++) move(&w, c, j, RIGHT_ANGLE, c->parts);
-    } else {
-        move(&w, c, NH_JOINTS, last_target, 1);
-    }
-    return walking(&w) ? w.margin : -INFINITY;
-}
-
-/* First motions tried where no homing from the configuration itself keeps the bounds: joint 1
- * set to one of these, then the wheel turned by one of those. */
-static const double FIRST_JOINT1[] = {2.5 * DEG, 177.5 * DEG, 90.0 * DEG, 45.0 * DEG, 135.0 * DEG};
-static const double FIRST_WHEEL[] = {1.0, -1.0, 2.0, -2.0, 0.5, -0.5, 3.0, -3.0};
-#define FIRST_JOINT1_COUNT (int)(sizeof FIRST_JOINT1 / sizeof FIRST_JOINT1[0])
-#define FIRST_WHEEL_COUNT (int)(sizeof FIRST_WHEEL / sizeof FIRST_WHEEL[0])
 
 static void copy_route(PureRoute *to, const PureRoute *from) {
     to->count = from->count;
@@ -169,38 +151,113 @@ static void copy_route(PureRoute *to, const PureRoute *from) {
     memcpy(to->amount, from->amount, (size_t)from->count * sizeof from->amount[0]);
 }
 
-/* The best walk over the choices into out (the first with ENOUGH_MARGIN ends the search); a walk
- * is abandoned where it falls below the best so far. Returns its margin, -INFINITY for none.
- * Homing walks start from the configuration itself, then after each first wheel motion. */
-static double search(double k, const double q[NH_STATES], double low, double tolerance, WalkKind kind,
-                     double last_target, PureRoute *out, PureRoute *scratch, PureRoute *prefix) {
-    double best = -INFINITY;
-    out->count = 0;
-    unsigned sign_sets = 1u << (NH_JOINTS - 1);
-    int first_moves = kind == WALK_HOME ? 1 + FIRST_JOINT1_COUNT * FIRST_WHEEL_COUNT : 1;
-    for (int first = 0; first < first_moves; first++) {
-        prefix->count = 0;
-        if (first > 0) {
-            prefix->count = 2;
-            prefix->kind[0] = PURE_JOINT1;
-            prefix->amount[0] = FIRST_JOINT1[(first - 1) % FIRST_JOINT1_COUNT] - q[1];
-            prefix->kind[1] = PURE_WHEEL;
-            prefix->amount[1] = FIRST_WHEEL[(first - 1) / FIRST_JOINT1_COUNT];
+static double joint1_swing(double low) { return RIGHT_ANGLE - low - JOINT1_ROOM; }
+
+/* ---- homing: a depth-first search over the levels --------------------------------------------
+ * Joint j is homed under each option of its own level (its driver's delta: size and sign; the
+ * pieces), the earlier levels' choices kept, since joint j's moves reuse them in their inner
+ * swings. A branch ends where its margin falls below the best route's (or 0); the first route
+ * with ENOUGH_MARGIN ends the search, and so does the budget. Searching level by level rather
+ * than over whole choices (one size for all levels) planned 96.3% of 300 six-joint pairs instead
+ * of 93.7%, and 77.5% of 40 seven-joint ones instead of 72.5% at a median 22 ms instead of 463. */
+
+typedef struct {
+    double best;
+    long budget; /* flow steps left */
+    PureRoute *out;
+} Descent;
+
+typedef struct {
+    double q[NH_STATES];
+    double margin;
+    int count;
+} Mark;
+
+static Mark mark(const Walker *w) {
+    Mark m = {.margin = w->margin, .count = w->route->count};
+    memcpy(m.q, w->q, sizeof m.q);
+    return m;
+}
+
+static void back_to(Walker *w, const Mark *m) {
+    memcpy(w->q, m->q, sizeof w->q);
+    w->margin = m->margin;
+    w->route->count = m->count;
+}
+
+static void descend(Descent *d, Walker *w, Choice *c, int j) {
+    if (j == NH_JOINTS) { /* joints 1..N-1 at home */
+        if (w->margin > d->best) {
+            d->best = w->margin;
+            copy_route(d->out, w->route);
         }
-        for (int size = 0; size < SIZE_COUNT; size++) {
-            for (unsigned signs = 0; signs < sign_sets; signs++) {
-                for (int alternate = 0; alternate < 2; alternate++) {
-                    Choice c;
-                    fill_choice(&c, low, SIZES[size], signs, alternate, kind == WALK_HOME ? HOMING_PARTS : 1);
-                    double margin =
-                        walk(k, q, low, tolerance, fmax(best, 0.0), &c, kind, last_target, prefix, scratch);
-                    if (margin > best) {
-                        best = margin;
-                        copy_route(out, scratch);
-                    }
-                    if (best >= ENOUGH_MARGIN) return best;
+        return;
+    }
+    Mark before = mark(w);
+    int sizes = j == 2 ? 1 : SIZE_COUNT;
+    for (int piece = 0; piece < PIECE_COUNT; piece++) {
+        for (int alternate = 0; alternate < (PIECES[piece] > 1 ? 2 : 1); alternate++) {
+            for (int size = 0; size < sizes; size++) {
+                for (int sign = 0; sign < 2; sign++) {
+                    if (d->budget <= 0 || d->best >= ENOUGH_MARGIN) return;
+                    double magnitude = j == 2 ? joint1_swing(w->low) : SIZES[size];
+                    c->delta[j] = sign ? -magnitude : magnitude;
+                    c->alternate[j] = alternate;
+                    w->give_up = fmax(d->best, 0.0);
+                    move(w, c, j, RIGHT_ANGLE, PIECES[piece]);
+                    if (walking(w)) descend(d, w, c, j + 1);
+                    back_to(w, &before);
                 }
             }
+        }
+    }
+}
+
+/* The best homing of q into out: from q itself, then after each first wheel motion. */
+static double search_home(double k, const double q[NH_STATES], double low, double tolerance, PureRoute *out,
+                          PureRoute *scratch) {
+    Descent d = {.best = -INFINITY, .budget = SEARCH_BUDGET, .out = out};
+    out->count = 0;
+    for (int first = 0; first < 1 + FIRST_JOINT1_COUNT * FIRST_WHEEL_COUNT; first++) {
+        Walker w;
+        start_walk(&w, k, q, low, tolerance, scratch);
+        w.give_up = 0.0;
+        w.budget = &d.budget;
+        if (first > 0) {
+            turn_joint1(&w, FIRST_JOINT1[(first - 1) % FIRST_JOINT1_COUNT] - w.q[1]);
+            turn_wheel(&w, FIRST_WHEEL[(first - 1) / FIRST_JOINT1_COUNT]);
+        }
+        turn_joint1(&w, RIGHT_ANGLE - w.q[1]); /* joint 1 home: level 1 */
+        if (!walking(&w)) continue;
+        Choice c = {{0.0}, {false}};
+        descend(&d, &w, &c, 2);
+        if (d.budget <= 0 || d.best >= ENOUGH_MARGIN) break;
+    }
+    return d.best;
+}
+
+/* From home, the last joint to `target`: one move, over one delta size for all levels and a
+ * sign for each (2^(N-1) sign sets; a walk is abandoned below the best so far). */
+static double search_last(double k, const double q[NH_STATES], double low, double tolerance, double target,
+                          PureRoute *out, PureRoute *scratch) {
+    double best = -INFINITY;
+    out->count = 0;
+    for (int size = 0; size < SIZE_COUNT; size++) {
+        for (unsigned signs = 0; signs < (1u << (NH_JOINTS - 1)); signs++) {
+            Choice c = {{0.0}, {false}};
+            for (int j = 2; j <= NH_JOINTS; j++) {
+                double magnitude = j == 2 ? joint1_swing(low) : SIZES[size];
+                c.delta[j] = ((signs >> (j - 2)) & 1u) ? -magnitude : magnitude;
+            }
+            Walker w;
+            start_walk(&w, k, q, low, tolerance, scratch);
+            w.give_up = fmax(best, 0.0);
+            move(&w, &c, NH_JOINTS, target, 1);
+            if (walking(&w) && w.margin > best) {
+                best = w.margin;
+                copy_route(out, scratch);
+            }
+            if (best >= ENOUGH_MARGIN) return best;
         }
     }
     return best;
@@ -211,13 +268,10 @@ static double lower_bound(double min_sin) { return asin(fmin(fmax(min_sin, 0.0),
 double nh_homing_apply(double k, const PureRoute *route, int first, int last, double min_sin, double tolerance,
                        double q[NH_STATES]) {
     Walker w;
-    PureRoute none = {.count = 0};
-    start_walk(&w, k, q, lower_bound(min_sin), tolerance, -INFINITY, &none);
-    w.route = NULL; /* replay only */
-    for (int i = first; i < last; i++) {
+    start_walk(&w, k, q, lower_bound(min_sin), tolerance, NULL); /* replays, records nothing */
+    for (int i = first; i < last && w.margin != -INFINITY; i++) {
         if (route->kind[i] == PURE_JOINT1) turn_joint1(&w, route->amount[i]);
         else turn_wheel(&w, route->amount[i]);
-        if (w.margin == -INFINITY) break;
     }
     memcpy(q, w.q, sizeof w.q);
     return w.margin;
@@ -227,18 +281,18 @@ double nh_plan_homing(double k, const double q_start[NH_STATES], const double q_
                       double tolerance, HomingWork *work, PureRoute *route) {
     double low = lower_bound(min_sin);
     route->count = 0;
-    PureRoute *scratch = &work->scratch, *prefix = &work->prefix;
-    double margin = search(k, q_start, low, tolerance, WALK_HOME, 0.0, &work->start_home, scratch, prefix);
+    PureRoute *scratch = &work->scratch;
+    double margin = search_home(k, q_start, low, tolerance, &work->start_home, scratch);
     if (margin < 0.0) return margin;
-    margin = fmin(margin, search(k, q_goal, low, tolerance, WALK_HOME, 0.0, &work->goal_home, scratch, prefix));
+    margin = fmin(margin, search_home(k, q_goal, low, tolerance, &work->goal_home, scratch));
     if (margin < 0.0) return margin;
     double home_start[NH_STATES], home_goal[NH_STATES];
     memcpy(home_start, q_start, sizeof home_start);
     memcpy(home_goal, q_goal, sizeof home_goal);
     nh_homing_apply(k, &work->start_home, 0, work->start_home.count, min_sin, tolerance, home_start);
     nh_homing_apply(k, &work->goal_home, 0, work->goal_home.count, min_sin, tolerance, home_goal);
-    margin = fmin(margin,
-                  search(k, home_start, low, tolerance, WALK_LAST, home_goal[NH_JOINTS], &work->last, scratch, prefix));
+    double last = home_goal[NH_JOINTS];
+    margin = fmin(margin, search_last(k, home_start, low, tolerance, last, &work->last, scratch));
     if (margin < 0.0) return margin;
     const PureRoute *a = &work->start_home, *m = &work->last, *b = &work->goal_home;
     if (a->count + m->count + b->count > NH_PURE_MAX_MOTIONS) return -INFINITY;

@@ -30,7 +30,7 @@ typedef struct {
 
 /* The planner's working space (about 150 kB: an FMU instance owns one). */
 typedef struct {
-    PureRoute start_home, goal_home, last, scratch, prefix;
+    PureRoute start_home, goal_home, last, scratch;
 } HomingWork;
 
 /* A route of pure motions from q_start to q_goal (phi, theta1..thetaN) keeping joints 1..N-1

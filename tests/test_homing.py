@@ -2,7 +2,9 @@
 checked by an independent integration: SciPy's DOP853 turns each motion (joint 1 alone, or the
 wheel with joint 1 held) and must land on the goal within 1e-9 rad with every joint 1..n-1
 inside the clearance at every sample. A negative control perturbs one wheel motion by 1e-6 rad
-and must then miss."""
+and must then miss. The same routes in time (fmu_src/pure.c): the FMU's integrator under their
+timed commands ends within 1e-8 rad, and the shortest horizon within the speed limits is the
+one at which the fastest motion reaches its limit."""
 
 from __future__ import annotations
 
@@ -28,8 +30,12 @@ class PureRoute(ctypes.Structure):
     ]
 
 
+class PureTiming(ctypes.Structure):
+    _fields_ = [("count", ctypes.c_int), ("T", ctypes.c_double), ("offset", ctypes.c_double * (MAX_MOTIONS + 1))]
+
+
 class HomingWork(ctypes.Structure):
-    _fields_ = [(name, PureRoute) for name in ("start_home", "goal_home", "last", "scratch", "prefix")]
+    _fields_ = [(name, PureRoute) for name in ("start_home", "goal_home", "last", "scratch")]
 
 
 @pytest.fixture(scope="module", params=[4, 5, 6], ids=lambda n: f"{n}joints")
@@ -37,11 +43,19 @@ def homing(request, tmp_path_factory):
     n = request.param
     work = tmp_path_factory.mktemp(f"homing{n}")
     (work / "variables.h").write_text(f"#define NH_JOINTS {n}\n")
-    lib = compile_library(["homing.c", "flow.c"], work, "homing")
+    lib = compile_library(["homing.c", "flow.c", "pure.c", "integrator.c", "kinematics.c"], work, "homing")
     states = ctypes.c_double * (n + 1)
     lib.nh_plan_homing.restype = ctypes.c_double
     lib.nh_plan_homing.argtypes = [ctypes.c_double, states, states, ctypes.c_double, ctypes.c_double]
     lib.nh_plan_homing.argtypes += [ctypes.POINTER(HomingWork), ctypes.POINTER(PureRoute)]
+    lib.nh_pure_time.restype = ctypes.c_double
+    lib.nh_pure_time.argtypes = [ctypes.POINTER(PureRoute), ctypes.c_double, ctypes.c_double * 2]
+    lib.nh_pure_time.argtypes += [ctypes.POINTER(PureTiming)]
+    lib.nh_pure_peak_speeds.argtypes = [ctypes.POINTER(PureRoute), ctypes.POINTER(PureTiming), ctypes.c_double * 2]
+    lib.nh_pure_plant_error.restype = ctypes.c_double
+    lib.nh_pure_plant_error.argtypes = [ctypes.c_double, ctypes.POINTER(PureRoute), ctypes.POINTER(PureTiming)]
+    lib.nh_pure_plant_error.argtypes += [states, states, ctypes.c_double, ctypes.c_double, ctypes.c_long]
+    lib.nh_pure_plant_error.argtypes += [ctypes.POINTER(ctypes.c_double), states]
     space, route = HomingWork(), PureRoute()
 
     def plan(q_start, q_goal):
@@ -49,7 +63,22 @@ def homing(request, tmp_path_factory):
         motions = [(int(route.kind[i]), float(route.amount[i])) for i in range(route.count)]
         return margin, motions
 
-    return n, plan
+    def on_plant(q_start, q_goal, motions, T, limits):
+        """(the plant's end error, its smallest sine, the shortest T, the peak speeds at T)."""
+        timed = PureRoute()
+        timed.count = len(motions)
+        for i, (kind, amount) in enumerate(motions):
+            timed.kind[i], timed.amount[i] = kind, amount
+        timing, peak = PureTiming(), (ctypes.c_double * 2)()
+        shortest = lib.nh_pure_time(timed, T, (ctypes.c_double * 2)(*limits), timing)
+        lib.nh_pure_peak_speeds(timed, timing, peak)
+        min_sin, end = ctypes.c_double(), states()
+        error = lib.nh_pure_plant_error(
+            K, timed, timing, states(*q_start), states(*q_goal), 1e-12, 2.0, 200_000, min_sin, end
+        )
+        return error, min_sin.value, shortest, tuple(peak)
+
+    return n, plan, on_plant
 
 
 def wheel_field(_phi, q):
@@ -85,7 +114,7 @@ def pairs(n, count, seed):
 
 
 def test_routes_reach_the_goal_inside_the_clearance(homing):
-    n, plan = homing
+    n, plan, _ = homing
     planned = 0
     for start, goal in pairs(n, 8, seed=n):
         margin, motions = plan(start, goal)
@@ -97,13 +126,13 @@ def test_routes_reach_the_goal_inside_the_clearance(homing):
         assert room > 0.0
         # Joint 1's own motions add up to its displacement; the wheel's do not (phi is free).
         assert sum(a for kind, a in motions if kind == JOINT1) == pytest.approx(goal[1] - start[1], abs=1e-12)
-    # On these seeds: all 8 pairs for four and five joints, 5 of 8 for six (36 of 40 on three other
-    # seeds each; the README's table has the shares on 300 pairs).
+    # On these seeds: all 8 pairs for four and five joints, at least 5 of 8 for six (the README's
+    # table has the shares on 300 pairs).
     assert planned >= {4: 8, 5: 8, 6: 5}[n]
 
 
 def test_a_perturbed_motion_misses(homing):
-    n, plan = homing
+    n, plan, _ = homing
     start, goal, motions = next((s, g, m) for s, g in pairs(n, 8, seed=n) for margin, m in [plan(s, g)] if margin >= 0)
     wheel = next(i for i, (kind, _) in enumerate(motions) if kind == WHEEL)
     motions[wheel] = (WHEEL, motions[wheel][1] + 1e-6)
@@ -112,8 +141,28 @@ def test_a_perturbed_motion_misses(homing):
 
 
 def test_joint1_stays_inside_and_start_inside_clearance_is_refused(homing):
-    n, plan = homing
+    n, plan, _ = homing
     start, goal = next(pairs(n, 1, seed=n + 10))
     start[2] = math.radians(1.0)  # joint 2 inside the clearance already
     margin, _ = plan(start, goal)
     assert margin < 0
+
+
+def test_timed_routes_on_the_plant_and_their_shortest_horizon(homing):
+    n, plan, on_plant = homing
+    start, goal, motions = next((s, g, m) for s, g in pairs(n, 8, seed=n) for margin, m in [plan(s, g)] if margin >= 0)
+    limits = (9.0, 6.0)  # wheel, joint 1 (rad/s)
+    error, min_sin, shortest, _ = on_plant(start, goal, motions, 20.0, limits)
+    assert 0.0 <= error < 1e-8
+    assert min_sin >= math.sin(CLEARANCE)
+    # The minimum-jerk profile peaks at 15/8 of a motion's mean speed; at the shortest horizon
+    # every motion reaches its motor's limit exactly, and at twice it half of it.
+    expected = sum(1.875 * abs(a) / limits[0 if kind == WHEEL else 1] for kind, a in motions)
+    assert shortest == pytest.approx(expected, rel=1e-12)
+    for T, share in ((shortest, 1.0), (2.0 * shortest, 0.5)):
+        _, _, _, peak = on_plant(start, goal, motions, T, limits)
+        assert peak == pytest.approx((share * limits[0], share * limits[1]), rel=1e-9)
+    # Negative control: a wheel motion 1e-6 rad longer ends off the goal.
+    wheel = next(i for i, (kind, _) in enumerate(motions) if kind == WHEEL)
+    motions[wheel] = (WHEEL, motions[wheel][1] + 1e-6)
+    assert on_plant(start, goal, motions, 20.0, limits)[0] > 1e-8

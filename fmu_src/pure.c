@@ -1,0 +1,108 @@
+#include <math.h>
+#include <string.h>
+
+#include "integrator.h"
+#include "pure.h"
+
+#define PEAK_FACTOR 1.875 /* the minimum-jerk profile's largest slope, s'(1/2) = 15/8 */
+
+static int motor_of(const PureRoute *route, int i) { return route->kind[i] == PURE_WHEEL ? 0 : 1; }
+
+double nh_pure_time(const PureRoute *route, double T, const double u_limit[2], PureTiming *timing) {
+    double shortest = 0.0;
+    for (int i = 0; i < route->count; i++) shortest += PEAK_FACTOR * fabs(route->amount[i]) / u_limit[motor_of(route, i)];
+    timing->count = route->count;
+    timing->T = T;
+    double elapsed = 0.0;
+    for (int i = 0; i < route->count; i++) {
+        timing->offset[i] = shortest > 0.0 ? T * elapsed / shortest : T * i / route->count;
+        elapsed += PEAK_FACTOR * fabs(route->amount[i]) / u_limit[motor_of(route, i)];
+    }
+    timing->offset[route->count] = T;
+    return shortest;
+}
+
+int nh_pure_motion_at(const PureTiming *timing, double t) {
+    if (timing->count < 1) return -1;
+    int low = 0, high = timing->count - 1; /* the last motion whose offset is <= t */
+    while (low < high) {
+        int middle = (low + high + 1) / 2;
+        if (t < timing->offset[middle]) high = middle - 1;
+        else low = middle;
+    }
+    return low;
+}
+
+void nh_pure_speeds(const PureRoute *route, const PureTiming *timing, int i, double t, double *u1, double *u2) {
+    *u1 = 0.0;
+    *u2 = 0.0;
+    if (i < 0 || i >= timing->count) return;
+    double from = timing->offset[i], duration = timing->offset[i + 1] - from;
+    if (!(duration > 0.0) || t < from || t > from + duration) return;
+    double r = (t - from) / duration, slope = 30.0 * r * r * (1.0 - r) * (1.0 - r); /* s'(r) */
+    double speed = route->amount[i] * slope / duration;
+    if (route->kind[i] == PURE_WHEEL) *u1 = speed;
+    else *u2 = speed;
+}
+
+void nh_pure_peak_speeds(const PureRoute *route, const PureTiming *timing, double u_max[2]) {
+    u_max[0] = u_max[1] = 0.0;
+    for (int i = 0; i < route->count; i++) {
+        double duration = timing->offset[i + 1] - timing->offset[i];
+        if (duration > 0.0) {
+            int motor = motor_of(route, i);
+            u_max[motor] = fmax(u_max[motor], PEAK_FACTOR * fabs(route->amount[i]) / duration);
+        }
+    }
+}
+
+typedef struct {
+    double k;
+    const PureRoute *route;
+    const PureTiming *timing;
+    int motion;
+    double min_sin;
+} Timed;
+
+static void timed_plant(void *context, double t, const double *q, double *dq) {
+    const Timed *timed = context;
+    double u1, u2;
+    nh_pure_speeds(timed->route, timed->timing, timed->motion, t, &u1, &u2);
+    nh_plant_derivative(timed->k, q, u1, u2, dq);
+}
+
+static void watch(void *context, double t, const double *q) {
+    (void)t;
+    Timed *timed = context;
+    for (int j = 1; j < NH_JOINTS; j++) timed->min_sin = fmin(timed->min_sin, sin(q[j]));
+}
+
+double nh_pure_plant_error(double k, const PureRoute *route, const PureTiming *timing, const double q_start[NH_STATES],
+                           const double q_goal[NH_STATES], double tolerance, double max_step, long max_attempts,
+                           double *min_sin, double q_end[NH_STATES]) {
+    double q[NH_STATES];
+    memcpy(q, q_start, sizeof q);
+    Timed timed = {k, route, timing, 0, 1.0};
+    watch(&timed, 0.0, q);
+    AdaptiveStepper stepper = {.tolerance = tolerance, .max_step = max_step};
+    double error = -1.0;
+    for (int i = 0; i < timing->count; i++) {
+        double from = timing->offset[i], to = timing->offset[i + 1];
+        if (!(to > from)) continue;
+        timed.motion = i;
+        stepper.max_attempts = max_attempts - (stepper.steps + stepper.rejected);
+        if (stepper.max_attempts <= 0 || nh_dopri_advance(&stepper, timed_plant, watch, &timed, NH_STATES, from,
+                                                          to - from, q) != 0) {
+            *min_sin = timed.min_sin;
+            return -1.0;
+        }
+    }
+    *min_sin = timed.min_sin;
+    memcpy(q_end, q, sizeof q);
+    error = 0.0;
+    for (int j = 1; j < NH_STATES; j++) {
+        if (!isfinite(q[j])) return -1.0;
+        error = fmax(error, fabs(q[j] - q_goal[j]));
+    }
+    return error;
+}
