@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import argparse
 import ctypes
+import importlib.util
 import math
-import subprocess
 import sys
 import tempfile
 import time
@@ -25,60 +25,28 @@ from pathlib import Path
 import numpy as np
 
 SOURCES = Path(__file__).resolve().parent.parent / "fmu_src"
-MAX_MOTIONS = 4096  # NH_PURE_MAX_MOTIONS in homing.h
 K = 0.5844
 
 
-class PureRoute(ctypes.Structure):
-    _fields_ = [
-        ("count", ctypes.c_int),
-        ("kind", ctypes.c_ubyte * MAX_MOTIONS),
-        ("amount", ctypes.c_double * MAX_MOTIONS),
-    ]
+def homing_library():
+    """fmu_src/homing_library.py (homing.c and pure.c alone, with their ctypes types)."""
+    spec = importlib.util.spec_from_file_location("homing_library", SOURCES / "homing_library.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
-class PureTiming(ctypes.Structure):
-    _fields_ = [("count", ctypes.c_int), ("T", ctypes.c_double), ("offset", ctypes.c_double * (MAX_MOTIONS + 1))]
-
-
-class HomingWork(ctypes.Structure):
-    _fields_ = [(name, PureRoute) for name in ("start_home", "goal_home", "last", "scratch")]
-
-
-def library(n: int, work: Path) -> ctypes.CDLL:
-    (work / "variables.h").write_text(f"#define NH_JOINTS {n}\n")
-    target = work / f"homing{n}.so"
-    sources = [str(SOURCES / name) for name in ("homing.c", "flow.c", "pure.c", "integrator.c", "kinematics.c")]
-    command = ["cc", "-std=c99", "-O2", "-fPIC", "-shared", f"-I{work}", f"-I{SOURCES}", *sources, "-o", str(target)]
-    subprocess.run([*command, "-lm"], check=True)
-    lib = ctypes.CDLL(str(target))
-    states = ctypes.c_double * (n + 1)
-    lib.nh_plan_homing.restype = ctypes.c_double
-    lib.nh_plan_homing.argtypes = [ctypes.c_double, states, states, ctypes.c_double, ctypes.c_double]
-    lib.nh_plan_homing.argtypes += [ctypes.POINTER(HomingWork), ctypes.POINTER(PureRoute)]
-    lib.nh_homing_apply.restype = ctypes.c_double
-    lib.nh_homing_apply.argtypes = [ctypes.c_double, ctypes.POINTER(PureRoute), ctypes.c_int, ctypes.c_int]
-    lib.nh_homing_apply.argtypes += [ctypes.c_double, ctypes.c_double, states]
-    lib.nh_pure_time.restype = ctypes.c_double
-    lib.nh_pure_time.argtypes = [ctypes.POINTER(PureRoute), ctypes.c_double, ctypes.c_double * 2]
-    lib.nh_pure_time.argtypes += [ctypes.POINTER(PureTiming)]
-    lib.nh_pure_peak_speeds.restype = None
-    lib.nh_pure_peak_speeds.argtypes = [ctypes.POINTER(PureRoute), ctypes.POINTER(PureTiming), ctypes.c_double * 2]
-    lib.nh_pure_plant_error.restype = ctypes.c_double
-    lib.nh_pure_plant_error.argtypes = [ctypes.c_double, ctypes.POINTER(PureRoute), ctypes.POINTER(PureTiming)]
-    lib.nh_pure_plant_error.argtypes += [states, states, ctypes.c_double, ctypes.c_double, ctypes.c_long]
-    lib.nh_pure_plant_error.argtypes += [ctypes.POINTER(ctypes.c_double), states]
-    return lib
+TYPES = homing_library()
 
 
 def run(n: int, pairs: int, args: argparse.Namespace, work: Path) -> str:
-    lib = library(n, work)
+    lib = TYPES.compile_homing(n, work)
     states = ctypes.c_double * (n + 1)
-    space, route = HomingWork(), PureRoute()
+    space, route = TYPES.HomingWork(), TYPES.PureRoute()
     min_sin = math.sin(math.radians(args.clearance))
     rng = np.random.default_rng(args.seed)
     times, motions, travel, errors = [], [], [], []
-    timing, limits = PureTiming(), (ctypes.c_double * 2)(args.speed_limit, args.speed_limit)
+    timing, limits = TYPES.PureTiming(), (ctypes.c_double * 2)(args.speed_limit, args.speed_limit)
     peaks, shortest = [], []
     planned = verified = 0
     for done in range(1, pairs + 1):
@@ -93,7 +61,7 @@ def run(n: int, pairs: int, args: argparse.Namespace, work: Path) -> str:
             errors.append(float(np.max(np.abs(np.array(q[1:]) - goal[1:]))))
             planned += 1
             motions.append(route.count)
-            wheel = [abs(route.amount[i]) for i in range(route.count) if route.kind[i] == 1]
+            wheel = [abs(route.amount[i]) for i in range(route.count) if route.kind[i] == TYPES.WHEEL]
             travel.append(sum(wheel))
             shortest.append(lib.nh_pure_time(route, args.T, limits, timing))
             peak, plant_min_sin, end = (ctypes.c_double * 2)(), ctypes.c_double(), states()

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import ctypes
+import functools
+import importlib.util
 import subprocess
 import sys
 from pathlib import Path
@@ -35,6 +37,15 @@ def compile_library(sources: list[str], work: Path, name: str) -> ctypes.CDLL:
     ]
     subprocess.run(command, check=True, capture_output=True)
     return ctypes.CDLL(str(library))
+
+
+@functools.cache
+def homing_library():
+    """fmu_src/homing_library.py: homing.c and pure.c alone, with their ctypes types."""
+    spec = importlib.util.spec_from_file_location("homing_library", SOURCE_DIR / "homing_library.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 class ChainModel(ctypes.Structure):

@@ -13,50 +13,21 @@ import math
 
 import numpy as np
 import pytest
-from native import compile_library
+from native import homing_library
 from scipy.integrate import solve_ivp
 
+TYPES = homing_library()
+JOINT1, WHEEL = TYPES.JOINT1, TYPES.WHEEL
 K = 0.5844
 CLEARANCE = math.radians(2.0)
-MAX_MOTIONS = 4096  # NH_PURE_MAX_MOTIONS in homing.h
-JOINT1, WHEEL = 0, 1
-
-
-class PureRoute(ctypes.Structure):
-    _fields_ = [
-        ("count", ctypes.c_int),
-        ("kind", ctypes.c_ubyte * MAX_MOTIONS),
-        ("amount", ctypes.c_double * MAX_MOTIONS),
-    ]
-
-
-class PureTiming(ctypes.Structure):
-    _fields_ = [("count", ctypes.c_int), ("T", ctypes.c_double), ("offset", ctypes.c_double * (MAX_MOTIONS + 1))]
-
-
-class HomingWork(ctypes.Structure):
-    _fields_ = [(name, PureRoute) for name in ("start_home", "goal_home", "last", "scratch")]
 
 
 @pytest.fixture(scope="module", params=[4, 5, 6], ids=lambda n: f"{n}joints")
 def homing(request, tmp_path_factory):
     n = request.param
-    work = tmp_path_factory.mktemp(f"homing{n}")
-    (work / "variables.h").write_text(f"#define NH_JOINTS {n}\n")
-    lib = compile_library(["homing.c", "flow.c", "pure.c", "integrator.c", "kinematics.c"], work, "homing")
+    lib = TYPES.compile_homing(n, tmp_path_factory.mktemp(f"homing{n}"))
     states = ctypes.c_double * (n + 1)
-    lib.nh_plan_homing.restype = ctypes.c_double
-    lib.nh_plan_homing.argtypes = [ctypes.c_double, states, states, ctypes.c_double, ctypes.c_double]
-    lib.nh_plan_homing.argtypes += [ctypes.POINTER(HomingWork), ctypes.POINTER(PureRoute)]
-    lib.nh_pure_time.restype = ctypes.c_double
-    lib.nh_pure_time.argtypes = [ctypes.POINTER(PureRoute), ctypes.c_double, ctypes.c_double * 2]
-    lib.nh_pure_time.argtypes += [ctypes.POINTER(PureTiming)]
-    lib.nh_pure_peak_speeds.argtypes = [ctypes.POINTER(PureRoute), ctypes.POINTER(PureTiming), ctypes.c_double * 2]
-    lib.nh_pure_plant_error.restype = ctypes.c_double
-    lib.nh_pure_plant_error.argtypes = [ctypes.c_double, ctypes.POINTER(PureRoute), ctypes.POINTER(PureTiming)]
-    lib.nh_pure_plant_error.argtypes += [states, states, ctypes.c_double, ctypes.c_double, ctypes.c_long]
-    lib.nh_pure_plant_error.argtypes += [ctypes.POINTER(ctypes.c_double), states]
-    space, route = HomingWork(), PureRoute()
+    space, route = TYPES.HomingWork(), TYPES.PureRoute()
 
     def plan(q_start, q_goal):
         margin = lib.nh_plan_homing(K, states(*q_start), states(*q_goal), math.sin(CLEARANCE), 1e-13, space, route)
@@ -65,11 +36,11 @@ def homing(request, tmp_path_factory):
 
     def on_plant(q_start, q_goal, motions, T, limits):
         """(the plant's end error, its smallest sine, the shortest T, the peak speeds at T)."""
-        timed = PureRoute()
+        timed = TYPES.PureRoute()
         timed.count = len(motions)
         for i, (kind, amount) in enumerate(motions):
             timed.kind[i], timed.amount[i] = kind, amount
-        timing, peak = PureTiming(), (ctypes.c_double * 2)()
+        timing, peak = TYPES.PureTiming(), (ctypes.c_double * 2)()
         shortest = lib.nh_pure_time(timed, T, (ctypes.c_double * 2)(*limits), timing)
         lib.nh_pure_peak_speeds(timed, timing, peak)
         min_sin, end = ctypes.c_double(), states()

@@ -1,0 +1,67 @@
+"""homing.c and pure.c compiled alone as a shared library, and their types for ctypes.
+
+For the tests and benchmarks/bench_homing.py: the planner is not in the FMU yet. Standard
+library only, like build_fmu.py beside it. A variables.h defining NH_JOINTS is all the C needs.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import subprocess
+from pathlib import Path
+
+SOURCE_DIR = Path(__file__).resolve().parent
+SOURCES = ["homing.c", "flow.c", "pure.c", "integrator.c", "kinematics.c"]
+MAX_MOTIONS = 4096  # NH_PURE_MAX_MOTIONS in homing.h
+JOINT1, WHEEL = 0, 1  # PureKind
+
+
+class PureRoute(ctypes.Structure):
+    _fields_ = [
+        ("count", ctypes.c_int),
+        ("kind", ctypes.c_ubyte * MAX_MOTIONS),
+        ("amount", ctypes.c_double * MAX_MOTIONS),
+    ]
+
+
+class PureTiming(ctypes.Structure):
+    _fields_ = [("count", ctypes.c_int), ("T", ctypes.c_double), ("offset", ctypes.c_double * (MAX_MOTIONS + 1))]
+
+
+class HomingWork(ctypes.Structure):
+    _fields_ = [(name, PureRoute) for name in ("start_home", "goal_home", "last", "scratch")]
+
+
+def compile_homing(joints: int, work: Path, compiler: str = "cc") -> ctypes.CDLL:
+    """The library for `joints` joints, built in `work`, with every function's signature set."""
+    (work / "variables.h").write_text(f"#define NH_JOINTS {joints}\n")
+    target = work / f"homing{joints}.so"
+    flags = ["-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-Werror", f"-I{work}", f"-I{SOURCE_DIR}"]
+    sources = [str(SOURCE_DIR / name) for name in SOURCES]
+    subprocess.run([compiler, *flags, *sources, "-o", str(target), "-lm"], check=True, capture_output=True)
+    lib = ctypes.CDLL(str(target))
+    states = ctypes.c_double * (joints + 1)
+    pair = ctypes.c_double * 2
+    route, timing, real = ctypes.POINTER(PureRoute), ctypes.POINTER(PureTiming), ctypes.c_double
+    out = ctypes.POINTER(ctypes.c_double)
+    signatures = {
+        "nh_plan_homing": (
+            ctypes.c_double,
+            [ctypes.c_double, states, states, ctypes.c_double, ctypes.c_double, ctypes.POINTER(HomingWork), route],
+        ),
+        "nh_homing_apply": (
+            ctypes.c_double,
+            [ctypes.c_double, route, ctypes.c_int, ctypes.c_int, ctypes.c_double, ctypes.c_double, states],
+        ),
+        "nh_pure_time": (ctypes.c_double, [route, ctypes.c_double, pair, timing]),
+        "nh_pure_peak_speeds": (None, [route, timing, pair]),
+        "nh_pure_plant_error": (
+            ctypes.c_double,
+            [real, route, timing, states, states, real, real, ctypes.c_long, out, states],
+        ),
+    }
+    for name, (result, arguments) in signatures.items():
+        function = getattr(lib, name)
+        function.restype = result
+        function.argtypes = arguments
+    return lib
