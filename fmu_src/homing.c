@@ -8,9 +8,17 @@
 #define HALF_TURN 3.14159265358979323846
 #define RIGHT_ANGLE (0.5 * HALF_TURN)
 #define DEG 0.017453292519943295
-/* The flows' longest step: what a joint's path is sampled at, at the least, for the bounds. */
+/* A wheel motion's path is sampled for the bounds every LONGEST_SAMPLE rad of phi at the
+ * least, and more closely near a bound: where a joint can first reach it (none moves faster
+ * than k per radian), but never closer than SHORTEST_SAMPLE / k, between whose samples a
+ * joint can pass a bound by at most k^2 h^2 / 8 = 5e-5 rad (|theta''| <= k^2 per rad^2).
+ * ACCEPTED_ROOM covers that: a route with less is not taken. */
 #define LONGEST_SAMPLE 0.5
 #define SHORTEST_SAMPLE 0.02
+#define ACCEPTED_ROOM 1e-4
+/* No wheel motion longer than this (rad): a far goal for the last joint, or a vanishing rate,
+ * would otherwise turn the wheel for ever. */
+#define LONGEST_WHEEL 1e4
 /* How much room a route should leave before the search stops looking for a better one: a
  * sampled path can pass a bound between samples by a second-order amount. */
 #define ENOUGH_MARGIN (1.0 * DEG)
@@ -33,8 +41,9 @@ static const int PIECES[] = {1, 2, 4};
 static const double SIZES[] = {45.0 * DEG, 20.0 * DEG, 70.0 * DEG};
 #define SIZE_COUNT (int)(sizeof SIZES / sizeof SIZES[0])
 /* First motions tried where no homing from the configuration itself keeps the bounds: joint 1
- * set to one of these, then the wheel turned by one of those. */
-static const double FIRST_JOINT1[] = {2.5 * DEG, 177.5 * DEG, 90.0 * DEG, 45.0 * DEG, 135.0 * DEG};
+ * set to 90 deg plus one of these times its largest swing, then the wheel turned by one of
+ * those (rad). */
+static const double FIRST_JOINT1[] = {-1.0, 1.0, 0.0, -0.5, 0.5};
 static const double FIRST_WHEEL[] = {1.0, -1.0, 2.0, -2.0, 0.5, -0.5, 3.0, -3.0};
 #define FIRST_JOINT1_COUNT (int)(sizeof FIRST_JOINT1 / sizeof FIRST_JOINT1[0])
 #define FIRST_WHEEL_COUNT (int)(sizeof FIRST_WHEEL / sizeof FIRST_WHEEL[0])
@@ -77,6 +86,10 @@ static void record(Walker *w, PureKind kind, double amount) {
 
 static void turn_joint1(Walker *w, double amount) {
     if (!walking(w)) return;
+    if (!isfinite(amount)) {
+        w->margin = -INFINITY;
+        return;
+    }
     record(w, PURE_JOINT1, amount);
     w->q[1] += amount;
     observe(w);
@@ -86,11 +99,15 @@ static void turn_joint1(Walker *w, double amount) {
  * bound (none moves faster than k per radian of phi). */
 static void turn_wheel(Walker *w, double amount) {
     if (!walking(w) || amount == 0.0) return;
+    if (!(fabs(amount) <= LONGEST_WHEEL)) { /* NaN too */
+        w->margin = -INFINITY;
+        return;
+    }
     record(w, PURE_WHEEL, amount);
     double left = fabs(amount), direction = amount > 0.0 ? 1.0 : -1.0;
     while (left > 0.0 && walking(w)) {
-        double room = fmax(w->margin, 0.0) - w->give_up;
-        double h = fmin(left, fmin(LONGEST_SAMPLE, fmax(SHORTEST_SAMPLE, 0.5 * room / w->k)));
+        double room = fmax(w->margin, 0.0) - fmax(w->give_up, 0.0);
+        double h = fmin(left, fmin(LONGEST_SAMPLE, fmax(SHORTEST_SAMPLE, 0.5 * room) / w->k));
         if (w->budget) --*w->budget;
         if (nh_plant_flow(w->k, direction, 0.0, h, w->tolerance, h, 4, w->q) != 0) {
             w->margin = -INFINITY;
@@ -187,7 +204,7 @@ static void back_to(Walker *w, const Mark *m) {
 
 static void descend(Descent *d, Walker *w, Choice *c, int j) {
     if (j == NH_JOINTS) { /* joints 1..N-1 at home */
-        if (w->margin > d->best) {
+        if (w->margin > d->best && w->margin >= ACCEPTED_ROOM) {
             d->best = w->margin;
             copy_route(d->out, w->route);
         }
@@ -200,7 +217,7 @@ static void descend(Descent *d, Walker *w, Choice *c, int j) {
             for (int size = 0; size < sizes; size++) {
                 for (int sign = 0; sign < 2; sign++) {
                     if (d->budget <= 0 || d->best >= ENOUGH_MARGIN) return;
-                    double magnitude = j == 2 ? joint1_swing(w->low) : SIZES[size];
+                    double magnitude = j == 2 ? joint1_swing(w->low) : fmin(SIZES[size], joint1_swing(w->low));
                     c->delta[j] = sign ? -magnitude : magnitude;
                     c->alternate[j] = alternate;
                     w->give_up = fmax(d->best, 0.0);
@@ -224,7 +241,8 @@ static double search_home(double k, const double q[NH_STATES], double low, doubl
         w.give_up = 0.0;
         w.budget = &d.budget;
         if (first > 0) {
-            turn_joint1(&w, FIRST_JOINT1[(first - 1) % FIRST_JOINT1_COUNT] - w.q[1]);
+            double joint1 = RIGHT_ANGLE + FIRST_JOINT1[(first - 1) % FIRST_JOINT1_COUNT] * joint1_swing(low);
+            turn_joint1(&w, joint1 - w.q[1]);
             turn_wheel(&w, FIRST_WHEEL[(first - 1) / FIRST_JOINT1_COUNT]);
         }
         turn_joint1(&w, RIGHT_ANGLE - w.q[1]); /* joint 1 home: level 1 */
@@ -246,14 +264,14 @@ static double search_last(double k, const double q[NH_STATES], double low, doubl
         for (unsigned signs = 0; signs < (1u << (NH_JOINTS - 1)); signs++) {
             Choice c = {{0.0}, {false}};
             for (int j = 2; j <= NH_JOINTS; j++) {
-                double magnitude = j == 2 ? joint1_swing(low) : SIZES[size];
+                double magnitude = j == 2 ? joint1_swing(low) : fmin(SIZES[size], joint1_swing(low));
                 c.delta[j] = ((signs >> (j - 2)) & 1u) ? -magnitude : magnitude;
             }
             Walker w;
             start_walk(&w, k, q, low, tolerance, scratch);
             w.give_up = fmax(best, 0.0);
             move(&w, &c, NH_JOINTS, target, 1);
-            if (walking(&w) && w.margin > best) {
+            if (walking(&w) && w.margin > best && w.margin >= ACCEPTED_ROOM) {
                 best = w.margin;
                 copy_route(out, scratch);
             }
@@ -269,6 +287,8 @@ double nh_homing_apply(double k, const PureRoute *route, int first, int last, do
                        double q[NH_STATES]) {
     Walker w;
     start_walk(&w, k, q, lower_bound(min_sin), tolerance, NULL); /* replays, records nothing */
+    first = first < 0 ? 0 : first;
+    last = last > route->count ? route->count : last;
     for (int i = first; i < last && w.margin != -INFINITY; i++) {
         if (route->kind[i] == PURE_JOINT1) turn_joint1(&w, route->amount[i]);
         else turn_wheel(&w, route->amount[i]);
@@ -277,23 +297,56 @@ double nh_homing_apply(double k, const PureRoute *route, int first, int last, do
     return w.margin;
 }
 
+static bool plannable(double k, const double q_start[NH_STATES], const double q_goal[NH_STATES], double min_sin,
+                      double tolerance) {
+    if (!(isfinite(k) && k >= NH_HOMING_MIN_K && tolerance > 0.0 && tolerance <= 1e-6)) return false;
+    if (!(min_sin >= 0.0 && min_sin < 1.0)) return false;
+    for (int i = 0; i < NH_STATES; i++) {
+        if (!isfinite(q_start[i]) || !isfinite(q_goal[i])) return false;
+    }
+    return true;
+}
+
+/* Adjacent joint-1 motions as one (the searches leave them where a swing's reversal meets the
+ * next swing: about one motion in nine for five joints). */
+static void merge_joint1_motions(PureRoute *route) {
+    int kept = 0;
+    for (int i = 0; i < route->count; i++) {
+        bool joins = kept > 0 && route->kind[i] == PURE_JOINT1 && route->kind[kept - 1] == PURE_JOINT1;
+        if (joins) {
+            route->amount[kept - 1] += route->amount[i];
+        } else {
+            route->kind[kept] = route->kind[i];
+            route->amount[kept++] = route->amount[i];
+        }
+    }
+    route->count = kept;
+}
+
 double nh_plan_homing(double k, const double q_start[NH_STATES], const double q_goal[NH_STATES], double min_sin,
                       double tolerance, HomingWork *work, PureRoute *route) {
-    double low = lower_bound(min_sin);
     route->count = 0;
+    if (!plannable(k, q_start, q_goal, min_sin, tolerance)) return -INFINITY;
+    double low = lower_bound(min_sin);
+    /* Nothing depends on the last joint's own angle: plan its travel from 0. */
+    double start[NH_STATES], goal[NH_STATES];
+    memcpy(start, q_start, sizeof start);
+    memcpy(goal, q_goal, sizeof goal);
+    start[NH_JOINTS] = 0.0;
+    goal[NH_JOINTS] = q_goal[NH_JOINTS] - q_start[NH_JOINTS];
     PureRoute *scratch = &work->scratch;
-    double margin = search_home(k, q_start, low, tolerance, &work->start_home, scratch);
-    if (margin < 0.0) return margin;
-    margin = fmin(margin, search_home(k, q_goal, low, tolerance, &work->goal_home, scratch));
-    if (margin < 0.0) return margin;
+    double margin = search_home(k, start, low, tolerance, &work->start_home, scratch);
+    if (margin < 0.0) return -INFINITY;
+    margin = fmin(margin, search_home(k, goal, low, tolerance, &work->goal_home, scratch));
+    if (margin < 0.0) return -INFINITY;
     double home_start[NH_STATES], home_goal[NH_STATES];
-    memcpy(home_start, q_start, sizeof home_start);
-    memcpy(home_goal, q_goal, sizeof home_goal);
+    memcpy(home_start, start, sizeof home_start);
+    memcpy(home_goal, goal, sizeof home_goal);
     nh_homing_apply(k, &work->start_home, 0, work->start_home.count, min_sin, tolerance, home_start);
     nh_homing_apply(k, &work->goal_home, 0, work->goal_home.count, min_sin, tolerance, home_goal);
     double last = home_goal[NH_JOINTS];
     margin = fmin(margin, search_last(k, home_start, low, tolerance, last, &work->last, scratch));
-    if (margin < 0.0) return margin;
+    if (margin < 0.0) return -INFINITY;
     const PureRoute *a = &work->start_home, *m = &work->last, *b = &work->goal_home;
     if (a->count + m->count + b->count > NH_PURE_MAX_MOTIONS) return -INFINITY;
     copy_route(route, a);
@@ -305,5 +358,17 @@ double nh_plan_homing(double k, const double q_start[NH_STATES], const double q_
         route->kind[route->count] = b->kind[i];
         route->amount[route->count++] = -b->amount[i];
     }
-    return margin;
+    merge_joint1_motions(route);
+    /* The pieces meet at home only to the flows' accuracy, and a long last move amplifies what
+     * is left: the whole route, replayed, must end on the goal. */
+    double end[NH_STATES];
+    memcpy(end, start, sizeof end);
+    double replayed = nh_homing_apply(k, route, 0, route->count, min_sin, tolerance, end);
+    double miss = 0.0;
+    for (int j = 1; j <= NH_JOINTS; j++) miss = fmax(miss, fabs(end[j] - goal[j]));
+    if (!(miss <= NH_HOMING_END_ERROR) || !(replayed >= ACCEPTED_ROOM)) {
+        route->count = 0;
+        return -INFINITY;
+    }
+    return fmin(margin, replayed);
 }

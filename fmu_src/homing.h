@@ -18,7 +18,9 @@
 
 #include "kinematics.h"
 
-#define NH_PURE_MAX_MOTIONS 4096
+#define NH_PURE_MAX_MOTIONS 4096 /* about 2,000 for eight joints; nine would not fit */
+#define NH_HOMING_MIN_K 1e-3        /* a wheel motion's length goes as 1 / k */
+#define NH_HOMING_END_ERROR 1e-10   /* rad */
 
 typedef enum { PURE_JOINT1 = 0, PURE_WHEEL = 1 } PureKind;
 
@@ -35,15 +37,18 @@ typedef struct {
 
 /* A route of pure motions from q_start to q_goal (phi, theta1..thetaN) keeping joints 1..N-1
  * within [asin(min_sin), pi - asin(min_sin)]; the last joint turns freely. Returns the
- * route's smallest distance to those bounds (rad) as the planner's flows saw it, negative
- * where no route was found (route then holds the best try, or nothing). `tolerance`: the
- * flows' accuracy. The route's end meets q_goal to about that tolerance times its motions. */
+ * route's smallest distance to those bounds (rad) along its sampled paths, -INFINITY where no
+ * route was found (route is then empty) or the arguments cannot be planned: k not finite or
+ * below NH_HOMING_MIN_K, tolerance not in (0, 1e-6], min_sin not in [0, 1), an angle not finite.
+ * `tolerance`: the flows' accuracy. A route is returned only if its replay by the same flows
+ * ends within NH_HOMING_END_ERROR of q_goal (phi aside). */
 double nh_plan_homing(double k, const double q_start[NH_STATES], const double q_goal[NH_STATES], double min_sin,
                       double tolerance, HomingWork *work, PureRoute *route);
 
-/* Apply motions first..last-1 of route to q (the plant's exact flows at `tolerance`). Returns
- * the smallest distance of joints 1..N-1 to the bounds on the way (sampled at the flows'
- * steps), or -INFINITY where a flow failed. */
+/* Apply motions first..last-1 of route to q (the plant's exact flows at `tolerance`; indices
+ * clamped to the route). Returns the smallest distance of joints 1..N-1 to the bounds on the
+ * way, sampled closely enough near the bounds to miss a crossing by at most 5e-5 rad, or
+ * -INFINITY where a flow failed. */
 double nh_homing_apply(double k, const PureRoute *route, int first, int last, double min_sin, double tolerance,
                        double q[NH_STATES]);
 

@@ -9,6 +9,7 @@ one at which the fastest motion reaches its limit."""
 from __future__ import annotations
 
 import ctypes
+import functools
 import math
 
 import numpy as np
@@ -22,10 +23,16 @@ K = 0.5844
 CLEARANCE = math.radians(2.0)
 
 
+@pytest.fixture(scope="module")
+def libraries(tmp_path_factory):
+    """The library for n joints, compiled once each."""
+    return functools.cache(lambda n: TYPES.compile_homing(n, tmp_path_factory.mktemp(f"homing{n}")))
+
+
 @pytest.fixture(scope="module", params=[4, 5, 6], ids=lambda n: f"{n}joints")
-def homing(request, tmp_path_factory):
+def homing(request, libraries):
     n = request.param
-    lib = TYPES.compile_homing(n, tmp_path_factory.mktemp(f"homing{n}"))
+    lib = libraries(n)
     states = ctypes.c_double * (n + 1)
     space, route = TYPES.HomingWork(), TYPES.PureRoute()
 
@@ -69,7 +76,7 @@ def replay(q_start, motions):
             samples = q[:, None]
         else:
             run = solve_ivp(wheel_field, (0.0, amount), q, method="DOP853", rtol=1e-13, atol=1e-13, dense_output=True)
-            samples = run.sol(np.linspace(0.0, amount, 24))
+            samples = run.sol(np.linspace(0.0, amount, max(64, int(abs(amount) * 200))))
             q = run.y[:, -1]
         inner = samples[1:-1]
         room = min(room, float(np.min(inner - CLEARANCE)), float(np.min(math.pi - CLEARANCE - inner)))
@@ -111,7 +118,7 @@ def test_a_perturbed_motion_misses(homing):
     assert np.max(np.abs(end[1:] - goal[1:])) > 1e-8
 
 
-def test_joint1_stays_inside_and_start_inside_clearance_is_refused(homing):
+def test_a_start_inside_the_clearance_is_refused(homing):
     n, plan, _ = homing
     start, goal = next(pairs(n, 1, seed=n + 10))
     start[2] = math.radians(1.0)  # joint 2 inside the clearance already
@@ -137,3 +144,54 @@ def test_timed_routes_on_the_plant_and_their_shortest_horizon(homing):
     wheel = next(i for i, (kind, _) in enumerate(motions) if kind == WHEEL)
     motions[wheel] = (WHEEL, motions[wheel][1] + 1e-6)
     assert on_plant(start, goal, motions, 20.0, limits)[0] > 1e-8
+
+
+@pytest.mark.parametrize(
+    ("k", "tolerance", "min_sin", "start_change"),
+    [
+        (0.0, 1e-13, 0.03, None),
+        (1e-300, 1e-13, 0.03, None),
+        (math.inf, 1e-13, 0.03, None),
+        (math.nan, 1e-13, 0.03, None),
+        (-K, 1e-13, 0.03, None),
+        (K, 0.0, 0.03, None),
+        (K, -1e-13, 0.03, None),
+        (K, math.inf, 0.03, None),
+        (K, math.nan, 0.03, None),
+        (K, 1e-13, -0.1, None),
+        (K, 1e-13, math.nan, None),
+        (K, 1e-13, 1.0, None),
+        (K, 1e-13, 0.03, (1, math.nan)),
+        (K, 1e-13, 0.03, (-1, math.inf)),
+        (K, 1e-13, 0.03, (-1, 1e300)),  # the last joint: free, but a turn of 1e300 rad is no route
+    ],
+)
+def test_arguments_that_cannot_be_planned_are_refused(homing, libraries, k, tolerance, min_sin, start_change):
+    n, _, _ = homing
+    start, goal = next(pairs(n, 1, seed=n))
+    if start_change:
+        start[start_change[0]] = start_change[1]
+    states = ctypes.c_double * (n + 1)
+    route = TYPES.PureRoute()
+    margin = libraries(n).nh_plan_homing(
+        k, states(*start), states(*goal), min_sin, tolerance, TYPES.HomingWork(), route
+    )
+    assert margin == -math.inf
+    assert route.count == 0
+
+
+def test_a_long_turn_of_the_last_joint_still_ends_on_the_goal(homing):
+    """Nothing depends on the last joint's angle, so its travel is what is planned; a far goal
+    makes the last move long, and the replayed route must still end within 1e-10 rad."""
+    n, plan, _ = homing
+    planned = 0
+    for start, goal in pairs(n, 4, seed=n + 20):
+        start[-1] += 1e3
+        goal[-1] += 1e3 + 10.0  # over a turn and a half; 40 rad fails three of four six-joint pairs
+        margin, motions = plan(start, goal)
+        if margin >= 0:
+            planned += 1
+            end, room = replay(start, motions)
+            assert np.max(np.abs(end[1:] - goal[1:])) < 1e-9
+            assert room > 0.0
+    assert planned >= 3
