@@ -25,8 +25,9 @@
 /* Joint 1's own swing (level 2's delta) stops this far inside the clearance: a joint-1 motion
  * costs nothing, and the largest swing makes the wheel motions shortest and the drift least. */
 #define JOINT1_ROOM (2.0 * DEG)
-/* Flow steps one homing search may take (its cost: about 0.3 to 0.8 s; eight joints' searches
- * found 7 of 20 routes with this, 8 with three times as much). */
+/* Flow steps one homing search may take: about a second at most. Eight joints' searches found 7
+ * of 20 routes with this and 8 with three times as much (before sampling by the moving joints'
+ * room, which made every walk about three times cheaper). */
 #define SEARCH_BUDGET 1000000L
 
 /* The pieces a homing move is cut into, fewest first (the fewest motions), their deltas' signs
@@ -65,11 +66,16 @@ typedef struct {
 
 static bool walking(const Walker *w) { return w->margin >= w->give_up && (!w->budget || *w->budget > 0); }
 
-static void observe(Walker *w) {
+/* Updates the margin; returns the current room of joints 2..N-1, the ones a wheel motion moves
+ * (joint 1's own room, often the margin, does not change while the wheel turns). */
+static double observe(Walker *w) {
+    double moving = INFINITY;
     for (int j = 1; j < NH_JOINTS; j++) {
         double room = fmin(w->q[j] - w->low, w->high - w->q[j]);
         if (!(room >= w->margin)) w->margin = isnan(room) ? -INFINITY : room;
+        if (j > 1) moving = fmin(moving, room);
     }
+    return moving;
 }
 
 static void record(Walker *w, PureKind kind, double amount) {
@@ -95,8 +101,8 @@ static void turn_joint1(Walker *w, double amount) {
     observe(w);
 }
 
-/* The wheel turns by `amount` with joint 1 held, sampled where the joints could first reach a
- * bound (none moves faster than k per radian of phi). */
+/* The wheel turns by `amount` with joint 1 held, sampled where the moving joints could first
+ * reach a bound (none moves faster than k per radian of phi). */
 static void turn_wheel(Walker *w, double amount) {
     if (!walking(w) || amount == 0.0) return;
     if (!(fabs(amount) <= LONGEST_WHEEL)) { /* NaN too */
@@ -105,15 +111,16 @@ static void turn_wheel(Walker *w, double amount) {
     }
     record(w, PURE_WHEEL, amount);
     double left = fabs(amount), direction = amount > 0.0 ? 1.0 : -1.0;
+    double moving = observe(w);
     while (left > 0.0 && walking(w)) {
-        double room = fmax(w->margin, 0.0) - fmax(w->give_up, 0.0);
+        double room = fmax(moving, 0.0) - fmax(w->give_up, 0.0);
         double h = fmin(left, fmin(LONGEST_SAMPLE, fmax(SHORTEST_SAMPLE, 0.5 * room) / w->k));
         if (w->budget) --*w->budget;
         if (nh_plant_flow(w->k, direction, 0.0, h, w->tolerance, h, 4, w->q) != 0) {
             w->margin = -INFINITY;
             return;
         }
-        observe(w);
+        moving = observe(w);
         left = h < left ? left - h : 0.0;
     }
 }
