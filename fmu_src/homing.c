@@ -25,9 +25,8 @@
 /* Joint 1's own swing (level 2's delta) stops this far inside the clearance: a joint-1 motion
  * costs nothing, and the largest swing makes the wheel motions shortest and the drift least. */
 #define JOINT1_ROOM (2.0 * DEG)
-/* Flow steps one homing search may take: about a second at most. Eight joints' searches found 7
- * of 20 routes with this and 8 with three times as much (before sampling by the moving joints'
- * room, which made every walk about three times cheaper). */
+/* Flow steps one homing search may take: about a second at most. Three and ten times as much
+ * planned the same 20 of 40 eight-joint pairs. */
 #define SEARCH_BUDGET 1000000L
 
 /* The pieces a homing move is cut into, fewest first (the fewest motions), their deltas' signs
