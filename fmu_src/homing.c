@@ -124,11 +124,13 @@ static void turn_wheel(Walker *w, double amount) {
     }
 }
 
+static void turn(Walker *w, unsigned char kind, double amount) {
+    if (kind == PURE_JOINT1) turn_joint1(w, amount);
+    else turn_wheel(w, amount);
+}
+
 static void replay_reversed(Walker *w, int first, int last) {
-    for (int i = last - 1; i >= first && walking(w); i--) {
-        if (w->route->kind[i] == PURE_JOINT1) turn_joint1(w, -w->route->amount[i]);
-        else turn_wheel(w, -w->route->amount[i]);
-    }
+    for (int i = last - 1; i >= first && walking(w); i--) turn(w, w->route->kind[i], -w->route->amount[i]);
 }
 
 /* Joint j to `target` in `parts` pieces, joints 1..j-1 at 90 deg before (j >= 3) and after
@@ -176,6 +178,11 @@ static void copy_route(PureRoute *to, const PureRoute *from) {
 
 static double joint1_swing(double low) { return RIGHT_ANGLE - low - JOINT1_ROOM; }
 
+/* The size of level j's delta: joint 1's largest swing for level 2, else SIZES[size] within it. */
+static double swing_size(int j, int size, double low) {
+    return j == 2 ? joint1_swing(low) : fmin(SIZES[size], joint1_swing(low));
+}
+
 /* ---- homing: a depth-first search over the levels --------------------------------------------
  * Joint j is homed under each option of its own level (its driver's delta: size and sign; the
  * pieces), the earlier levels' choices kept, since joint j's moves reuse them in their inner
@@ -188,6 +195,7 @@ typedef struct {
     double best;
     long budget; /* flow steps left */
     PureRoute *out;
+    double home[NH_STATES]; /* where the best route ends */
 } Descent;
 
 typedef struct {
@@ -213,6 +221,7 @@ static void descend(Descent *d, Walker *w, Choice *c, int j) {
         if (w->margin > d->best && w->margin >= ACCEPTED_ROOM) {
             d->best = w->margin;
             copy_route(d->out, w->route);
+            memcpy(d->home, w->q, sizeof d->home);
         }
         return;
     }
@@ -223,7 +232,7 @@ static void descend(Descent *d, Walker *w, Choice *c, int j) {
             for (int size = 0; size < sizes; size++) {
                 for (int sign = 0; sign < 2; sign++) {
                     if (d->budget <= 0 || d->best >= ENOUGH_MARGIN) return;
-                    double magnitude = j == 2 ? joint1_swing(w->low) : fmin(SIZES[size], joint1_swing(w->low));
+                    double magnitude = swing_size(j, size, w->low);
                     c->delta[j] = sign ? -magnitude : magnitude;
                     c->alternate[j] = alternate;
                     w->give_up = fmax(d->best, 0.0);
@@ -236,10 +245,11 @@ static void descend(Descent *d, Walker *w, Choice *c, int j) {
     }
 }
 
-/* The best homing of q into out: from q itself, then after each first wheel motion. */
+/* The best homing of q into out, and where it ends into home: from q itself, then after each
+ * first wheel motion. */
 static double search_home(double k, const double q[NH_STATES], double low, double tolerance, PureRoute *out,
-                          PureRoute *scratch) {
-    Descent d = {.best = -INFINITY, .budget = SEARCH_BUDGET, .out = out};
+                          PureRoute *scratch, double home[NH_STATES]) {
+    Descent d = {.best = -INFINITY, .budget = SEARCH_BUDGET, .out = out, .home = {0.0}};
     out->count = 0;
     for (int first = 0; first < 1 + FIRST_JOINT1_COUNT * FIRST_WHEEL_COUNT; first++) {
         Walker w;
@@ -257,6 +267,7 @@ static double search_home(double k, const double q[NH_STATES], double low, doubl
         descend(&d, &w, &c, 2);
         if (d.budget <= 0 || d.best >= ENOUGH_MARGIN) break;
     }
+    memcpy(home, d.home, sizeof d.home);
     return d.best;
 }
 
@@ -270,7 +281,7 @@ static double search_last(double k, const double q[NH_STATES], double low, doubl
         for (unsigned signs = 0; signs < (1u << (NH_JOINTS - 1)); signs++) {
             Choice c = {{0.0}, {false}};
             for (int j = 2; j <= NH_JOINTS; j++) {
-                double magnitude = j == 2 ? joint1_swing(low) : fmin(SIZES[size], joint1_swing(low));
+                double magnitude = swing_size(j, size, low);
                 c.delta[j] = ((signs >> (j - 2)) & 1u) ? -magnitude : magnitude;
             }
             Walker w;
@@ -295,10 +306,7 @@ double nh_homing_apply(double k, const PureRoute *route, int first, int last, do
     start_walk(&w, k, q, lower_bound(min_sin), tolerance, NULL); /* replays, records nothing */
     first = first < 0 ? 0 : first;
     last = last > route->count ? route->count : last;
-    for (int i = first; i < last && w.margin != -INFINITY; i++) {
-        if (route->kind[i] == PURE_JOINT1) turn_joint1(&w, route->amount[i]);
-        else turn_wheel(&w, route->amount[i]);
-    }
+    for (int i = first; i < last && w.margin != -INFINITY; i++) turn(&w, route->kind[i], route->amount[i]);
     memcpy(q, w.q, sizeof w.q);
     return w.margin;
 }
@@ -341,15 +349,11 @@ double nh_plan_homing(double k, const double q_start[NH_STATES], const double q_
     start[NH_JOINTS] = 0.0;
     goal[NH_JOINTS] = q_goal[NH_JOINTS] - q_start[NH_JOINTS];
     PureRoute *scratch = &work->scratch;
-    double margin = search_home(k, start, low, tolerance, &work->start_home, scratch);
-    if (margin < 0.0) return -INFINITY;
-    margin = fmin(margin, search_home(k, goal, low, tolerance, &work->goal_home, scratch));
-    if (margin < 0.0) return -INFINITY;
     double home_start[NH_STATES], home_goal[NH_STATES];
-    memcpy(home_start, start, sizeof home_start);
-    memcpy(home_goal, goal, sizeof home_goal);
-    nh_homing_apply(k, &work->start_home, 0, work->start_home.count, min_sin, tolerance, home_start);
-    nh_homing_apply(k, &work->goal_home, 0, work->goal_home.count, min_sin, tolerance, home_goal);
+    double margin = search_home(k, start, low, tolerance, &work->start_home, scratch, home_start);
+    if (margin < 0.0) return -INFINITY;
+    margin = fmin(margin, search_home(k, goal, low, tolerance, &work->goal_home, scratch, home_goal));
+    if (margin < 0.0) return -INFINITY;
     double last = home_goal[NH_JOINTS];
     margin = fmin(margin, search_last(k, home_start, low, tolerance, last, &work->last, scratch));
     if (margin < 0.0) return -INFINITY;

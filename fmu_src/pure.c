@@ -8,15 +8,20 @@
 
 static int motor_of(const PureRoute *route, int i) { return route->kind[i] == PURE_WHEEL ? 0 : 1; }
 
+/* Motion i's duration at its motor's limit. */
+static double time_at_limit(const PureRoute *route, int i, const double u_limit[2]) {
+    return PEAK_FACTOR * fabs(route->amount[i]) / u_limit[motor_of(route, i)];
+}
+
 double nh_pure_time(const PureRoute *route, double T, const double u_limit[2], PureTiming *timing) {
     double shortest = 0.0;
-    for (int i = 0; i < route->count; i++) shortest += PEAK_FACTOR * fabs(route->amount[i]) / u_limit[motor_of(route, i)];
+    for (int i = 0; i < route->count; i++) shortest += time_at_limit(route, i, u_limit);
     timing->count = route->count;
     timing->T = T;
     double elapsed = 0.0;
     for (int i = 0; i < route->count; i++) {
         timing->offset[i] = shortest > 0.0 ? T * elapsed / shortest : T * i / route->count;
-        elapsed += PEAK_FACTOR * fabs(route->amount[i]) / u_limit[motor_of(route, i)];
+        elapsed += time_at_limit(route, i, u_limit);
     }
     timing->offset[route->count] = T;
     return shortest;
@@ -85,7 +90,6 @@ double nh_pure_plant_error(double k, const PureRoute *route, const PureTiming *t
     Timed timed = {k, route, timing, 0, 1.0};
     watch(&timed, 0.0, q);
     AdaptiveStepper stepper = {.tolerance = tolerance, .max_step = max_step};
-    double error = -1.0;
     for (int i = 0; i < timing->count; i++) {
         double from = timing->offset[i], to = timing->offset[i + 1];
         if (!(to > from)) continue;
@@ -99,7 +103,7 @@ double nh_pure_plant_error(double k, const PureRoute *route, const PureTiming *t
     }
     *min_sin = timed.min_sin;
     memcpy(q_end, q, sizeof q);
-    error = 0.0;
+    double error = 0.0;
     for (int j = 1; j < NH_STATES; j++) {
         if (!isfinite(q[j])) return -1.0;
         error = fmax(error, fabs(q[j] - q_goal[j]));
