@@ -68,7 +68,7 @@ def run(n: int, pairs: int, args: argparse.Namespace, work: Path) -> str:
             lib.nh_pure_peak_speeds(route, timing, peak)
             peaks.append(tuple(peak))
             ends = states(*start), states(*goal)
-            error = lib.nh_pure_plant_error(K, route, timing, *ends, 1e-12, 2.0, 200_000, plant_min_sin, end)
+            error = lib.nh_pure_plant_error(K, route, timing, *ends, 1e-12, 2.0, 200_000, plant_min_sin, end, None)
             verified += 0.0 <= error <= 1e-8 and plant_min_sin.value >= min_sin
         if done % max(1, pairs // 10) == 0:
             print(f"  {n} joints: {done} of {pairs} pairs, {planned} planned", file=sys.stderr, flush=True)

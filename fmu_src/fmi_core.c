@@ -170,6 +170,9 @@ CoreInstance *core_instantiate(const char *function, int fmi_version, CoreInterf
      * candidates included): longer ones integrate again. */
     instance->log.steps = calloc(NH_LOG_CAPACITY, sizeof(LoggedStep));
     instance->log.capacity = instance->log.steps ? NH_LOG_CAPACITY : 0;
+    /* The homing planner's working space (about 150 kB, touched only by homing routes). Without
+     * it the instance plans polynomial routes alone. */
+    instance->homing = calloc(1, sizeof *instance->homing);
     instance->interface = interface;
     instance->logging_on = logging_on;
     instance->state = CORE_INSTANTIATED;
@@ -218,7 +221,7 @@ CoreStatus core_enter_initialization(CoreInstance *instance, const char *functio
 CoreStatus core_exit_initialization(CoreInstance *instance, const char *function) {
     BEGIN(OP_EXIT_INITIALIZATION);
     char message[MESSAGE_SIZE];
-    ModelStatus status = nh_model_initialize(&instance->model, &instance->log, instance->start_time, message, sizeof message);
+    ModelStatus status = nh_model_initialize(&instance->model, &instance->log, instance->homing, instance->start_time, message, sizeof message);
     if (status == NH_ERROR) return fail(instance, "%s: %s", function, message);
     instance->state = instance->interface == CORE_CO_SIMULATION ? CORE_STEP_MODE : CORE_EVENT_MODE;
     instance->outputs_stale = false;
@@ -757,6 +760,7 @@ void core_free(CoreInstance *instance) {
     }
     free(instance->name);
     free(instance->log.steps);
+    free(instance->homing);
     free(instance);
 }
 

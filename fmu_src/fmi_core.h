@@ -82,6 +82,7 @@ struct CoreInstance {
     /* The plan's verifying integration, for planned-mode stepping to replay (not part of the
      * FMU state: a restored state does not use it). No steps (NULL) if it could not be had. */
     StepLog log;
+    HomingWork *homing; /* the homing planner's working space (NULL: it could not be had) */
 };
 
 #define CORE_TIME_VR 0u /* FMI 3's independent variable `time`: readable, never settable */

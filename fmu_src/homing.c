@@ -16,9 +16,6 @@
 #define LONGEST_SAMPLE 0.5
 #define SHORTEST_SAMPLE 0.02
 #define ACCEPTED_ROOM 1e-4
-/* No wheel motion longer than this (rad): a far goal for the last joint, or a vanishing rate,
- * would otherwise turn the wheel for ever. */
-#define LONGEST_WHEEL 1e4
 /* How much room a route should leave before the search stops looking for a better one: a
  * sampled path can pass a bound between samples by a second-order amount. */
 #define ENOUGH_MARGIN (1.0 * DEG)
@@ -104,7 +101,7 @@ static void turn_joint1(Walker *w, double amount) {
  * reach a bound (none moves faster than k per radian of phi). */
 static void turn_wheel(Walker *w, double amount) {
     if (!walking(w) || amount == 0.0) return;
-    if (!(fabs(amount) <= LONGEST_WHEEL)) { /* NaN too */
+    if (!(fabs(amount) <= NH_HOMING_LONGEST_WHEEL)) { /* NaN too */
         w->margin = -INFINITY;
         return;
     }
@@ -340,6 +337,7 @@ static void merge_joint1_motions(PureRoute *route) {
 double nh_plan_homing(double k, const double q_start[NH_STATES], const double q_goal[NH_STATES], double min_sin,
                       double tolerance, HomingWork *work, PureRoute *route) {
     route->count = 0;
+    work->end_miss = INFINITY;
     if (!plannable(k, q_start, q_goal, min_sin, tolerance)) return -INFINITY;
     double low = lower_bound(min_sin);
     /* Nothing depends on the last joint's own angle: plan its travel from 0. */
@@ -376,6 +374,7 @@ double nh_plan_homing(double k, const double q_start[NH_STATES], const double q_
     double replayed = nh_homing_apply(k, route, 0, route->count, min_sin, tolerance, end);
     double miss = 0.0;
     for (int j = 1; j <= NH_JOINTS; j++) miss = fmax(miss, fabs(end[j] - goal[j]));
+    work->end_miss = miss;
     if (!(miss <= NH_HOMING_END_ERROR) || !(replayed >= ACCEPTED_ROOM)) {
         route->count = 0;
         return -INFINITY;

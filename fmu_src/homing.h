@@ -21,6 +21,9 @@
 #define NH_PURE_MAX_MOTIONS 4096 /* about 2,000 for eight joints; nine would not fit */
 #define NH_HOMING_MIN_K 1e-3        /* a wheel motion's length goes as 1 / k */
 #define NH_HOMING_END_ERROR 1e-10   /* rad */
+/* No wheel motion is longer than this (rad): a far goal for the last joint, or a vanishing rate,
+ * would otherwise turn the wheel for ever. */
+#define NH_HOMING_LONGEST_WHEEL 1e4
 
 typedef enum { PURE_JOINT1 = 0, PURE_WHEEL = 1 } PureKind;
 
@@ -33,6 +36,7 @@ typedef struct {
 /* The planner's working space (about 150 kB: an FMU instance owns one). */
 typedef struct {
     PureRoute start_home, goal_home, last, scratch;
+    double end_miss; /* the last route planned: its replay's largest joint miss at the goal (rad) */
 } HomingWork;
 
 /* A route of pure motions from q_start to q_goal (phi, theta1..thetaN) keeping joints 1..N-1

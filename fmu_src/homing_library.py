@@ -29,7 +29,10 @@ class PureTiming(ctypes.Structure):
 
 
 class HomingWork(ctypes.Structure):
-    _fields_ = [(name, PureRoute) for name in ("start_home", "goal_home", "last", "scratch")]
+    _fields_ = [
+        *[(name, PureRoute) for name in ("start_home", "goal_home", "last", "scratch")],
+        ("end_miss", ctypes.c_double),
+    ]
 
 
 def compile_homing(joints: int, work: Path, compiler: str = "cc") -> ctypes.CDLL:
@@ -57,7 +60,7 @@ def compile_homing(joints: int, work: Path, compiler: str = "cc") -> ctypes.CDLL
         "nh_pure_peak_speeds": (None, [route, timing, pair]),
         "nh_pure_plant_error": (
             ctypes.c_double,
-            [real, route, timing, states, states, real, real, ctypes.c_long, out, states],
+            [real, route, timing, states, states, real, real, ctypes.c_long, out, states, ctypes.c_void_p],
         ),
     }
     for name, (result, arguments) in signatures.items():

@@ -24,6 +24,10 @@ void nh_model_reset(ModelData *m) {
 bool nh_model_consistent(const ModelData *m) {
     char message[8];
     if (!nh_bool_bytes_valid(&m->plan_usable) || !nh_route_consistent(&m->plan)) return false;
+    if (!nh_bool_bytes_valid(&m->pure) || !nh_pure_consistent(&m->pure_plan.route, &m->pure_plan.timing, &m->pure_cursor)) {
+        return false;
+    }
+    if (m->pure && m->plan.count != 0) return false;
     if (m->stale_outputs > NH_OUTPUTS_ALL) return false;
     for (int vr = 0; vr < VR_COUNT; vr++) {
         if (!nh_bool_bytes_valid(&m->boolean[vr])) return false;
@@ -120,11 +124,28 @@ static bool plan_commands(const ModelData *m, double tau) {
     return m->plan_usable && !(tau < 0.0 || tau > m->plan.T);
 }
 
+/* The last motion of a homing route whose start (in the times segment_end compares) is at or
+ * before t; 0 before the first. */
+static int pure_motion_from(const ModelData *m, double t) {
+    const PureTiming *timing = &m->pure_plan.timing;
+    int low = 0, high = timing->count - 1;
+    while (low < high) {
+        int middle = low + (high - low + 1) / 2;
+        if (m->start_time + timing->offset[middle] <= t) low = middle;
+        else high = middle - 1;
+    }
+    return low;
+}
+
 static void planned_speeds(const ModelData *m, double t, double *u1, double *u2) {
     *u1 = 0.0;
     *u2 = 0.0;
     double tau = t - m->start_time;
     if (!plan_commands(m, tau)) return;
+    if (m->pure) {
+        nh_pure_speeds(&m->pure_plan.route, &m->pure_plan.timing, pure_motion_from(m, t), tau, u1, u2);
+        return;
+    }
     double z[NH_CHAIN] = {0.0}, v1, v2;
     nh_route_evaluate_inputs(&m->plan, tau, z, &v1, &v2);
     nh_chained_motor_inputs(m->plan.k, z, v1, v2, u1, u2);
@@ -163,8 +184,12 @@ static void segment_plant_derivative(void *context, double t, const double *q, d
     const SegmentPlant *plant = context;
     const ModelData *m = plant->m;
     double z[NH_CHAIN] = {0.0}, v1, v2, u1, u2;
-    nh_route_evaluate_segment_inputs(&m->plan, plant->segment, t - m->start_time, z, &v1, &v2);
-    nh_chained_motor_inputs(m->plan.k, z, v1, v2, &u1, &u2);
+    if (m->pure) { /* a motion's commands, as nh_pure_plant_error integrates them */
+        nh_pure_speeds(&m->pure_plan.route, &m->pure_plan.timing, plant->segment, t - m->start_time, &u1, &u2);
+    } else {
+        nh_route_evaluate_segment_inputs(&m->plan, plant->segment, t - m->start_time, z, &v1, &v2);
+        nh_chained_motor_inputs(m->plan.k, z, v1, v2, &u1, &u2);
+    }
     if (m->integer[VR_INPUT_MODE] == INPUT_MODE_DEVIATION) {
         u1 += m->real[VR_U1_EXTERNAL];
         u2 += m->real[VR_U2_EXTERNAL];
@@ -175,7 +200,9 @@ static void segment_plant_derivative(void *context, double t, const double *q, d
 /* The segment the plant integrates on from t (before the horizon), or -1 (after it: no
  * commands): the last one whose start is at or before t, in the times segment_end compares. */
 static int segment_from(const ModelData *m, double t) {
-    if (!m->plan_usable || m->plan.count < 1 || !(t >= m->start_time && t < m->start_time + m->plan.T)) return -1;
+    int count = m->pure ? m->pure_plan.timing.count : m->plan.count;
+    if (!m->plan_usable || count < 1 || !(t >= m->start_time && t < m->start_time + m->plan.T)) return -1;
+    if (m->pure) return pure_motion_from(m, t);
     int segment = 0;
     for (int i = 1; i < m->plan.count; i++) {
         if (m->start_time + m->plan.offset[i] <= t) segment = i;
@@ -198,6 +225,17 @@ bool nh_model_next_event(const ModelData *m, double *time) {
 
 static void plan_outputs(ModelData *m) {
     double z[NH_CHAIN], q_plan[NH_STATES], v1, v2, u1 = 0.0, u2 = 0.0, tau = m->time - m->start_time;
+    if (m->pure) {
+        const PurePlan *pure = &m->pure_plan;
+        nh_pure_configuration(m->plan.k, &pure->route, &pure->timing, tau, &m->pure_cursor, q_plan);
+        nh_to_chained(m->plan.k, q_plan, z);
+        planned_speeds(m, m->time, &u1, &u2);
+        for (int j = 0; j < NH_JOINTS; j++) m->real[VR_THETA1_PLAN + j] = q_plan[j + 1];
+        for (int c = 0; c < NH_CHAIN; c++) m->real[VR_Z1 + c] = z[c];
+        m->real[VR_U1_COMMAND] = u1;
+        m->real[VR_U2_COMMAND] = u2;
+        return;
+    }
     nh_route_evaluate(&m->plan, tau, z, &v1, &v2);
     /* Before a plan exists its k is 0: map the (zero) path with the parameter instead. */
     nh_from_chained(m->plan.count > 0 ? m->plan.k : m->real[VR_K], z, q_plan);
@@ -313,6 +351,21 @@ static void update_tracker(ModelData *m, bool at_start) {
     nh_tracker_update(&m->tracker, &settings, m->time, q);
 }
 
+/* Back and forth summed: the polynomial segments' |b1 T| (v1 = b1 is constant on each), or the
+ * homing route's wheel motions. */
+static double wheel_travel(const ModelData *m) {
+    double travel = 0.0;
+    if (m->pure) {
+        const PureRoute *route = &m->pure_plan.route;
+        for (int i = 0; i < route->count; i++) {
+            if (route->kind[i] == PURE_WHEEL) travel += fabs(route->amount[i]);
+        }
+    } else {
+        for (int i = 0; i < m->plan.count; i++) travel += fabs(m->plan.segment[i].b[0] * m->plan.segment[i].T);
+    }
+    return travel;
+}
+
 static ModelStatus check_all(const ModelData *m, char *message, size_t size) {
     for (int vr = 0; vr < VR_COUNT; vr++) {
         const VariableInfo *info = &nh_variables[vr];
@@ -325,7 +378,8 @@ static ModelStatus check_all(const ModelData *m, char *message, size_t size) {
     return NH_OK;
 }
 
-ModelStatus nh_model_initialize(ModelData *m, StepLog *log, double start_time, char *message, size_t size) {
+ModelStatus nh_model_initialize(ModelData *m, StepLog *log, HomingWork *work, double start_time, char *message,
+                                size_t size) {
     if (log) log->count = 0, log->overflowed = 0, log->usable = 0;
     ModelStatus status = check_all(m, message, size);
     if (status != NH_OK) return status;
@@ -376,12 +430,14 @@ ModelStatus nh_model_initialize(ModelData *m, StepLog *log, double start_time, c
             crowded_angle = q_goal[j];
         }
     }
+    m->pure = false;
+    m->pure_plan.route.count = m->pure_plan.timing.count = 0;
     if (crowded) {
         memset(&m->plan, 0, sizeof m->plan);
         m->plan.k = k;
         m->plan.T = request.T;
     } else {
-        nh_plan_route_logged(&request, &m->plan, log);
+        m->pure = nh_plan_any(&request, work, &m->plan, &m->pure_plan, log);
         /* Robust verifies several candidates and may return one verified before the last: the
          * log serves only if its integration ends where the plan's verification did. */
         if (log && log->count > 0 && !log->overflowed && m->plan.outcome.verified) {
@@ -394,6 +450,8 @@ ModelStatus nh_model_initialize(ModelData *m, StepLog *log, double start_time, c
     for (int i = 0; i < NH_COEFFICIENTS; i++) m->real[VR_B1 + i] = plan->b[i];
     m->real[VR_B_FAMILY] = plan->coefficients > NH_COEFFICIENTS ? plan->b[NH_COEFFICIENTS] : 0.0;
     m->real[VR_PLAN_S] = plan->s;
+    m->real[VR_PLAN_WHEEL_TRAVEL] = wheel_travel(m);
+    m->boolean[VR_PLAN_HOMING] = m->pure;
     m->real[VR_PLAN_RESIDUAL] = plan->residual;
     m->real[VR_DOMAIN_MARGIN] = nh_margin_value(plan->margin);
     m->real[VR_PLAN_END_ERROR] = plan->end_error;
@@ -408,16 +466,21 @@ ModelStatus nh_model_initialize(ModelData *m, StepLog *log, double start_time, c
     m->real[VR_HORIZON_MIN] = scale > 0.0 ? m->real[VR_T] * scale : m->real[VR_T];
     m->integer[VR_PLAN_ITERATIONS] = plan->iterations;
     m->integer[VR_PLAN_ROOT_COUNT] = plan->root_count;
-    m->integer[VR_PLAN_SEGMENTS] = m->plan.count;
+    m->integer[VR_PLAN_SEGMENTS] = m->pure ? m->pure_plan.route.count : m->plan.count;
+    nh_pure_cursor_start(&m->pure_cursor, m->q);
     m->boolean[VR_PLAN_CONVERGED] = plan->converged;
     m->boolean[VR_PLAN_FEASIBLE] = plan->feasible;
     m->boolean[VR_PLAN_WITHIN_LIMITS] = nh_route_within_limits(&request, &m->plan);
     m->plan_usable = plan->converged && plan->feasible;
     m->start_time = start_time;
     m->time = start_time;
-    m->stepper = (AdaptiveStepper){.tolerance = m->real[VR_INTEGRATOR_TOLERANCE],
-                                   .max_step = m->real[VR_INTEGRATOR_MAX_STEP]};
-    if (m->plan_usable) {
+    /* A homing route is stepped at the tolerance it was verified at, on the same steps. */
+    double tolerance = m->real[VR_INTEGRATOR_TOLERANCE];
+    if (m->pure && follows_plan(m)) tolerance = nh_pure_integrator_tolerance(tolerance);
+    m->stepper = (AdaptiveStepper){.tolerance = tolerance, .max_step = m->real[VR_INTEGRATOR_MAX_STEP]};
+    /* The tracking controller follows polynomial routes: it indexes them by the measured phi. */
+    bool untrackable = m->pure && is_tracking(m);
+    if (m->plan_usable && !untrackable) {
         nh_tracker_start(&m->tracker, &m->plan, &request, start_time);
     } else {
         memset(&m->tracker, 0, sizeof m->tracker);
@@ -429,10 +492,21 @@ ModelStatus nh_model_initialize(ModelData *m, StepLog *log, double start_time, c
 
     const char *consequence = follows_plan(m) ? "; the plant holds still (commands are zero)"
                               : is_tracking(m) ? "; the speed references are zero" : "";
+    if (m->pure && !work) {
+        snprintf(message, size, "not planned: no working memory for the homing planner (out of memory)%s",
+                 consequence);
+        return NH_WARNING;
+    }
     if (crowded) {
         snprintf(message, size, "not planned: %s = %.6g deg is within joint_clearance = %.3g deg of "
                  "0 or 180 deg, so no path can keep the clearance%s", crowded,
                  crowded_angle * 180.0 / NH_PI, m->real[VR_JOINT_CLEARANCE] * 180.0 / NH_PI, consequence);
+        return NH_WARNING;
+    }
+    if (m->pure && !plan->converged) {
+        snprintf(message, size, "no homing route found: every search kept a joint 1 .. %d within "
+                 "joint_clearance = %.3g deg of 0 or 180 deg%s", NH_JOINTS - 1,
+                 m->real[VR_JOINT_CLEARANCE] * 180.0 / NH_PI, consequence);
         return NH_WARNING;
     }
     if (!plan->converged) {
@@ -469,6 +543,24 @@ ModelStatus nh_model_initialize(ModelData *m, StepLog *log, double start_time, c
             }
         }
         return NH_WARNING;
+    }
+    if (m->pure) {
+        const PureRoute *route = &m->pure_plan.route;
+        int wheel = 0;
+        for (int i = 0; i < route->count; i++) wheel += route->kind[i] == PURE_WHEEL;
+        int wrote = snprintf(message, size, "planned: a homing route of %d pure motions (%d of the wheel, "
+                             "%.4g rad of wheel travel), margin %.4g, plant end error %.3g rad", route->count,
+                             wheel, m->real[VR_PLAN_WHEEL_TRAVEL], nh_margin_value(plan->margin), plan->end_error);
+        if (wrote >= 0 && (size_t)wrote < size && (request.u_limit[0] > 0.0 || request.u_limit[1] > 0.0)) {
+            wrote += snprintf(message + wrote, size - (size_t)wrote, ", shortest horizon within the speed limits "
+                              "%.4g s", m->real[VR_HORIZON_MIN]);
+        }
+        if (untrackable && wrote >= 0 && (size_t)wrote < size) {
+            snprintf(message + wrote, size - (size_t)wrote, "; but the tracking controller follows polynomial "
+                     "routes only: the speed references are zero (planned mode runs this route)");
+            return NH_WARNING;
+        }
+        return NH_OK;
     }
     char coefficients[NH_MAX_COEFFICIENTS * 24] = "";
     for (int i = 0, used = 0; i < plan->coefficients && i < NH_MAX_COEFFICIENTS; i++) {
@@ -540,6 +632,14 @@ static ModelStatus integrate(ModelData *m, double from, double duration, char *m
  * end on every joint and on the horizon. */
 static double segment_end(const ModelData *m, double t) {
     double end = m->start_time + m->plan.T;
+    if (m->pure) {
+        const PureTiming *timing = &m->pure_plan.timing;
+        int next = pure_motion_from(m, t) + 1;
+        if (next < timing->count && m->start_time + timing->offset[next] > t) {
+            end = fmin(end, m->start_time + timing->offset[next]);
+        }
+        return end;
+    }
     for (int i = 1; i < m->plan.count; i++) {
         double joint = m->start_time + m->plan.offset[i];
         if (joint > t && joint < end) end = joint;

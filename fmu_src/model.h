@@ -8,6 +8,7 @@
 
 #include "integrator.h"
 #include "planner.h"
+#include "pure_plan.h"
 #include "tracking.h"
 
 /* A communication step may need at most this many internal steps of integrator_max_step
@@ -38,7 +39,10 @@ typedef struct {
     double time;       /* current simulation time */
     double start_time; /* plan time 0 */
     double q[NH_STATES];
-    Route plan;
+    Route plan;       /* a polynomial route; for a homing route, its summary (outcome) alone */
+    bool pure;        /* the plan in force is pure_plan, a homing route (pure_plan.h) */
+    PurePlan pure_plan;
+    PureCursor pure_cursor; /* where the planned configuration was last evaluated (a cache) */
     bool plan_usable; /* converged and feasible: planned mode may drive the plant */
     AdaptiveStepper stepper;
     Tracker tracker; /* closed-loop execution, in the tracking input modes */
@@ -68,8 +72,10 @@ ModelStatus nh_model_check_integer(ValueReference vr, int value, char *message, 
  * when the plan did not converge or leaves the domain (the plant then holds still). log (the
  * caller's, NULL: none; not part of the model's state) gets the plan's verifying integration,
  * which planned-mode stepping then replays instead of integrating again (the same steps: the
- * results are the same to the bit). */
-ModelStatus nh_model_initialize(ModelData *m, StepLog *log, double start_time, char *message, size_t size);
+ * results are the same to the bit). work (NULL: none, then no homing routes): the homing
+ * planner's working space, the caller's like the log. */
+ModelStatus nh_model_initialize(ModelData *m, StepLog *log, HomingWork *work, double start_time, char *message,
+                                size_t size);
 
 /* Advance the plant from m->time over h (> 0) and refresh the outputs. log: as given to
  * nh_model_initialize, or NULL; a step is replayed from it only where the model is exactly where

@@ -10,7 +10,13 @@
 #ifndef NH_PURE_H
 #define NH_PURE_H
 
+#include <stdbool.h>
+
 #include "homing.h"
+#include "integrator.h" /* StepLog */
+
+/* The exact flows' accuracy for homing routes, in planning and in the planned configuration. */
+#define NH_PURE_FLOW_TOLERANCE 1e-13
 
 typedef struct {
     int count;                              /* motions, as the route's */
@@ -35,9 +41,35 @@ void nh_pure_peak_speeds(const PureRoute *route, const PureTiming *timing, doubl
 /* Integrate the plant (Eq. 2, DOP853 at `tolerance`) from q_start under the timed route, motion
  * by motion (no step straddles two), and return the largest |theta_j(T) - goal_j|, negative if
  * the integrator gives up or more than max_attempts step attempts would be needed. min_sin: the
- * smallest sine of joints 1..N-1 at the accepted steps. */
+ * smallest sine of joints 1..N-1 at the accepted steps. log (NULL: none) is emptied and gets the
+ * accepted steps, for planned-mode stepping to replay (it integrates each motion the same way). */
 double nh_pure_plant_error(double k, const PureRoute *route, const PureTiming *timing, const double q_start[NH_STATES],
                            const double q_goal[NH_STATES], double tolerance, double max_step, long max_attempts,
-                           double *min_sin, double q_end[NH_STATES]);
+                           double *min_sin, double q_end[NH_STATES], StepLog *log);
+
+/* The commands of motion i at time t (nh_pure_speeds) drive the plant: its derivative. */
+void nh_pure_plant_derivative(double k, const PureRoute *route, const PureTiming *timing, int i, double t,
+                              const double q[NH_STATES], double dq[NH_STATES]);
+
+/* Where a route says the arm is: the motions before time t applied by the exact flows, then the
+ * one in force along its profile. The cursor keeps the configuration at the start of the last
+ * motion reached, so a run of increasing times costs one flow per motion; an earlier time
+ * starts over from the route's start. Plain data (part of a saved FMU state). */
+typedef struct {
+    int motion;              /* 0 .. count: the configuration q is at this motion's start */
+    double start[NH_STATES]; /* the route's start */
+    double q[NH_STATES];
+} PureCursor;
+
+void nh_pure_cursor_start(PureCursor *cursor, const double q_start[NH_STATES]);
+
+/* The planned configuration (phi, theta1..thetaN) at time t (clamped to the horizon). Returns
+ * false (q left at the cursor's) where a flow failed, which a consistent route cannot do. */
+bool nh_pure_configuration(double k, const PureRoute *route, const PureTiming *timing, double t, PureCursor *cursor,
+                           double q[NH_STATES]);
+
+/* Whether restored bytes can be a timed route with its cursor: counts within their arrays, the
+ * kinds known, amounts finite and within a wheel motion's bound, offsets from 0 to T in order. */
+bool nh_pure_consistent(const PureRoute *route, const PureTiming *timing, const PureCursor *cursor);
 
 #endif

@@ -29,7 +29,7 @@ __all__ = [
 
 JOINTS = 4  # the paper's manipulator, the default
 MIN_JOINTS, MAX_JOINTS = 2, 8  # an FMU is built for each n in between
-METHODS = ("newton", "exact", "family", "scp", "robust", "gentle")
+METHODS = ("newton", "exact", "family", "scp", "robust", "gentle", "homing")
 # Bounds the FMU enforces (fmu_src/model.c), checked before anything runs:
 MAX_ITERATIONS = 1_000_000  # newton_max_iterations
 MAX_DOMAIN_POINTS = 10_000_000  # domain_check_points
@@ -124,7 +124,9 @@ class PlanOutcome:
     horizon_min: float = float("nan")  # shortest T within the speed limits (T itself without limits)
     end_error: float = float("nan")  # rad: the plant under the plan at T, checked when it was planned
     min_sin: float = float("nan")  # smallest sin th1..th(n-1) along the path
-    segments: int = 1  # polynomial segments of the route (b describes the first)
+    segments: int = 1  # polynomial segments of the route (b describes the first), or pure motions
+    homing: bool = False  # a route of pure motions through the home configuration (b is then 0)
+    wheel_travel: float = float("nan")  # rad: how far the wheel turns, back and forth summed
 
 
 @dataclass
@@ -171,6 +173,8 @@ class CaseResult:
             "plan_end_error": self.plan.end_error,
             "min_sin": self.plan.min_sin,
             "segments": self.plan.segments,
+            "homing": self.plan.homing,
+            "wheel_travel": self.plan.wheel_travel,
             "k": self.case.k,
             "T": self.case.T,
             "theta_start_deg": [math.degrees(a) for a in self.case.theta_start],

@@ -159,10 +159,12 @@ def main() -> None:
     type=click.Choice(METHODS),
     default="robust",
     show_default=True,
-    help="robust: family, exact, scp, then via a configuration (plans every reachable goal); "
+    help="robust: family, exact, scp, then via a configuration (plans every reachable goal; "
+    "from five joints on, a homing route right after exact); "
     "newton: the paper's iteration from --b0 (studies/paper.toml uses it); exact: every real "
     "root of the closed form; family: v2 one degree higher, b1 searched; scp: convex steps with phi as the "
-    "independent variable; gentle: the family member with the slowest motors.",
+    "independent variable; gentle: the family member with the slowest motors; homing: pure "
+    "motions of one motor at a time through the home configuration (any number of joints).",
 )
 @click.option(
     "--b0",
@@ -297,7 +299,7 @@ def _alternative(case: Case) -> str:
 
 
 # What the FMU's plan_iterations counts, by method (variables.toml's description says it too).
-_ITERATIONS = {"newton": "Newton steps", "exact": "a closed form: none"}
+_ITERATIONS = {"newton": "Newton steps", "exact": "a closed form: none", "homing": "a search over its choices: none"}
 
 
 def format_plan(summary: dict[str, Any], status: str | None = None) -> str:
@@ -318,7 +320,10 @@ def format_plan(summary: dict[str, Any], status: str | None = None) -> str:
             else f"not run on the plant ({'not planned' if status else 'the path leaves the domain'})"
         ),
         (
-            f"b           {b}   (s = b1*T = {summary['s']:.5f})"
+            f"route       {summary['segments']} pure motions through home, the wheel turns "
+            f"{summary['wheel_travel']:.5g} rad (net s = {summary['s']:.5f} rad)"
+            if summary["homing"]
+            else f"b           {b}   (s = b1*T = {summary['s']:.5f})"
             if summary["segments"] == 1
             else f"route       {summary['segments']} segments, phi travels s = {summary['s']:.5f} rad; first b {b}"
         ),

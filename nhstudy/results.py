@@ -48,6 +48,8 @@ DATA_COLUMNS = [
     "min_sin",
     "plan_end_error_rad",
     "segments",
+    "homing",
+    "wheel_travel_rad",
     "max_abs_u1_rad_s",
     "max_abs_u2_rad_s",
     "horizon_min_s",

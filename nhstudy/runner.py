@@ -93,7 +93,7 @@ class Manipulator:
         self._plan_reads = (
             self._buffer("real", [*[f"b{i}" for i in range(1, n + 1)], *_PLAN_REALS]),
             self._buffer("integer", ["plan_iterations", "plan_root_count", "plan_segments"]),
-            self._buffer("boolean", ["plan_converged", "plan_feasible"]),
+            self._buffer("boolean", ["plan_converged", "plan_feasible", "plan_homing"]),
         )
         self._do_step, self._get_real = self._fmi["fmi2DoStep"], self._fmi["fmi2GetReal"]
         self._output_vrs = (fmi2ValueReference * len(self.output_names))(*[self.vr[name] for name in self.output_names])
@@ -355,7 +355,7 @@ class Manipulator:
         reals_buffer, integers_buffer, booleans_buffer = self._plan_reads
         reals = self._read(reals_buffer)
         iterations, roots, segments = self._read(integers_buffer)
-        converged, feasible = self._read(booleans_buffer)
+        converged, feasible, homing = self._read(booleans_buffer)
         rest = reals[n:]
         return PlanOutcome(
             method=method,
@@ -372,6 +372,8 @@ class Manipulator:
             end_error=rest[6],
             min_sin=rest[7],
             segments=int(segments),
+            homing=bool(homing),
+            wheel_travel=rest[8],
         )
 
     def close(self) -> None:
@@ -401,6 +403,7 @@ _PLAN_REALS = (
     "horizon_min",
     "plan_end_error",
     "plan_min_sin",
+    "plan_wheel_travel",
 )
 _KIND = {"Real": "real", "Integer": "integer", "Enumeration": "integer", "Boolean": "boolean"}
 _POINTER = ctypes.c_void_p

@@ -98,6 +98,8 @@ def case_row(planned: PlannedCase, result: CaseResult | None, elapsed: float, me
             "min_sin": plan.min_sin,
             "plan_end_error_rad": plan.end_error,
             "segments": plan.segments,
+            "homing": plan.homing,
+            "wheel_travel_rad": plan.wheel_travel,
             "max_abs_u1_rad_s": plan.max_abs_u[0],
             "max_abs_u2_rad_s": plan.max_abs_u[1],
             "horizon_min_s": plan.horizon_min,

@@ -52,7 +52,7 @@ def homing(request, libraries):
         lib.nh_pure_peak_speeds(timed, timing, peak)
         min_sin, end = ctypes.c_double(), states()
         error = lib.nh_pure_plant_error(
-            K, timed, timing, states(*q_start), states(*q_goal), 1e-12, 2.0, 200_000, min_sin, end
+            K, timed, timing, states(*q_start), states(*q_goal), 1e-12, 2.0, 200_000, min_sin, end, None
         )
         return error, min_sin.value, shortest, tuple(peak)
 

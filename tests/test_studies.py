@@ -246,7 +246,7 @@ BAD_STUDIES = [
     ("[sweep]\nk = []\n", "sweep.k = [] (expected a non-empty list)"),
     (
         '[sweep]\nmethod = "magic"\n',
-        'sweep.method = "magic" (expected one of newton, exact, family, scp, robust, gentle)',
+        'sweep.method = "magic" (expected one of newton, exact, family, scp, robust, gentle, homing)',
     ),
     ("[sweep]\nmethod = []\n", "sweep.method = [] (expected a non-empty list)"),
 ]
