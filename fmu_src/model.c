@@ -474,10 +474,8 @@ ModelStatus nh_model_initialize(ModelData *m, StepLog *log, HomingWork *work, do
     m->plan_usable = plan->converged && plan->feasible;
     m->start_time = start_time;
     m->time = start_time;
-    /* A homing route is stepped at the tolerance it was verified at, on the same steps. */
-    double tolerance = m->real[VR_INTEGRATOR_TOLERANCE];
-    if (m->pure && follows_plan(m)) tolerance = nh_pure_integrator_tolerance(tolerance);
-    m->stepper = (AdaptiveStepper){.tolerance = tolerance, .max_step = m->real[VR_INTEGRATOR_MAX_STEP]};
+    m->stepper = (AdaptiveStepper){.tolerance = m->real[VR_INTEGRATOR_TOLERANCE],
+                                   .max_step = m->real[VR_INTEGRATOR_MAX_STEP]};
     /* The tracking controller follows polynomial routes: it indexes them by the measured phi. */
     bool untrackable = m->pure && is_tracking(m);
     if (m->plan_usable && !untrackable) {
@@ -739,7 +737,17 @@ ModelStatus nh_model_step(ModelData *m, StepLog *log, double h, char *message, s
     }
     double t = m->time, end = m->time + h;
     ModelStatus status = NH_OK;
-    if (m->integer[VR_INPUT_MODE] == INPUT_MODE_PLANNED && m->plan_usable) {
+    if (m->integer[VR_INPUT_MODE] == INPUT_MODE_PLANNED && m->plan_usable && m->pure) {
+        /* The plant under a homing route's commands is its motions' exact flows, as verified
+         * (pure_plan.h): sampled at the step's end, whatever the communication grid. */
+        const PurePlan *pure = &m->pure_plan;
+        if (!nh_pure_configuration(m->plan.k, &pure->route, &pure->timing, end - m->start_time, &m->pure_cursor,
+                                   m->q)) {
+            snprintf(message, size, "the plant's flow along the homing route failed before t = %.17g", end);
+            return NH_ERROR;
+        }
+        t = end;
+    } else if (m->integer[VR_INPUT_MODE] == INPUT_MODE_PLANNED && m->plan_usable) {
         status = run_ahead_to(m, log, end, message, size);
         t = end;
     }
