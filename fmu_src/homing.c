@@ -334,12 +334,39 @@ static void merge_joint1_motions(PureRoute *route) {
     route->count = kept;
 }
 
+static bool joint1_only(const double q_start[NH_STATES], const double q_goal[NH_STATES]) {
+    for (int j = 2; j <= NH_JOINTS; j++) {
+        if (q_start[j] != q_goal[j]) return false;
+    }
+    return true;
+}
+
+/* A goal that differs from the start in joint 1 alone is one joint-1 motion (none for the start
+ * itself): nothing else moves, and joint 1 stays between its two ends. */
+static double turn_joint1_only(const double q_start[NH_STATES], const double q_goal[NH_STATES], double low,
+                               HomingWork *work, PureRoute *route) {
+    double room = INFINITY;
+    for (int j = 1; j < NH_JOINTS; j++) {
+        room = fmin(room, fmin(fmin(q_start[j], q_goal[j]) - low, HALF_TURN - low - fmax(q_start[j], q_goal[j])));
+    }
+    if (!(room >= ACCEPTED_ROOM)) return -INFINITY;
+    double amount = q_goal[1] - q_start[1];
+    if (amount != 0.0) {
+        route->kind[0] = PURE_JOINT1;
+        route->amount[0] = amount;
+        route->count = 1;
+    }
+    work->end_miss = 0.0;
+    return room;
+}
+
 double nh_plan_homing(double k, const double q_start[NH_STATES], const double q_goal[NH_STATES], double min_sin,
                       double tolerance, HomingWork *work, PureRoute *route) {
     route->count = 0;
     work->end_miss = INFINITY;
     if (!plannable(k, q_start, q_goal, min_sin, tolerance)) return -INFINITY;
     double low = lower_bound(min_sin);
+    if (joint1_only(q_start, q_goal)) return turn_joint1_only(q_start, q_goal, low, work, route);
     /* Nothing depends on the last joint's own angle: plan its travel from 0. */
     double start[NH_STATES], goal[NH_STATES];
     memcpy(start, q_start, sizeof start);

@@ -37,6 +37,7 @@ bool nh_model_consistent(const ModelData *m) {
         return false;
     }
     if (!nh_tracker_consistent(&m->tracker)) return false;
+    if (m->tracker.pure && (!m->pure || m->tracker.sequence.motion > m->pure_plan.route.count)) return false;
     if (!nh_bool_bytes_valid(&m->running_ahead)) return false;
     if (m->running_ahead) {
         const DenseStep *d = &m->dense;
@@ -348,7 +349,7 @@ static void update_tracker(ModelData *m, bool at_start) {
      * starts from the configuration it planned from. */
     if (at_start) memcpy(q, m->q, sizeof q);
     else measured_configuration(m, q);
-    nh_tracker_update(&m->tracker, &settings, m->time, q);
+    nh_tracker_update(&m->tracker, &settings, m->time, q, m->pure ? &m->pure_plan : NULL);
 }
 
 /* Back and forth summed: the polynomial segments' |b1 T| (v1 = b1 is constant on each), or the
@@ -476,9 +477,9 @@ ModelStatus nh_model_initialize(ModelData *m, StepLog *log, HomingWork *work, do
     m->time = start_time;
     m->stepper = (AdaptiveStepper){.tolerance = m->real[VR_INTEGRATOR_TOLERANCE],
                                    .max_step = m->real[VR_INTEGRATOR_MAX_STEP]};
-    /* The tracking controller follows polynomial routes: it indexes them by the measured phi. */
-    bool untrackable = m->pure && is_tracking(m);
-    if (m->plan_usable && !untrackable) {
+    if (m->plan_usable && m->pure) {
+        nh_tracker_start_pure(&m->tracker, &m->pure_plan, &request, start_time);
+    } else if (m->plan_usable) {
         nh_tracker_start(&m->tracker, &m->plan, &request, start_time);
     } else {
         memset(&m->tracker, 0, sizeof m->tracker);
@@ -550,13 +551,8 @@ ModelStatus nh_model_initialize(ModelData *m, StepLog *log, HomingWork *work, do
                              "%.4g rad of wheel travel), margin %.4g, plant end error %.3g rad", route->count,
                              wheel, m->real[VR_PLAN_WHEEL_TRAVEL], nh_margin_value(plan->margin), plan->end_error);
         if (wrote >= 0 && (size_t)wrote < size && (request.u_limit[0] > 0.0 || request.u_limit[1] > 0.0)) {
-            wrote += snprintf(message + wrote, size - (size_t)wrote, ", shortest horizon within the speed limits "
+            snprintf(message + wrote, size - (size_t)wrote, ", shortest horizon within the speed limits "
                               "%.4g s", m->real[VR_HORIZON_MIN]);
-        }
-        if (untrackable && wrote >= 0 && (size_t)wrote < size) {
-            snprintf(message + wrote, size - (size_t)wrote, "; but the tracking controller follows polynomial "
-                     "routes only: the speed references are zero (planned mode runs this route)");
-            return NH_WARNING;
         }
         return NH_OK;
     }

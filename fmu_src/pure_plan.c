@@ -57,17 +57,32 @@ static void take_pure(const Plan *outcome, Route *route) {
     route->outcome = *outcome;
 }
 
+static bool within_limits(const PlanRequest *request, const Plan *plan) {
+    return (request->u_limit[0] <= 0.0 || plan->max_abs_u[0] <= request->u_limit[0]) &&
+           (request->u_limit[1] <= 0.0 || plan->max_abs_u[1] <= request->u_limit[1]);
+}
+
 static bool robust_with_homing(const PlanRequest *request, HomingWork *work, Route *route, PurePlan *pure,
                                StepLog *log) {
+    PlanRequest family = *request;
+    family.method = PLANNER_METHOD_FAMILY;
+    bool held = false; /* the family's route, verified but above the speed limits */
+    if (NH_JOINTS <= NH_FAMILY_FIRST_JOINTS) {
+        nh_plan_route_logged(&family, route, log);
+        if (usable(&route->outcome) && within_limits(request, &route->outcome)) return false;
+        held = usable(&route->outcome);
+    }
     Plan outcome;
     nh_plan_pure(request, work, pure, &outcome);
-    if (usable(&outcome)) {
+    if (usable(&outcome) && (!held || within_limits(request, &outcome))) {
         if (log) log->count = 0, log->overflowed = 0;
         take_pure(&outcome, route);
         return true;
     }
     pure->route.count = pure->timing.count = 0;
-    nh_plan_route_logged(request, route, log);
+    /* The family's route planned again rather than kept (a route is tens of kilobytes), or the
+     * rest of robust's stages. */
+    nh_plan_route_logged(held ? &family : request, route, log);
     return false;
 }
 

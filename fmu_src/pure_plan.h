@@ -20,8 +20,12 @@
 #include "pure.h"
 
 /* Robust tries a homing route from this many joints on (for four, its polynomial routes plan
- * every pair: they stay as they are). */
+ * every pair: they stay as they are)... */
 #define NH_HOMING_ROBUST_JOINTS 5
+/* ... after the family's route up to this many: one smooth segment runs within T where a homing
+ * route takes twice as long through the motors, and the family plans 13.5% of five-joint pairs
+ * (at a median 0.54 ms) but none of 200 six-joint ones. */
+#define NH_FAMILY_FIRST_JOINTS 5
 
 typedef struct {
     PureRoute route;
@@ -38,10 +42,10 @@ void nh_plan_pure(const PlanRequest *request, HomingWork *work, PurePlan *pure, 
 
 /* Plan with the request's method: a polynomial route into route, or (returns true) a homing
  * route into pure, with route->count 0 and route->outcome its summary. For robust with
- * NH_HOMING_ROBUST_JOINTS joints or more: a homing route, else robust's polynomial stages (the
- * family and the closed form plan 13.5% and 4% of five-joint pairs, and none of six: trying
- * them first cost a millisecond a pair). work NULL: no homing (the homing method then plans
- * nothing). log: the polynomial verifications' steps, as nh_plan_route_logged's (emptied for a
+ * NH_HOMING_ROBUST_JOINTS joints or more: the family's route (up to NH_FAMILY_FIRST_JOINTS), a
+ * homing route, else robust's polynomial stages (the closed form, scp, vias: they plan few
+ * pairs the homing route misses, slowly); within the speed limits first, as robust's stages.
+ * work NULL: no homing (the homing method then plans nothing). log: the polynomial verifications' steps, as nh_plan_route_logged's (emptied for a
  * homing route). */
 bool nh_plan_any(const PlanRequest *request, HomingWork *work, Route *route, PurePlan *pure, StepLog *log);
 

@@ -211,7 +211,7 @@ bool nh_steering_plan(const SteeringRequest *request, const double q[NH_STATES],
 
 /* The quintic rest-to-rest profile at u (a fraction of its duration): the share of the way,
  * its rate and its second derivative (per unit of duration and its square). */
-static void quintic(double u, double *position, double *rate, double *curvature) {
+void nh_quintic(double u, double *position, double *rate, double *curvature) {
     if (u <= 0.0 || u >= 1.0) {
         *position = u <= 0.0 ? 0.0 : 1.0, *rate = 0.0, *curvature = 0.0;
     } else {
@@ -242,14 +242,14 @@ bool nh_steering_update(Steering *steering, const SteeringControl *control, doub
     const SteeringLeg *leg = &steering->legs[steering->leg];
     double position, rate, curvature, distance = leg->target - steering->hold[leg->motor];
     double duration = leg->duration, u = (time - steering->leg_start) / duration, lag = control->lag;
-    quintic(u, &position, &rate, &curvature);
+    nh_quintic(u, &position, &rate, &curvature);
     /* The loop lags like a first order system of time constant `lag`, whose exact inverse is
      * v + lag dv/dt. The reference is held over the next step (taken as long as the last one):
      * it is that inverse's mean over the step, so that the held references add up to the leg's
      * travel exactly (the value at each step's start would not). */
     if (control->hold > 0.0) {
         double next_position, next_rate, next_curvature;
-        quintic(u + control->hold / duration, &next_position, &next_rate, &next_curvature);
+        nh_quintic(u + control->hold / duration, &next_position, &next_rate, &next_curvature);
         reference[leg->motor] = distance * ((next_position - position) + lag * (next_rate - rate) / duration) / control->hold;
     } else {
         reference[leg->motor] = distance * (rate + lag * curvature / duration) / duration;

@@ -67,6 +67,10 @@ bool nh_steering_update(Steering *steering, const SteeringControl *control, doub
  * along phi's flow; q itself while a sequence runs or before one. False if the flow fails. */
 bool nh_steering_rest(const Steering *steering, double k, const double q[NH_STATES], double rest[NH_STATES]);
 
+/* The minimum-jerk profile 10 u^3 - 15 u^4 + 6 u^5 at u (0 before, 1 after), with its first and
+ * second derivatives in u: every leg's, and a homing route's motions' (sequence.h). */
+void nh_quintic(double u, double *position, double *rate, double *curvature);
+
 /* Whether restored bytes can be a sequence: counts and indices in range, values finite. */
 bool nh_steering_consistent(const Steering *steering);
 

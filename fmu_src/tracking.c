@@ -43,9 +43,26 @@ void nh_tracker_start(Tracker *tracker, const Route *route, const PlanRequest *r
     tracker->stop_count = route->count > 0 ? stretches(route, tracker->stops) : 0;
 }
 
+void nh_tracker_start_pure(Tracker *tracker, const PurePlan *pure, const PlanRequest *request, double time) {
+    memset(tracker, 0, sizeof *tracker);
+    tracker->pure = true;
+    tracker->phase = pure->route.count > 0 ? NH_TRACK_MOVING : NH_TRACK_IDLE;
+    tracker->move.k = request->k;
+    tracker->move.T = pure->timing.T;
+    tracker->request = *request;
+    tracker->move_start = time;
+    tracker->done_time = -1.0;
+    tracker->last_time = NAN;
+    nh_sequence_start(&tracker->sequence, request->q_start, time);
+}
+
 bool nh_tracker_consistent(const Tracker *tracker) {
     const Route *move = &tracker->move;
     if (!nh_route_consistent(move)) return false;
+    if (!nh_bool_bytes_valid(&tracker->pure)) return false;
+    if (tracker->pure && (move->count != 0 || !nh_sequence_consistent(&tracker->sequence, NH_PURE_MAX_MOTIONS))) {
+        return false;
+    }
     if (tracker->phase < NH_TRACK_IDLE || tracker->phase > NH_TRACK_CORRECTING) return false;
     if (!nh_steering_consistent(&tracker->steering)) return false;
     if (!isfinite(tracker->correction_start)) return false;
@@ -53,8 +70,8 @@ bool nh_tracker_consistent(const Tracker *tracker) {
     for (int i = 0; i < tracker->stop_count; i++) {
         if (!isfinite(tracker->stops[i]) || (i > 0 && !(tracker->stops[i] >= tracker->stops[i - 1]))) return false;
     }
-    if (tracker->phase == NH_TRACK_MOVING && tracker->stop_count < 1) return false;
-    if (tracker->phase != NH_TRACK_IDLE && move->count < 1) return false;
+    if (tracker->phase == NH_TRACK_MOVING && tracker->stop_count < 1 && !tracker->pure) return false;
+    if (tracker->phase != NH_TRACK_IDLE && move->count < 1 && !tracker->pure) return false;
     if (move->count > 0 && !(move->T > 0.0)) return false; /* the schedule's pace divides by it */
     /* The phases and the stopped flag agree: correcting only once stopped, moving only before. */
     if (!nh_bool_bytes_valid(&tracker->stopped)) return false;
@@ -457,10 +474,32 @@ static void correct(Tracker *tracker, const TrackingSettings *settings, double t
     }
 }
 
+/* A homing route's motions, one after the other (sequence.h), then the correction sequences. */
+static void run_motions(Tracker *tracker, const TrackingSettings *settings, double time, const double q[NH_STATES],
+                        const PurePlan *pure) {
+    SequenceControl control = {
+        .lag = settings->lag,
+        .hold = settings->hold,
+        .settle = SETTLE_LAGS * settings->lag + settings->hold,
+        .gain = loop_gain(settings, settings->gain),
+        .u_limit = {settings->u_limit[0], settings->u_limit[1]},
+        .share = STEERING_SHARE,
+    };
+    bool done = nh_sequence_update(&tracker->sequence, pure, &control, time, q, tracker->reference,
+                                   &tracker->chained_error, &tracker->path_time);
+    bool clear = isfinite(tracker->reference[0]) && isfinite(tracker->reference[1]) && joints_clear(tracker, q);
+    if (!clear) {
+        lose(tracker, time);
+    } else if (done && tracker->phase == NH_TRACK_MOVING) {
+        route_ended(tracker, settings, time);
+    }
+}
+
 void nh_tracker_update(Tracker *tracker, const TrackingSettings *settings, double time,
-                       const double q[NH_STATES]) {
+                       const double q[NH_STATES], const PurePlan *pure) {
     tracker->goal_error = goal_error(&tracker->request, q);
-    if (tracker->phase == NH_TRACK_IDLE || tracker->phase == NH_TRACK_LOST || tracker->move.count < 1) {
+    bool runs = tracker->pure ? pure != NULL && tracker->sequence.motion <= pure->route.count : tracker->move.count > 0;
+    if (tracker->phase == NH_TRACK_IDLE || tracker->phase == NH_TRACK_LOST || !runs) {
         tracker->reference[0] = tracker->reference[1] = 0.0;
         return;
     }
@@ -473,6 +512,10 @@ void nh_tracker_update(Tracker *tracker, const TrackingSettings *settings, doubl
         } else {
             tracker->reference[0] = tracker->reference[1] = 0.0;
         }
+        return;
+    }
+    if (tracker->pure) {
+        run_motions(tracker, settings, time, q, pure);
         return;
     }
     follow(tracker, settings, time, q);

@@ -17,6 +17,7 @@
 #include <stdbool.h>
 
 #include "planner.h"
+#include "sequence.h"
 #include "steering.h"
 
 typedef struct {
@@ -38,7 +39,9 @@ typedef enum { NH_TRACK_IDLE = 0, NH_TRACK_MOVING, NH_TRACK_DONE, NH_TRACK_LOST,
 
 typedef struct {
     int phase;          /* TrackingPhase */
-    Route move;         /* the route being followed */
+    Route move;         /* the route being followed (a homing route: only its T) */
+    bool pure;          /* the route is a homing route, run motion by motion (sequence.h) */
+    PureSequence sequence;
     PlanRequest request; /* the plan's request (its goal, k and clearance) */
     Steering steering;  /* the correction sequence in force or done (count 0: none yet) */
     bool stopped;       /* the route has ended and the arm was stopped (corrections allowed) */
@@ -63,13 +66,18 @@ typedef struct {
 /* Start following `route` (usable: converged and feasible) at `time`. */
 void nh_tracker_start(Tracker *tracker, const Route *route, const PlanRequest *request, double time);
 
+/* Start running a homing route (usable) from request->q_start at `time`; nh_tracker_update
+ * then gets it as `pure`. */
+void nh_tracker_start_pure(Tracker *tracker, const PurePlan *pure, const PlanRequest *request, double time);
+
 /* The references for the measured configuration q at `time`: moves along the route; when it has
  * ended off the goal, runs correction sequences of pure motions (steering.h) planned from q;
  * once done, holds the route's end or the last sequence's. */
 void nh_tracker_update(Tracker *tracker, const TrackingSettings *settings, double time,
-                       const double q[NH_STATES]);
+                       const double q[NH_STATES], const PurePlan *pure);
 
-/* Whether restored bytes can be a tracker: phase known, counts and indices in range. */
+/* Whether restored bytes can be a tracker: phase known, counts and indices in range (a homing
+ * route's motion index: against NH_PURE_MAX_MOTIONS; the owner checks it against its route). */
 bool nh_tracker_consistent(const Tracker *tracker);
 
 #endif

@@ -233,7 +233,9 @@ def test_unknown_and_mistyped_references(raw):
     assert "value reference 20 is Integer 'planner_method', not Real" in raw.log[-1][1]
     raw.fmu.reset()
     assert raw.status("setInteger", [raw.vr["planner_method"]], [9]) == 3
-    expected = "planner_method = 9 (expected 1 (newton), 2 (exact), 3 (family), 4 (robust), 5 (scp), 6 (gentle) or 7 (homing))"
+    expected = (
+        "planner_method = 9 (expected 1 (newton), 2 (exact), 3 (family), 4 (robust), 5 (scp), 6 (gentle) or 7 (homing))"
+    )
     assert expected in raw.log[-1][1]
 
 

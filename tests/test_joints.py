@@ -148,8 +148,9 @@ def test_a_bad_joints_axis_is_refused_in_one_line(tmp_path, sweep, configuration
 @pytest.mark.parametrize("n", [3, 5])
 def test_tracking_brings_n_joints_to_rest_at_the_goal_on_lagging_motors(n):
     """The closed loop for n joints (n poles on the path error, correction sequences of n - 1
-    pulses): the default motors end within 1e-4 deg at rest, where open loop misses by more
-    than 0.1 deg (the negative control)."""
+    pulses; for five, robust's homing route run motion by motion, which takes longer than T
+    within the motors' limits): the default motors end within 1e-4 deg at rest, where open loop
+    misses by more than 0.1 deg (the negative control)."""
     from nhstudy.cosim import cosimulate, track
     from nhstudy.motors import MotorParameters
 
@@ -157,8 +158,10 @@ def test_tracking_brings_n_joints_to_rest_at_the_goal_on_lagging_motors(n):
     rng = np.random.default_rng(n)
     with Manipulator(joints=n) as manipulator:
         case = Case.from_degrees(rng.uniform(30, 150, n), rng.uniform(30, 150, n), method="robust")
-        tracked = track(manipulator, case, motors, settle=8.0)
+        homing = manipulator.run(case, output_interval=case.T).plan.homing
+        tracked = track(manipulator, case, motors, settle=40.0 if homing else 8.0)
         opened = cosimulate(manipulator, case, motors, settle=5.0)
+    assert homing == (n >= 5)
     assert not tracked.lost and tracked.corrections >= 1
     assert float(np.max(np.abs(np.degrees(tracked.rest_error)))) < 1e-4
     assert float(np.max(np.abs(np.degrees(opened.final_error)))) > 0.1

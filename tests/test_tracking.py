@@ -297,19 +297,20 @@ def test_tracking_measured_reads_the_angle_inputs_not_its_own_plant(manipulator)
 
 def test_a_plan_that_turns_theta1_alone_is_tracked():
     """From (15, 23, 99, 47, 93) deg no five-joint plan that moves phi keeps the clearance, and
-    robust reaches (165, 23, 99, 47, 93) with the family's member s = 0: theta1 turns alone on a
-    segment where phi stands still. The tracker once took such a segment for one with nothing to
+    the closed form reaches (165, 23, 99, 47, 93) with its root s = 0: theta1 turns alone on a
+    segment where phi stands still (robust, from five joints on, plans the same as one pure
+    joint-1 motion: test_a_homing_route_that_turns_theta1_alone_is_one_motion). The tracker once took such a segment for one with nothing to
     do and finished 150 deg off the goal (reporting done, not lost); it follows the segment's
     theta1 in time now. Ideal motors with no corrections end where the plan does; the default
     motors end within 1e-4 deg at rest, and a motor 2 clipped at 0.1 rad/s (a quarter of the
     plan's speed) is awaited and still gets there."""
     start, goal = [15.0, 23.0, 99.0, 47.0, 93.0], [165.0, 23.0, 99.0, 47.0, 93.0]
-    case = Case.from_degrees(start, goal, method="robust")
+    case = Case.from_degrees(start, goal, method="exact")
     clipped = Case(**{**case.__dict__, "u2_limit": 0.1})
     with Manipulator(joints=5) as manipulator:
         for planned in (case, clipped):
             plan = manipulator.start(planned)
-            assert plan.feasible and plan.s == 0.0 and plan.segments == 1
+            assert plan.feasible and plan.s == 0.0 and plan.segments == 1 and not plan.homing
         assert plan.max_abs_u[1] > 0.1  # the clipped case's plan needs more than its limit
         ideal = track(manipulator, case, None, settings=TrackingSettings(max_corrections=0), settle=2.0)
         tracked = track(manipulator, case, DEFAULT_MOTORS, settle=8.0)

@@ -1,0 +1,75 @@
+#include <math.h>
+
+#include "sequence.h"
+#include "steering.h" /* nh_quintic */
+
+#define PEAK_FACTOR 1.875 /* the profile's largest rate */
+
+static int motor_of(unsigned char kind) { return kind == PURE_WHEEL ? 0 : 1; }
+
+void nh_sequence_start(PureSequence *sequence, const double q[NH_STATES], double time) {
+    sequence->motion = 0;
+    sequence->motion_start = time;
+    sequence->from[0] = q[0];
+    sequence->from[1] = q[1];
+}
+
+/* Motion i's duration: the route's timing, stretched where its peak would pass `share` of its
+ * motor's limit. */
+static double duration_of(const PurePlan *plan, const SequenceControl *control, int i) {
+    double planned = plan->timing.offset[i + 1] - plan->timing.offset[i];
+    double limit = control->u_limit[motor_of(plan->route.kind[i])];
+    if (limit > 0.0) planned = fmax(planned, PEAK_FACTOR * fabs(plan->route.amount[i]) / (control->share * limit));
+    return planned;
+}
+
+bool nh_sequence_update(PureSequence *sequence, const PurePlan *plan, const SequenceControl *control, double time,
+                        const double q[NH_STATES], double reference[2], double *error, double *path_time) {
+    const PureRoute *route = &plan->route;
+    /* Motions whose profile and settling are over (or that turn nothing) give way. */
+    while (sequence->motion < route->count) {
+        int i = sequence->motion, motor = motor_of(route->kind[i]);
+        double duration = duration_of(plan, control, i);
+        if (duration > 0.0 && route->amount[i] != 0.0 && time - sequence->motion_start < duration + control->settle) {
+            break;
+        }
+        sequence->from[motor] += route->amount[i];
+        sequence->motion++;
+        sequence->motion_start = time;
+    }
+    double planned[2] = {sequence->from[0], sequence->from[1]};
+    reference[0] = reference[1] = 0.0;
+    *path_time = plan->timing.T;
+    bool done = sequence->motion >= route->count;
+    if (!done) {
+        int i = sequence->motion, motor = motor_of(route->kind[i]);
+        double amount = route->amount[i], duration = duration_of(plan, control, i);
+        double u = (time - sequence->motion_start) / duration, position, rate, curvature;
+        nh_quintic(u, &position, &rate, &curvature);
+        planned[motor] += amount * position;
+        /* The loop lags like a first-order system of time constant `lag`, whose exact inverse is
+         * v + lag dv/dt, held over the next step as its mean there (steering.c does the same). */
+        if (control->hold > 0.0) {
+            double next_position, next_rate, next_curvature;
+            nh_quintic(u + control->hold / duration, &next_position, &next_rate, &next_curvature);
+            reference[motor] = amount * ((next_position - position) + control->lag * (next_rate - rate) / duration) /
+                               control->hold;
+        } else {
+            reference[motor] = amount * (rate + control->lag * curvature / duration) / duration;
+        }
+        double from = plan->timing.offset[i], span = plan->timing.offset[i + 1] - from;
+        *path_time = from + fmin(1.0, fmax(0.0, u)) * span;
+    }
+    *error = 0.0;
+    for (int m = 0; m < 2; m++) {
+        double miss = planned[m] - q[m];
+        *error = fmax(*error, fabs(miss));
+        reference[m] += control->gain * miss;
+    }
+    return done;
+}
+
+bool nh_sequence_consistent(const PureSequence *sequence, int count) {
+    return sequence->motion >= 0 && sequence->motion <= count && isfinite(sequence->motion_start) &&
+           isfinite(sequence->from[0]) && isfinite(sequence->from[1]);
+}
