@@ -98,7 +98,7 @@ def five(tmp_path_factory):
 
 
 def test_the_fmu_plans_the_route_homing_c_plans(five):
-    case, motions, offsets, result, _ = five
+    case, motions, _, result, _ = five
     plan = result.plan
     assert plan.homing and plan.feasible and plan.segments == len(motions) > 20
     assert plan.b == (0.0,) * 5

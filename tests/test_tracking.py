@@ -299,7 +299,7 @@ def test_a_plan_that_turns_theta1_alone_is_tracked():
     """From (15, 23, 99, 47, 93) deg no five-joint plan that moves phi keeps the clearance, and
     the closed form reaches (165, 23, 99, 47, 93) with its root s = 0: theta1 turns alone on a
     segment where phi stands still (robust, from five joints on, plans the same as one pure
-    joint-1 motion: test_a_homing_route_that_turns_theta1_alone_is_one_motion). The tracker once took such a segment for one with nothing to
+    joint-1 motion: test_homing_fmu.py). The tracker once took such a segment for one with nothing to
     do and finished 150 deg off the goal (reporting done, not lost); it follows the segment's
     theta1 in time now. Ideal motors with no corrections end where the plan does; the default
     motors end within 1e-4 deg at rest, and a motor 2 clipped at 0.1 rad/s (a quarter of the
