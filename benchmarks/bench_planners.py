@@ -60,14 +60,15 @@ def run(args: argparse.Namespace, n: int) -> None:
     )
     print(
         "| n | method | feasible | median plan time | p99 plan time | worst plan time | median abs S (feasible) "
-        "| median end error (verified) | failures |"
+        "| median wheel travel (feasible) | homing routes | median end error (verified) | failures |"
     )
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     feasible_by_method = {}
     limit = args.end_error_limit
     with Manipulator(joints=n) as manipulator:
         for method in methods:
             times, errors, reasons, feasible, excursions = [], [], collections.Counter(), [], []
+            travels, homing = [], 0
             for start, goal in zip(starts, goals, strict=True):
                 case = Case.from_degrees(start, goal, method=method, **settings)
                 began = time.perf_counter()
@@ -84,6 +85,8 @@ def run(args: argparse.Namespace, n: int) -> None:
                         )
                     errors.append(plan.end_error)
                     excursions.append(abs(plan.s))
+                    travels.append(plan.wheel_travel)
+                    homing += plan.homing
                     feasible.append(True)
                 else:
                     reasons[failure_reason(plan, case)] += 1
@@ -92,10 +95,11 @@ def run(args: argparse.Namespace, n: int) -> None:
             failures = ", ".join(f"{n} {r}" for r, n in reasons.most_common()) or "none"
             median_error = f"{np.median(errors):.1e} rad" if errors else "-"
             median_excursion = f"{np.median(excursions):.1f} rad" if excursions else "-"
+            median_travel = f"{np.median(travels):.1f} rad" if travels else "-"
             print(
                 f"| {n} | {method} | {np.mean(feasible):.2%} | {1e3 * np.median(times):.3f} ms | "
                 f"{1e3 * np.percentile(times, 99):.2f} ms | {1e3 * np.max(times):.1f} ms | {median_excursion} | "
-                f"{median_error} | {failures} |",
+                f"{median_travel} | {homing} | {median_error} | {failures} |",
                 flush=True,
             )
         baseline = []
@@ -106,7 +110,7 @@ def run(args: argparse.Namespace, n: int) -> None:
             baseline.append(time.perf_counter() - began)
         print(
             f"| {n} | baseline (refused at once) | - | {1e3 * np.median(baseline):.3f} ms | "
-            f"{1e3 * np.percentile(baseline, 99):.2f} ms | {1e3 * np.max(baseline):.1f} ms | - | - | - |"
+            f"{1e3 * np.percentile(baseline, 99):.2f} ms | {1e3 * np.max(baseline):.1f} ms | - | - | - | - | - |"
         )
     for method in ("family", "scp", "robust"):
         for paper in ("newton", "exact"):

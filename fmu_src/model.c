@@ -487,6 +487,9 @@ ModelStatus nh_model_initialize(ModelData *m, StepLog *log, HomingWork *work, do
         m->tracker.done_time = -1.0;
     }
     update_tracker(m, true);
+    TrackingSettings settings;
+    tracking_settings(m, &settings);
+    m->real[VR_TRACKING_TIME_BOUND] = nh_tracker_time_bound(&m->tracker, &settings, &m->pure_plan, 0.0);
     nh_model_update_outputs(m);
 
     const char *consequence = follows_plan(m) ? "; the plant holds still (commands are zero)"

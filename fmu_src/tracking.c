@@ -474,17 +474,49 @@ static void correct(Tracker *tracker, const TrackingSettings *settings, double t
     }
 }
 
+/* A homing route's next motion waits until both motor angles are this close to the route's
+ * (rad; an encoder's count where coarser), but at most this many lags past its settling. */
+#define MOTION_TOLERANCE 2e-6
+#define MOTION_PATIENCE_LAGS 20.0
+
+/* The pull on a motor angle is one loop around its speed loop, not the path loop's chain of N
+ * poles: its gain is bounded by the lag alone. */
+static double position_gain(const TrackingSettings *settings) {
+    if (!(settings->lag > 0.0)) return settings->gain;
+    return fmin(settings->gain, LAG_GAIN / settings->lag);
+}
+
 /* A homing route's motions, one after the other (sequence.h), then the correction sequences. */
-static void run_motions(Tracker *tracker, const TrackingSettings *settings, double time, const double q[NH_STATES],
-                        const PurePlan *pure) {
-    SequenceControl control = {
+static SequenceControl sequence_control(const TrackingSettings *settings) {
+    return (SequenceControl){
         .lag = settings->lag,
         .hold = settings->hold,
         .settle = SETTLE_LAGS * settings->lag + settings->hold,
-        .gain = loop_gain(settings, settings->gain),
+        .gain = position_gain(settings),
         .u_limit = {settings->u_limit[0], settings->u_limit[1]},
         .share = STEERING_SHARE,
+        .min_duration = fmax(LEG_LAGS * settings->lag, 2.0 * settings->hold),
+        .tolerance = fmax(MOTION_TOLERANCE, settings->resolution),
+        .patience = MOTION_PATIENCE_LAGS * settings->lag + settings->hold,
     };
+}
+
+double nh_tracker_time_bound(const Tracker *tracker, const TrackingSettings *settings, const PurePlan *pure,
+                             double hold) {
+    if (tracker->pure) {
+        if (!pure) return tracker->move.T;
+        TrackingSettings held = *settings;
+        held.hold = hold;
+        SequenceControl control = sequence_control(&held);
+        return nh_sequence_time_bound(pure, &control, hold);
+    }
+    if (tracker->move.count < 1 || !(tracker->move.T > 0.0)) return tracker->move.T;
+    return scheduled_duration(tracker, settings->ramp_time);
+}
+
+static void run_motions(Tracker *tracker, const TrackingSettings *settings, double time, const double q[NH_STATES],
+                        const PurePlan *pure) {
+    SequenceControl control = sequence_control(settings);
     bool done = nh_sequence_update(&tracker->sequence, pure, &control, time, q, tracker->reference,
                                    &tracker->chained_error, &tracker->path_time);
     bool clear = isfinite(tracker->reference[0]) && isfinite(tracker->reference[1]) && joints_clear(tracker, q);

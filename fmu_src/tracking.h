@@ -76,6 +76,13 @@ void nh_tracker_start_pure(Tracker *tracker, const PurePlan *pure, const PlanReq
 void nh_tracker_update(Tracker *tracker, const TrackingSettings *settings, double time,
                        const double q[NH_STATES], const PurePlan *pure);
 
+/* The longest the route's own run can take from the tracker's start (s), before any correction:
+ * a polynomial route's schedule (its horizon and ramps); a homing route's motions, each stretched
+ * within the limits, settled, and awaited for its whole patience, for a communication step of
+ * `hold`. */
+double nh_tracker_time_bound(const Tracker *tracker, const TrackingSettings *settings, const PurePlan *pure,
+                             double hold);
+
 /* Whether restored bytes can be a tracker: phase known, counts and indices in range (a homing
  * route's motion index: against NH_PURE_MAX_MOTIONS; the owner checks it against its route). */
 bool nh_tracker_consistent(const Tracker *tracker);

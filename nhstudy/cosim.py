@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from nhstudy.case import Case
+from nhstudy.case import Case, PlanOutcome
 from nhstudy.motors import (
     DigitalLoop,
     DiscreteLoop,
@@ -273,9 +273,9 @@ def track(
     function's Python loop, the readable reference (ideal motors always do).
     """
     settings = settings or TrackingSettings()
-    steps = max(1, math.ceil((case.T + settle) / step - 1e-9))
+    plan = manipulator.start(case, input_mode="tracking", overrides=tracking_parameters(case, motors, settings))
+    steps = max(1, math.ceil((run_time(manipulator, plan, case.T, step) + settle) / step - 1e-9))
     times = np.arange(steps + 1) * step
-    manipulator.start(case, input_mode="tracking", overrides=tracking_parameters(case, motors, settings))
     horizon_index = int(np.argmin(np.abs(times - case.T)))
     if native and motors is not None:
         run = manipulator.closed_loop(
@@ -330,6 +330,15 @@ def track(
         path_error=path_error,
         lost=lost,
     )
+
+
+def run_time(manipulator: Manipulator, plan: PlanOutcome, T: float, step: float) -> float:
+    """How long a tracked case runs before its settling: T, or for a homing route (run motion by
+    motion, each settled before the next) the FMU's bound on its run at this step."""
+    if not plan.homing:
+        return T
+    bound = manipulator.read(["tracking_time_bound"])[0] + step * (1 + 5 * plan.segments)
+    return max(T, bound)
 
 
 def tracking_parameters(

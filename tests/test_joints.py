@@ -148,8 +148,8 @@ def test_a_bad_joints_axis_is_refused_in_one_line(tmp_path, sweep, configuration
 @pytest.mark.parametrize("n", [3, 5])
 def test_tracking_brings_n_joints_to_rest_at_the_goal_on_lagging_motors(n):
     """The closed loop for n joints (n poles on the path error, correction sequences of n - 1
-    pulses; for five, robust's homing route run motion by motion, which takes longer than T
-    within the motors' limits): the default motors end within 1e-4 deg at rest, where open loop
+    pulses; for five, a homing route of 75 motions run motion by motion, which takes about
+    3.5 T within the motors' limits: track runs it for the FMU's bound on that): the default motors end within 1e-4 deg at rest, where open loop
     misses by more than 0.1 deg (the negative control)."""
     from nhstudy.cosim import cosimulate, track
     from nhstudy.motors import MotorParameters
@@ -157,12 +157,13 @@ def test_tracking_brings_n_joints_to_rest_at_the_goal_on_lagging_motors(n):
     motors = (MotorParameters(), MotorParameters())
     rng = np.random.default_rng(n)
     with Manipulator(joints=n) as manipulator:
-        case = Case.from_degrees(rng.uniform(30, 150, n), rng.uniform(30, 150, n), method="robust")
-        homing = manipulator.run(case, output_interval=case.T).plan.homing
-        tracked = track(manipulator, case, motors, settle=40.0 if homing else 8.0)
+        method = "homing" if n >= 5 else "robust"
+        case = Case.from_degrees(rng.uniform(30, 150, n), rng.uniform(30, 150, n), method=method)
+        plan = manipulator.start(case)
+        tracked = track(manipulator, case, motors, settle=8.0)  # a homing route's run: the FMU's bound
         opened = cosimulate(manipulator, case, motors, settle=5.0)
-    assert homing == (n >= 5)
-    assert not tracked.lost and tracked.corrections >= 1
+    assert plan.homing == (n >= 5) and plan.segments > (50 if n >= 5 else 0)
+    assert not tracked.lost and tracked.corrections >= 1 and tracked.done_time < tracked.times[-1]
     assert float(np.max(np.abs(np.degrees(tracked.rest_error)))) < 1e-4
     assert float(np.max(np.abs(np.degrees(opened.final_error)))) > 0.1
     assert len(tracked.rest_error) == n
