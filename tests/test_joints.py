@@ -149,8 +149,9 @@ def test_a_bad_joints_axis_is_refused_in_one_line(tmp_path, sweep, configuration
 def test_tracking_brings_n_joints_to_rest_at_the_goal_on_lagging_motors(n):
     """The closed loop for n joints (n poles on the path error, correction sequences of n - 1
     pulses; for five, a homing route of 75 motions run motion by motion, which takes about
-    3.5 T within the motors' limits: track runs it for the FMU's bound on that): the default motors end within 1e-4 deg at rest, where open loop
-    misses by more than 0.1 deg (the negative control)."""
+    3.5 T within the motors' limits: track runs it for the FMU's bound on that): the default
+    motors end within 1e-4 deg at rest, where open loop misses by more than 0.1 deg (the
+    negative control)."""
     from nhstudy.cosim import cosimulate, track
     from nhstudy.motors import MotorParameters
 
