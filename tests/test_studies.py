@@ -574,6 +574,7 @@ DIMENSIONLESS = {
     "domain_margin",
     "min_sin",
     "segments",
+    "homing",
     "m1_gain_margin",
     "m2_gain_margin",
     "chained_error",
