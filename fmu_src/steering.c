@@ -41,7 +41,11 @@ typedef struct {
 static const Excursion CANDIDATES[] = {
     {0.6, true}, {1.0, true}, {0.6, false}, {1.0, false}, {0.35, true}, {0.35, false}, {1.4, true}, {0.2, false},
 };
+/* Tried only where none of those gives a sequence: the larger excursions that six joints and
+ * more need for a residual of a few thousandths of a degree. */
+static const Excursion WIDER[] = {{2.0, true}, {2.0, false}, {3.0, true}, {3.0, false}, {4.0, true}};
 #define CANDIDATE_COUNT (2 * (int)(sizeof CANDIDATES / sizeof CANDIDATES[0]))
+#define WIDER_COUNT (2 * (int)(sizeof WIDER / sizeof WIDER[0]))
 #define NODES (NH_JOINTS - 2) /* phi positions besides the start */
 #define PULSES (NH_JOINTS - 1)
 #define UNKNOWNS NH_JOINTS /* the pulses and the last leg's free end */
@@ -52,7 +56,7 @@ typedef struct {
 
 /* Candidate c: CANDIDATES[c / 2], positive first. */
 static Nodes candidate_nodes(int c) {
-    Excursion excursion = CANDIDATES[c / 2];
+    Excursion excursion = c < CANDIDATE_COUNT ? CANDIDATES[c / 2] : WIDER[(c - CANDIDATE_COUNT) / 2];
     double value = (c % 2 ? -1.0 : 1.0) * excursion.amplitude;
     Nodes nodes = {{0.0}};
     for (int i = 0; i < NODES; i++) {
@@ -172,7 +176,8 @@ bool nh_steering_plan(const SteeringRequest *request, const double q[NH_STATES],
      * that grazes the clearance leaves a mismatched motor's overshoot no room. */
     double best_margin = -1.0, best_x[UNKNOWNS] = {0.0};
     Nodes best = {{0.0}};
-    for (int c = 0; c < CANDIDATE_COUNT && best_margin < SAFE_MARGIN; c++) {
+    for (int c = 0; c < CANDIDATE_COUNT + WIDER_COUNT && best_margin < SAFE_MARGIN; c++) {
+        if (c == CANDIDATE_COUNT && best_margin >= 0.0) break; /* the wider ones only where none serves */
         Nodes nodes = candidate_nodes(c);
         double x[UNKNOWNS], check[NH_STATES], nearest = margin(q);
         if (!solve(request, &nodes, q, goal, x)) continue;

@@ -145,11 +145,11 @@ def test_a_bad_joints_axis_is_refused_in_one_line(tmp_path, sweep, configuration
     assert len(result.output.strip().splitlines()) == 1
 
 
-@pytest.mark.parametrize("n", [3, 5])
+@pytest.mark.parametrize("n", [3, 5, 6])
 def test_tracking_brings_n_joints_to_rest_at_the_goal_on_lagging_motors(n):
     """The closed loop for n joints (n poles on the path error, correction sequences of n - 1
-    pulses; for five, a homing route of 75 motions run motion by motion, which takes about
-    3.5 T within the motors' limits: track runs it for the FMU's bound on that): the default
+    pulses; for five and six, a homing route of 75 or 167 motions run motion by motion, which
+    takes 3.5 or 7.5 T within the motors' limits: track runs it for the FMU's bound): the default
     motors end within 1e-4 deg at rest, where open loop misses by more than 0.1 deg (the
     negative control)."""
     from nhstudy.cosim import cosimulate, track
