@@ -205,8 +205,9 @@ def _p90(values: pd.Series) -> float:
 # end error on real motors grow with n.
 AGAINST_JOINTS: list[tuple[str, str, Any, bool]] = [
     ("feasible", "feasible share", "mean", False),
-    ("s_rad", "median |S|, friction wheel travel [rad]", "median", False),
-    ("s_rad", "90th percentile of |S| [rad]", _p90, False),
+    # A homing route's net |S| is small while its wheel turns back and forth: its travel counts.
+    ("wheel_travel_rad", "median wheel travel, back and forth [rad]", "median", True),
+    ("wheel_travel_rad", "90th percentile of the wheel travel [rad]", _p90, True),
     ("max_abs_u2_rad_s", "largest motor 2 speed [rad/s]", "max", True),
     ("elapsed_s", "median time per case [s]", "median", True),
     ("max_abs_error_deg", "median end error [deg] (ideal plant)", "median", True),
@@ -220,9 +221,10 @@ def swept_axes(results: pd.DataFrame) -> list[str]:
 
 def _against_plot(results: pd.DataFrame, axis: str) -> str:
     """Every outcome against one swept axis, a line per method (per control mode where there are motors)."""
-    frame = results.assign(
-        feasible=(results["status"] == "ok").astype(float), s_rad=pd.to_numeric(results["s_rad"], errors="coerce").abs()
-    )
+    excursion = pd.to_numeric(results["s_rad"], errors="coerce").abs()
+    # results written before the wheel's travel was recorded: the excursion is what there is
+    travel = pd.to_numeric(results.get("wheel_travel_rad", excursion), errors="coerce").fillna(excursion)
+    frame = results.assign(feasible=(results["status"] == "ok").astype(float), s_rad=excursion, wheel_travel_rad=travel)
     frame[axis] = pd.to_numeric(frame[axis], errors="coerce")
     series = ["method", "control"] if frame["control"].astype(str).str.len().gt(0).any() else ["method"]
     figure, panels = plt.subplots(2, 3, figsize=(12, 6.4))
