@@ -25,6 +25,12 @@
 /* Flow steps one homing search may take: about a second at most. Three and ten times as much
  * planned the same 20 of 40 eight-joint pairs. */
 #define SEARCH_BUDGET 1000000L
+/* The search walks its candidates at this accuracy where the caller's is finer: it judges room
+ * (1e-4 rad and more) and computes amounts, and the route it picks is replayed at the caller's
+ * tolerance and must end on the goal. On 300 seeded six-joint pairs this cut the flows' series
+ * work by 22% and planned the same 281; the replays missed by at most 6e-12 rad (eight joints,
+ * 40 pairs, the same 18 planned). At 1e-10 one of those 18 was lost. */
+#define SEARCH_TOLERANCE 1e-11
 
 /* The pieces a homing move is cut into, fewest first (the fewest motions), their deltas' signs
  * alternating where the choice says so: the wheel then turns back and forth, and the later
@@ -374,13 +380,13 @@ double nh_plan_homing(double k, const double q_start[NH_STATES], const double q_
     start[NH_JOINTS] = 0.0;
     goal[NH_JOINTS] = q_goal[NH_JOINTS] - q_start[NH_JOINTS];
     PureRoute *scratch = &work->scratch;
-    double home_start[NH_STATES], home_goal[NH_STATES];
-    double margin = search_home(k, start, low, tolerance, &work->start_home, scratch, home_start);
+    double home_start[NH_STATES], home_goal[NH_STATES], walk = fmax(tolerance, SEARCH_TOLERANCE);
+    double margin = search_home(k, start, low, walk, &work->start_home, scratch, home_start);
     if (margin < 0.0) return -INFINITY;
-    margin = fmin(margin, search_home(k, goal, low, tolerance, &work->goal_home, scratch, home_goal));
+    margin = fmin(margin, search_home(k, goal, low, walk, &work->goal_home, scratch, home_goal));
     if (margin < 0.0) return -INFINITY;
     double last = home_goal[NH_JOINTS];
-    margin = fmin(margin, search_last(k, home_start, low, tolerance, last, &work->last, scratch));
+    margin = fmin(margin, search_last(k, home_start, low, walk, last, &work->last, scratch));
     if (margin < 0.0) return -INFINITY;
     const PureRoute *a = &work->start_home, *m = &work->last, *b = &work->goal_home;
     if (a->count + m->count + b->count > NH_PURE_MAX_MOTIONS) return -INFINITY;
