@@ -89,3 +89,27 @@ def test_fmusim_refuses_a_bad_value_with_the_fmus_message(tmp_path):
     result = fmusim(fmu_path(3), tmp_path / "bad.csv", "--start-value", "k", "0")
     assert result.returncode != 0
     assert "k = 0 (expected a number > 0)" in result.stdout + result.stderr
+
+
+@pytest.mark.parametrize("version", [2, 3])
+@pytest.mark.parametrize("interface", ["cs", "me"])
+def test_fmusim_runs_a_five_joint_homing_route(version, interface, tmp_path):
+    """A homing route of pure motions (planner_method 7, robust's route for most five-joint pairs):
+    fmusim steps it (or its CVode integrates it) to the goal like any plan."""
+    fmu = fmu_path(version, joints=5)
+    start, goal = [40.0, 60.0, 150.0, 30.0, 100.0], [130.0, 45.0, 80.0, 120.0, 20.0]
+    values = {
+        **{f"theta{j}_start": math.radians(a) for j, a in enumerate(start, 1)},
+        **{f"theta{j}_goal": math.radians(a) for j, a in enumerate(goal, 1)},
+        "planner_method": 7,
+    }
+    options = [item for name, value in values.items() for item in ("--start-value", name, repr(value))]
+    if interface == "me":
+        options += ["--solver", "cvode", "--tolerance", "1e-10"]
+    out = tmp_path / "homing.csv"
+    result = fmusim(fmu, out, "--interface-type", interface, *options)
+    assert result.returncode == 0, result.stdout + result.stderr
+    rows = pd.read_csv(out)
+    assert (rows["plan_homing"] == 1).all() and rows["plan_segments"].iloc[-1] > 20
+    error = np.max(np.abs(rows[[f"theta{j}" for j in range(1, 6)]].iloc[-1].to_numpy() - np.radians(goal)))
+    assert error < (1e-8 if interface == "cs" else 1e-5), error
