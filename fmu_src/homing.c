@@ -329,6 +329,7 @@ static bool plannable(double k, const double q_start[NH_STATES], const double q_
 static void merge_joint1_motions(PureRoute *route) {
     int kept = 0;
     for (int i = 0; i < route->count; i++) {
+        if (route->amount[i] == 0.0) continue; /* nothing to turn (a joint already at 90 deg) */
         bool joins = kept > 0 && route->kind[i] == PURE_JOINT1 && route->kind[kept - 1] == PURE_JOINT1;
         if (joins) {
             route->amount[kept - 1] += route->amount[i];
@@ -400,6 +401,12 @@ double nh_plan_homing(double k, const double q_start[NH_STATES], const double q_
         route->amount[route->count++] = -b->amount[i];
     }
     merge_joint1_motions(route);
+    double travel = 0.0;
+    for (int i = 0; i < route->count; i++) travel += route->kind[i] == PURE_WHEEL ? fabs(route->amount[i]) : 0.0;
+    if (!(travel <= NH_HOMING_LONGEST_TRAVEL)) {
+        route->count = 0;
+        return -INFINITY;
+    }
     /* The pieces meet at home only to the flows' accuracy, and a long last move amplifies what
      * is left: the whole route, replayed, must end on the goal. */
     double end[NH_STATES];

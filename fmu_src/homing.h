@@ -24,6 +24,9 @@
 /* No wheel motion is longer than this (rad): a far goal for the last joint, or a vanishing rate,
  * would otherwise turn the wheel for ever. */
 #define NH_HOMING_LONGEST_WHEEL 1e4
+/* Nor is a route's wheel travel, all motions summed (rad): planned routes turn it 23 to 600 rad,
+ * and a restored state's route is replayed (about 2e-6 s a radian) wherever it is sampled. */
+#define NH_HOMING_LONGEST_TRAVEL 2e4
 
 typedef enum { PURE_JOINT1 = 0, PURE_WHEEL = 1 } PureKind;
 

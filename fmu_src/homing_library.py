@@ -28,6 +28,19 @@ class PureTiming(ctypes.Structure):
     _fields_ = [("count", ctypes.c_int), ("T", ctypes.c_double), ("offset", ctypes.c_double * (MAX_MOTIONS + 1))]
 
 
+def pure_cursor(joints: int) -> type[ctypes.Structure]:
+    """PureCursor for `joints` joints (its arrays have joints + 1 states)."""
+
+    class PureCursor(ctypes.Structure):
+        _fields_ = [
+            ("motion", ctypes.c_int),
+            ("start", ctypes.c_double * (joints + 1)),
+            ("q", ctypes.c_double * (joints + 1)),
+        ]
+
+    return PureCursor
+
+
 class HomingWork(ctypes.Structure):
     _fields_ = [
         *[(name, PureRoute) for name in ("start_home", "goal_home", "last", "scratch")],
@@ -63,6 +76,8 @@ def compile_homing(joints: int, work: Path, compiler: str = "cc") -> ctypes.CDLL
             [real, route, timing, states, states, real, real, ctypes.c_long, out, states, ctypes.c_void_p],
         ),
     }
+    lib.cursor_type = pure_cursor(joints)  # the one class the signature below accepts
+    signatures["nh_pure_consistent"] = (ctypes.c_bool, [route, timing, ctypes.POINTER(lib.cursor_type)])
     for name, (result, arguments) in signatures.items():
         function = getattr(lib, name)
         function.restype = result

@@ -506,9 +506,11 @@ ModelStatus nh_model_initialize(ModelData *m, StepLog *log, HomingWork *work, do
         return NH_WARNING;
     }
     if (m->pure && !plan->converged) {
-        snprintf(message, size, "no homing route found: every search kept a joint 1 .. %d within "
-                 "joint_clearance = %.3g deg of 0 or 180 deg%s", NH_JOINTS - 1,
-                 m->real[VR_JOINT_CLEARANCE] * 180.0 / NH_PI, consequence);
+        snprintf(message, size, "no homing route found: every search brought a joint 1 .. %d within "
+                 "joint_clearance = %.3g deg of 0 or 180 deg, or its route did not end on the goal (a "
+                 "last joint far from its start: more than %.0f rad of wheel travel, or its replay off by "
+                 "more than %.0e rad)%s", NH_JOINTS - 1, m->real[VR_JOINT_CLEARANCE] * 180.0 / NH_PI,
+                 NH_HOMING_LONGEST_TRAVEL, NH_HOMING_END_ERROR, consequence);
         return NH_WARNING;
     }
     if (!plan->converged) {
@@ -602,6 +604,10 @@ static ModelStatus integrate(ModelData *m, double from, double duration, char *m
      * jump there (a via configuration): what is left of a step that close to its end is a
      * sliver, not a task for the adaptive integrator, which can collapse on it. */
     double sliver = NH_JOINT_SNAP * fmax(1.0, fabs(from));
+    /* A homing route's commands are continuous at its joints (the profile starts and ends at
+     * rest): only a clock's rounding is a sliver there, and its motions can be shorter than the
+     * polynomial routes' snap at a large start time (0.01 s at 1e7 s). */
+    if (m->pure) sliver = NH_PURE_SNAP * fmax(1.0, fabs(from));
     if (duration < sliver) {
         euler(m, from, duration);
         return NH_OK;

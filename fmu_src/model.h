@@ -17,6 +17,7 @@
 
 /* Sub-steps shorter than this, relative to the time, take one Euler step (slivers beside a joint). */
 #define NH_JOINT_SNAP 1e-9
+#define NH_PURE_SNAP 1e-13 /* the same for a homing route's motions (deviation mode), about 450 ulps */
 
 typedef enum { NH_OK = 0, NH_WARNING, NH_ERROR } ModelStatus;
 

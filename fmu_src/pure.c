@@ -11,7 +11,8 @@ static int motor_of(const PureRoute *route, int i) { return route->kind[i] == PU
 
 /* Motion i's duration at its motor's limit. */
 static double time_at_limit(const PureRoute *route, int i, const double u_limit[2]) {
-    return PEAK_FACTOR * fabs(route->amount[i]) / u_limit[motor_of(route, i)];
+    double limit = u_limit[motor_of(route, i)];
+    return PEAK_FACTOR * fabs(route->amount[i]) / (limit > 0.0 ? limit : 1.0);
 }
 
 double nh_pure_time(const PureRoute *route, double T, const double u_limit[2], PureTiming *timing) {
@@ -21,7 +22,8 @@ double nh_pure_time(const PureRoute *route, double T, const double u_limit[2], P
     timing->T = T;
     double elapsed = 0.0;
     for (int i = 0; i < route->count; i++) {
-        timing->offset[i] = shortest > 0.0 ? T * elapsed / shortest : T * i / route->count;
+        /* (clamped: with a last motion of no length, elapsed / shortest can round above 1) */
+        timing->offset[i] = fmin(T, shortest > 0.0 ? T * elapsed / shortest : T * i / route->count);
         elapsed += time_at_limit(route, i, u_limit);
     }
     timing->offset[route->count] = T;
@@ -168,10 +170,13 @@ bool nh_pure_configuration(double k, const PureRoute *route, const PureTiming *t
 
 bool nh_pure_consistent(const PureRoute *route, const PureTiming *timing, const PureCursor *cursor) {
     if (route->count < 0 || route->count > NH_PURE_MAX_MOTIONS || timing->count != route->count) return false;
+    double travel = 0.0;
     for (int i = 0; i < route->count; i++) {
         if (route->kind[i] != PURE_JOINT1 && route->kind[i] != PURE_WHEEL) return false;
         if (!(fabs(route->amount[i]) <= NH_HOMING_LONGEST_WHEEL)) return false; /* NaN too */
+        travel += route->kind[i] == PURE_WHEEL ? fabs(route->amount[i]) : 0.0;
     }
+    if (!(travel <= NH_HOMING_LONGEST_TRAVEL)) return false;
     if (!(timing->T >= 0.0) || !isfinite(timing->T)) return false;
     if (timing->count > 0 && timing->offset[0] != 0.0) return false;
     for (int i = 1; i <= timing->count; i++) {

@@ -24,7 +24,8 @@ typedef struct {
     double offset[NH_PURE_MAX_MOTIONS + 1]; /* when each motion starts; offset[count] = T */
 } PureTiming;
 
-/* Time the route over T (> 0) for the motor speed limits u_limit (wheel, joint 1; rad/s, > 0).
+/* Time the route over T (> 0) for the motor speed limits u_limit (wheel, joint 1; rad/s; one not
+ * above 0 counts as 1 rad/s).
  * Returns the shortest horizon within the limits (the T at which the fastest motion just
  * reaches its limit). */
 double nh_pure_time(const PureRoute *route, double T, const double u_limit[2], PureTiming *timing);

@@ -62,28 +62,45 @@ static bool within_limits(const PlanRequest *request, const Plan *plan) {
            (request->u_limit[1] <= 0.0 || plan->max_abs_u[1] <= request->u_limit[1]);
 }
 
+/* The horizon a plan needs within the request's limits: its own T scaled by its fastest motor's
+ * share of its limit (speeds scale as 1 / T along a path, and a homing route's durations alike). */
+static double needed_horizon(const PlanRequest *request, const Plan *plan) {
+    double scale = 0.0;
+    for (int motor = 0; motor < 2; motor++) {
+        if (request->u_limit[motor] > 0.0) scale = fmax(scale, plan->max_abs_u[motor] / request->u_limit[motor]);
+    }
+    return plan->T * scale;
+}
+
 static bool robust_with_homing(const PlanRequest *request, HomingWork *work, Route *route, PurePlan *pure,
                                StepLog *log) {
-    PlanRequest family = *request;
-    family.method = PLANNER_METHOD_FAMILY;
-    bool held = false; /* the family's route, verified but above the speed limits */
     if (NH_JOINTS <= NH_FAMILY_FIRST_JOINTS) {
+        PlanRequest family = *request;
+        family.method = PLANNER_METHOD_FAMILY;
         nh_plan_route_logged(&family, route, log);
         if (usable(&route->outcome) && within_limits(request, &route->outcome)) return false;
-        held = usable(&route->outcome);
     }
     Plan outcome;
     nh_plan_pure(request, work, pure, &outcome);
-    if (usable(&outcome) && (!held || within_limits(request, &outcome))) {
+    if (usable(&outcome) && within_limits(request, &outcome)) { /* always so without limits */
         if (log) log->count = 0, log->overflowed = 0;
         take_pure(&outcome, route);
         return true;
     }
-    pure->route.count = pure->timing.count = 0;
-    /* The family's route planned again rather than kept (a route is tens of kilobytes), or the
-     * rest of robust's stages. */
-    nh_plan_route_logged(held ? &family : request, route, log);
-    return false;
+    /* Over the limits, or no homing route: robust's polynomial stages (the family among them)
+     * look for a route within the limits, and else the one that needs the shorter horizon wins
+     * (a homing route's hundreds of motions often need more: 25.6 against 10.6 s for a seeded
+     * five-joint pair at 9 and 7 rad/s). */
+    nh_plan_route_logged(request, route, log);
+    bool polynomial = usable(&route->outcome);
+    if (!usable(&outcome) ||
+        (polynomial && needed_horizon(request, &route->outcome) <= needed_horizon(request, &outcome))) {
+        pure->route.count = pure->timing.count = 0;
+        return false;
+    }
+    if (log) log->count = 0, log->overflowed = 0;
+    take_pure(&outcome, route);
+    return true;
 }
 
 bool nh_plan_any(const PlanRequest *request, HomingWork *work, Route *route, PurePlan *pure, StepLog *log) {

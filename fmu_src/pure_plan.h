@@ -42,9 +42,9 @@ void nh_plan_pure(const PlanRequest *request, HomingWork *work, PurePlan *pure, 
 
 /* Plan with the request's method: a polynomial route into route, or (returns true) a homing
  * route into pure, with route->count 0 and route->outcome its summary. For robust with
- * NH_HOMING_ROBUST_JOINTS joints or more: the family's route (up to NH_FAMILY_FIRST_JOINTS), a
- * homing route, else robust's polynomial stages (the closed form, scp, vias: they plan few
- * pairs the homing route misses, slowly); within the speed limits first, as robust's stages.
+ * NH_HOMING_ROBUST_JOINTS joints or more: the family's route (up to NH_FAMILY_FIRST_JOINTS) if it
+ * keeps the speed limits, else a homing route that does (every one without limits), else robust's
+ * polynomial stages; with none within the limits, the route that needs the shorter horizon.
  * work NULL: no homing (the homing method then plans nothing). log: the polynomial verifications' steps, as nh_plan_route_logged's (emptied for a
  * homing route). */
 bool nh_plan_any(const PlanRequest *request, HomingWork *work, Route *route, PurePlan *pure, StepLog *log);

@@ -46,7 +46,7 @@ void nh_tracker_start(Tracker *tracker, const Route *route, const PlanRequest *r
 void nh_tracker_start_pure(Tracker *tracker, const PurePlan *pure, const PlanRequest *request, double time) {
     memset(tracker, 0, sizeof *tracker);
     tracker->pure = true;
-    tracker->phase = pure->route.count > 0 ? NH_TRACK_MOVING : NH_TRACK_IDLE;
+    tracker->phase = NH_TRACK_MOVING; /* an empty route (start = goal) is done at its first update */
     tracker->move.k = request->k;
     tracker->move.T = pure->timing.T;
     tracker->request = *request;

@@ -31,10 +31,10 @@ def library(n: int, work: str):
     return TYPES.compile_homing(n, Path(work))
 
 
-def seeded_case(n: int, seed: int, method: str = "homing") -> Case:
+def seeded_case(n: int, seed: int, method: str = "homing", limits: tuple[float, float] = LIMITS) -> Case:
     rng = np.random.default_rng(seed)
     start, goal = rng.uniform(20, 160, n), rng.uniform(20, 160, n)
-    return Case.from_degrees(start, goal, method=method, k=K, u1_limit=LIMITS[0], u2_limit=LIMITS[1])
+    return Case.from_degrees(start, goal, method=method, k=K, u1_limit=limits[0], u2_limit=limits[1])
 
 
 def planned_route(lib, case: Case):
@@ -209,8 +209,9 @@ def test_a_state_saved_mid_route_restores_the_same_run():
 
 @pytest.mark.parametrize("n", [4, 6])
 def test_robust_takes_a_homing_route_from_five_joints_on(n):
+    """(Without speed limits: with them, see below.)"""
     with Manipulator(joints=n) as manipulator:
-        plans = [manipulator.start(seeded_case(n, seed, method="robust")) for seed in range(3)]
+        plans = [manipulator.start(seeded_case(n, seed, method="robust", limits=(0.0, 0.0))) for seed in range(3)]
     assert all(plan.feasible for plan in plans)
     assert all(plan.homing == (n >= 5) for plan in plans)
 
@@ -228,3 +229,68 @@ def test_a_homing_route_that_turns_theta1_alone_is_one_motion():
     assert plan.homing and plan.segments == 1 and plan.wheel_travel == 0.0
     assert not tracked.lost
     assert float(np.max(np.abs(np.degrees(tracked.rest_error)))) < 1e-4
+
+
+def timed(lib, motions, T: float = 20.0):
+    route, timing = TYPES.PureRoute(), TYPES.PureTiming()
+    route.count = len(motions)
+    for i, (kind, amount) in enumerate(motions):
+        route.kind[i], route.amount[i] = kind, amount
+    lib.nh_pure_time(route, T, (ctypes.c_double * 2)(*LIMITS), timing)
+    return route, timing
+
+
+def test_a_restored_route_is_checked_for_its_whole_wheel_travel(tmp_path):
+    """A review found that a crafted state of 4,096 wheel motions of 1e4 rad each passed the
+    check and made one step take 84 s; a route's travel is bounded as the planner bounds it."""
+    lib = library(5, str(tmp_path))
+    cursor = lib.cursor_type()
+    planned = [(TYPES.WHEEL, 3.0 * (-1) ** i) for i in range(100)]
+    assert lib.nh_pure_consistent(*timed(lib, planned), cursor)
+    crafted = [(TYPES.WHEEL, 1e4 * (-1) ** i) for i in range(TYPES.MAX_MOTIONS)]
+    assert not lib.nh_pure_consistent(*timed(lib, crafted), cursor)
+    assert not lib.nh_pure_consistent(
+        *timed(lib, [(TYPES.WHEEL, 1.0e4), (TYPES.WHEEL, -1.0e4), (TYPES.WHEEL, 1.0)]), cursor
+    )
+
+
+def test_a_route_ending_in_a_motion_of_no_length_passes_its_own_check(tmp_path):
+    """Its last offset once rounded past T and the FMU refused its own saved state (4,880 of
+    100,000 random such routes in the review); the offsets stay within T."""
+    lib = library(5, str(tmp_path))
+    cursor = lib.cursor_type()
+    rng = np.random.default_rng(3)
+    for _ in range(2000):
+        motions = [(int(kind), float(a)) for kind, a in zip(rng.integers(0, 2, 7), rng.uniform(-3, 3, 7), strict=True)]
+        route, timing = timed(lib, [*motions, (TYPES.JOINT1, 0.0)], T=float(rng.uniform(1, 100)))
+        assert max(timing.offset[i] for i in range(route.count + 1)) <= timing.T
+        assert lib.nh_pure_consistent(route, timing, cursor)
+
+
+def test_robust_takes_the_route_that_needs_the_shorter_horizon_within_speed_limits():
+    """With speed limits a homing route over them is not taken where a polynomial route needs a
+    shorter horizon (a review found 34 of 100 five-joint pairs at 9 and 7 rad/s regressed so)."""
+    shorter = 0
+    with Manipulator(joints=5) as manipulator:
+        for seed in range(50, 62):
+            robust = manipulator.start(seeded_case(5, seed, method="robust"))
+            homing = manipulator.start(seeded_case(5, seed, method="homing"))
+            assert robust.feasible
+            if homing.feasible:
+                assert robust.horizon_min <= homing.horizon_min * (1 + 1e-12)
+                shorter += robust.horizon_min < 0.9 * homing.horizon_min and not robust.homing
+    assert shorter >= 3
+
+
+def test_a_homing_route_with_nothing_to_do_is_done_at_once():
+    """Start = goal: an empty route, which the tracker finishes (it once stayed idle, never done)."""
+    from nhstudy.cosim import track
+
+    angles = [40.0, 70.0, 100.0, 130.0, 20.0]
+    case = Case.from_degrees(angles, angles, method="homing")
+    with Manipulator(joints=5) as manipulator:
+        plan = manipulator.start(case)
+        tracked = track(manipulator, case, None, settle=2.0)
+    assert plan.homing and plan.feasible and plan.segments == 0
+    assert not tracked.lost and math.isfinite(tracked.done_time) and tracked.done_time <= case.T + 2.0
+    assert float(np.max(np.abs(tracked.rest_error))) == 0.0
