@@ -314,6 +314,12 @@ double nh_homing_apply(double k, const PureRoute *route, int first, int last, do
     return w.margin;
 }
 
+double nh_homing_wheel_travel(const PureRoute *route) {
+    double travel = 0.0;
+    for (int i = 0; i < route->count; i++) travel += route->kind[i] == PURE_WHEEL ? fabs(route->amount[i]) : 0.0;
+    return travel;
+}
+
 static bool plannable(double k, const double q_start[NH_STATES], const double q_goal[NH_STATES], double min_sin,
                       double tolerance) {
     if (!(isfinite(k) && k >= NH_HOMING_MIN_K && tolerance > 0.0 && tolerance <= 1e-6)) return false;
@@ -401,9 +407,7 @@ double nh_plan_homing(double k, const double q_start[NH_STATES], const double q_
         route->amount[route->count++] = -b->amount[i];
     }
     merge_joint1_motions(route);
-    double travel = 0.0;
-    for (int i = 0; i < route->count; i++) travel += route->kind[i] == PURE_WHEEL ? fabs(route->amount[i]) : 0.0;
-    if (!(travel <= NH_HOMING_LONGEST_TRAVEL)) {
+    if (!(nh_homing_wheel_travel(route) <= NH_HOMING_LONGEST_TRAVEL)) {
         route->count = 0;
         return -INFINITY;
     }

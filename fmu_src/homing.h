@@ -52,6 +52,9 @@ typedef struct {
 double nh_plan_homing(double k, const double q_start[NH_STATES], const double q_goal[NH_STATES], double min_sin,
                       double tolerance, HomingWork *work, PureRoute *route);
 
+/* How far the wheel turns along the route, its motions' amounts summed in size (rad). */
+double nh_homing_wheel_travel(const PureRoute *route);
+
 /* Apply motions first..last-1 of route to q (the plant's exact flows at `tolerance`; indices
  * clamped to the route). Returns the smallest distance of joints 1..N-1 to the bounds on the
  * way, sampled closely enough near the bounds to miss a crossing by at most 5e-5 rad, or

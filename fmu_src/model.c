@@ -355,15 +355,9 @@ static void update_tracker(ModelData *m, bool at_start) {
 /* Back and forth summed: the polynomial segments' |b1 T| (v1 = b1 is constant on each), or the
  * homing route's wheel motions. */
 static double wheel_travel(const ModelData *m) {
+    if (m->pure) return nh_homing_wheel_travel(&m->pure_plan.route);
     double travel = 0.0;
-    if (m->pure) {
-        const PureRoute *route = &m->pure_plan.route;
-        for (int i = 0; i < route->count; i++) {
-            if (route->kind[i] == PURE_WHEEL) travel += fabs(route->amount[i]);
-        }
-    } else {
-        for (int i = 0; i < m->plan.count; i++) travel += fabs(m->plan.segment[i].b[0] * m->plan.segment[i].T);
-    }
+    for (int i = 0; i < m->plan.count; i++) travel += fabs(m->plan.segment[i].b[0] * m->plan.segment[i].T);
     return travel;
 }
 
@@ -459,12 +453,7 @@ ModelStatus nh_model_initialize(ModelData *m, StepLog *log, HomingWork *work, do
     m->real[VR_PLAN_MIN_SIN] = plan->margin.min_sin;
     m->real[VR_U1_MAX_ABS] = plan->max_abs_u[0];
     m->real[VR_U2_MAX_ABS] = plan->max_abs_u[1];
-    /* The path in z depends on s = b1 t only, so every speed scales as 1/T along it: time
-     * scaling to the limits is a ratio. */
-    double scale = 0.0;
-    if (m->real[VR_U1_LIMIT] > 0.0) scale = fmax(scale, plan->max_abs_u[0] / m->real[VR_U1_LIMIT]);
-    if (m->real[VR_U2_LIMIT] > 0.0) scale = fmax(scale, plan->max_abs_u[1] / m->real[VR_U2_LIMIT]);
-    m->real[VR_HORIZON_MIN] = scale > 0.0 ? m->real[VR_T] * scale : m->real[VR_T];
+    m->real[VR_HORIZON_MIN] = nh_plan_shortest_horizon(&request, plan);
     m->integer[VR_PLAN_ITERATIONS] = plan->iterations;
     m->integer[VR_PLAN_ROOT_COUNT] = plan->root_count;
     m->integer[VR_PLAN_SEGMENTS] = m->pure ? m->pure_plan.route.count : m->plan.count;

@@ -722,10 +722,21 @@ static bool verify(const PlanRequest *request, Route *route, StepLog *log) {
     return o->feasible;
 }
 
+bool nh_plan_within_limits(const PlanRequest *request, const Plan *plan) {
+    return (request->u_limit[0] <= 0.0 || plan->max_abs_u[0] <= request->u_limit[0]) &&
+           (request->u_limit[1] <= 0.0 || plan->max_abs_u[1] <= request->u_limit[1]);
+}
+
 bool nh_route_within_limits(const PlanRequest *request, const Route *route) {
-    const Plan *o = &route->outcome;
-    return (request->u_limit[0] <= 0.0 || o->max_abs_u[0] <= request->u_limit[0]) &&
-           (request->u_limit[1] <= 0.0 || o->max_abs_u[1] <= request->u_limit[1]);
+    return nh_plan_within_limits(request, &route->outcome);
+}
+
+double nh_plan_shortest_horizon(const PlanRequest *request, const Plan *plan) {
+    double scale = 0.0;
+    for (int motor = 0; motor < 2; motor++) {
+        if (request->u_limit[motor] > 0.0) scale = fmax(scale, plan->max_abs_u[motor] / request->u_limit[motor]);
+    }
+    return scale > 0.0 ? request->T * scale : request->T;
 }
 
 /* Robust's stages keep going past a verified route that exceeds the motors' speed limits: the

@@ -96,8 +96,14 @@ void nh_plan_route(const PlanRequest *request, Route *route);
  * last one verified stays there: the route returned need not be that one, see verify.h). */
 void nh_plan_route_logged(const PlanRequest *request, Route *route, StepLog *log);
 
-/* Whether the route's largest speeds keep within request->u_limit (where set). */
+/* Whether the plan's, or the route's, largest speeds keep within request->u_limit (where set). */
+bool nh_plan_within_limits(const PlanRequest *request, const Plan *plan);
 bool nh_route_within_limits(const PlanRequest *request, const Route *route);
+
+/* The shortest horizon within request->u_limit for the plan's path (planned over request->T):
+ * T scaled by its fastest motor's share of its limit (every speed scales as 1 / T along a path
+ * in z, and along a homing route whose durations scale alike); T itself without limits. */
+double nh_plan_shortest_horizon(const PlanRequest *request, const Plan *plan);
 
 /* Whether restored bytes can be a route: bools 0 or 1, counts within their arrays. */
 bool nh_route_consistent(const Route *route);

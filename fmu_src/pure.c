@@ -170,13 +170,11 @@ bool nh_pure_configuration(double k, const PureRoute *route, const PureTiming *t
 
 bool nh_pure_consistent(const PureRoute *route, const PureTiming *timing, const PureCursor *cursor) {
     if (route->count < 0 || route->count > NH_PURE_MAX_MOTIONS || timing->count != route->count) return false;
-    double travel = 0.0;
     for (int i = 0; i < route->count; i++) {
         if (route->kind[i] != PURE_JOINT1 && route->kind[i] != PURE_WHEEL) return false;
         if (!(fabs(route->amount[i]) <= NH_HOMING_LONGEST_WHEEL)) return false; /* NaN too */
-        travel += route->kind[i] == PURE_WHEEL ? fabs(route->amount[i]) : 0.0;
     }
-    if (!(travel <= NH_HOMING_LONGEST_TRAVEL)) return false;
+    if (!(nh_homing_wheel_travel(route) <= NH_HOMING_LONGEST_TRAVEL)) return false;
     if (!(timing->T >= 0.0) || !isfinite(timing->T)) return false;
     if (timing->count > 0 && timing->offset[0] != 0.0) return false;
     for (int i = 1; i <= timing->count; i++) {

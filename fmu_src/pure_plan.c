@@ -57,32 +57,17 @@ static void take_pure(const Plan *outcome, Route *route) {
     route->outcome = *outcome;
 }
 
-static bool within_limits(const PlanRequest *request, const Plan *plan) {
-    return (request->u_limit[0] <= 0.0 || plan->max_abs_u[0] <= request->u_limit[0]) &&
-           (request->u_limit[1] <= 0.0 || plan->max_abs_u[1] <= request->u_limit[1]);
-}
-
-/* The horizon a plan needs within the request's limits: its own T scaled by its fastest motor's
- * share of its limit (speeds scale as 1 / T along a path, and a homing route's durations alike). */
-static double needed_horizon(const PlanRequest *request, const Plan *plan) {
-    double scale = 0.0;
-    for (int motor = 0; motor < 2; motor++) {
-        if (request->u_limit[motor] > 0.0) scale = fmax(scale, plan->max_abs_u[motor] / request->u_limit[motor]);
-    }
-    return plan->T * scale;
-}
-
 static bool robust_with_homing(const PlanRequest *request, HomingWork *work, Route *route, PurePlan *pure,
                                StepLog *log) {
     if (NH_JOINTS <= NH_FAMILY_FIRST_JOINTS) {
         PlanRequest family = *request;
         family.method = PLANNER_METHOD_FAMILY;
         nh_plan_route_logged(&family, route, log);
-        if (usable(&route->outcome) && within_limits(request, &route->outcome)) return false;
+        if (usable(&route->outcome) && nh_plan_within_limits(request, &route->outcome)) return false;
     }
     Plan outcome;
     nh_plan_pure(request, work, pure, &outcome);
-    if (usable(&outcome) && within_limits(request, &outcome)) { /* always so without limits */
+    if (usable(&outcome) && nh_plan_within_limits(request, &outcome)) { /* always so without limits */
         if (log) log->count = 0, log->overflowed = 0;
         take_pure(&outcome, route);
         return true;
@@ -94,7 +79,7 @@ static bool robust_with_homing(const PlanRequest *request, HomingWork *work, Rou
     nh_plan_route_logged(request, route, log);
     bool polynomial = usable(&route->outcome);
     if (!usable(&outcome) ||
-        (polynomial && needed_horizon(request, &route->outcome) <= needed_horizon(request, &outcome))) {
+        (polynomial && nh_plan_shortest_horizon(request, &route->outcome) <= nh_plan_shortest_horizon(request, &outcome))) {
         pure->route.count = pure->timing.count = 0;
         return false;
     }

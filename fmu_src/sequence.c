@@ -1,7 +1,7 @@
 #include <math.h>
 
 #include "sequence.h"
-#include "steering.h" /* nh_quintic */
+#include "steering.h" /* nh_quintic, nh_profile_reference */
 
 #define PEAK_FACTOR 1.875 /* the profile's largest rate */
 
@@ -57,19 +57,10 @@ bool nh_sequence_update(PureSequence *sequence, const PurePlan *plan, const Sequ
     if (!done) {
         int i = sequence->motion, motor = motor_of(route->kind[i]);
         double amount = route->amount[i], duration = duration_of(plan, control, i);
-        double u = (time - sequence->motion_start) / duration, position, rate, curvature;
+        double elapsed = time - sequence->motion_start, u = elapsed / duration, position, rate, curvature;
         nh_quintic(u, &position, &rate, &curvature);
         planned[motor] += amount * position;
-        /* The loop lags like a first-order system of time constant `lag`, whose exact inverse is
-         * v + lag dv/dt, held over the next step as its mean there (steering.c does the same). */
-        if (control->hold > 0.0) {
-            double next_position, next_rate, next_curvature;
-            nh_quintic(u + control->hold / duration, &next_position, &next_rate, &next_curvature);
-            reference[motor] = amount * ((next_position - position) + control->lag * (next_rate - rate) / duration) /
-                               control->hold;
-        } else {
-            reference[motor] = amount * (rate + control->lag * curvature / duration) / duration;
-        }
+        reference[motor] = nh_profile_reference(amount, duration, elapsed, control->lag, control->hold);
         double from = plan->timing.offset[i], span = plan->timing.offset[i + 1] - from;
         *path_time = from + fmin(1.0, fmax(0.0, u)) * span;
     }

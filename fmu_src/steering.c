@@ -245,21 +245,25 @@ bool nh_steering_update(Steering *steering, const SteeringControl *control, doub
     reference[0] = reference[1] = 0.0;
     if (steering->leg >= steering->count) return true;
     const SteeringLeg *leg = &steering->legs[steering->leg];
-    double position, rate, curvature, distance = leg->target - steering->hold[leg->motor];
-    double duration = leg->duration, u = (time - steering->leg_start) / duration, lag = control->lag;
+    double distance = leg->target - steering->hold[leg->motor];
+    reference[leg->motor] = nh_profile_reference(distance, leg->duration, time - steering->leg_start, control->lag,
+                                                 control->hold);
+    return false;
+}
+
+double nh_profile_reference(double distance, double duration, double elapsed, double lag, double hold) {
+    double position, rate, curvature, u = elapsed / duration;
     nh_quintic(u, &position, &rate, &curvature);
     /* The loop lags like a first order system of time constant `lag`, whose exact inverse is
      * v + lag dv/dt. The reference is held over the next step (taken as long as the last one):
      * it is that inverse's mean over the step, so that the held references add up to the leg's
      * travel exactly (the value at each step's start would not). */
-    if (control->hold > 0.0) {
+    if (hold > 0.0) {
         double next_position, next_rate, next_curvature;
-        nh_quintic(u + control->hold / duration, &next_position, &next_rate, &next_curvature);
-        reference[leg->motor] = distance * ((next_position - position) + lag * (next_rate - rate) / duration) / control->hold;
-    } else {
-        reference[leg->motor] = distance * (rate + lag * curvature / duration) / duration;
+        nh_quintic(u + hold / duration, &next_position, &next_rate, &next_curvature);
+        return distance * ((next_position - position) + lag * (next_rate - rate) / duration) / hold;
     }
-    return false;
+    return distance * (rate + lag * curvature / duration) / duration;
 }
 
 bool nh_steering_rest(const Steering *steering, double k, const double q[NH_STATES], double rest[NH_STATES]) {

@@ -71,6 +71,11 @@ bool nh_steering_rest(const Steering *steering, double k, const double q[NH_STAT
  * second derivatives in u: every leg's, and a homing route's motions' (sequence.h). */
 void nh_quintic(double u, double *position, double *rate, double *curvature);
 
+/* The speed reference at `elapsed` into a profile of `distance` over `duration` for a loop that
+ * lags by `lag` (led by the lag's exact inverse), held over the next `hold` seconds as its mean
+ * there (0: its value now): every leg's, and a homing route's motions' (sequence.h). */
+double nh_profile_reference(double distance, double duration, double elapsed, double lag, double hold);
+
 /* Whether restored bytes can be a sequence: counts and indices in range, values finite. */
 bool nh_steering_consistent(const Steering *steering);
 
