@@ -31,6 +31,17 @@ from nhstudy.fmu import export_fmu, fmu_path, model_description
 from nhstudy.parameters import BY_OPTION, in_users_words
 from nhstudy.units import trajectory_in_degrees
 
+# Every character str.splitlines breaks a line at: a message shows it escaped (an argument of
+# "\r" once made click's "unexpected extra argument" message two lines).
+_LINE_BREAKS = {
+    chr(c): f"\\x{c:02x}" if c < 256 else f"\\u{c:04x}" for c in range(0x2030) if len(f"a{chr(c)}a".splitlines()) > 1
+}
+
+
+def _one_line(message: str) -> str:
+    """The message with its line breaks escaped."""
+    return "".join(_LINE_BREAKS.get(character, character) for character in message)
+
 
 class OneLineErrors(click.Group):
     """Every error, click's own included, is one line on stderr and exit code 2: no traceback."""
@@ -44,10 +55,10 @@ class OneLineErrors(click.Group):
             hint = ""
             if isinstance(error, click.UsageError) and error.ctx is not None:
                 hint = f" (see '{error.ctx.command_path} --help')"
-            click.echo(f"Error: {error.format_message()}{hint}", err=True)
+            click.echo(_one_line(f"Error: {error.format_message()}{hint}"), err=True)
             sys.exit(error.exit_code)
         except (UsageError, FMUError) as error:
-            click.echo(f"Error: {error}", err=True)
+            click.echo(_one_line(f"Error: {error}"), err=True)
             sys.exit(2)
         except ValueError as error:
             if "null byte" not in str(error):

@@ -321,3 +321,12 @@ def test_the_cli_refuses_before_python_control_is_imported():
     )
     shown = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert shown.stdout.strip() == "False"
+
+
+@pytest.mark.parametrize("extra", ["\r", "a\nb", "\u2028"])
+def test_an_argument_with_a_line_break_is_refused_in_one_line(extra):
+    """Hypothesis found `plan ... '\\r'`: click's message quoted the argument and broke the line."""
+    result = CliRunner().invoke(main, ["plan", "--start", "5,5,5,5", "--goal", "15,15,15,15", extra])
+    assert result.exit_code == 2
+    assert len(result.stderr.strip().splitlines()) == 1, result.stderr
+    assert "unexpected extra argument" in result.stderr
