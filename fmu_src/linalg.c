@@ -268,3 +268,44 @@ int nh_pinv_solve_scaled(const double *A, int m, int n, const double *b, double 
     for (int c = 0; c < n; c++) x[c] *= column[c];
     return rank;
 }
+
+int nh_lu_factor(double *A, int n, int *pivot) {
+    for (int col = 0; col < n; col++) {
+        int best = col;
+        for (int row = col + 1; row < n; row++) {
+            if (fabs(A[row * n + col]) > fabs(A[best * n + col])) best = row;
+        }
+        pivot[col] = best;
+        if (!(fabs(A[best * n + col]) > 0.0)) return -1; /* also refuses NaN */
+        if (best != col) {
+            for (int j = 0; j < n; j++) {
+                double swap = A[col * n + j];
+                A[col * n + j] = A[best * n + j];
+                A[best * n + j] = swap;
+            }
+        }
+        for (int row = col + 1; row < n; row++) {
+            double factor = A[row * n + col] / A[col * n + col];
+            A[row * n + col] = factor;
+            for (int j = col + 1; j < n; j++) A[row * n + j] -= factor * A[col * n + j];
+        }
+    }
+    return 0;
+}
+
+void nh_lu_solve(const double *LU, int n, const int *pivot, double *b) {
+    /* The factors' rows were swapped whole, multipliers included: every swap first, then L. */
+    for (int col = 0; col < n; col++) {
+        double swap = b[col];
+        b[col] = b[pivot[col]];
+        b[pivot[col]] = swap;
+    }
+    for (int col = 0; col < n; col++) {
+        for (int row = col + 1; row < n; row++) b[row] -= LU[row * n + col] * b[col];
+    }
+    for (int row = n - 1; row >= 0; row--) {
+        double sum = b[row];
+        for (int j = row + 1; j < n; j++) sum -= LU[row * n + j] * b[j];
+        b[row] = sum / LU[row * n + row];
+    }
+}

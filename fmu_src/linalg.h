@@ -52,4 +52,10 @@ int nh_real_roots_polynomial(const double *coefficients, int degree, double *roo
 /* Solve the row-major n x n system A x = b in place by Gaussian elimination with partial
  * pivoting (A is destroyed, b becomes x). Returns 0, or -1 when a pivot vanishes. */
 int nh_solve_dense(double *A, double *b, int n);
+
+/* The same elimination kept for several right-hand sides: A (row-major n x n) becomes its LU
+ * factors in place and pivot[col] the row swapped into col. Returns 0, or -1 when a pivot
+ * vanishes. nh_lu_solve then turns b into the solution of the original A x = b. */
+int nh_lu_factor(double *A, int n, int *pivot);
+void nh_lu_solve(const double *LU, int n, const int *pivot, double *b);
 #endif

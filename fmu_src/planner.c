@@ -424,14 +424,76 @@ static double path_worst(const Plan *plan, int points, double give_up) {
     return worst;
 }
 
+/* For a given b1 the family's end conditions are affine in b2..b(N+1) (chain_polynomials):
+ * with x = b1 T and c, p = 1..N (z_c the chain's coordinate c, b_p the v2 coefficient of t^(p-1)),
+ *   z_c(T) = sum_{j=1..c} z_j(0) x^(c-j) / (c-j)!  +  b1^(c-1) sum_p C[c][p] b_p,
+ *   C[c][p] = T^(p+c-1) (p-1)! / (p+c-1)!.
+ * The Jacobian is diag(b1^(c-1)) C, and C depends on T alone: it is equilibrated and factored
+ * once per search, and each member costs one pair of triangular solves. (Built and factored per
+ * member, as solve_linear_part does, it was an eighth of robust's instructions.) */
+typedef struct {
+    bool factored; /* else the members take solve_linear_part */
+    double lu[NH_JOINTS * NH_JOINTS];
+    int pivot[NH_JOINTS];
+    double row[NH_JOINTS], column[NH_JOINTS]; /* the equilibration's scales */
+} FamilyBasis;
+
+static void family_basis(const PlanRequest *request, FamilyBasis *basis) {
+    double *C = basis->lu;
+    for (int c = 1; c <= NH_JOINTS; c++) {
+        for (int p = 1; p <= NH_JOINTS; p++) {
+            double entry = 1.0; /* T^(p+c-1) (p-1)! / (p+c-1)! = T^(p-1) prod_{f=p..p+c-1} T / f */
+            for (int f = 1; f < p; f++) entry *= request->T;
+            for (int f = p; f <= p + c - 1; f++) entry *= request->T / f;
+            C[(c - 1) * NH_JOINTS + p - 1] = entry;
+        }
+    }
+    for (int r = 0; r < NH_JOINTS; r++) {
+        double largest = 0.0;
+        for (int q = 0; q < NH_JOINTS; q++) largest = fmax(largest, fabs(C[r * NH_JOINTS + q]));
+        basis->row[r] = largest > 0.0 && isfinite(largest) ? 1.0 / largest : 1.0;
+        for (int q = 0; q < NH_JOINTS; q++) C[r * NH_JOINTS + q] *= basis->row[r];
+    }
+    for (int q = 0; q < NH_JOINTS; q++) {
+        double largest = 0.0;
+        for (int r = 0; r < NH_JOINTS; r++) largest = fmax(largest, fabs(C[r * NH_JOINTS + q]));
+        basis->column[q] = largest > 0.0 && isfinite(largest) ? 1.0 / largest : 1.0;
+        for (int r = 0; r < NH_JOINTS; r++) C[r * NH_JOINTS + q] *= basis->column[q];
+    }
+    basis->factored = nh_lu_factor(C, NH_JOINTS, basis->pivot) == 0;
+}
+
+/* b for b1 from the factored C: C b' = -diag(b1^(1-c)) F0, F0 the end conditions' misses at b' = 0. */
+static void family_solve(const PlanRequest *request, const FamilyBasis *basis, double b1, double *b) {
+    double x = b1 * request->T, power[NH_JOINTS], rhs[NH_JOINTS];
+    power[0] = 1.0; /* x^k / k! */
+    for (int q = 1; q < NH_JOINTS; q++) power[q] = power[q - 1] * x / q;
+    double inverse = 1.0; /* b1^(1-c) */
+    for (int c = 1; c <= NH_JOINTS; c++) {
+        double miss = -request->z_goal[c];
+        for (int q = 0; q < c; q++) miss += request->z_start[c - q] * power[q];
+        rhs[c - 1] = -miss * inverse * basis->row[c - 1];
+        inverse /= b1;
+    }
+    nh_lu_solve(basis->lu, NH_JOINTS, basis->pivot, rhs);
+    b[0] = b1;
+    for (int q = 1; q <= NH_JOINTS; q++) b[q] = rhs[q - 1] * basis->column[q - 1];
+}
+
 /* The family's member for s: coefficients, polynomials and residual (no full scan). Its score
  * is minus the worst squared cosine on the coarse scan; members that miss the goal rank below
  * every member that reaches it. give_up: a squared cosine past which the exact score does not
  * matter (the search already has a better member). */
-static double family_member(const PlanRequest *request, double s, Plan *member, double give_up) {
+static double family_member(const PlanRequest *request, const FamilyBasis *basis, double s, Plan *member,
+                            double give_up) {
     memset(member, 0, sizeof *member);
     member->coefficients = NH_MAX_COEFFICIENTS;
-    solve_linear_part(request, s / request->T, NH_MAX_COEFFICIENTS, member->b);
+    double b1 = s / request->T;
+    if (basis->factored && b1 != 0.0) {
+        family_solve(request, basis, b1, member->b);
+    } else {
+        solve_linear_part(request, b1, NH_MAX_COEFFICIENTS, member->b);
+    }
     fill_path(request, member);
     member->converged = member->residual < request->tolerance;
     if (!member->converged) return -1e300;
@@ -440,13 +502,14 @@ static double family_member(const PlanRequest *request, double s, Plan *member, 
 
 typedef struct {
     const PlanRequest *request;
+    const FamilyBasis *basis;
     Plan *member;
 } FamilySearch;
 
 /* The golden section minimises: the family's cost is minus its score. */
 static double family_cost(void *context, double s) {
     FamilySearch *search = context;
-    return -family_member(search->request, s, search->member, INFINITY);
+    return -family_member(search->request, search->basis, s, search->member, INFINITY);
 }
 
 /* The largest squared cosine and the largest u2 over `points` samples of a member. */
@@ -464,17 +527,18 @@ static double member_speed(const Plan *plan, int points, double *max_u2) {
 /* The family's chosen member turns motor 2 faster than its limit: the member of the largest
  * margin among those that keep the limit on the coarse scan, if one is feasible on the fine
  * scan, replaces it. Returns the members tried. */
-static int within_speed_limit(const PlanRequest *request, const double *seeds, int count, Plan *plan) {
+static int within_speed_limit(const PlanRequest *request, const FamilyBasis *basis, const double *seeds, int count,
+                              Plan *plan) {
     Plan member;
     double best_worst = INFINITY, best_s = 0.0, max_u2;
     for (int i = 0; i < count; i++) {
-        family_member(request, seeds[i], &member, INFINITY);
+        family_member(request, basis, seeds[i], &member, INFINITY);
         if (!member.converged) continue;
         double worst = member_speed(&member, FAMILY_COARSE, &max_u2);
         if (worst < best_worst && max_u2 <= request->u_limit[1]) best_worst = worst, best_s = seeds[i];
     }
     if (!(best_worst < 1.0)) return count;
-    family_member(request, best_s, &member, INFINITY);
+    family_member(request, basis, best_s, &member, INFINITY);
     evaluate_plan(request, &member, request->domain_points);
     if (member.feasible && member.max_abs_u[1] <= request->u_limit[1]) *plan = member;
     return count + 1;
@@ -503,6 +567,8 @@ static void plan_family(const PlanRequest *request, Plan *plan) {
         if (fabs(roots[r]) > 1e-9 && isfinite(roots[r])) seeds[count++] = roots[r];
     }
     qsort(seeds, (size_t)count, sizeof seeds[0], ascending);
+    FamilyBasis basis;
+    family_basis(request, &basis);
     /* The FAMILY_RUNNERS_UP best seeds, best first: the coarse scan can miss a narrow excursion
      * out of the domain, and then the next ones are checked finely. A member need only be
      * scored exactly while it can still enter this list. */
@@ -510,7 +576,7 @@ static void plan_family(const PlanRequest *request, Plan *plan) {
     int top[FAMILY_RUNNERS_UP];
     for (int r = 0; r < FAMILY_RUNNERS_UP; r++) top_score[r] = -INFINITY, top[r] = -1;
     for (int i = 0; i < count; i++) {
-        double score = family_member(request, seeds[i], &member, -top_score[FAMILY_RUNNERS_UP - 1]);
+        double score = family_member(request, &basis, seeds[i], &member, -top_score[FAMILY_RUNNERS_UP - 1]);
         int r = FAMILY_RUNNERS_UP;
         while (r > 0 && score > top_score[r - 1]) r--;
         if (r == FAMILY_RUNNERS_UP) continue;
@@ -526,23 +592,23 @@ static void plan_family(const PlanRequest *request, Plan *plan) {
         if (seeds[best] > 0.0) low = 0.5 * seeds[best];
         else high = 0.5 * seeds[best];
     }
-    FamilySearch search = {request, &member};
+    FamilySearch search = {request, &basis, &member};
     double refined;
     double refined_cost = nh_golden_minimise(family_cost, &search, low, high, FAMILY_REFINE, &refined);
     tried += 2 + FAMILY_REFINE;
     double chosen = seeds[best];
     if (-refined_cost > best_score) chosen = refined;
-    family_member(request, chosen, plan, INFINITY);
+    family_member(request, &basis, chosen, plan, INFINITY);
     evaluate_plan(request, plan, request->domain_points);
     for (int r = 1; r < FAMILY_RUNNERS_UP && !plan->feasible && top[r] >= 0; r++) {
         Plan runner_up;
-        if (family_member(request, seeds[top[r]], &runner_up, INFINITY) < -1.0) break; /* misses */
+        if (family_member(request, &basis, seeds[top[r]], &runner_up, INFINITY) < -1.0) break; /* misses */
         evaluate_plan(request, &runner_up, request->domain_points);
         if (runner_up.feasible) *plan = runner_up;
         tried++;
     }
     if (plan->feasible && request->u_limit[1] > 0.0 && plan->max_abs_u[1] > request->u_limit[1]) {
-        tried += within_speed_limit(request, seeds, count, plan);
+        tried += within_speed_limit(request, &basis, seeds, count, plan);
     }
     plan->iterations = tried; /* members of the family tried */
     plan->root_count = real;
@@ -617,6 +683,8 @@ static int via_order(const double q_start[NH_STATES], const double q_goal[NH_STA
 static const double VIA_PULLS[3] = {0.3, 0.0, 0.6};
 static const double VIA_LAST_SHARES[3] = {0.5, 0.0, 1.0}; /* of the way from start to goal */
 #define PULLED_VIAS 9
+/* Vias robust tries with the family's legs alone before scp's first excursions. */
+#define EARLY_VIAS 10
 
 static void pulled_via(const double q_start[NH_STATES], const double q_goal[NH_STATES], int index,
                        double q_via[NH_STATES]) {
@@ -627,11 +695,11 @@ static void pulled_via(const double q_start[NH_STATES], const double q_goal[NH_S
 }
 
 /* How a via try ended: a route written, none, or none from the family alone where scp was not
- * allowed to try a leg (robust's first pass over the vias leaves those for a second). */
+ * allowed to try a leg (robust's nearest vias get the family's legs alone, and scp later). */
 typedef enum { VIA_ROUTE, VIA_NONE, VIA_NEEDS_SCP } ViaTry;
 
 /* One leg of a via route: the family, else scp (if `scp`). `family_fails`: the family is known
- * to fail on this very leg (robust's first pass tried it), so scp comes at once. */
+ * to fail on this very leg (robust tried it with the family's legs alone), so scp comes at once. */
 static ViaTry plan_leg(const PlanRequest *request, bool scp, bool family_fails, Route *leg) {
     if (!family_fails) {
         Plan plan;
@@ -765,6 +833,22 @@ static bool serves(const PlanRequest *request, Route *route, Fallback *fallback,
     return verify(request, route, log) && accept(request, route, fallback);
 }
 
+/* Via n of robust's list: the grid's nearest first (order, vias of them in all with the pulled
+ * ones), then the pulled ones. Whether its route serves; *scp_leg as plan_through_via's. */
+static bool try_via(const PlanRequest *request, const long order[VIA_TRIES], int vias, int n, bool scp,
+                    int family_fails_leg, int *scp_leg, Fallback *spare, StepLog *log, Route *route) {
+    double q_via[NH_STATES] = {0.0};
+    int grid = vias - PULLED_VIAS;
+    if (n < grid) {
+        for (int j = 0; j + 1 < NH_JOINTS; j++) q_via[j + 1] = via_angle(order[n], j);
+        q_via[NH_JOINTS] = 0.5 * (request->q_start[NH_JOINTS] + request->q_goal[NH_JOINTS]);
+    } else {
+        pulled_via(request->q_start, request->q_goal, n - grid, q_via);
+    }
+    ViaTry result = plan_through_via(request, q_via, spare->held, scp, family_fails_leg, scp_leg, route);
+    return result == VIA_ROUTE && serves(request, route, spare, log);
+}
+
 void nh_plan_route(const PlanRequest *request, Route *route) {
     nh_plan_route_logged(request, route, NULL);
 }
@@ -802,39 +886,36 @@ void nh_plan_route_logged(const PlanRequest *request, Route *route, StepLog *log
         route->outcome.iterations = tried;
         return;
     }
+    long order[VIA_TRIES];
+    int vias = via_order(request->q_start, request->q_goal, order) + PULLED_VIAS;
+    /* The nearest vias whose legs the family plans come before scp's first excursions: on 1,000
+     * seeded pairs they serve 287 of the 380 that the family and the closed form leave, at a
+     * fraction of a millisecond a via, where scp's excursions take one to two milliseconds and
+     * fail on half of them (robust's instructions a pair: 10.5M -> 7.4M without speed limits,
+     * 13.4M -> 13.0M within the default motors' limits). */
+    int scp_leg[VIA_TRIES + PULLED_VIAS] = {0}; /* the leg a via's family pass needed scp on, or 0 */
+    int early = vias < EARLY_VIAS ? vias : EARLY_VIAS;
+    for (int n = 0; n < early; n++, tried++) {
+        if (try_via(request, order, vias, n, false, 0, &scp_leg[n], &spare, log, route)) {
+            route->outcome.iterations += tried;
+            return;
+        }
+    }
     if (nh_plan_scp_ranks(request, 0, SCP_FIRST_EXCURSIONS, route) && serves(request, route, &spare, log)) {
         route->outcome.iterations += tried;
         return;
     }
     tried += route->outcome.iterations;
-    long order[VIA_TRIES];
-    int vias = via_order(request->q_start, request->q_goal, order);
-    /* Within speed limits, two passes over the vias: legs the family plans first, then the
-     * vias where a leg needed scp (a few milliseconds a leg, against a fraction of one for the
-     * family). Such pairs often find a route within the limits at a later via with family legs:
-     * the 40 slowest of 1,000 tracked pairs took a median 23.5 ms with the scp legs tried in via
-     * order, 13.4 ms so (the same 34 within the limits). Without limits the first via with an
-     * scp leg usually serves, and one pass is faster (p99 11.5 against 16 to 21 ms). */
-    bool limited = request->u_limit[0] > 0.0 || request->u_limit[1] > 0.0;
-    int scp_leg[VIA_TRIES + PULLED_VIAS] = {0}; /* the first pass's leg that needed scp, or 0 */
-    for (int pass = limited ? 0 : 1; pass < 2; pass++) {
-        for (int n = 0; n < vias + PULLED_VIAS; n++) {
-            if (pass == 1 && limited && !scp_leg[n]) continue;
-            double q_via[NH_STATES] = {0.0};
-            if (n < vias) {
-                for (int j = 0; j + 1 < NH_JOINTS; j++) q_via[j + 1] = via_angle(order[n], j);
-                q_via[NH_JOINTS] = 0.5 * (request->q_start[NH_JOINTS] + request->q_goal[NH_JOINTS]);
-            } else {
-                pulled_via(request->q_start, request->q_goal, n - vias, q_via);
-            }
-            int family_fails_leg = pass == 1 ? scp_leg[n] : 0;
-            ViaTry result = plan_through_via(request, q_via, spare.held, pass == 1, family_fails_leg, &scp_leg[n], route);
-            if (result == VIA_ROUTE && serves(request, route, &spare, log)) {
-                route->outcome.iterations += tried;
-                return;
-            }
-            tried += 1;
+    /* Then every via with scp legs where the family's fail, in via order: an early via again only
+     * if a leg needed scp (its family legs were tried; that leg goes straight to scp). */
+    for (int n = 0; n < vias; n++) {
+        if (n < early && !scp_leg[n]) continue;
+        int ignored;
+        if (try_via(request, order, vias, n, true, n < early ? scp_leg[n] : 0, &ignored, &spare, log, route)) {
+            route->outcome.iterations += tried;
+            return;
         }
+        tried += 1;
     }
     /* scp's less likely excursions last: robust plans every pair it planned with all of them
      * at once, and sooner. */
