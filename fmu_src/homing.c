@@ -45,11 +45,15 @@ static const double SIZES[] = {45.0 * DEG, 20.0 * DEG, 70.0 * DEG};
 #define SIZE_COUNT (int)(sizeof SIZES / sizeof SIZES[0])
 /* First motions tried where no homing from the configuration itself keeps the bounds: joint 1
  * set to 90 deg plus one of these times its largest swing, then the wheel turned by one of
- * those (rad). */
+ * those (rad); where none of those 40 serves, two of them in turn (1,600 more). The failing
+ * searches had spent under a fifth of their budget: on 300 seeded six-joint pairs the second
+ * motion planned 288 instead of 281, on 200 seven-joint ones 165 instead of 161, and a third one
+ * none more. */
 static const double FIRST_JOINT1[] = {-1.0, 1.0, 0.0, -0.5, 0.5};
 static const double FIRST_WHEEL[] = {1.0, -1.0, 2.0, -2.0, 0.5, -0.5, 3.0, -3.0};
 #define FIRST_JOINT1_COUNT (int)(sizeof FIRST_JOINT1 / sizeof FIRST_JOINT1[0])
 #define FIRST_WHEEL_COUNT (int)(sizeof FIRST_WHEEL / sizeof FIRST_WHEEL[0])
+#define FIRST_CHOICES (FIRST_JOINT1_COUNT * FIRST_WHEEL_COUNT)
 
 typedef struct {
     double k, low, high, tolerance;
@@ -248,21 +252,29 @@ static void descend(Descent *d, Walker *w, Choice *c, int j) {
     }
 }
 
+/* First motion `choice` (0 .. FIRST_CHOICES - 1): joint 1 to its angle, then the wheel turned. */
+static void first_motion(Walker *w, int choice) {
+    double joint1 = RIGHT_ANGLE + FIRST_JOINT1[choice % FIRST_JOINT1_COUNT] * joint1_swing(w->low);
+    turn_joint1(w, joint1 - w->q[1]);
+    turn_wheel(w, FIRST_WHEEL[choice / FIRST_JOINT1_COUNT]);
+}
+
 /* The best homing of q into out, and where it ends into home: from q itself, then after each
- * first wheel motion. */
+ * first motion, then after each pair of them. */
 static double search_home(double k, const double q[NH_STATES], double low, double tolerance, PureRoute *out,
                           PureRoute *scratch, double home[NH_STATES]) {
     Descent d = {.best = -INFINITY, .budget = SEARCH_BUDGET, .out = out, .home = {0.0}};
     out->count = 0;
-    for (int first = 0; first < 1 + FIRST_JOINT1_COUNT * FIRST_WHEEL_COUNT; first++) {
+    for (int first = 0; first < 1 + FIRST_CHOICES + FIRST_CHOICES * FIRST_CHOICES && d.budget > 0; first++) {
         Walker w;
         start_walk(&w, k, q, low, tolerance, scratch);
         w.give_up = 0.0;
         w.budget = &d.budget;
-        if (first > 0) {
-            double joint1 = RIGHT_ANGLE + FIRST_JOINT1[(first - 1) % FIRST_JOINT1_COUNT] * joint1_swing(low);
-            turn_joint1(&w, joint1 - w.q[1]);
-            turn_wheel(&w, FIRST_WHEEL[(first - 1) / FIRST_JOINT1_COUNT]);
+        if (first > FIRST_CHOICES) { /* a pair: the lower digit first */
+            first_motion(&w, (first - 1 - FIRST_CHOICES) % FIRST_CHOICES);
+            first_motion(&w, (first - 1 - FIRST_CHOICES) / FIRST_CHOICES);
+        } else if (first > 0) {
+            first_motion(&w, first - 1);
         }
         turn_joint1(&w, RIGHT_ANGLE - w.q[1]); /* joint 1 home: level 1 */
         if (!walking(&w)) continue;
