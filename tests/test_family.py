@@ -49,6 +49,34 @@ def test_family_reaches_the_papers_goals_too(manipulator):
     np.testing.assert_allclose(end, chained(0.5844, np.radians([15] * 4)), atol=1e-12)
 
 
+def chain_end(b: np.ndarray, z_start: np.ndarray, T: float) -> np.ndarray:
+    """z2..z5 at T under v1 = b1, v2 = b2 + b3 t + b4 t^2 + b5 t^3, by numpy's polynomial
+    integration (independent of the FMU's chain and of its linear solve)."""
+    from numpy.polynomial import Polynomial
+
+    z = Polynomial(b[1:]).integ(k=z_start[0])  # z2
+    ends = [z(T)]
+    for start in z_start[1:]:
+        z = (b[0] * z).integ(k=start)
+        ends.append(z(T))
+    return np.array(ends)
+
+
+@pytest.mark.parametrize(("start", "goal"), HARD_PAIRS)
+def test_family_coefficients_meet_the_end_conditions(manipulator, start, goal):
+    """The family solves its end conditions for b2..b5 once per b1 (a factored matrix, planner.c):
+    the coefficients it reports must put the chain on the goal, recomputed here from scratch."""
+    case = Case.from_degrees(start, goal, method="family")
+    assert manipulator.run(case, output_interval=20.0).plan.feasible
+    b = np.array(manipulator.read([f"b{i}" for i in range(1, 6)]))
+    z_start, z_goal = chained(case.k, case.theta_start), chained(case.k, case.theta_goal)
+    np.testing.assert_allclose(chain_end(b, z_start, case.T), z_goal, rtol=0, atol=1e-9)
+    # Negative control: a coefficient off by a millionth of itself misses by far more.
+    off = b.copy()
+    off[4] *= 1 + 1e-6
+    assert np.max(np.abs(chain_end(off, z_start, case.T) - z_goal)) > 1e-6
+
+
 def test_family_share_on_random_pairs(manipulator):
     """Random pairs uniform in [10, 170] deg^4: the family keeps far more than the paper's methods."""
     rng = np.random.default_rng(11)
