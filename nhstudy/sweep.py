@@ -419,25 +419,30 @@ def _run_local(
             pool.shutdown(wait=False, cancel_futures=True)
 
 
-def _run_dask(study: Study, chunks: Iterator[list[int]], sample_interval: float, scheduler: str) -> Iterator[Outcome]:
+def _dask_client(scheduler: str) -> Any:
+    """A client of the Dask scheduler at `scheduler`, before anything is written: a run that cannot
+    start must not leave an output directory that a plain rerun would then refuse."""
     try:
         from distributed import Client
-        from distributed import as_completed as dask_completed
     except ImportError:
         raise UsageError("--scheduler needs dask.distributed: pip install 'nhstudy[dask]'") from None
     try:
-        client = Client(scheduler, timeout="10s")
+        return Client(scheduler, timeout="10s")
     except OSError as error:
         raise UsageError(f"--scheduler {scheduler}: cannot reach a Dask scheduler there ({error})") from None
-    with client:
-        shared = client.scatter(study, broadcast=True)  # once to every worker, not once per chunk
-        chunk_list = list(chunks)
-        futures = client.map(
-            run_indices, [shared] * len(chunk_list), chunk_list, sample_interval=sample_interval, pure=False
-        )
-        for future in dask_completed(futures):
-            yield future.result()
-            future.release()
+
+
+def _run_dask(study: Study, chunks: Iterator[list[int]], sample_interval: float, client: Any) -> Iterator[Outcome]:
+    from distributed import as_completed as dask_completed
+
+    shared = client.scatter(study, broadcast=True)  # once to every worker, not once per chunk
+    chunk_list = list(chunks)
+    futures = client.map(
+        run_indices, [shared] * len(chunk_list), chunk_list, sample_interval=sample_interval, pure=False
+    )
+    for future in dask_completed(futures):
+        yield future.result()
+        future.release()
 
 
 def run_study(
@@ -473,26 +478,31 @@ def run_study(
             f"-j {jobs} (expected 1 to {MAX_JOBS_PER_CORE * cores} worker processes: at most "
             f"{MAX_JOBS_PER_CORE} per core on this machine's {cores} cores)"
         )
+    client = _dask_client(scheduler) if scheduler else None
     try:
-        outdir.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        raise UsageError(f"-o {outdir}: cannot create the output directory ({error.strerror})") from None
-    with RunLock(outdir):
-        return _run_locked(
-            study,
-            outdir,
-            jobs,
-            resume,
-            scheduler,
-            chunk_size,
-            on_progress,
-            report,
-            on_resumed,
-            overwrite,
-            on_message,
-            stop,
-            started,
-        )
+        try:
+            outdir.mkdir(parents=True, exist_ok=True)
+        except OSError as error:
+            raise UsageError(f"-o {outdir}: cannot create the output directory ({error.strerror})") from None
+        with RunLock(outdir):
+            return _run_locked(
+                study,
+                outdir,
+                jobs,
+                resume,
+                client,
+                chunk_size,
+                on_progress,
+                report,
+                on_resumed,
+                overwrite,
+                on_message,
+                stop,
+                started,
+            )
+    finally:
+        if client is not None:
+            client.close()
 
 
 def _run_locked(
@@ -500,7 +510,7 @@ def _run_locked(
     outdir: Path,
     jobs: int,
     resume: bool,
-    scheduler: str | None,
+    client: Any,
     chunk_size: int | None,
     on_progress: Callable[[int], None] | None,
     report: bool,
@@ -526,13 +536,13 @@ def _run_locked(
     if on_resumed:
         on_resumed(len(done))
     running = max(1, min(jobs, remaining))  # no worker without a case to run (the report still uses jobs)
-    workers = 1 if scheduler is None and running == 1 else max(running, 2)
+    workers = 1 if client is None and running == 1 else max(running, 2)
     # Several chunks per worker keep them all busy to the end; bounded so a kill loses little.
     size = chunk_size or max(1, min(256, math.ceil(remaining / (4 * workers)) if remaining else 1))
     chunks = _chunks((index for index in range(study.case_count) if index not in done), size)
     source: Iterable[Outcome] = (
-        _run_dask(study, chunks, study.sample_interval, scheduler)
-        if scheduler
+        _run_dask(study, chunks, study.sample_interval, client)
+        if client is not None
         else _run_local(study, chunks, study.sample_interval, running, stop)
     )
     try:

@@ -114,6 +114,20 @@ def test_same_csv_for_one_and_two_workers_and_dask(tmp_path):
         assert len(kept) == 3
 
 
+def test_a_scheduler_run_that_cannot_start_writes_nothing(tmp_path, monkeypatch):
+    """Without dask.distributed, --scheduler fails before the output directory exists: a plain
+    rerun is then not refused as "already holds a run"."""
+    path = write_study(tmp_path)
+    monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed -> ImportError
+    result = CliRunner().invoke(main, ["run", str(path), "-o", str(tmp_path / "out"), "--scheduler", "tcp://x:1"])
+    assert result.exit_code == 2 and "needs dask.distributed" in result.output
+    assert not (tmp_path / "out").exists()
+    monkeypatch.undo()
+    result = CliRunner().invoke(main, ["run", str(path), "-o", str(tmp_path / "out"), "--quiet", "-j", "1"])
+    assert result.exit_code == 0, result.output
+    assert len(load_results(tmp_path / "out")) == 64
+
+
 def test_killed_run_resumes_without_losing_or_repeating(tmp_path):
     path = write_study(tmp_path, count=400)  # 3200 cases: long enough to be killed part-way
     command = [sys.executable, "-m", "nhstudy.cli", "run", str(path), "-j", "2", "--quiet"]
