@@ -204,8 +204,10 @@ def coefficient_unit(index: int) -> str:
 
 
 def counted(text: str, joints: int) -> str:
-    """{N}, {N-1} and {N+1} in a name or description: the joint count and its neighbours."""
-    return text.replace("{N}", str(joints)).replace("{N-1}", str(joints - 1)).replace("{N+1}", str(joints + 1))
+    """{N}, {N-2}, {N-1} and {N+1} in a name or description: the joint count and its neighbours."""
+    for placeholder, value in (("{N}", joints), ("{N-2}", joints - 2), ("{N-1}", joints - 1), ("{N+1}", joints + 1)):
+        text = text.replace(placeholder, str(value))
+    return text
 
 
 def load_spec(path: Path = SOURCE_DIR / "variables.toml", joints: int = JOINTS) -> Spec:

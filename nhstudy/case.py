@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from nhstudy.errors import UsageError
+from nhstudy.errors import UsageError, counted
 from nhstudy.parameters import PAPER_K, default
 
 __all__ = [
@@ -47,10 +47,13 @@ def too_long_to_verify(T: float, integrator_max_step: float) -> bool:
 def _angles(name: str, values: Any, joints: int | None = None) -> tuple[float, ...]:
     angles = tuple(float(v) for v in values)
     if joints is not None and len(angles) != joints:
-        raise UsageError(f"{name} = {list(values)} has {len(angles)} angles (expected {joints}, as theta_start)")
+        raise UsageError(
+            f"{name} = {list(values)} has {counted(len(angles), 'angle')} (expected {joints}, as theta_start)"
+        )
     if not MIN_JOINTS <= len(angles) <= MAX_JOINTS:
         raise UsageError(
-            f"{name} = {list(values)} has {len(angles)} angles (expected {MIN_JOINTS} to {MAX_JOINTS}, one per joint)"
+            f"{name} = {list(values)} has {counted(len(angles), 'angle')} "
+            f"(expected {MIN_JOINTS} to {MAX_JOINTS}, one per joint)"
         )
     return angles
 
@@ -159,7 +162,8 @@ class CaseResult:
         return self.theta_final - np.asarray(self.case.theta_goal)
 
     def summary(self) -> dict[str, Any]:
-        """A JSON-ready summary; angles in degrees as at the CLI."""
+        """A JSON-ready summary; angles in degrees as at the CLI, every key with a unit naming it
+        (as results.csv's columns)."""
         return {
             "method": self.plan.method,
             "converged": self.plan.converged,
@@ -167,19 +171,20 @@ class CaseResult:
             "iterations": self.plan.iterations,
             "residual": self.plan.residual,
             "b": list(self.plan.b),
-            "s": self.plan.s,
+            "s_rad": self.plan.s,
             "root_count": self.plan.root_count,
             "domain_margin": self.plan.domain_margin,
-            "plan_end_error": self.plan.end_error,
+            "plan_end_error_rad": self.plan.end_error,
             "min_sin": self.plan.min_sin,
             "segments": self.plan.segments,
             "homing": self.plan.homing,
-            "wheel_travel": self.plan.wheel_travel,
+            "wheel_travel_rad": self.plan.wheel_travel,
             "k": self.case.k,
-            "T": self.case.T,
-            "theta_start_deg": [math.degrees(a) for a in self.case.theta_start],
-            "theta_goal_deg": [math.degrees(a) for a in self.case.theta_goal],
+            "T_s": self.case.T,
+            # The inputs as the user gave them: degrees through radians and back, to 12 digits.
+            "theta_start_deg": [round(math.degrees(a), 12) for a in self.case.theta_start],
+            "theta_goal_deg": [round(math.degrees(a), 12) for a in self.case.theta_goal],
             "theta_final_deg": [math.degrees(a) for a in self.theta_final],
             "error_deg": [math.degrees(e) for e in self.error],
-            "max_abs_u": list(self.plan.max_abs_u),
+            "max_abs_u_rad_s": list(self.plan.max_abs_u),
         }

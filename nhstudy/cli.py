@@ -26,7 +26,7 @@ from nhstudy.case import (
     Case,
     too_long_to_verify,
 )
-from nhstudy.errors import FMUError, UsageError
+from nhstudy.errors import FMUError, UsageError, counted
 from nhstudy.fmu import export_fmu, fmu_path, model_description
 from nhstudy.parameters import BY_OPTION, in_users_words
 from nhstudy.units import trajectory_in_degrees
@@ -52,10 +52,10 @@ class OneLineErrors(click.Group):
         except click.exceptions.Exit as done:
             sys.exit(done.exit_code)
         except click.ClickException as error:
-            hint = ""
+            message = error.format_message()
             if isinstance(error, click.UsageError) and error.ctx is not None:
-                hint = f" (see '{error.ctx.command_path} --help')"
-            click.echo(_one_line(f"Error: {error.format_message()}{hint}"), err=True)
+                message = f"{message.rstrip('.')}; see '{error.ctx.command_path} --help'"
+            click.echo(_one_line(f"Error: {message}"), err=True)
             sys.exit(error.exit_code)
         except (UsageError, FMUError) as error:
             click.echo(_one_line(f"Error: {error}"), err=True)
@@ -89,7 +89,8 @@ def parse_angles(ctx: click.Context, param: click.Parameter, value: str | None) 
         raise click.BadParameter(f"{value!r} is not comma-separated numbers (degrees, one per joint)") from None
     if not MIN_JOINTS <= len(angles) <= MAX_JOINTS:
         raise click.BadParameter(
-            f"{value!r} has {len(angles)} angles (expected {MIN_JOINTS} to {MAX_JOINTS}, one per joint, in degrees)"
+            f"{value!r} has {counted(len(angles), 'angle')} "
+            f"(expected {MIN_JOINTS} to {MAX_JOINTS}, one per joint, in degrees)"
         )
     for joint, angle in enumerate(angles[:-1], start=1):
         if not 0.0 < angle < 180.0:
@@ -326,19 +327,19 @@ def format_plan(summary: dict[str, Any], status: str | None = None) -> str:
         + (f"   real roots {summary['root_count']}" if summary["method"] == "exact" else ""),
         f"residual    {summary['residual']:.3g}   domain margin {summary['domain_margin']:.4g}   "
         + (
-            f"plant end error {summary['plan_end_error']:.3g} rad"
-            if summary["feasible"] or summary["plan_end_error"]
+            f"plant end error {summary['plan_end_error_rad']:.3g} rad"
+            if summary["feasible"] or summary["plan_end_error_rad"]
             else f"not run on the plant ({'not planned' if status else 'the path leaves the domain'})"
         ),
         (
             f"route       {summary['segments']} pure motions through home, the wheel turns "
-            f"{summary['wheel_travel']:.5g} rad (net s = {summary['s']:.5f} rad)"
+            f"{summary['wheel_travel_rad']:.5g} rad (net s = {summary['s_rad']:.5f} rad)"
             if summary["homing"]
-            else f"b           {b}   (s = b1*T = {summary['s']:.5f})"
+            else f"b           {b}   (s = b1*T = {summary['s_rad']:.5f})"
             if summary["segments"] == 1
-            else f"route       {summary['segments']} segments, phi travels s = {summary['s']:.5f} rad; first b {b}"
+            else f"route       {summary['segments']} segments, phi travels s = {summary['s_rad']:.5f} rad; first b {b}"
         ),
-        f"max |u|     u1 {summary['max_abs_u'][0]:.5g} rad/s   u2 {summary['max_abs_u'][1]:.5g} rad/s",
+        f"max |u|     u1 {summary['max_abs_u_rad_s'][0]:.5g} rad/s   u2 {summary['max_abs_u_rad_s'][1]:.5g} rad/s",
         "",
         "joint   start [deg]   goal [deg]   final [deg]   error [deg]",
     ]
@@ -402,8 +403,9 @@ def run(
         raise UsageError("--resume and --overwrite exclude each other (expected one of them)")
     from nhstudy.catalog import resolve
 
+    given = str(study_file)  # what the user typed: the messages repeat it, not the installed path
     study_file = resolve(study_file)  # a file, or the name of a shipped study ('nhstudy studies')
-    study = load_study(study_file, max_cases=max_cases)
+    study = load_study(study_file, max_cases=max_cases, shown_as=given)
     outdir = outdir or Path("out") / study_file.stem
     show = not quiet and sys.stderr.isatty()
     done = _Count()
@@ -457,7 +459,7 @@ def run(
         newline = "\n" if show else ""  # past the progress bar
         click.echo(
             f"{newline}{name}: stopped with {done.count:,} of {study.case_count:,} cases in {where}; "
-            f"'nhstudy run {study_file} -o {outdir} --resume' finishes the run",
+            f"'nhstudy run {given} -o {outdir} --resume' finishes the run",
             err=True,
         )
         sys.exit(128 + number)

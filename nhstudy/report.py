@@ -580,7 +580,7 @@ def build_plan_report(summary: dict[str, Any], trajectory: pd.DataFrame, text: s
             "case_id": "plan",
             "method": summary["method"],
             "k": summary["k"],
-            "T_s": summary["T"],
+            "T_s": summary["T_s"],
             "status": status,
         }
     )
@@ -589,9 +589,9 @@ def build_plan_report(summary: dict[str, Any], trajectory: pd.DataFrame, text: s
             "value": [
                 summary["domain_margin"],
                 summary["min_sin"],
-                summary["plan_end_error"],
-                summary["max_abs_u"][0],
-                summary["max_abs_u"][1],
+                summary["plan_end_error_rad"],
+                summary["max_abs_u_rad_s"][0],
+                summary["max_abs_u_rad_s"][1],
             ]
         },
         index=[

@@ -234,6 +234,13 @@ class _Checker:
 
     def __init__(self, path: Path) -> None:
         self.path = path
+        self.joints_from = "sweep.joints"  # where the joint count came from (joint_axis says)
+
+    def joint_count(self, joints: int) -> str:
+        """How the messages say where the expected joint count comes from."""
+        if self.joints_from == "sweep.joints":
+            return f"sweep.joints = {joints}"
+        return f"{joints} like {self.joints_from}; sweep.joints sets n"
 
     def fail(self, key: str, value: Any, expected: str) -> StudyError:
         if isinstance(value, float) and value.is_integer() and abs(value) < 1e15:
@@ -316,14 +323,14 @@ class _Checker:
 
     def configuration(self, value: Any, key: str, joints: int) -> list[float]:
         if not isinstance(value, list) or len(value) != joints:
-            raise self.fail(key, value, f"{joints} joint angles in degrees (one per joint; sweep.joints = {joints})")
+            raise self.fail(key, value, f"{joints} joint angles in degrees (one per joint; {self.joint_count(joints)})")
         return [self.angle(v, f"{key}[{j}]", j + 1, joints) for j, v in enumerate(value)]
 
     def per_joint(self, value: Any, key: str, joints: int) -> list[float]:
         """A bound given once for every joint or as one number per joint."""
         values = value if isinstance(value, list) else [value] * joints
         if len(values) != joints:
-            raise self.fail(key, value, f"a number or {joints} numbers (degrees; sweep.joints = {joints})")
+            raise self.fail(key, value, f"a number or {joints} numbers (degrees; {self.joint_count(joints)})")
         return [
             self.angle(v, f"{key}[{j}]" if isinstance(value, list) else key, j + 1, joints)
             for j, v in enumerate(values)
@@ -354,7 +361,7 @@ class _Checker:
         if kind == "grid_deg":
             if not isinstance(value, list) or len(value) != joints:
                 raise self.fail(
-                    where, value, f"{joints} per-joint axes (number, list or range; sweep.joints = {joints})"
+                    where, value, f"{joints} per-joint axes (number, list or range; {self.joint_count(joints)})"
                 )
             axes = []
             for j, axis in enumerate(value):
@@ -391,6 +398,13 @@ class _Checker:
         as the listed configurations have, else the paper's four."""
         listed = [self.listed_joints(data.get(name)) for name in ("starts", "goals")]
         implied = next((n for n in listed if n is not None), JOINTS)
+        if "joints" not in sweep:
+            first = next((name for name, n in zip(("starts", "goals"), listed, strict=True) if n is not None), None)
+            table = data.get(first) if first else None
+            if isinstance(table, dict):
+                self.joints_from = f"{first}.list_deg[0]" if table.get("list_deg") else f"{first}.grid_deg"
+            else:
+                self.joints_from = "the paper's arm"
         raw = sweep.get("joints", implied)
         values = raw if isinstance(raw, list) else [raw]
         if not values:
@@ -489,27 +503,30 @@ def _controls(value: Any, replan: float, check: _Checker) -> list[str]:
     return list(dict.fromkeys(values))
 
 
-def load_study(path: Path | str, max_cases: int | None = None) -> Study:
+def load_study(path: Path | str, max_cases: int | None = None, shown_as: str | None = None) -> Study:
     """Read and validate a study file; raise StudyError (one line) if anything is wrong.
 
     Builds no case: Study.iter_cases and Study.cases_for build them on demand. max_cases:
-    studies with more cases are refused (default MAX_CASES)."""
+    studies with more cases are refused (default MAX_CASES). shown_as: what the messages call the
+    file (a shipped study's name rather than its path inside the installed package)."""
     max_cases = MAX_CASES if max_cases is None else max_cases
     path = Path(path)
-    check = _Checker(path)
+    check = _Checker(Path(shown_as) if shown_as else path)
     try:
         size = path.stat().st_size
         if size > MAX_STUDY_BYTES:
-            raise StudyError(f"{path}: {size:,} bytes (expected a study file of at most {MAX_STUDY_BYTES:,} bytes)")
+            raise StudyError(
+                f"{check.path}: {size:,} bytes (expected a study file of at most {MAX_STUDY_BYTES:,} bytes)"
+            )
         text = path.read_bytes().decode("utf-8")
     except OSError as error:
-        raise StudyError(f"{path}: cannot read the study file ({error.strerror})") from None
+        raise StudyError(f"{check.path}: cannot read the study file ({error.strerror})") from None
     except UnicodeDecodeError as error:
-        raise StudyError(f"{path}: byte {error.start} is not UTF-8 (expected a UTF-8 TOML file)") from None
+        raise StudyError(f"{check.path}: byte {error.start} is not UTF-8 (expected a UTF-8 TOML file)") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
-        raise StudyError(f"{path}: invalid TOML ({error})") from None
+        raise StudyError(f"{check.path}: invalid TOML ({error})") from None
     check.keys(data, "", "")
     study_table = check.keys(data.get("study", {}), "study", "study")
     name = study_table.get("name", path.stem)
@@ -555,7 +572,7 @@ def load_study(path: Path | str, max_cases: int | None = None) -> Study:
 
     if "starts" not in data or "goals" not in data:
         missing = "starts" if "starts" not in data else "goals"
-        raise StudyError(f"{path}: missing table [{missing}] (expected list_deg, grid_deg or random)")
+        raise StudyError(f"{check.path}: missing table [{missing}] (expected list_deg, grid_deg or random)")
     starts = {n: check.configuration_set(data["starts"], "starts", n) for n in joint_counts}
     goals = {n: check.configuration_set(data["goals"], "goals", n) for n in joint_counts}
     # After the configurations: a list of the wrong length is theirs to name, not b_initial's.
@@ -713,8 +730,10 @@ def _check_filter(study: Study, check: _Checker) -> None:
     try:
         select(table, study.keep["where"])
     except FilterError as error:
+        # An unknown column's message lists the columns already: once is enough.
+        columns = "" if "expected one of" in str(error) else f" ({', '.join(table.columns)})"
         raise check.fail(
-            "output.keep_trajectories.where", study.keep["where"], f"a filter over {', '.join(table.columns)}: {error}"
+            "output.keep_trajectories.where", study.keep["where"], f"a filter over the case columns{columns}: {error}"
         ) from None
 
 

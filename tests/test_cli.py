@@ -24,7 +24,7 @@ JSON_KEYS = {
     "domain_margin",
     "theta_final_deg",
     "error_deg",
-    "max_abs_u",
+    "max_abs_u_rad_s",
 }
 
 
@@ -56,7 +56,7 @@ def test_plan_json_experiment_1():
     assert len(data["b"]) == 4 and data["b"][0] == pytest.approx(0.01518351, rel=1e-3)
     assert all(abs(value - 15.0) < 1e-5 for value in data["theta_final_deg"])
     assert max(abs(e) for e in data["error_deg"]) < 1e-5
-    assert data["max_abs_u"][0] == pytest.approx(data["b"][0])
+    assert data["max_abs_u_rad_s"][0] == pytest.approx(data["b"][0])
 
 
 def test_plan_table_and_csv_in_degrees(tmp_path):
@@ -76,7 +76,7 @@ def test_plan_table_and_csv_in_degrees(tmp_path):
     ("args", "message"),
     [
         (["--start", "5,5,5", "--goal", "15,15,15,15"], "--goal has 4 angles but --start has 3 (expected one per"),
-        (["--start", "5", "--goal", "15"], "has 1 angles (expected 2 to 8, one per joint, in degrees)"),
+        (["--start", "5", "--goal", "15"], "has 1 angle (expected 2 to 8, one per joint, in degrees)"),
         (["--start", "5,5,x,5", "--goal", "15,15,15,15"], "is not comma-separated numbers (degrees, one per joint)"),
         (["--start", "5,5,5,5", "--goal", "15,180,15,15"], "joint 2 = 180 deg is outside (0, 180) deg"),
         (["--start", "0,5,5,5", "--goal", "15,15,15,15"], "joint 1 = 0 deg is outside (0, 180) deg"),
@@ -171,7 +171,7 @@ def test_plan_robust_route_reports_its_segments_and_verification():
     assert result.exit_code == 0, result.output
     data = json.loads(result.stdout)
     assert data["feasible"] and data["segments"] > 2
-    assert 0.0 < data["plan_end_error"] <= 1e-8
+    assert 0.0 < data["plan_end_error_rad"] <= 1e-8
     assert max(abs(e) for e in data["error_deg"]) < 1e-6
     assert data["min_sin"] >= math.sin(math.radians(2.0))
     table = run_cli("plan", "--start", "66.8,136.5,154.8,38.4", "--goal", "26.5,169.0,87.2,127.0", "--method", "robust")

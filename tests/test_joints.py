@@ -92,7 +92,7 @@ def test_the_cli_plans_as_many_joints_as_it_is_given():
     assert all(abs(float(row[4])) < 1e-6 for row in rows)  # error [deg]
     for arguments, expected in (
         (["--start", "60,70,80", "--goal", "50,75"], "--goal has 2 angles but --start has 3"),
-        (["--start", "60", "--goal", "50"], "has 1 angles (expected 2 to 8"),
+        (["--start", "60", "--goal", "50"], "has 1 angle (expected 2 to 8"),
         (["--start", "60,70,80", "--goal", "50,75,80", "--b0", "0.1,0.1"], "--b0 has 2 numbers (expected 3"),
     ):
         refused = runner.invoke(main, ["plan", *arguments])
