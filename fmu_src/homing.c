@@ -45,15 +45,17 @@ static const double SIZES[] = {45.0 * DEG, 20.0 * DEG, 70.0 * DEG};
 #define SIZE_COUNT (int)(sizeof SIZES / sizeof SIZES[0])
 /* First motions tried where no homing from the configuration itself keeps the bounds: joint 1
  * set to 90 deg plus one of these times its largest swing, then the wheel turned by one of
- * those (rad); where none of those 40 serves, two of them in turn (1,600 more). The failing
- * searches had spent under a fifth of their budget: on 300 seeded six-joint pairs the second
- * motion planned 288 instead of 281, on 200 seven-joint ones 165 instead of 161, and a third one
- * none more. */
+ * those (rad); where none of those 50 serves, two of them in turn, of the first 8 wheel amounts
+ * (1,600 more). The failing searches had spent under a fifth of their budget: on 300 seeded
+ * six-joint pairs the second motion planned 288 instead of 281, on 200 seven-joint ones 165
+ * instead of 161, and a third one none more. The quarter radian homed 2, 2 and 0 more of three
+ * sets of 300 six-joint pairs, and in the pairs 1 more at three times the failures' cost. */
 static const double FIRST_JOINT1[] = {-1.0, 1.0, 0.0, -0.5, 0.5};
-static const double FIRST_WHEEL[] = {1.0, -1.0, 2.0, -2.0, 0.5, -0.5, 3.0, -3.0};
+static const double FIRST_WHEEL[] = {1.0, -1.0, 2.0, -2.0, 0.5, -0.5, 3.0, -3.0, 0.25, -0.25};
 #define FIRST_JOINT1_COUNT (int)(sizeof FIRST_JOINT1 / sizeof FIRST_JOINT1[0])
 #define FIRST_WHEEL_COUNT (int)(sizeof FIRST_WHEEL / sizeof FIRST_WHEEL[0])
 #define FIRST_CHOICES (FIRST_JOINT1_COUNT * FIRST_WHEEL_COUNT)
+#define PAIR_CHOICES (FIRST_JOINT1_COUNT * 8) /* the first 8 wheel amounts */
 
 typedef struct {
     double k, low, high, tolerance;
@@ -265,14 +267,14 @@ static double search_home(double k, const double q[NH_STATES], double low, doubl
                           PureRoute *scratch, double home[NH_STATES]) {
     Descent d = {.best = -INFINITY, .budget = SEARCH_BUDGET, .out = out, .home = {0.0}};
     out->count = 0;
-    for (int first = 0; first < 1 + FIRST_CHOICES + FIRST_CHOICES * FIRST_CHOICES && d.budget > 0; first++) {
+    for (int first = 0; first < 1 + FIRST_CHOICES + PAIR_CHOICES * PAIR_CHOICES && d.budget > 0; first++) {
         Walker w;
         start_walk(&w, k, q, low, tolerance, scratch);
         w.give_up = 0.0;
         w.budget = &d.budget;
         if (first > FIRST_CHOICES) { /* a pair: the lower digit first */
-            first_motion(&w, (first - 1 - FIRST_CHOICES) % FIRST_CHOICES);
-            first_motion(&w, (first - 1 - FIRST_CHOICES) / FIRST_CHOICES);
+            first_motion(&w, (first - 1 - FIRST_CHOICES) % PAIR_CHOICES);
+            first_motion(&w, (first - 1 - FIRST_CHOICES) / PAIR_CHOICES);
         } else if (first > 0) {
             first_motion(&w, first - 1);
         }
