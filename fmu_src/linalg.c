@@ -212,34 +212,9 @@ int nh_real_roots_polynomial(const double *coefficients, int degree, double *roo
 }
 
 int nh_solve_dense(double *A, double *b, int n) {
-    for (int col = 0; col < n; col++) {
-        int pivot = col;
-        for (int row = col + 1; row < n; row++) {
-            if (fabs(A[row * n + col]) > fabs(A[pivot * n + col])) pivot = row;
-        }
-        if (!(fabs(A[pivot * n + col]) > 0.0)) return -1; /* also refuses NaN */
-        if (pivot != col) {
-            for (int j = 0; j < n; j++) {
-                double swap = A[col * n + j];
-                A[col * n + j] = A[pivot * n + j];
-                A[pivot * n + j] = swap;
-            }
-            double swap = b[col];
-            b[col] = b[pivot];
-            b[pivot] = swap;
-        }
-        for (int row = col + 1; row < n; row++) {
-            double factor = A[row * n + col] / A[col * n + col];
-            if (factor == 0.0) continue;
-            for (int j = col; j < n; j++) A[row * n + j] -= factor * A[col * n + j];
-            b[row] -= factor * b[col];
-        }
-    }
-    for (int row = n - 1; row >= 0; row--) {
-        double sum = b[row];
-        for (int j = row + 1; j < n; j++) sum -= A[row * n + j] * b[j];
-        b[row] = sum / A[row * n + row];
-    }
+    int pivot[NH_DENSE_MAX];
+    if (n < 1 || n > NH_DENSE_MAX || nh_lu_factor(A, n, pivot) != 0) return -1;
+    nh_lu_solve(A, n, pivot, b);
     return 0;
 }
 
@@ -287,6 +262,7 @@ int nh_lu_factor(double *A, int n, int *pivot) {
         for (int row = col + 1; row < n; row++) {
             double factor = A[row * n + col] / A[col * n + col];
             A[row * n + col] = factor;
+            if (factor == 0.0) continue; /* nothing to eliminate (and no 0 * inf to make NaN) */
             for (int j = col + 1; j < n; j++) A[row * n + j] -= factor * A[col * n + j];
         }
     }
@@ -301,7 +277,9 @@ void nh_lu_solve(const double *LU, int n, const int *pivot, double *b) {
         b[pivot[col]] = swap;
     }
     for (int col = 0; col < n; col++) {
-        for (int row = col + 1; row < n; row++) b[row] -= LU[row * n + col] * b[col];
+        for (int row = col + 1; row < n; row++) {
+            if (LU[row * n + col] != 0.0) b[row] -= LU[row * n + col] * b[col];
+        }
     }
     for (int row = n - 1; row >= 0; row--) {
         double sum = b[row];

@@ -49,8 +49,11 @@ static inline double nh_poly_slope(const double *coefficients, int length, doubl
  * room for `degree`. Returns the count. */
 int nh_real_roots_polynomial(const double *coefficients, int degree, double *roots);
 
+#define NH_DENSE_MAX 64 /* the largest system nh_solve_dense takes (scp's: 33 + N) */
+
 /* Solve the row-major n x n system A x = b in place by Gaussian elimination with partial
- * pivoting (A is destroyed, b becomes x). Returns 0, or -1 when a pivot vanishes. */
+ * pivoting (A is destroyed, b becomes x). Returns 0, or -1 when a pivot vanishes or n is not in
+ * 1..NH_DENSE_MAX. */
 int nh_solve_dense(double *A, double *b, int n);
 
 /* The same elimination kept for several right-hand sides: A (row-major n x n) becomes its LU
