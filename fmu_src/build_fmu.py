@@ -204,10 +204,18 @@ def coefficient_unit(index: int) -> str:
 
 
 def counted(text: str, joints: int) -> str:
-    """{N}, {N-2}, {N-1} and {N+1} in a name or description: the joint count and its neighbours."""
-    for placeholder, value in (("{N}", joints), ("{N-2}", joints - 2), ("{N-1}", joints - 1), ("{N+1}", joints + 1)):
+    """{N}, {N-1} and {N+1} in a name or description: the joint count and its neighbours; {V2} and
+    {V2+}: v2's polynomial in the paper's plan (b2..bN) and in the family's (b2..b(N+1))."""
+    text = text.replace("{V2}", v2_polynomial(joints - 1)).replace("{V2+}", v2_polynomial(joints))
+    for placeholder, value in (("{N}", joints), ("{N-1}", joints - 1), ("{N+1}", joints + 1)):
         text = text.replace(placeholder, str(value))
     return text
+
+
+def v2_polynomial(terms: int) -> str:
+    """b2 + b3 t + ... with `terms` coefficients, written out up to three of them."""
+    written = [f"b{2 + p}" + ("" if p == 0 else " t" if p == 1 else f" t^{p}") for p in range(terms)]
+    return " + ".join(written) if terms <= 3 else f"{written[0]} + {written[1]} + ... + {written[-1]}"
 
 
 def load_spec(path: Path = SOURCE_DIR / "variables.toml", joints: int = JOINTS) -> Spec:

@@ -54,7 +54,11 @@ class OneLineErrors(click.Group):
         except click.ClickException as error:
             message = error.format_message()
             if isinstance(error, click.UsageError) and error.ctx is not None:
-                message = f"{message.rstrip('.')}; see '{error.ctx.command_path} --help'"
+                help_hint = f"'{error.ctx.command_path} --help'"
+                if message.endswith("?"):  # click's "Did you mean ...?"
+                    message = f"{message} (see {help_hint})"
+                else:
+                    message = f"{message.rstrip('.')}; see {help_hint}"
             click.echo(_one_line(f"Error: {message}"), err=True)
             sys.exit(error.exit_code)
         except (UsageError, FMUError) as error:
