@@ -218,13 +218,14 @@ int nh_solve_dense(double *A, double *b, int n) {
     return 0;
 }
 
-void nh_equilibrate(double *A, int m, int n, double *b, double *column) {
+void nh_equilibrate(double *A, int m, int n, double *b, double *row, double *column) {
     for (int r = 0; r < m; r++) {
         double largest = 0.0;
         for (int c = 0; c < n; c++) largest = fmax(largest, fabs(A[r * n + c]));
         double scale = largest > 0.0 && isfinite(largest) ? 1.0 / largest : 1.0;
         for (int c = 0; c < n; c++) A[r * n + c] *= scale;
-        b[r] *= scale;
+        if (b) b[r] *= scale;
+        if (row) row[r] = scale;
     }
     for (int c = 0; c < n; c++) {
         double largest = 0.0;
@@ -238,7 +239,7 @@ int nh_pinv_solve_scaled(const double *A, int m, int n, const double *b, double 
     double scaled[NH_LINALG_MAX * NH_LINALG_MAX], rhs[NH_LINALG_MAX], column[NH_LINALG_MAX];
     memcpy(scaled, A, sizeof(double) * (size_t)(m * n));
     memcpy(rhs, b, sizeof(double) * (size_t)m);
-    nh_equilibrate(scaled, m, n, rhs, column);
+    nh_equilibrate(scaled, m, n, rhs, NULL, column);
     int rank = nh_pinv_solve(scaled, m, n, rhs, x, rcond);
     for (int c = 0; c < n; c++) x[c] *= column[c];
     return rank;

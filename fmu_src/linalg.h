@@ -8,9 +8,10 @@
  * Jacobi SVD; singular values below rcond * (largest) count as zero. Returns the rank used. */
 int nh_pinv_solve(const double *A, int m, int n, const double *b, double *x, double rcond);
 
-/* Scale each row of the row-major m x n A (and b alike), then each column, to a largest entry of
- * 1, in place; column[c] receives column c's factor (the unscaled solution is column[c] y[c]). */
-void nh_equilibrate(double *A, int m, int n, double *b, double *column);
+/* Scale each row of the row-major m x n A (and b alike, unless NULL), then each column, to a
+ * largest entry of 1, in place; row[r] (unless NULL) receives row r's factor, column[c] column
+ * c's (the unscaled solution is column[c] y[c]). */
+void nh_equilibrate(double *A, int m, int n, double *b, double *row, double *column);
 
 /* nh_pinv_solve after scaling each row, then each column, to a largest entry of 1: the
  * planner's Jacobians mix columns of t^0 .. t^(2N) over T = 20 s and rows of k^(N-1) .. 1, so

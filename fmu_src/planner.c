@@ -314,7 +314,7 @@ static void solve_linear_part(const PlanRequest *request, double b1, int count, 
      * cheaper than the SVD; the SVD still takes the singular and the overdetermined (closed
      * form) cases in the least-squares sense. */
     double column[NH_MAX_COEFFICIENTS - 1], LU[NH_JOINTS * NH_JOINTS];
-    nh_equilibrate(M, NH_JOINTS, count - 1, F, column);
+    nh_equilibrate(M, NH_JOINTS, count - 1, F, NULL, column);
     bool solved = false;
     if (count - 1 == NH_JOINTS) {
         memcpy(LU, M, sizeof LU);
@@ -448,18 +448,7 @@ static void family_basis(const PlanRequest *request, FamilyBasis *basis) {
             C[(c - 1) * NH_JOINTS + p - 1] = entry;
         }
     }
-    for (int r = 0; r < NH_JOINTS; r++) {
-        double largest = 0.0;
-        for (int q = 0; q < NH_JOINTS; q++) largest = fmax(largest, fabs(C[r * NH_JOINTS + q]));
-        basis->row[r] = largest > 0.0 && isfinite(largest) ? 1.0 / largest : 1.0;
-        for (int q = 0; q < NH_JOINTS; q++) C[r * NH_JOINTS + q] *= basis->row[r];
-    }
-    for (int q = 0; q < NH_JOINTS; q++) {
-        double largest = 0.0;
-        for (int r = 0; r < NH_JOINTS; r++) largest = fmax(largest, fabs(C[r * NH_JOINTS + q]));
-        basis->column[q] = largest > 0.0 && isfinite(largest) ? 1.0 / largest : 1.0;
-        for (int r = 0; r < NH_JOINTS; r++) C[r * NH_JOINTS + q] *= basis->column[q];
-    }
+    nh_equilibrate(C, NH_JOINTS, NH_JOINTS, NULL, basis->row, basis->column);
     basis->factored = nh_lu_factor(C, NH_JOINTS, basis->pivot) == 0;
 }
 
