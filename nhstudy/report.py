@@ -1,34 +1,21 @@
-"""The self-contained HTML report of a run: tables from pandas, plots embedded as PNG."""
+"""The self-contained HTML report of a run: tables from pandas, plots drawn by plotly.js in the page."""
 
 from __future__ import annotations
 
-import base64
 import html
-import io
-import multiprocessing
-import os
-import re
-import sys
-import threading
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import matplotlib
-
-matplotlib.use("Agg")  # reports are written without a display
-
-import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
-from matplotlib.ticker import LogFormatter
 
+from nhstudy import plots
 from nhstudy.errors import UsageError
 from nhstudy.fmu import joints_of
+from nhstudy.plots import Figure
 from nhstudy.results import MANIFEST, load_results, read_manifest
-from nhstudy.workers import die_with_parent
 
 MAX_TRAJECTORY_PLOTS = 24
 MAX_FAILURE_ROWS = 30  # the rest are in results.csv; the table says how many it shows
@@ -38,105 +25,21 @@ h1 { margin-bottom: 0.2em; } h2 { border-bottom: 1px solid #ccc; padding-bottom:
 table { border-collapse: collapse; margin: 0.6em 0; font-size: 0.9em; }
 th, td { border: 1px solid #ddd; padding: 0.25em 0.6em; text-align: right; }
 th { background: #f3f3f3; } pre { background: #f7f7f7; padding: 0.8em; overflow-x: auto; }
-img { max-width: 100%; } .note { color: #666; font-size: 0.9em; }
+img { max-width: 100%; } .figure { margin: 0.6em 0; } .note { color: #666; font-size: 0.9em; }
 .wide { max-width: 100%; overflow-x: auto; } td { white-space: nowrap; }
 td:last-child { white-space: normal; text-align: left; }
 """
 
 
-class PlainLogLabels(LogFormatter):
-    """Log-axis tick labels such as 10⁻⁹ and 2×10⁻⁹ in plain text (Unicode superscripts).
-
-    Matplotlib's default writes them in mathtext, and parsing it was a third of the report's time
-    for a study of 10,000 cases; plain text looks the same to a reader.
-    """
-
-    def __call__(self, x: float, pos: int | None = None) -> str:
-        return superscript_exponent(super().__call__(x, pos))
-
-
-_SUPERSCRIPTS = str.maketrans("0123456789", "⁰¹²³⁴⁵⁶⁷⁸⁹")
-_E_NOTATION = re.compile(r"(\d+(?:\.\d+)?)e([+\-−]?)0*(\d+)")
-
-
-def superscript_exponent(label: str) -> str:
-    """'1e−09' as '10⁻⁹', '2e+05' as '2×10⁵'; any other label as it is."""
-    match = _E_NOTATION.fullmatch(label)
-    if match is None:
-        return label
-    mantissa, sign, exponent = match.groups()
-    power = "10" + ("⁻" if sign in ("-", "−") else "") + exponent.translate(_SUPERSCRIPTS)
-    return power if mantissa == "1" else f"{mantissa}×{power}"
-
-
-def _png(figure: plt.Figure, tight_layout: bool = False) -> str:
-    """The figure as an embedded PNG; its log axes labelled in plain text, laid out tight if asked."""
-    for axes in figure.axes:
-        for axis in (axes.xaxis, axes.yaxis):
-            if axis.get_scale() == "log":
-                axis.set_major_formatter(PlainLogLabels())
-                axis.set_minor_formatter(PlainLogLabels(labelOnlyBase=False))
-    buffer = io.BytesIO()
-    if tight_layout:  # laid out to fit: cropping it again would cost one more drawing of it
-        figure.tight_layout()
-        figure.savefig(buffer, format="png", dpi=90)
-    else:
-        figure.savefig(buffer, format="png", dpi=90, bbox_inches="tight")
-    plt.close(figure)
-    return f'<img alt="plot" src="data:image/png;base64,{base64.b64encode(buffer.getvalue()).decode()}">'
-
-
-# -- rendering plots side by side ----------------------------------------------------------------
+# -- plots ------------------------------------------------------------------------------------------
 
 
 @dataclass
 class _Plot:
-    """A plot of the report not drawn yet: the function that returns its <img> and its arguments.
-    The report's plots are independent, so they can be drawn in parallel."""
+    """A plot of the report: its figure specification (see nhstudy.plots), embedded as the page
+    is assembled, when its place in the page gives it its id."""
 
-    render: Callable[..., str]
-    args: tuple[Any, ...]
-
-
-# The plots being drawn, for the forked workers to read by index: a fork hands them the data
-# without pickling a study's results once per plot.
-_pending: list[_Plot] = []
-
-
-def _draw_pending(index: int) -> str:
-    plot = _pending[index]
-    return plot.render(*plot.args)
-
-
-def _can_fork() -> bool:
-    """Forking copies only the calling thread: safe here only while no other thread runs (and
-    only Linux is known to be fine with a forked matplotlib)."""
-    return sys.platform.startswith("linux") and threading.active_count() == 1
-
-
-def _warm_up() -> None:
-    """Load the fonts and the renderer's caches by drawing a small figure with text."""
-    figure = plt.figure(figsize=(1, 1))
-    figure.text(0.5, 0.5, "0.1 [deg]")
-    figure.canvas.draw()
-    plt.close(figure)
-
-
-def draw_plots(plots: list[_Plot], jobs: int | None = None) -> list[str]:
-    """Each plot's <img>, in order; on up to `jobs` forked processes (default: one per core)."""
-    global _pending
-    jobs = min(jobs or os.cpu_count() or 1, len(plots))
-    if jobs < 2 or not _can_fork():
-        return [plot.render(*plot.args) for plot in plots]
-    _warm_up()  # once here rather than in every worker
-    _pending = plots
-    try:
-        context = multiprocessing.get_context("fork")
-        parent = (os.getpid(),)  # killed or interrupted, the report's workers end with it
-        with ProcessPoolExecutor(jobs, mp_context=context, initializer=die_with_parent, initargs=parent) as pool:
-            return list(pool.map(_draw_pending, range(len(plots))))
-    finally:
-        _pending = []
+    figure: Figure
 
 
 def _table(frame: pd.DataFrame, index: bool = True) -> str:
@@ -148,6 +51,8 @@ def _table(frame: pd.DataFrame, index: bool = True) -> str:
 
 def group_summary(results: pd.DataFrame, by: str) -> pd.DataFrame:
     """Per value of `by`: cases, feasible share, median/max end error and max motor speeds (feasible cases)."""
+    shown = ["max_abs_error_deg", "max_abs_u1_rad_s", "max_abs_u2_rad_s"]
+    results = results[[by, "status", *shown]]  # grouping copies every column of the frame it groups
     feasible = results[results["status"] == "ok"]
     grouped = results.groupby(by)
     summary = pd.DataFrame(
@@ -219,55 +124,63 @@ def swept_axes(results: pd.DataFrame) -> list[str]:
     return [axis for axis in AXES if axis in results and pd.to_numeric(results[axis], errors="coerce").nunique() > 1]
 
 
-def _against_plot(results: pd.DataFrame, axis: str) -> str:
+def _against_plot(results: pd.DataFrame, axis: str) -> Figure:
     """Every outcome against one swept axis, a line per method (per control mode where there are motors)."""
+    shown_against = AGAINST_MOTORS if axis in MOTOR_AXES else (AGAINST_JOINTS if axis == "joints" else AGAINST)
+    wanted = {axis, "status", "method", "control", "s_rad", "wheel_travel_rad", "rest_error_deg"}
+    wanted |= {column for column, *_ in shown_against}
+    # only the columns plotted: grouping copies every column of the frame it groups
+    results = results[[c for c in results.columns if c in wanted]]
     excursion = pd.to_numeric(results["s_rad"], errors="coerce").abs()
     # results written before the wheel's travel was recorded: the excursion is what there is
     travel = pd.to_numeric(results.get("wheel_travel_rad", excursion), errors="coerce").fillna(excursion)
     frame = results.assign(feasible=(results["status"] == "ok").astype(float), s_rad=excursion, wheel_travel_rad=travel)
     frame[axis] = pd.to_numeric(frame[axis], errors="coerce")
     series = ["method", "control"] if frame["control"].astype(str).str.len().gt(0).any() else ["method"]
-    figure, panels = plt.subplots(2, 3, figsize=(12, 6.4))
-    shown_against = AGAINST_MOTORS if axis in MOTOR_AXES else (AGAINST_JOINTS if axis == "joints" else AGAINST)
     if axis == "joints" and pd.to_numeric(frame["rest_error_deg"], errors="coerce").notna().any():
         shown_against = [
             *shown_against[:-1],
             ("rest_error_deg", "median error at rest on the motors [deg]", "median", True),
         ]
-    for panel, (column, label, how, log) in zip(panels.flat, shown_against, strict=True):
+    figure = plots.grid(2, 3, spacing=(0.09, 0.2))
+    for panel, (column, label, how, log) in enumerate(shown_against, start=1):
         plotted = []  # the scale follows what is drawn, not the infeasible cases' values
         for number, (key, group) in enumerate(frame.groupby(series)):
             values = group if column == "feasible" else group[group["status"] == "ok"]
             line = pd.to_numeric(values[column], errors="coerce").groupby(values[axis]).agg(how).dropna()
             plotted.append(line)
             name = key if isinstance(key, str) else ", ".join(str(k) for k in key)
-            panel.plot(
-                line.index,
-                line.to_numpy(),
-                marker="osD^v<>"[number % 7],
-                ls=("-", "--", ":", "-.")[number % 4],
-                label=name,
+            plots.add(
+                figure,
+                panel,
+                plots.line(
+                    line.index,
+                    line.to_numpy(),
+                    name,
+                    mode="lines+markers",
+                    legendgroup=name,
+                    showlegend=panel == 1,
+                    line={"color": plots.COLOURS[number % 9], "dash": plots.DASHES[number % 4]},
+                    marker={"symbol": plots.SYMBOLS[number % 7], "size": 7},
+                ),
             )
-        panel.set_xlabel(AXES[axis])
-        panel.set_ylabel(label, fontsize=9)
+        plots.axis(figure, panel, "x").update(title={"text": AXES[axis]})
+        y_axis = plots.axis(figure, panel, "y")
+        y_axis.update(title={"text": label, "font": {"size": 11}}, exponentformat="power")
         shown = pd.concat(plotted) if plotted else pd.Series(dtype=float)
         shown = shown[shown > 0]
         if log and len(shown) and shown.max() > 20 * shown.min():  # log only where values span decades
-            panel.set_yscale("log")
-        else:
-            panel.ticklabel_format(axis="y", style="sci", scilimits=(-3, 4), useOffset=False)
-            if len(shown) and column != "feasible":
-                panel.set_ylim(bottom=0)  # a constant looks constant, not like a jump of 1e-7
+            plots.log_axis(y_axis)
+        elif len(shown) and column != "feasible":
+            y_axis.update(rangemode="tozero")  # a constant looks constant, not like a jump of 1e-7
         if column == "feasible":
-            panel.set_ylim(-0.05, 1.05)
-    panels.flat[0].legend(fontsize=8)
+            y_axis.update(range=[-0.05, 1.05])
     what = (
         "co-simulated with the motor loops"
         if axis in MOTOR_AXES
         else "the share over all cases, the rest over the feasible ones"
     )
-    figure.suptitle(f"against {AXES[axis]} ({what})", fontsize=10)
-    return _png(figure, tight_layout=True)
+    return plots.finish(figure, f"against {AXES[axis]} ({what})", height=620)
 
 
 def feasibility_map(results: pd.DataFrame) -> pd.DataFrame:
@@ -277,88 +190,107 @@ def feasibility_map(results: pd.DataFrame) -> pd.DataFrame:
     )
 
 
-def _feasibility_plot(grid: pd.DataFrame) -> str:
-    figure, axes = plt.subplots(figsize=(6.5, 4.5))
-    image = axes.imshow(grid.to_numpy(), origin="lower", aspect="auto", vmin=0, vmax=1, cmap="viridis")
-    # At most about a dozen labels per axis: thirty rotated ones run into each other.
-    every_x, every_y = max(1, len(grid.columns) // 12), max(1, len(grid.index) // 12)
-    axes.set_xticks(range(0, len(grid.columns), every_x), [f"{v:g}" for v in grid.columns[::every_x]], rotation=45)
-    axes.set_yticks(range(0, len(grid.index), every_y), [f"{v:g}" for v in grid.index[::every_y]])
-    axes.set_xlabel("horizon T [s]")
-    axes.set_ylabel("friction ratio k")
-    axes.set_title("feasible share")
-    figure.colorbar(image, ax=axes)
-    return _png(figure)
+def _feasibility_plot(grid: pd.DataFrame) -> Figure:
+    heatmap = {
+        "type": "heatmap",
+        "z": [plots.values(row) for row in grid.to_numpy(dtype=float)],
+        # as categories, one cell per value whatever the spacing of the grid
+        "x": [f"{v:g}" for v in grid.columns],
+        "y": [f"{v:g}" for v in grid.index],
+        "zmin": 0,
+        "zmax": 1,
+        "colorscale": "Viridis",
+        "colorbar": {"title": {"text": "feasible share"}},
+        "hovertemplate": "T = %{x} s, k = %{y}: %{z:.3f} feasible<extra></extra>",
+    }
+    figure = plots.grid(1, 1)
+    plots.add(figure, 1, heatmap)
+    plots.axis(figure, 1, "x").update(type="category", title={"text": "horizon T [s]"})
+    plots.axis(figure, 1, "y").update(type="category", title={"text": "friction ratio k"})
+    return plots.finish(figure, "feasible share", height=480, legend=False)
 
 
-def _distribution_plots(results: pd.DataFrame) -> str:
-    figure, (left, right) = plt.subplots(1, 2, figsize=(11, 3.8))
+def _distribution_plots(results: pd.DataFrame) -> Figure:
+    figure = plots.grid(1, 2, spacing=(0.1, 0.1))
     errors = results.loc[results["status"] == "ok", "max_abs_error_deg"].astype(float)
     if len(errors):
-        left.hist(np.log10(np.maximum(errors, 1e-16)), bins=30, color="#4477aa")
-    left.set_xlabel("log10 largest final joint error [deg] (feasible cases)")
-    left.set_ylabel("cases")
-    for axis in (left, right):
-        axis.yaxis.set_major_locator(plt.MaxNLocator(integer=True))  # cases are whole
-        axis.xaxis.set_major_locator(plt.MaxNLocator(8))  # tick labels that do not collide
+        plots.add(figure, 1, plots.histogram(np.log10(np.maximum(errors, 1e-16)), 30, "#4477aa"))
+    plots.axis(figure, 1, "x").update(title={"text": "log10 largest final joint error [deg] (feasible cases)"})
     margins = results["domain_margin"].dropna().astype(float)
     if len(margins):
-        right.hist(np.clip(margins, -1.0, 1.0), bins=30, color="#aa7744")
-    right.axvline(0.0, color="k", lw=1)
-    right.set_xlabel("domain margin (clipped to [-1, 1]; < 0 leaves Eq. 10's domain)")
-    right.set_ylabel("cases")
-    return _png(figure)
+        plots.add(figure, 2, plots.histogram(np.clip(margins, -1.0, 1.0), 30, "#aa7744"))
+    figure["layout"]["shapes"] = [  # the domain's edge
+        {"type": "line", "xref": "x2", "yref": "y2 domain", "x0": 0, "x1": 0, "y0": 0, "y1": 1, "line": {"width": 1}}
+    ]
+    plots.axis(figure, 2, "x").update(title={"text": "domain margin (clipped to [-1, 1]; < 0 leaves Eq. 10's domain)"})
+    for panel in (1, 2):
+        plots.count_axis(figure, panel)
+    return plots.finish(figure, "", height=400, legend=False)
 
 
-def _trajectory_plot(row: pd.Series, trajectory: pd.DataFrame) -> str:
+def _trajectory_plot(row: pd.Series, trajectory: pd.DataFrame) -> Figure:
     """The paper's Figs. 5/6: (a) the chained variables, (b) the joints (plant solid, plan dashed)."""
-    figure, (left, right) = plt.subplots(1, 2, figsize=(11, 3.8))
     trajectory = trajectory.dropna(subset=["z2"])  # rows of a co-simulation carry no plan values
     time = trajectory["time_s"]
     joints = joints_of(trajectory.columns, "_deg")
-    for c in range(2, joints + 2):
-        # The last chained coordinate is an angle (z5 = th4 for four joints), stored in degrees
-        # like every angle; the paper plots it in rad beside the dimensionless others.
-        values = trajectory[f"z{c}"] if f"z{c}" in trajectory else np.radians(trajectory[f"z{c}_deg"])
-        left.plot(time, values, label=f"z{c}")
-    left.set_xlabel("t [s]")
-    left.set_ylabel(f"z (z{joints + 1} = θ{joints} in rad; the others dimensionless)")
-    left.set_title(f"a) chained variables z2..z{joints + 1}")
-    left.legend(fontsize=8)
-    markers = "os^Dv<>p"  # curves that lie on one another (equal joints) stay apart by their markers
-    every = max(1, len(time) // 12)
-    for j in range(1, joints + 1):
-        (line,) = right.plot(
-            time,
-            trajectory[f"theta{j}_deg"],
-            label=f"θ{j}",
-            marker=markers[j - 1],
-            markevery=(j * every // joints, every),
-            markersize=5,
-            lw=1.6,
-        )
-        right.plot(time, trajectory[f"theta{j}_plan_deg"], ls="--", color=line.get_color(), lw=1)
     plant = trajectory[[f"theta{j}_deg" for j in range(1, joints + 1)]].to_numpy()
     plan = trajectory[[f"theta{j}_plan_deg" for j in range(1, joints + 1)]].to_numpy()
     title = "b) joints (plant solid, plan dashed)"
-    if np.nanmax(np.abs(plan)) > 2 * max(360.0, np.nanmax(np.abs(plant))):
-        # an infeasible plan's path can run off to 1e5 deg: keep the plant readable
-        low, high = np.nanmin(plant), np.nanmax(plant)
-        right.set_ylim(low - 0.1 * (high - low + 10), high + 0.1 * (high - low + 10))
+    runs_off = bool(np.nanmax(np.abs(plan)) > 2 * max(360.0, np.nanmax(np.abs(plant))))
+    if runs_off:
         title += "; the planned path runs off the scale"
-    right.set_xlabel("t [s]")
-    right.set_ylabel("joint angle [deg]")
-    right.set_title(title, fontsize=10)
-    right.legend(fontsize=8)
-    figure.suptitle(
+    figure = plots.grid(1, 2, titles=(f"a) chained variables z2..z{joints + 1}", title), spacing=(0.1, 0.1))
+    for c in range(2, joints + 2):
+        # The last chained coordinate is an angle (z5 = th4 for four joints), stored in degrees
+        # like every angle; the paper plots it in rad beside the dimensionless others.
+        chained = trajectory[f"z{c}"] if f"z{c}" in trajectory else np.radians(trajectory[f"z{c}_deg"])
+        plots.add(figure, 1, plots.line(time, chained, f"z{c}", legendgroup="z", legendgrouptitle={"text": "a)"}))
+    for j in range(1, joints + 1):
+        colour = plots.COLOURS[(j - 1) % 9]
+        plots.add(
+            figure,
+            2,
+            plots.line(
+                time,
+                trajectory[f"theta{j}_deg"],
+                f"θ{j}",
+                # curves that lie on one another (equal joints) stay apart by their markers
+                mode="lines+markers",
+                line={"color": colour, "width": 2},
+                marker={"symbol": plots.SYMBOLS[(j - 1) % 7], "size": 6, "maxdisplayed": 12},
+                legendgroup=f"theta{j}",
+                **({"legendgrouptitle": {"text": "b)"}} if j == 1 else {}),
+            ),
+        )
+        plots.add(
+            figure,
+            2,
+            plots.line(
+                time,
+                trajectory[f"theta{j}_plan_deg"],
+                f"θ{j} planned",
+                line={"color": colour, "width": 1, "dash": "dash"},
+                legendgroup=f"theta{j}",
+                showlegend=False,
+            ),
+        )
+    plots.axis(figure, 1, "x").update(title={"text": "t [s]"})
+    plots.axis(figure, 1, "y").update(title={"text": f"z (z{joints + 1} = θ{joints} in rad; the others dimensionless)"})
+    plots.axis(figure, 2, "x").update(title={"text": "t [s]"})
+    right = plots.axis(figure, 2, "y")
+    right.update(title={"text": "joint angle [deg]"})
+    if runs_off:  # an infeasible plan's path can run off to 1e5 deg: keep the plant readable
+        low, high = float(np.nanmin(plant)), float(np.nanmax(plant))
+        right.update(range=[low - 0.1 * (high - low + 10), high + 0.1 * (high - low + 10)])
+    return plots.finish(
+        figure,
         f"case {row['case_index']} ({row['case_id']}): {row['method']}, k = {row['k']:g}, "
         f"T = {row['T_s']:g} s, {row['status']}",
-        fontsize=10,
+        height=420,
     )
-    return _png(figure)
 
 
-def _motor_section(results: pd.DataFrame, outdir: Path, kept: pd.DataFrame) -> list[str]:
+def _motor_section(results: pd.DataFrame, outdir: Path, kept: pd.DataFrame) -> list[str | _Plot]:
     """Errors per control mode (distribution, against bandwidth), loop analysis, Bode plots, the
     kept cases' speeds and tracking error."""
     from nhstudy.motors import analyse_loop
@@ -369,7 +301,7 @@ def _motor_section(results: pd.DataFrame, outdir: Path, kept: pd.DataFrame) -> l
         motors[column] = pd.to_numeric(motors[column], errors="coerce")
     motors["control"] = motors["control"].astype(str)
     controls = [c for c in ("open", "replan", "track") if c in set(motors["control"])]
-    parts = [
+    parts: list[str | _Plot] = [
         "<h2>Motor loops</h2>",
         "<p>Largest joint error (deg) against the goal at t = T and at rest (after the study's settling "
         "time), per control mode: <b>open</b> runs the plan's commands, <b>replan</b> replans from the "
@@ -398,33 +330,35 @@ def _motor_section(results: pd.DataFrame, outdir: Path, kept: pd.DataFrame) -> l
         c: np.log10(motors.loc[motors["control"] == c, "rest_error_deg"].astype(float).clip(lower=1e-12))
         for c in controls
     }
-    figure, axes = plt.subplots(1, len(controls), figsize=(3.6 * len(controls), 3.2), sharey=True, squeeze=False)
     low = min(e.min() for e in errors.values())
     high = max(e.max() for e in errors.values())
     bins = np.linspace(np.floor(low), np.ceil(high) if np.ceil(high) > np.floor(low) else np.floor(low) + 1, 25)
-    for axis, control in zip(axes[0], controls, strict=True):
-        axis.hist(errors[control], bins=bins, color="tab:blue" if control == "track" else "tab:gray")
-        axis.set_title(control)
-        axis.set_xlabel("log10 error at rest [deg]")
-        axis.yaxis.set_major_locator(plt.MaxNLocator(integer=True))
-    axes[0][0].set_ylabel("cases")
-    figure.suptitle("end error at rest, by control mode", fontsize=10)
-    parts.append(_png(figure, tight_layout=True))
+    figure = plots.grid(1, len(controls), titles=controls, shared_y=True, spacing=(0.04, 0.1))
+    for panel, control in enumerate(controls, start=1):
+        plots.add(figure, panel, plots.histogram(errors[control], bins, "#1f77b4" if control == "track" else "#7f7f7f"))
+        plots.axis(figure, panel, "x").update(title={"text": "log10 error at rest [deg]"})
+    plots.count_axis(figure, 1, shared=True)
+    parts.append(_Plot(plots.finish(figure, "end error at rest, by control mode", height=360, legend=False)))
     bandwidths = pd.to_numeric(motors["bandwidth_rad_s"], errors="coerce")
     if bandwidths.nunique() > 1:
-        figure, plot = plt.subplots(figsize=(6.5, 4.2))
-        for control, marker in zip(controls, "osD", strict=False):
+        figure = plots.grid(1, 1)
+        for number, control in enumerate(controls):
             rows = motors[motors["control"] == control]
             median = rows.groupby(bandwidths[rows.index])["rest_error_deg"].median()
-            plot.loglog(median.index, median.to_numpy(dtype=float), marker=marker, label=f"{control}, at rest")
+            style = {"mode": "lines+markers", "marker": {"symbol": plots.SYMBOLS[number % 7], "size": 7}}
+            colour = plots.COLOURS[number % 9]
+            plots.add(
+                figure, 1, plots.line(median.index, median, f"{control}, at rest", line={"color": colour}, **style)
+            )
             if control != "track":  # tracking is still on its final ramp at T: only its error at rest counts
                 at_t = rows.groupby(bandwidths[rows.index])["error_at_T_deg"].median()
-                plot.loglog(at_t.index, at_t.to_numpy(dtype=float), marker=marker, ls=":", label=f"{control}, at T")
-        plot.set_xlabel("motor loop bandwidth [rad/s]")
-        plot.set_ylabel("median largest joint error [deg]")
-        plot.set_title("end error against bandwidth")
-        plot.legend(fontsize=8)
-        parts.append(_png(figure))
+                at_t_line = {"color": colour, "dash": "dot"}
+                plots.add(figure, 1, plots.line(at_t.index, at_t, f"{control}, at T", line=at_t_line, **style))
+        plots.log_axis(plots.axis(figure, 1, "x"))
+        plots.log_axis(plots.axis(figure, 1, "y"))
+        plots.axis(figure, 1, "x")["title"] = {"text": "motor loop bandwidth [rad/s]"}
+        plots.axis(figure, 1, "y")["title"] = {"text": "median largest joint error [deg]"}
+        parts.append(_Plot(plots.finish(figure, "end error against bandwidth", height=440)))
         analysis_columns = [
             "m1_kp_V_s_per_rad",
             "m1_ki_V_per_rad",
@@ -444,20 +378,32 @@ def _motor_section(results: pd.DataFrame, outdir: Path, kept: pd.DataFrame) -> l
     # One Bode curve per distinct loop: control modes and encoders do not change the loops.
     setups = list({(s.motor1, s.motor2): s for s in setups}.values())
     if setups:
-        figure, (magnitude, phase) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
-        for setup in setups:
+        figure = plots.grid(2, 1, shared_x=True, spacing=(0.1, 0.06))
+        for number, setup in enumerate(setups):
             for name, parameters in (("motor 1", setup.motor1), ("motor 2", setup.motor2)):
                 analysis = analyse_loop(parameters)
                 label = f"{name}, {setup.bandwidth:g} rad/s" if setup.bandwidth else name
-                magnitude.semilogx(analysis.omega, analysis.magnitude_db, label=label)
-                phase.semilogx(analysis.omega, analysis.phase_deg)
-        magnitude.axhline(0, color="k", lw=0.5)
-        magnitude.set_ylabel("open loop |L| [dB]")
-        magnitude.legend(fontsize=7, ncol=2)
-        phase.set_ylabel("phase [deg]")
-        phase.set_xlabel("omega [rad/s]")
-        figure.suptitle("Bode plots of the velocity loops (controller x motor)", fontsize=10)
-        parts.append(_png(figure))
+                # one colour per setup, motor 2 dashed
+                stroke = {"color": plots.COLOURS[number % 9], "dash": "solid" if name == "motor 1" else "dash"}
+                plots.add(
+                    figure, 1, plots.line(analysis.omega, analysis.magnitude_db, label, line=stroke, legendgroup=label)
+                )
+                plots.add(
+                    figure,
+                    2,
+                    plots.line(
+                        analysis.omega, analysis.phase_deg, label, line=stroke, legendgroup=label, showlegend=False
+                    ),
+                )
+        figure["layout"]["shapes"] = [  # 0 dB: where the loop gain crosses over
+            {"type": "line", "xref": "x domain", "yref": "y", "x0": 0, "x1": 1, "y0": 0, "y1": 0, "line": {"width": 1}}
+        ]
+        for panel in (1, 2):
+            plots.log_axis(plots.axis(figure, panel, "x"))
+        plots.axis(figure, 1, "y")["title"] = {"text": "open loop |L| [dB]"}
+        plots.axis(figure, 2, "y")["title"] = {"text": "phase [deg]"}
+        plots.axis(figure, 2, "x")["title"] = {"text": "omega [rad/s]"}
+        parts.append(_Plot(plots.finish(figure, "Bode plots of the velocity loops (controller x motor)", height=600)))
     # The kept cases' speeds, shared out among the control modes so that each shows.
     modes = kept.assign(control=kept["control"].astype(str))
     share = max(1, MAX_TRAJECTORY_PLOTS // max(1, modes["control"].nunique()))
@@ -470,29 +416,39 @@ def _motor_section(results: pd.DataFrame, outdir: Path, kept: pd.DataFrame) -> l
             continue
         cosim = trajectory.dropna(subset=["u1_actual_rad_s"])
         tracked = "tracking_error" in cosim and cosim["tracking_error"].notna().any()
-        figure, axes = plt.subplots(1, 3 if tracked else 2, figsize=(15 if tracked else 11, 3.4))
-        for axis, motor in zip(axes, ("u1", "u2"), strict=False):
-            axis.plot(cosim["time_s"], cosim[f"{motor}_reference_rad_s"], label="reference")
-            axis.plot(cosim["time_s"], cosim[f"{motor}_actual_rad_s"], ls="--", label="actual")
-            axis.set_xlabel("t [s]")
-            axis.set_ylabel(f"{motor} [rad/s]")
-            axis.legend(fontsize=8)
-        if tracked:
-            axes[2].semilogy(cosim["time_s"], cosim["tracking_error"].clip(lower=1e-16))
-            axes[2].set_xlabel("t [s]")
-            axes[2].set_ylabel("path error max |z - z_ref| (z2..z(n+1))")
-            axes[2].set_title("tracking error along the path", fontsize=9)
         swept = str(row["bandwidth_rad_s"]) not in ("", "nan")
         bandwidth = f"{float(row['bandwidth_rad_s']):g} rad/s bandwidth" if swept else "fixed gains"
-        figure.suptitle(f"case {row['case_index']} ({row['control']}): motor speeds at {bandwidth}", fontsize=10)
-        parts.append(_png(figure, tight_layout=True))
+        titles = ("", "", "tracking error along the path") if tracked else ()
+        figure = plots.grid(1, 3 if tracked else 2, titles=titles, spacing=(0.1, 0.1))
+        for panel, motor in enumerate(("u1", "u2"), start=1):
+            for name, column, dash in (("reference", "reference", "solid"), ("actual", "actual", "dash")):
+                plots.add(
+                    figure,
+                    panel,
+                    plots.line(
+                        cosim["time_s"],
+                        cosim[f"{motor}_{column}_rad_s"],
+                        name,
+                        line={"color": plots.COLOURS[0 if name == "reference" else 1], "dash": dash},
+                        legendgroup=name,
+                        showlegend=panel == 1,
+                    ),
+                )
+            plots.axis(figure, panel, "x")["title"] = {"text": "t [s]"}
+            plots.axis(figure, panel, "y")["title"] = {"text": f"{motor} [rad/s]"}
+        if tracked:
+            error = cosim["tracking_error"].clip(lower=1e-16)
+            plots.add(figure, 3, plots.line(cosim["time_s"], error, "tracking error", showlegend=False))
+            plots.log_axis(plots.axis(figure, 3, "y"))
+            plots.axis(figure, 3, "x")["title"] = {"text": "t [s]"}
+            plots.axis(figure, 3, "y")["title"] = {"text": "path error max |z - z_ref| (z2..z(n+1))"}
+        title = f"case {row['case_index']} ({row['control']}): motor speeds at {bandwidth}"
+        parts.append(_Plot(plots.finish(figure, title, height=380)))
     return parts
 
 
-def build_report(results: pd.DataFrame, study_text: str, name: str, outdir: Path, jobs: int | None = None) -> str:
-    """The report as one HTML string; trajectories are read from outdir where results name them.
-    The plots against the axes, of the errors and of the kept trajectories are drawn on up to
-    `jobs` processes (default: one per core)."""
+def build_report(results: pd.DataFrame, study_text: str, name: str, outdir: Path) -> str:
+    """The report as one HTML string; trajectories are read from outdir where results name them."""
     counts = results["status"].value_counts()
     outcome = pd.DataFrame(
         {"cases": [int(counts.get(s, 0)) for s in ("ok", "infeasible", "not_converged", "error")]},
@@ -512,7 +468,7 @@ def build_report(results: pd.DataFrame, study_text: str, name: str, outdir: Path
     ]
     axes = swept_axes(results)
     for axis in axes:  # what the study asked: every outcome against each axis it sweeps
-        parts += [f"<h2>Against {html.escape(AXES[axis])}</h2>", _Plot(_against_plot, (results, axis))]
+        parts += [f"<h2>Against {html.escape(AXES[axis])}</h2>", _Plot(_against_plot(results, axis))]
         if axis not in MOTOR_AXES:  # the plans do not depend on the motors' axes: no table of them
             summary = group_summary(results, axis)
             summary.index = [
@@ -523,8 +479,8 @@ def build_report(results: pd.DataFrame, study_text: str, name: str, outdir: Path
         parts.append("<p class='note'>The study sweeps no axis (one k, one T): no plots against them.</p>")
     if "k" in axes and "T_s" in axes:
         grid = feasibility_map(results)
-        parts += ["<h2>Feasibility map over k × T</h2>", _Plot(_feasibility_plot, (grid,))]
-    parts += ["<h2>Error distributions</h2>", _Plot(_distribution_plots, (results,))]
+        parts += ["<h2>Feasibility map over k × T</h2>", _Plot(_feasibility_plot(grid))]
+    parts += ["<h2>Error distributions</h2>", _Plot(_distribution_plots(results))]
     kept = results[results["trajectory"] != ""]
     parts.append("<h2>Trajectories</h2>")
     if kept.empty:
@@ -532,7 +488,7 @@ def build_report(results: pd.DataFrame, study_text: str, name: str, outdir: Path
     for _, row in kept.head(MAX_TRAJECTORY_PLOTS).iterrows():
         path = outdir / row["trajectory"]
         if path.is_file():
-            parts.append(_Plot(_trajectory_plot, (row, pd.read_csv(path))))
+            parts.append(_Plot(_trajectory_plot(row, pd.read_csv(path))))
     if len(kept) > MAX_TRAJECTORY_PLOTS:
         parts.append(f"<p class='note'>{len(kept) - MAX_TRAJECTORY_PLOTS} more trajectories are in trajectories/.</p>")
     if "rest_error_deg" in results and pd.to_numeric(results["rest_error_deg"], errors="coerce").notna().any():
@@ -552,20 +508,36 @@ def build_report(results: pd.DataFrame, study_text: str, name: str, outdir: Path
         )
         parts.append(_table(shown, index=False))
     parts += ["<h2>Study file</h2>", f"<pre>{html.escape(study_text)}</pre>", "</body></html>"]
-    drawn = iter(draw_plots([part for part in parts if isinstance(part, _Plot)], jobs))
-    return "\n".join(next(drawn) if isinstance(part, _Plot) else part for part in parts)
+    return _assemble(parts)
 
 
-def _speeds_plot(trajectory: pd.DataFrame) -> str:
+def _assemble(parts: list[str | _Plot]) -> str:
+    """The page: its parts in order, each plot given the next id; plotly.js once, before the
+    first plot, where the page has one."""
+    page: list[str] = []
+    count = 0
+    for part in parts:
+        if isinstance(part, _Plot):
+            if count == 0:
+                page.append(plots.page_script())
+            count += 1
+            page.append(f"<div class='figure'>{plots.embed(part.figure, f'plot-{count}')}</div>")
+        else:
+            page.append(part)
+    return "\n".join(page)
+
+
+def _speeds_plot(trajectory: pd.DataFrame) -> Figure:
     """The plan's motor speeds over time (what motors would have to turn)."""
-    figure, axes = plt.subplots(figsize=(11, 3.2))
-    for name, style in (("u1_command_rad_s", "-"), ("u2_command_rad_s", "--")):
-        axes.plot(trajectory["time_s"], trajectory[name], ls=style, label=name.removesuffix("_rad_s"))
-    axes.set_xlabel("t [s]")
-    axes.set_ylabel("motor speed [rad/s]")
-    axes.set_title("c) the plan's motor speeds u1 (friction wheel), u2 (joint 1)", fontsize=10)
-    axes.legend(fontsize=8)
-    return _png(figure)
+    figure = plots.grid(1, 1)
+    for number, (name, dash) in enumerate((("u1_command_rad_s", "solid"), ("u2_command_rad_s", "dash"))):
+        style = {"color": plots.COLOURS[number], "dash": dash}
+        plots.add(
+            figure, 1, plots.line(trajectory["time_s"], trajectory[name], name.removesuffix("_rad_s"), line=style)
+        )
+    plots.axis(figure, 1, "x")["title"] = {"text": "t [s]"}
+    plots.axis(figure, 1, "y")["title"] = {"text": "motor speed [rad/s]"}
+    return plots.finish(figure, "c) the plan's motor speeds u1 (friction wheel), u2 (joint 1)", height=340)
 
 
 def build_plan_report(summary: dict[str, Any], trajectory: pd.DataFrame, text: str, verdict: str = "") -> str:
@@ -602,7 +574,7 @@ def build_plan_report(summary: dict[str, Any], trajectory: pd.DataFrame, text: s
             "largest |u2| of the plan [rad/s]",
         ],
     )
-    parts = [
+    parts: list[str | _Plot] = [
         "<!DOCTYPE html><html><head><meta charset='utf-8'>",
         f"<title>nhstudy plan: {html.escape(summary['method'])}</title><style>{STYLE}</style></head><body>",
         f"<h1>Plan: {html.escape(summary['method'])}, {status}</h1>",
@@ -615,18 +587,17 @@ def build_plan_report(summary: dict[str, Any], trajectory: pd.DataFrame, text: s
         "<h2>Margins and speeds</h2>",
         _table(margins),
         "<h2>The path (the paper's Figs. 5 and 6)</h2>",
-        _trajectory_plot(row, trajectory),
+        _Plot(_trajectory_plot(row, trajectory)),
         "<h2>Motor speeds</h2>",
-        _speeds_plot(trajectory),
+        _Plot(_speeds_plot(trajectory)),
         "</body></html>",
     ]
-    return "\n".join(parts)
+    return _assemble(parts)
 
 
-def write_report(outdir: Path | str, on_message: Callable[[str], None] | None = None, jobs: int | None = None) -> Path:
+def write_report(outdir: Path | str, on_message: Callable[[str], None] | None = None) -> Path:
     """Build OUTDIR/report.html from OUTDIR/results.csv (no case is rerun). on_message hears one
-    line if damaged or duplicate rows were left out; the plots are drawn on up to `jobs`
-    processes (default: one per core)."""
+    line if damaged or duplicate rows were left out."""
     outdir = Path(outdir)
     results = load_results(outdir, on_dropped=on_message)
     manifest = read_manifest(outdir / MANIFEST) if (outdir / MANIFEST).is_file() else {}
@@ -635,7 +606,7 @@ def write_report(outdir: Path | str, on_message: Callable[[str], None] | None = 
         raise UsageError(f"{outdir}: results.csv has no cases yet")
     path = outdir / "report.html"
     try:
-        path.write_text(build_report(results, study_text, manifest.get("study", outdir.name), outdir, jobs))
+        path.write_text(build_report(results, study_text, manifest.get("study", outdir.name), outdir))
     except OSError as error:
         raise UsageError(f"{path}: cannot write the report ({error.strerror})") from None
     return path

@@ -267,21 +267,39 @@ def load_results(
     path = Path(outdir) / RESULTS
     if not path.is_file():
         raise UsageError(f"{outdir}: no {RESULTS} here (expected the output directory of 'nhstudy run')")
-    scan = scan_journal(path)
-    source: Path | io.BytesIO = path
-    if scan.dropped:  # only then a filtered copy (in memory: damage is rare and small)
+    wanted = None if columns is None else [*columns, *(c for c in TEXT_COLUMNS if c not in columns)]
+    data = path.read_bytes()
+    frame = _read_frame(io.BytesIO(data), wanted) if _intact(data) else None
+    if frame is None or frame["case_id"].duplicated().any():
+        # Damage or duplicates (rare, and small): the row-by-row scan says which rows go.
+        scan = scan_journal(path)
         kept: list[bytes] = [HEADER.encode()]
         scan_journal(path, keep=kept.append)
-        source = io.BytesIO(b"".join(kept))
-        if on_dropped:
+        frame = _read_frame(io.BytesIO(b"".join(kept)), wanted)
+        if scan.dropped and on_dropped:
             on_dropped(f"{path}: left out {scan.dropped} damaged or duplicate rows")
-    wanted = None if columns is None else [*columns, *(c for c in TEXT_COLUMNS if c not in columns)]
-    frame = pd.read_csv(
-        source, keep_default_na=False, na_values=[""], usecols=wanted, dtype={c: str for c in TEXT_COLUMNS}
-    )
     for column in TEXT_COLUMNS:
         frame[column] = frame[column].fillna("")
     return frame.drop(columns=[CHECK_COLUMN], errors="ignore")
+
+
+def _read_frame(source: io.BytesIO, wanted: list[str] | None) -> pd.DataFrame:
+    return pd.read_csv(
+        source, keep_default_na=False, na_values=[""], usecols=wanted, dtype={c: str for c in TEXT_COLUMNS}
+    )
+
+
+def _intact(data: bytes) -> bool:
+    """Whether a journal's bytes are this version's header and rows that all end in a newline and
+    match their checksums: the common case, checked without parsing a row (a tenth of the time
+    of scan_journal, which also reads each row's fields)."""
+    if not data.startswith(HEADER.encode()) or not data.endswith(b"\n"):
+        return False
+    for line in data[len(HEADER) : -1].split(b"\n") if len(data) > len(HEADER) else ():
+        body, _, check = line.rpartition(b",")
+        if len(check) != 8 or b"%08x" % zlib.crc32(body) != check:
+            return False
+    return True
 
 
 # -- the manifest ---------------------------------------------------------------------------------------

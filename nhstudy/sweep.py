@@ -535,7 +535,7 @@ def _run_locked(
     remaining = study.case_count - len(done)
     if on_resumed:
         on_resumed(len(done))
-    running = max(1, min(jobs, remaining))  # no worker without a case to run (the report still uses jobs)
+    running = max(1, min(jobs, remaining))  # no worker without a case to run
     workers = 1 if client is None and running == 1 else max(running, 2)
     # Several chunks per worker keep them all busy to the end; bounded so a kill loses little.
     size = chunk_size or max(1, min(256, math.ceil(remaining / (4 * workers)) if remaining else 1))
@@ -560,7 +560,7 @@ def _run_locked(
                     on_progress(outcome.count)
         counts = _finish(outdir)
         if report:
-            write_report(outdir, jobs=jobs)
+            write_report(outdir)
     except OSError as error:  # a full disk, a folder made read-only underneath
         where = f" ({error.filename})" if error.filename else ""
         raise UsageError(

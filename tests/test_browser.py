@@ -1,7 +1,8 @@
 """A real browser looks at the reports (issue 14, finding 9): each shipped study runs, and its
 report.html opens in headless Chromium (Debian's `chromium`, driven by Playwright) in a 1280 px
-window; every image must load, nothing may make the page wider than the window, and the page
-logs no console error. Screenshots go to $NHSTUDY_SCREENSHOTS when it names a folder.
+window; plotly.js must draw every plot, nothing may make the page wider than the window, the
+page logs no console error and loads nothing but its own file (it is self-contained).
+Screenshots go to $NHSTUDY_SCREENSHOTS when it names a folder.
 
 Skipped with the reason where no Chromium or Playwright is installed, so a bare machine's
 pytest still passes; .ci/run installs Chromium."""
@@ -54,23 +55,54 @@ def reports(tmp_path_factory):
     return made
 
 
-@pytest.mark.parametrize("name", [study.name for study in shipped()])
-def test_report_renders_whole_in_a_browser(browser, reports, name):
+def _look(browser, path: Path, screenshot: str = "") -> tuple[dict, list[str], list[str]]:
+    """What the page shows in the browser (its plots drawn or not, its width, its headings), the
+    errors it logged and the URLs it requested."""
     page = browser.new_page(viewport={"width": WIDTH, "height": 900})
     errors: list[str] = []
     page.on("console", lambda message: errors.append(message.text) if message.type == "error" else None)
     page.on("pageerror", lambda error: errors.append(str(error)))
-    page.goto(reports[name].resolve().as_uri())
+    requests: list[str] = []
+    page.on("request", lambda request: requests.append(request.url))
+    page.goto(path.resolve().as_uri())
+    page.wait_for_load_state("load")
     facts = page.evaluate("""() => ({
-        images: [...document.images].map(image => image.complete && image.naturalWidth > 0),
+        // a plot plotly.js drew holds its SVG layers; one it could not draw stays empty
+        plots: [...document.querySelectorAll('.plotly-graph-div')].map(
+            plot => [...plot.querySelectorAll('svg.main-svg')].some(svg => svg.getBoundingClientRect().height > 100)),
         pageWidth: document.documentElement.scrollWidth,
         headings: [...document.querySelectorAll('h2')].map(h => h.textContent)})""")
     screenshots = os.environ.get("NHSTUDY_SCREENSHOTS")
-    if screenshots:
+    if screenshots and screenshot:
         Path(screenshots).mkdir(parents=True, exist_ok=True)
-        page.screenshot(path=str(Path(screenshots) / f"{name}.png"), full_page=True)
+        page.screenshot(path=str(Path(screenshots) / f"{screenshot}.png"), full_page=True)
     page.close()
-    assert facts["images"] and all(facts["images"]), f"{sum(not i for i in facts['images'])} images did not load"
+    return facts, errors, requests
+
+
+@pytest.mark.parametrize("name", [study.name for study in shipped()])
+def test_report_renders_whole_in_a_browser(browser, reports, name):
+    facts, errors, requests = _look(browser, reports[name], screenshot=name)
+    assert facts["plots"] and all(facts["plots"]), f"{sum(not p for p in facts['plots'])} plots were not drawn"
+    assert [url for url in requests if not url.startswith(("file:", "data:"))] == []
     assert facts["pageWidth"] <= WIDTH, f"the page is {facts['pageWidth']} px wide"
     assert not errors, errors
     assert "Outcome" in facts["headings"] and "Study file" in facts["headings"]
+
+
+def test_negative_control_the_browser_sees_a_plot_not_drawn_and_a_request_out(browser, tmp_path):
+    """A page with one plot drawn, one that no script draws, and an image from a server: the
+    checks above catch both."""
+    from nhstudy import plots, report
+
+    good = plots.finish(plots.grid(1, 1), "drawn", height=300)
+    plots.add(good, 1, plots.line([0, 1], [0, 1], "line"))
+    page = tmp_path / "page.html"
+    page.write_text(
+        report._assemble(["<html><body>", report._Plot(good)])
+        + '<div id="undrawn" class="plotly-graph-div"></div>'
+        + '<img src="http://127.0.0.1:9/x.png"></body></html>'
+    )
+    facts, errors, requests = _look(browser, page)
+    assert facts["plots"] == [True, False]
+    assert "http://127.0.0.1:9/x.png" in requests and errors  # (the port is one browsers refuse)

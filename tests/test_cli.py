@@ -296,7 +296,7 @@ def test_plan_writes_a_one_plan_report(tmp_path):
     html = page.read_text()
     for heading in ("Margins and speeds", "The path (the paper's Figs. 5 and 6)", "Motor speeds"):
         assert f"<h2>{heading}</h2>" in html
-    assert len(re.findall(r'<img alt="plot" src="data:image/png;base64,', html)) == 2
+    assert len(re.findall(r'<div id="plot-\d+" class="plotly-graph-div"', html)) == 2
     assert "robust (feasible)" in html
     assert "holds still" not in html  # a feasible plan's commands are the plant's (found wrong once)
     infeasible = tmp_path / "infeasible.html"

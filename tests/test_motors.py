@@ -195,7 +195,7 @@ def test_motor_study_sweeps_bandwidth_and_reports(tmp_path):
     html = (tmp_path / "out" / "report.html").read_text()
     assert "<h2>Motor loops</h2>" in html
     # distributions, the kept trajectory, errors by control, error against bandwidth, Bode plots, kept speeds
-    assert html.count("data:image/png;base64,") == 6
+    assert html.count('class="plotly-graph-div"') == 6
 
 
 def test_motor_study_control_axis_with_tracking_mismatch_and_encoders(tmp_path):

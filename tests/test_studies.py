@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import os
 import pty
@@ -345,10 +344,15 @@ def test_report_is_one_file_with_the_tables_and_plots(tmp_path):
         "Study file",
     ):
         assert f"<h2>{heading}</h2>" in html
-    images = re.findall(r'<img alt="plot" src="data:image/png;base64,([A-Za-z0-9+/=]+)"', html)
-    assert len(images) == 2 + 1 + 1 + 3  # against k and T, feasibility map, distributions, three trajectories
-    assert all(len(image) > 2000 for image in images)
-    assert not re.search(r'(src|href)="(https?:|//|file:)', html)  # self-contained
+    # against k and T, feasibility map, distributions, three trajectories: each drawn by plotly.js
+    plots = re.findall(r'<div id="(plot-\d+)" class="plotly-graph-div"', html)
+    assert plots == [f"plot-{i}" for i in range(1, 2 + 1 + 1 + 3 + 1)]
+    assert all(re.search(rf'Plotly\.newPlot\(\s*"{plot}",', html) for plot in plots)
+    assert html.count("<script>") == 1 + len(plots)  # plotly.js once, then one call per plot
+    # self-contained: nothing outside plotly.js (whose own strings name sites) loads from elsewhere
+    library = html.index("<script>"), html.index("</script>") + len("</script>")
+    assert library[1] - library[0] > 1_000_000
+    assert not re.search(r'(src|href)="(https?:|//|file:)', html[: library[0]] + html[library[1] :])
     results = load_results(tmp_path / "out")
     share = (results.loc[results["k"] == 0.5, "status"] == "ok").mean()
     assert f"<td>{share:.6g}</td>" in html
@@ -358,103 +362,6 @@ def test_report_is_one_file_with_the_tables_and_plots(tmp_path):
     rebuilt = CliRunner().invoke(main, ["report", str(tmp_path / "out")])
     assert rebuilt.exit_code == 0
     assert (tmp_path / "out" / "report.html").read_text() == html
-
-
-REPORT_THAT_HANGS = """
-import sys, time
-from pathlib import Path
-from nhstudy import report
-report._against_plot = lambda *args: time.sleep(120) or ""  # the workers hang in their plots
-report.write_report(Path(sys.argv[1]), jobs=2)
-"""
-
-
-def _children(pid: int) -> list[int]:
-    found = []
-    for status in Path("/proc").glob("[0-9]*/status"):
-        try:
-            fields = dict(line.split(":\t", 1) for line in status.read_text().splitlines() if ":\t" in line)
-        except OSError:
-            continue
-        if fields.get("PPid", "").strip() == str(pid):
-            found.append(int(status.parent.name))
-    return found
-
-
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the report forks workers on Linux only")
-def test_report_workers_end_when_the_report_is_killed(tmp_path):
-    """kill -9 of a process drawing a report in parallel leaves none of its workers behind."""
-    study = load_study(write_study(tmp_path, count=6))
-    run_study(study, tmp_path / "out", jobs=1, report=False)
-    script = tmp_path / "hang.py"
-    script.write_text(REPORT_THAT_HANGS)
-    process = subprocess.Popen([sys.executable, str(script), str(tmp_path / "out")])
-    workers: list[int] = []
-    try:
-        deadline = time.monotonic() + 60
-        while len(workers := _children(process.pid)) < 2 and time.monotonic() < deadline:
-            time.sleep(0.1)
-        assert len(workers) >= 2, "the report should have forked its workers"
-        process.kill()
-        process.wait()
-        deadline = time.monotonic() + 10
-        while any(Path(f"/proc/{w}").exists() for w in workers) and time.monotonic() < deadline:
-            time.sleep(0.1)
-        alive = [w for w in workers if Path(f"/proc/{w}/status").exists() and "zombie" not in _state(w)]
-        assert alive == []
-    finally:  # whatever failed, leave no process behind
-        process.kill()
-        for worker in workers:
-            with contextlib.suppress(OSError):
-                os.kill(worker, signal.SIGKILL)
-
-
-def _state(pid: int) -> str:
-    try:
-        return next(line for line in Path(f"/proc/{pid}/status").read_text().splitlines() if line.startswith("State"))
-    except (OSError, StopIteration):
-        return "zombie"
-
-
-PARALLEL_AND_ALONE = """
-import os, sys
-from pathlib import Path
-from nhstudy import report
-
-drawn_here = []
-against = report._against_plot
-
-
-def counted(*args):
-    drawn_here.append(os.getpid())
-    return against(*args)
-
-
-report._against_plot = counted
-out = Path(sys.argv[1])
-report.write_report(out, jobs=1)
-alone, drawn_alone = (out / "report.html").read_text(), len(drawn_here)
-drawn_here.clear()
-report.write_report(out, jobs=2)
-print(report._can_fork(), drawn_alone, len(drawn_here), (out / "report.html").read_text() == alone)
-"""
-
-
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the report forks workers on Linux only")
-def test_plots_drawn_in_parallel_are_the_plots_drawn_one_by_one(tmp_path):
-    """The report's plots are drawn on forked processes where that is safe: the page is the one a
-    single process draws, byte for byte, and the plots really were drawn elsewhere (a call
-    counted in a forked worker does not count in the parent; drawn alone, both count there). In
-    a process of its own: a test before may have left a thread (Dask's), and then the report
-    rightly draws alone."""
-    study = load_study(write_study(tmp_path, count=6))
-    run_study(study, tmp_path / "out", jobs=1, report=False)
-    script = tmp_path / "both.py"
-    script.write_text(PARALLEL_AND_ALONE)
-    output = subprocess.run(
-        [sys.executable, str(script), str(tmp_path / "out")], check=True, capture_output=True, text=True
-    ).stdout.split()
-    assert output == ["True", "2", "0", "True"]
 
 
 def test_results_columns_and_failed_row_reasons(tmp_path):
