@@ -250,3 +250,33 @@ def test_kill_and_resume_loop_ends_with_the_uninterrupted_results(tmp_path):
     resumed = comparable(out)
     assert len(resumed) == 2400 and resumed["case_id"].is_unique
     pd.testing.assert_frame_equal(resumed, comparable(tmp_path / "whole"))
+
+
+def test_load_results_reads_a_clean_journal_as_the_row_scan_does(tmp_path):
+    """A clean results.csv is read without parsing each row (its checksums checked in bulk): the
+    frame is the one the row-by-row scan keeps. Any damage (a flipped byte, a row cut short, a
+    repeated row) sends it through the scan, which leaves the damage out."""
+    from nhstudy import results as journal
+
+    out = tmp_path / "out"
+    run_study(load_study(write_study(tmp_path, count=2)), out, jobs=1, report=False)
+    path = out / RESULTS
+    clean = path.read_bytes()
+    assert journal._intact(clean)
+    kept: list[bytes] = []
+    journal.scan_journal(path, keep=kept.append)
+    assert b"".join(kept) == clean[len(journal.HEADER) :]  # the scan keeps every row
+    whole = load_results(out)
+    lines = clean.splitlines(keepends=True)
+    flipped = lines[3][:5] + bytes([lines[3][5] ^ 1]) + lines[3][6:]  # one bit of one byte
+    for damaged, left, intact in (
+        (b"".join([*lines[:3], flipped, *lines[4:]]), 15, False),  # a checksum that no longer matches
+        (clean[:-5], 15, False),  # the last row cut short
+        (clean + lines[2], 16, True),  # a repeated row: every checksum matches, the id repeats
+    ):
+        assert journal._intact(damaged) == intact
+        path.write_bytes(damaged)
+        dropped: list[str] = []
+        frame = load_results(out, on_dropped=dropped.append)
+        assert len(frame) == left and len(dropped) == 1
+        pd.testing.assert_frame_equal(frame, whole[whole["case_id"].isin(frame["case_id"])].reset_index(drop=True))
