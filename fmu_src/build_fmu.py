@@ -7,6 +7,7 @@ isolated build environment before nhstudy itself is importable.
 from __future__ import annotations
 
 import hashlib
+import html
 import math
 import os
 import shutil
@@ -21,7 +22,15 @@ import zipfile
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
-from xml.sax.saxutils import quoteattr
+
+
+def quoteattr(text: str) -> str:
+    """text as a double-quoted XML attribute value. (xml.sax.saxutils.quoteattr does the same, but
+    importing it pulls in urllib and http.client: 45 ms of every fresh process that looks up
+    the FMU in a source checkout.)"""
+    escaped = html.escape(text, quote=False).replace('"', "&quot;")
+    return '"' + escaped.replace("\n", "&#10;").replace("\r", "&#13;").replace("\t", "&#9;") + '"'
+
 
 SOURCE_DIR = Path(__file__).resolve().parent
 MODEL_IDENTIFIER = "nhstudy"
