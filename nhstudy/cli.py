@@ -355,6 +355,18 @@ def format_plan(summary: dict[str, Any], status: str | None = None) -> str:
     return "\n".join(lines)
 
 
+def at_least_one(what: str) -> Callable[[click.Context, click.Parameter, int | None], int | None]:
+    """A callback refusing a count below one in the CLI's words: the value and what was expected
+    (click's IntRange says 'not in the range x>=1')."""
+
+    def check(ctx: click.Context, param: click.Parameter, value: int | None) -> int | None:
+        if value is not None and value < 1:
+            raise click.BadParameter(f"{value} (expected a whole number of {what}, at least 1)")
+        return value
+
+    return check
+
+
 @main.command()
 @click.argument("study_file", metavar="STUDY", type=click.Path(dir_okay=False, path_type=Path))
 @click.option(
@@ -366,7 +378,8 @@ def format_plan(summary: dict[str, Any], status: str | None = None) -> str:
 @click.option(
     "-j",
     "--jobs",
-    type=click.IntRange(min=1),
+    type=int,
+    callback=at_least_one("worker processes"),
     default=None,
     help="Worker processes, each with its own FMU instance (default: one per core).",
 )
@@ -380,7 +393,8 @@ def format_plan(summary: dict[str, Any], status: str | None = None) -> str:
 )
 @click.option(
     "--max-cases",
-    type=click.IntRange(min=1),
+    type=int,
+    callback=at_least_one("cases"),
     default=MAX_CASES,
     show_default=True,
     help="Refuse studies with more cases than this (counted from the axes before any is built).",

@@ -114,6 +114,21 @@ def test_bad_input_is_one_line_and_exit_2(args, message):
     assert "Traceback" not in result.output
 
 
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["-j", "0"], "'-j' / '--jobs': 0 (expected a whole number of worker processes, at least 1)"),
+        (["--max-cases", "-3"], "'--max-cases': -3 (expected a whole number of cases, at least 1)"),
+        (["-j", "two"], "'two' is not a valid integer"),
+    ],
+)
+def test_run_refuses_bad_counts_in_one_line(tmp_path, args, message):
+    result = run_cli("run", "paper", "-o", str(tmp_path / "out"), *args)
+    assert result.exit_code == 2 and message in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "out").exists()  # refused before anything is written
+
+
 def test_a_start_inside_the_clearance_is_not_planned_and_says_so():
     """A newcomer's: the table said "did not converge" and "the path leaves the domain", and the
     advice was a longer --T, for a start no method may plan from."""
