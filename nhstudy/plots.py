@@ -10,9 +10,10 @@ dicts rather than `plotly.graph_objects` (which validates every property as it i
 from __future__ import annotations
 
 import functools
+import itertools
 import json
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
 import numpy as np
@@ -24,20 +25,31 @@ from plotly.subplots import make_subplots
 Figure = dict[str, Any]
 
 # matplotlib's ten colours, which are plotly.js's too: a plan's dashed line takes its joint's.
-COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22")
+COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf")
 SYMBOLS = ("circle", "square", "diamond", "triangle-up", "triangle-down", "triangle-left", "triangle-right")
 DASHES = ("solid", "dash", "dot", "dashdot")
-# What the browser's toolbar offers: no plotly logo, no link to plotly's site (the page is offline).
-CONFIG = {"displaylogo": False, "responsive": True, "toImageButtonOptions": {"format": "svg"}}
+# What the browser's toolbar offers: no plotly logo, no link to plotly's site, and no "Share
+# chart" button, which would post the study's data to Plotly's cloud (the page is offline).
+CONFIG = {
+    "displaylogo": False,
+    "showSendToCloud": False,
+    "plotlyServerURL": "",
+    "responsive": True,
+    "toImageButtonOptions": {"format": "svg"},
+}
+# Plotted numbers keep this many significant digits: the page's JSON is half as long, and no
+# plot or hover shows more.
+DIGITS = 7
 FONT = {"family": "system-ui, sans-serif", "size": 12}
 
 
 def values(column: Iterable[Any]) -> list[float | None]:
-    """Numbers as JSON takes them: NaN and infinities (no value to plot) as null."""
+    """Numbers as JSON takes them, to DIGITS significant digits: NaN and infinities (no value to
+    plot) as null."""
     out: list[float | None] = []
     for value in column:
         number = float(value)
-        out.append(number if math.isfinite(number) else None)
+        out.append(float(f"{number:.{DIGITS}g}") if math.isfinite(number) else None)
     return out
 
 
@@ -85,14 +97,18 @@ def axis(figure: Figure, panel: int, letter: str) -> dict[str, Any]:
 
 
 def add(figure: Figure, panel: int, trace: dict[str, Any]) -> None:
-    """Append a trace to a panel of the figure."""
+    """Append a trace to a panel of the figure; one with nothing to draw is left out (plotly.js
+    would draw an empty line as a path of NaNs and log an error)."""
+    if not any(value is not None for value in trace.get("y", ())):
+        return
     suffix = "" if panel == 1 else str(panel)
     figure["data"].append({**trace, "xaxis": "x" + suffix, "yaxis": "y" + suffix})
 
 
 def log_axis(entry: dict[str, Any]) -> None:
-    """A log scale labelled 10⁻⁹ rather than 1e-09."""
-    entry.update(type="log", exponentformat="power")
+    """A log scale labelled 10⁻⁹ rather than 1e-09, its minor ticks unlabelled (plotly writes a
+    bare 2 or 5 there, easily read as a value)."""
+    entry.update(type="log", exponentformat="power", minorloglabels="none")
 
 
 def count_axis(figure: Figure, panel: int, shared: bool = False) -> None:
@@ -107,9 +123,16 @@ def count_axis(figure: Figure, panel: int, shared: bool = False) -> None:
         entry["dtick"] = 1
 
 
+def _panels(layout: dict[str, Any]) -> list[str]:
+    """The suffixes of the figure's panels ('', '2', ...), from its x axes."""
+    return [key[len("xaxis") :] for key in layout if key.startswith("xaxis")]
+
+
 def finish(figure: Figure, title: str, height: int, legend: bool = True) -> Figure:
-    """The figure's title (none if empty), height, fonts and margins."""
-    figure["layout"].update(
+    """The figure's title (none if empty), height, fonts and margins. A panel with nothing to
+    draw says so (plotly.js would leave it out, axes and titles too)."""
+    layout = figure["layout"]
+    layout.update(
         height=height,
         font=FONT,
         margin={"l": 70, "r": 20, "t": 60 if title else 30, "b": 55},
@@ -117,28 +140,61 @@ def finish(figure: Figure, title: str, height: int, legend: bool = True) -> Figu
         legend={"font": {"size": 11}},
     )
     if title:
-        figure["layout"]["title"] = {"text": title, "font": {"size": 13}, "x": 0.5, "xanchor": "center"}
-    for key, entry in figure["layout"].items():
+        layout["title"] = {"text": title, "font": {"size": 13}, "x": 0.5, "xanchor": "center"}
+    drawn = {trace.get("xaxis", "x") for trace in figure["data"]}
+    for suffix in _panels(layout):
+        if "x" + suffix in drawn:
+            continue
+        # an invisible point keeps the panel's axes; the note says why it is empty
+        figure["data"].append(
+            {"type": "scatter", "x": [None], "y": [None], "xaxis": "x" + suffix, "yaxis": "y" + suffix}
+            | {"showlegend": False, "hoverinfo": "skip"}
+        )
+        layout.setdefault("annotations", []).append(
+            {
+                "text": "nothing to plot (no feasible case)",
+                "xref": f"x{suffix} domain",
+                "yref": f"y{suffix} domain",
+                "x": 0.5,
+                "y": 0.5,
+                "showarrow": False,
+                "font": {"color": "#888"},
+            }
+        )
+    for key, entry in layout.items():
         if key.startswith(("xaxis", "yaxis")):
             entry.setdefault("showline", True)
             entry.setdefault("linecolor", "#444")
             entry.setdefault("mirror", True)
             entry.setdefault("zeroline", False)
+            entry.setdefault("title", {}).setdefault("font", {"size": 11})
     return figure
 
 
-def histogram(data: Sequence[float] | np.ndarray, bins: np.ndarray | int, colour: str) -> dict[str, Any]:
-    """A bar trace of counts per bin, binned here (numpy) so the page carries the counts, not
-    every value."""
-    counts, edges = np.histogram(np.asarray(data, dtype=float), bins=bins)
+def histogram(
+    data: Sequence[float] | np.ndarray,
+    bins: np.ndarray | int,
+    colour: str,
+    shown: Callable[[np.ndarray], np.ndarray] | None = None,
+    unit: str = "",
+) -> dict[str, Any]:
+    """A bar trace of counts per bin of the finite values, binned here (numpy) so the page carries
+    the counts, not every value. shown: the bin edges as the hover shows them (e.g. 10**edges for
+    a histogram of log10 values), in `unit`."""
+    finite = np.asarray(data, dtype=float)
+    finite = finite[np.isfinite(finite)]
+    counts, edges = np.histogram(finite, bins=bins)
+    ends = shown(edges) if shown else edges
     return {
         "type": "bar",
         "x": values((edges[:-1] + edges[1:]) / 2),
         "y": [int(c) for c in counts],
         "width": values(np.diff(edges)),
+        "customdata": [values(pair) for pair in itertools.pairwise(ends)],
         "marker": {"color": colour},
         "showlegend": False,
-        "hovertemplate": "%{x:.3g}: %{y} cases<extra></extra>",
+        "hovertemplate": f"%{{customdata[0]:.3g}} to %{{customdata[1]:.3g}}{' ' + unit if unit else ''}: "
+        "%{y} cases<extra></extra>",
     }
 
 
@@ -154,25 +210,53 @@ def line(x: Iterable[Any], y: Iterable[Any], name: str, **style: Any) -> dict[st
     }
 
 
-def page_script() -> str:
-    """plotly.js, once per page (about 4.8 MB, the price of a report that works offline)."""
-    return f"<script>{get_plotlyjs()}</script>"
+# Plots are drawn as they come within a window's height of the view, and all before printing:
+# drawn at once, fifty plots kept a report blank for seconds. plotly.js comes last in the page,
+# so the text and tables show while the browser still reads its 4.8 MB; plots that came into
+# view before it was ready are drawn then.
+DRAWING = """(function () {
+  const pending = new Map(), due = new Set();
+  let ready = false;
+  function draw(id) {
+    const figure = pending.get(id);
+    if (figure === undefined) return;
+    if (!ready) { due.add(id); return; }
+    pending.delete(id);
+    Plotly.newPlot(id, figure.data, figure.layout, figure.config);
+  }
+  const near = 'IntersectionObserver' in window ? new IntersectionObserver(entries => {
+    for (const entry of entries) if (entry.isIntersecting) { near.unobserve(entry.target); draw(entry.target.id); }
+  }, {rootMargin: '100% 0px'}) : null;
+  window.nhstudyPlot = function (id, figure) {
+    pending.set(id, figure);
+    if (near) near.observe(document.getElementById(id)); else due.add(id);
+  };
+  window.nhstudyReady = function () { ready = true; for (const id of [...due]) draw(id); due.clear(); };
+  window.nhstudyDrawAll = function () { for (const id of [...pending.keys()]) draw(id); };
+  window.addEventListener('beforeprint', window.nhstudyDrawAll);
+})();"""
+
+
+def drawing_script() -> str:
+    """The script that draws the plots as they come into view: before the first plot."""
+    return f"<script>{DRAWING}</script>"
+
+
+def library_script() -> str:
+    """plotly.js (about 4.8 MB, the price of a report that works offline), at the end of the page,
+    then the plots already in view."""
+    return f"<script>{get_plotlyjs()}</script><script>nhstudyReady();</script>"
 
 
 def embed(figure: Figure, div_id: str) -> str:
-    """The figure as a <div> drawn by plotly.js (page_script must be on the page). Ids are given,
-    not random, so that the same results give the same page."""
-    height = figure["layout"].get("height", 450)
-    return str(
-        plotly.io.to_html(
-            figure,
-            include_plotlyjs=False,
-            full_html=False,
-            div_id=div_id,
-            validate=False,
-            config=CONFIG,
-            default_height=f"{height}px",
-        )
+    """The figure as a <div> that the page's script draws (drawing_script must come first). Ids are
+    given, not random, so that the same results give the same page."""
+    height = int(figure["layout"].get("height", 450))
+    # (plotly's encoder writes < and / as \\u escapes: no text of a study can close the script)
+    specification = plotly.io.json.to_json_plotly({**figure, "config": CONFIG})
+    return (
+        f'<div id="{div_id}" class="plotly-graph-div" style="height:{height}px; width:100%;"></div>'
+        f'<script>nhstudyPlot("{div_id}", {specification});</script>'
     )
 
 

@@ -25,7 +25,7 @@ h1 { margin-bottom: 0.2em; } h2 { border-bottom: 1px solid #ccc; padding-bottom:
 table { border-collapse: collapse; margin: 0.6em 0; font-size: 0.9em; }
 th, td { border: 1px solid #ddd; padding: 0.25em 0.6em; text-align: right; }
 th { background: #f3f3f3; } pre { background: #f7f7f7; padding: 0.8em; overflow-x: auto; }
-img { max-width: 100%; } .figure { margin: 0.6em 0; } .note { color: #666; font-size: 0.9em; }
+.figure { margin: 0.6em 0; } .note { color: #666; font-size: 0.9em; }
 .wide { max-width: 100%; overflow-x: auto; } td { white-space: nowrap; }
 td:last-child { white-space: normal; text-align: left; }
 """
@@ -142,7 +142,7 @@ def _against_plot(results: pd.DataFrame, axis: str) -> Figure:
             *shown_against[:-1],
             ("rest_error_deg", "median error at rest on the motors [deg]", "median", True),
         ]
-    figure = plots.grid(2, 3, spacing=(0.09, 0.2))
+    figure = plots.grid(2, 3, spacing=(0.11, 0.2))
     for panel, (column, label, how, log) in enumerate(shown_against, start=1):
         plotted = []  # the scale follows what is drawn, not the infeasible cases' values
         for number, (key, group) in enumerate(frame.groupby(series)):
@@ -171,7 +171,7 @@ def _against_plot(results: pd.DataFrame, axis: str) -> Figure:
         shown = shown[shown > 0]
         if log and len(shown) and shown.max() > 20 * shown.min():  # log only where values span decades
             plots.log_axis(y_axis)
-        elif len(shown) and column != "feasible":
+        elif column != "feasible":
             y_axis.update(rangemode="tozero")  # a constant looks constant, not like a jump of 1e-7
         if column == "feasible":
             y_axis.update(range=[-0.05, 1.05])
@@ -195,8 +195,8 @@ def _feasibility_plot(grid: pd.DataFrame) -> Figure:
         "type": "heatmap",
         "z": [plots.values(row) for row in grid.to_numpy(dtype=float)],
         # as categories, one cell per value whatever the spacing of the grid
-        "x": [f"{v:g}" for v in grid.columns],
-        "y": [f"{v:g}" for v in grid.index],
+        "x": [f"{v:.10g}" for v in grid.columns],
+        "y": [f"{v:.10g}" for v in grid.index],
         "zmin": 0,
         "zmax": 1,
         "colorscale": "Viridis",
@@ -211,18 +211,21 @@ def _feasibility_plot(grid: pd.DataFrame) -> Figure:
 
 
 def _distribution_plots(results: pd.DataFrame) -> Figure:
-    figure = plots.grid(1, 2, spacing=(0.1, 0.1))
-    errors = results.loc[results["status"] == "ok", "max_abs_error_deg"].astype(float)
+    figure = plots.grid(1, 2, spacing=(0.14, 0.1))
+    errors = pd.to_numeric(results.loc[results["status"] == "ok", "max_abs_error_deg"], errors="coerce")
+    errors = errors[np.isfinite(errors)]
     if len(errors):
-        plots.add(figure, 1, plots.histogram(np.log10(np.maximum(errors, 1e-16)), 30, "#4477aa"))
-    plots.axis(figure, 1, "x").update(title={"text": "log10 largest final joint error [deg] (feasible cases)"})
-    margins = results["domain_margin"].dropna().astype(float)
+        logs = np.log10(np.maximum(errors, 1e-16))
+        plots.add(figure, 1, plots.histogram(logs, 30, "#4477aa", shown=lambda e: 10.0**e, unit="deg"))
+    plots.axis(figure, 1, "x").update(title={"text": "log10 largest end error [deg], feasible cases"})
+    margins = pd.to_numeric(results["domain_margin"], errors="coerce")
+    margins = margins[np.isfinite(margins)]
     if len(margins):
         plots.add(figure, 2, plots.histogram(np.clip(margins, -1.0, 1.0), 30, "#aa7744"))
     figure["layout"]["shapes"] = [  # the domain's edge
         {"type": "line", "xref": "x2", "yref": "y2 domain", "x0": 0, "x1": 0, "y0": 0, "y1": 1, "line": {"width": 1}}
     ]
-    plots.axis(figure, 2, "x").update(title={"text": "domain margin (clipped to [-1, 1]; < 0 leaves Eq. 10's domain)"})
+    plots.axis(figure, 2, "x").update(title={"text": "domain margin (clipped to ±1; < 0: outside Eq. 10)"})
     for panel in (1, 2):
         plots.count_axis(figure, panel)
     return plots.finish(figure, "", height=400, legend=False)
@@ -326,16 +329,17 @@ def _motor_section(results: pd.DataFrame, outdir: Path, kept: pd.DataFrame) -> l
         }
     ).T.loc[controls]
     parts.append(_table(summary))
-    errors = {
-        c: np.log10(motors.loc[motors["control"] == c, "rest_error_deg"].astype(float).clip(lower=1e-12))
-        for c in controls
-    }
-    low = min(e.min() for e in errors.values())
-    high = max(e.max() for e in errors.values())
+    rest = motors["rest_error_deg"].where(np.isfinite(motors["rest_error_deg"]))
+    errors = {c: np.log10(rest[motors["control"] == c].dropna().clip(lower=1e-12)) for c in controls}
+    errors = {c: e if len(e) else pd.Series([0.0]) for c, e in errors.items()}  # (every case lost: a bin at 1 deg)
+    found = [e for e in errors.values() if len(e)] or [pd.Series([0.0])]  # (no case at rest: empty panels)
+    low = min(e.min() for e in found)
+    high = max(e.max() for e in found)
     bins = np.linspace(np.floor(low), np.ceil(high) if np.ceil(high) > np.floor(low) else np.floor(low) + 1, 25)
     figure = plots.grid(1, len(controls), titles=controls, shared_y=True, spacing=(0.04, 0.1))
     for panel, control in enumerate(controls, start=1):
-        plots.add(figure, panel, plots.histogram(errors[control], bins, "#1f77b4" if control == "track" else "#7f7f7f"))
+        colour = "#1f77b4" if control == "track" else "#7f7f7f"
+        plots.add(figure, panel, plots.histogram(errors[control], bins, colour, shown=lambda e: 10.0**e, unit="deg"))
         plots.axis(figure, panel, "x").update(title={"text": "log10 error at rest [deg]"})
     plots.count_axis(figure, 1, shared=True)
     parts.append(_Plot(plots.finish(figure, "end error at rest, by control mode", height=360, legend=False)))
@@ -383,6 +387,8 @@ def _motor_section(results: pd.DataFrame, outdir: Path, kept: pd.DataFrame) -> l
             for name, parameters in (("motor 1", setup.motor1), ("motor 2", setup.motor2)):
                 analysis = analyse_loop(parameters)
                 label = f"{name}, {setup.bandwidth:g} rad/s" if setup.bandwidth else name
+                if setup.mismatch:  # the simulated motor is off the tuned one: another loop
+                    label += f", mismatch {setup.mismatch:+g}"
                 # one colour per setup, motor 2 dashed
                 stroke = {"color": plots.COLOURS[number % 9], "dash": "solid" if name == "motor 1" else "dash"}
                 plots.add(
@@ -441,7 +447,7 @@ def _motor_section(results: pd.DataFrame, outdir: Path, kept: pd.DataFrame) -> l
             plots.add(figure, 3, plots.line(cosim["time_s"], error, "tracking error", showlegend=False))
             plots.log_axis(plots.axis(figure, 3, "y"))
             plots.axis(figure, 3, "x")["title"] = {"text": "t [s]"}
-            plots.axis(figure, 3, "y")["title"] = {"text": "path error max |z - z_ref| (z2..z(n+1))"}
+            plots.axis(figure, 3, "y")["title"] = {"text": "max |z - z_ref|"}
         title = f"case {row['case_index']} ({row['control']}): motor speeds at {bandwidth}"
         parts.append(_Plot(plots.finish(figure, title, height=380)))
     return parts
@@ -512,18 +518,21 @@ def build_report(results: pd.DataFrame, study_text: str, name: str, outdir: Path
 
 
 def _assemble(parts: list[str | _Plot]) -> str:
-    """The page: its parts in order, each plot given the next id; plotly.js once, before the
-    first plot, where the page has one."""
+    """The page: its parts in order, each plot given the next id; where the page has plots, the
+    drawing script before the first and plotly.js at the end of the body."""
     page: list[str] = []
     count = 0
     for part in parts:
         if isinstance(part, _Plot):
             if count == 0:
-                page.append(plots.page_script())
+                page.append(plots.drawing_script())
             count += 1
             page.append(f"<div class='figure'>{plots.embed(part.figure, f'plot-{count}')}</div>")
         else:
             page.append(part)
+    if count:
+        end = next((i for i in range(len(page) - 1, -1, -1) if page[i].endswith("</body></html>")), len(page))
+        page.insert(end, plots.library_script())
     return "\n".join(page)
 
 

@@ -136,7 +136,8 @@ def _parse(line: bytes) -> list[str] | None:
     if len(check) != 8 or f"{zlib.crc32(body):08x}".encode() != check:
         return None
     try:
-        fields = next(csv.reader([body.decode("utf-8")]))
+        # strict: a quote left open is damage (pandas would read on into the next rows)
+        fields = next(csv.reader([body.decode("utf-8")], strict=True))
     except (UnicodeDecodeError, csv.Error, StopIteration):
         return None
     return fields if len(fields) == len(DATA_COLUMNS) else None
@@ -272,9 +273,8 @@ def load_results(
     frame = _read_frame(io.BytesIO(data), wanted) if _intact(data) else None
     if frame is None or frame["case_id"].duplicated().any():
         # Damage or duplicates (rare, and small): the row-by-row scan says which rows go.
-        scan = scan_journal(path)
         kept: list[bytes] = [HEADER.encode()]
-        scan_journal(path, keep=kept.append)
+        scan = scan_journal(path, keep=kept.append)
         frame = _read_frame(io.BytesIO(b"".join(kept)), wanted)
         if scan.dropped and on_dropped:
             on_dropped(f"{path}: left out {scan.dropped} damaged or duplicate rows")
@@ -290,14 +290,25 @@ def _read_frame(source: io.BytesIO, wanted: list[str] | None) -> pd.DataFrame:
 
 
 def _intact(data: bytes) -> bool:
-    """Whether a journal's bytes are this version's header and rows that all end in a newline and
-    match their checksums: the common case, checked without parsing a row (a tenth of the time
-    of scan_journal, which also reads each row's fields)."""
+    """Whether a journal's bytes are this version's header and rows that all end in a newline,
+    match their checksums, decode as UTF-8 and have every field: the common case, checked
+    without parsing a row (a tenth of the time of scan_journal, which reads each row's fields
+    with the csv module; only rows with quoted fields, failed cases' messages, go through it
+    here too)."""
     if not data.startswith(HEADER.encode()) or not data.endswith(b"\n"):
         return False
-    for line in data[len(HEADER) : -1].split(b"\n") if len(data) > len(HEADER) else ():
-        body, _, check = line.rpartition(b",")
+    try:
+        data.decode("utf-8")
+    except UnicodeDecodeError:
+        return False
+    commas = len(DATA_COLUMNS)  # the fields' separators and the checksum's
+    rows = io.BytesIO(data)
+    rows.readline()  # the header
+    for line in rows:  # one line at a time: no second copy of the file in memory
+        body, _, check = line[:-1].rpartition(b",")
         if len(check) != 8 or b"%08x" % zlib.crc32(body) != check:
+            return False
+        if (b'"' in line and _parse(line) is None) or (b'"' not in line and line.count(b",") != commas):
             return False
     return True
 

@@ -66,12 +66,17 @@ def _look(browser, path: Path, screenshot: str = "") -> tuple[dict, list[str], l
     page.on("request", lambda request: requests.append(request.url))
     page.goto(path.resolve().as_uri())
     page.wait_for_load_state("load")
+    # The page draws its plots as they come near the view; a reader scrolling down, or printing,
+    # gets them all: here all at once.
+    pending = page.evaluate("() => document.querySelectorAll('.plotly-graph-div:not(.js-plotly-plot)').length")
+    page.evaluate("() => window.nhstudyDrawAll && window.nhstudyDrawAll()")
     facts = page.evaluate("""() => ({
         // a plot plotly.js drew holds its SVG layers; one it could not draw stays empty
         plots: [...document.querySelectorAll('.plotly-graph-div')].map(
             plot => [...plot.querySelectorAll('svg.main-svg')].some(svg => svg.getBoundingClientRect().height > 100)),
         pageWidth: document.documentElement.scrollWidth,
         headings: [...document.querySelectorAll('h2')].map(h => h.textContent)})""")
+    facts["pending at load"] = pending
     screenshots = os.environ.get("NHSTUDY_SCREENSHOTS")
     if screenshots and screenshot:
         Path(screenshots).mkdir(parents=True, exist_ok=True)
@@ -106,3 +111,40 @@ def test_negative_control_the_browser_sees_a_plot_not_drawn_and_a_request_out(br
     facts, errors, requests = _look(browser, page)
     assert facts["plots"] == [True, False]
     assert "http://127.0.0.1:9/x.png" in requests and errors  # (the port is one browsers refuse)
+
+
+NOTHING_FEASIBLE = """
+[study]
+name = "nothing_feasible"
+[sweep]
+pairing = "zip"
+k = [0.5844, 0.4]
+T = 20.0
+method = "newton"
+[planner]
+max_iterations = 1
+[starts]
+list_deg = [[5, 5, 5, 5], [20, 20, 20, 20]]
+[goals]
+list_deg = [[15, 15, 15, 15], [160, 20, 160, 20]]
+"""
+
+
+def test_a_report_with_no_feasible_case_renders_without_errors(browser, tmp_path):
+    """Found by a fresh-eyes review: empty line traces drew as NaN paths (ten console errors)
+    and the error histogram's panel vanished. Now every panel is drawn, the empty ones say so."""
+    study = tmp_path / "nothing.toml"
+    study.write_text(NOTHING_FEASIBLE)
+    result = CliRunner().invoke(main, ["run", str(study), "-o", str(tmp_path / "out"), "-j", "1", "--quiet"])
+    assert result.exit_code == 0 and "0 ok" in result.output, result.output
+    html = (tmp_path / "out" / "report.html").read_text()
+    assert "nothing to plot (no feasible case)" in html
+    facts, errors, _ = _look(browser, tmp_path / "out" / "report.html", screenshot="nothing_feasible")
+    assert facts["plots"] and all(facts["plots"]) and not errors, errors
+
+
+def test_a_long_report_draws_its_plots_as_they_come_into_view(browser, reports):
+    """closed_loop's report has dozens of plots: drawn at once they kept the page blank for
+    seconds. At load only those near the view are drawn."""
+    facts, _, _ = _look(browser, reports["closed_loop"])
+    assert facts["pending at load"] > 10 and all(facts["plots"])

@@ -280,3 +280,33 @@ def test_load_results_reads_a_clean_journal_as_the_row_scan_does(tmp_path):
         frame = load_results(out, on_dropped=dropped.append)
         assert len(frame) == left and len(dropped) == 1
         pd.testing.assert_frame_equal(frame, whole[whole["case_id"].isin(frame["case_id"])].reset_index(drop=True))
+
+
+@pytest.mark.parametrize(
+    "body",
+    [
+        b"1,2",  # too few fields
+        b",".join([b"x"] * 100),  # too many
+        b"1,\xff\xfe," + b",".join([b""] * 96),  # not UTF-8
+        b'1,"open quote,' + b",".join([b""] * 96),  # a quote never closed: pandas would read on
+    ],
+    ids=["few fields", "many fields", "not utf-8", "open quote"],
+)
+def test_a_row_with_a_good_checksum_but_bad_fields_is_left_out(tmp_path, body):
+    """Found by a fresh-eyes review of the bulk check: such rows passed it and then crashed
+    pandas or came back as a row of NaNs. Now they are damage, as the row scan judges them."""
+    import zlib
+
+    from nhstudy import results as journal
+
+    out = tmp_path / "out"
+    run_study(load_study(write_study(tmp_path, count=2)), out, jobs=1, report=False)
+    path = out / RESULTS
+    whole = load_results(out)
+    bad = body + b",%08x\n" % zlib.crc32(body)
+    lines = path.read_bytes().splitlines(keepends=True)
+    path.write_bytes(b"".join([*lines[:3], bad, *lines[3:]]))
+    assert not journal._intact(path.read_bytes())
+    dropped: list[str] = []
+    pd.testing.assert_frame_equal(load_results(out, on_dropped=dropped.append), whole)
+    assert dropped == [f"{path}: left out 1 damaged or duplicate rows"]

@@ -126,8 +126,48 @@ def test_counts_axis_steps_in_whole_cases_when_they_are_few():
 def test_a_page_embeds_plotly_once_and_its_plots_under_fixed_ids():
     figure = plots.finish(plots.grid(1, 2, titles=("left", "right")), "two panels", height=300)
     page = report._assemble(["<p>a</p>", report._Plot(figure), report._Plot(figure)])
-    assert page.count("<script>") == 3 and page.count(plots.page_script()) == 1
+    # the drawing script, a call per plot, then plotly.js and the call that draws what is in view
+    assert page.count("<script>") == 1 + 2 + 2 and page.count(plots.library_script()) == 1
+    assert page.index(plots.drawing_script()) < page.index("plot-1") < page.index(plots.library_script())
     assert re.findall(r'<div id="(plot-\d+)"', page) == ["plot-1", "plot-2"]
     assert page == report._assemble(["<p>a</p>", report._Plot(figure), report._Plot(figure)])
     assert "plotly" not in report._assemble(["<p>no plots</p>"]).lower()  # no plot, no library
-    assert [a["text"] for a in figure["layout"]["annotations"]] == ["left", "right"]
+    assert [a["text"] for a in figure["layout"]["annotations"]][:2] == ["left", "right"]
+
+
+def test_the_toolbar_cannot_send_the_data_to_plotlys_cloud():
+    """A fresh-eyes review clicked plotly.js 4's "Share chart..." button: it opens Plotly's cloud
+    with the figure, that is the study's data. The page's config turns it off."""
+    figure = plots.finish(plots.grid(1, 1), "t", height=300)
+    plots.add(figure, 1, plots.line([0, 1], [0, 1], "a"))
+    embedded = plots.embed(figure, "plot-1")
+    config = json.loads(re.search(r'nhstudyPlot\("plot-1", (.*)\);</script>', embedded).group(1))["config"]
+    assert config["showSendToCloud"] is False and config["displaylogo"] is False
+    assert "plotlyServerURL" in config and not config["plotlyServerURL"]
+
+
+def test_a_panel_with_nothing_to_plot_says_so_and_draws_no_empty_line():
+    """All cases infeasible: the line traces are empty, and plotly.js drew them as NaN paths
+    (console errors) and left the histogram's panel out altogether."""
+    figure = plots.grid(1, 2)
+    plots.add(figure, 1, plots.line([], [], "nothing"))
+    plots.add(figure, 1, plots.line([1, 2], [float("nan"), float("nan")], "no values"))
+    plots.add(figure, 2, plots.line([1, 2], [3, 4], "drawn"))
+    plots.finish(figure, "t", height=300)
+    assert [trace.get("name") for trace in figure["data"]] == ["drawn", None]  # the placeholder last
+    placeholder = figure["data"][1]
+    assert placeholder["xaxis"] == "x" and placeholder["y"] == [None]
+    notes = [a for a in figure["layout"].get("annotations", []) if a["xref"] == "x domain"]
+    assert len(notes) == 1 and "nothing to plot" in notes[0]["text"]
+    go.Figure(figure)
+
+
+def test_histogram_bins_the_finite_values_and_hovers_in_display_units():
+    bars = plots.histogram([0.0, 1.0, float("nan"), float("inf"), 1.0], 2, "#000", shown=lambda e: 10.0**e, unit="deg")
+    assert bars["y"] == [1, 2]
+    assert bars["customdata"] == [[1.0, pytest.approx(3.162278)], [pytest.approx(3.162278), 10.0]]
+    assert "deg" in bars["hovertemplate"]
+
+
+def test_plotted_numbers_keep_seven_significant_digits():
+    assert plots.values([1 / 3, 2e-12 / 3, 123456789.0]) == [0.3333333, 6.666667e-13, 123456800.0]

@@ -347,10 +347,11 @@ def test_report_is_one_file_with_the_tables_and_plots(tmp_path):
     # against k and T, feasibility map, distributions, three trajectories: each drawn by plotly.js
     plots = re.findall(r'<div id="(plot-\d+)" class="plotly-graph-div"', html)
     assert plots == [f"plot-{i}" for i in range(1, 2 + 1 + 1 + 3 + 1)]
-    assert all(re.search(rf'Plotly\.newPlot\(\s*"{plot}",', html) for plot in plots)
-    assert html.count("<script>") == 1 + len(plots)  # plotly.js once, then one call per plot
+    assert all(f'<script>nhstudyPlot("{plot}", ' in html for plot in plots)
+    assert html.count("<script>") == 1 + len(plots) + 2  # the drawing, each plot, plotly.js and its start
     # self-contained: nothing outside plotly.js (whose own strings name sites) loads from elsewhere
-    library = html.index("<script>"), html.index("</script>") + len("</script>")
+    start = html.index("<script>/**\n* plotly.js")
+    library = start, html.index("</script>", start) + len("</script>")
     assert library[1] - library[0] > 1_000_000
     assert not re.search(r'(src|href)="(https?:|//|file:)', html[: library[0]] + html[library[1] :])
     results = load_results(tmp_path / "out")
