@@ -211,9 +211,10 @@ def line(x: Iterable[Any], y: Iterable[Any], name: str, **style: Any) -> dict[st
 
 
 # Plots are drawn as they come within a window's height of the view, and all before printing:
-# drawn at once, fifty plots kept a report blank for seconds. plotly.js comes last in the page,
-# so the text and tables show while the browser still reads its 4.8 MB; plots that came into
-# view before it was ready are drawn then.
+# drawn at once, fifty plots kept a report blank for seconds. plotly.js comes last in the page as
+# text, and runs only after the first paint, so the text and tables show at once (compiled where
+# it stood, its 4.8 MB held a small report blank for 1.7 s); plots that came into view before it
+# was ready are drawn then.
 DRAWING = """(function () {
   const pending = new Map(), due = new Set();
   let ready = false;
@@ -231,8 +232,18 @@ DRAWING = """(function () {
     pending.set(id, figure);
     if (near) near.observe(document.getElementById(id)); else due.add(id);
   };
-  window.nhstudyReady = function () { ready = true; for (const id of [...due]) draw(id); due.clear(); };
-  window.nhstudyDrawAll = function () { for (const id of [...pending.keys()]) draw(id); };
+  function load() {  // plotly.js, kept as text until now: compiling it takes the browser a second
+    if (ready) return;
+    const library = document.createElement('script');
+    library.text = document.getElementById('nhstudy-plotly').textContent;
+    document.head.appendChild(library);  // runs it, here and now
+    ready = true;
+    for (const id of [...due]) draw(id);
+    due.clear();
+  }
+  // After the first paint: the page shows its text and tables, then the plots come.
+  window.nhstudyLoad = function () { requestAnimationFrame(() => setTimeout(load, 0)); };
+  window.nhstudyDrawAll = function () { load(); for (const id of [...pending.keys()]) draw(id); };
   window.addEventListener('beforeprint', window.nhstudyDrawAll);
 })();"""
 
@@ -243,9 +254,9 @@ def drawing_script() -> str:
 
 
 def library_script() -> str:
-    """plotly.js (about 4.8 MB, the price of a report that works offline), at the end of the page,
-    then the plots already in view."""
-    return f"<script>{get_plotlyjs()}</script><script>nhstudyReady();</script>"
+    """plotly.js (about 4.8 MB, the price of a report that works offline) at the end of the page,
+    as text that the drawing script runs after the first paint (plotly.js holds no "</script")."""
+    return f'<script type="text/plain" id="nhstudy-plotly">{get_plotlyjs()}</script><script>nhstudyLoad();</script>'
 
 
 def embed(figure: Figure, div_id: str) -> str:

@@ -127,7 +127,7 @@ def test_a_page_embeds_plotly_once_and_its_plots_under_fixed_ids():
     figure = plots.finish(plots.grid(1, 2, titles=("left", "right")), "two panels", height=300)
     page = report._assemble(["<p>a</p>", report._Plot(figure), report._Plot(figure)])
     # the drawing script, a call per plot, then plotly.js and the call that draws what is in view
-    assert page.count("<script>") == 1 + 2 + 2 and page.count(plots.library_script()) == 1
+    assert page.count("<script>") == 1 + 2 + 1 and page.count(plots.library_script()) == 1
     assert page.index(plots.drawing_script()) < page.index("plot-1") < page.index(plots.library_script())
     assert re.findall(r'<div id="(plot-\d+)"', page) == ["plot-1", "plot-2"]
     assert page == report._assemble(["<p>a</p>", report._Plot(figure), report._Plot(figure)])

@@ -348,9 +348,9 @@ def test_report_is_one_file_with_the_tables_and_plots(tmp_path):
     plots = re.findall(r'<div id="(plot-\d+)" class="plotly-graph-div"', html)
     assert plots == [f"plot-{i}" for i in range(1, 2 + 1 + 1 + 3 + 1)]
     assert all(f'<script>nhstudyPlot("{plot}", ' in html for plot in plots)
-    assert html.count("<script>") == 1 + len(plots) + 2  # the drawing, each plot, plotly.js and its start
+    assert html.count("<script>") == 1 + len(plots) + 1  # the drawing, each plot, the library's start
     # self-contained: nothing outside plotly.js (whose own strings name sites) loads from elsewhere
-    start = html.index("<script>/**\n* plotly.js")
+    start = html.index('<script type="text/plain" id="nhstudy-plotly">/**\n* plotly.js')
     library = start, html.index("</script>", start) + len("</script>")
     assert library[1] - library[0] > 1_000_000
     assert not re.search(r'(src|href)="(https?:|//|file:)', html[: library[0]] + html[library[1] :])
