@@ -128,9 +128,9 @@ def _panels(layout: dict[str, Any]) -> list[str]:
     return [key[len("xaxis") :] for key in layout if key.startswith("xaxis")]
 
 
-def finish(figure: Figure, title: str, height: int, legend: bool = True) -> Figure:
+def finish(figure: Figure, title: str, height: int, legend: bool = True, empty: str = "no feasible case") -> Figure:
     """The figure's title (none if empty), height, fonts and margins. A panel with nothing to
-    draw says so (plotly.js would leave it out, axes and titles too)."""
+    draw says so, and why (`empty`; plotly.js would leave it out, axes and titles too)."""
     layout = figure["layout"]
     layout.update(
         height=height,
@@ -152,7 +152,7 @@ def finish(figure: Figure, title: str, height: int, legend: bool = True) -> Figu
         )
         layout.setdefault("annotations", []).append(
             {
-                "text": "nothing to plot (no feasible case)",
+                "text": f"nothing to plot ({empty})",
                 "xref": f"x{suffix} domain",
                 "yref": f"y{suffix} domain",
                 "x": 0.5,

@@ -331,7 +331,6 @@ def _motor_section(results: pd.DataFrame, outdir: Path, kept: pd.DataFrame) -> l
     parts.append(_table(summary))
     rest = motors["rest_error_deg"].where(np.isfinite(motors["rest_error_deg"]))
     errors = {c: np.log10(rest[motors["control"] == c].dropna().clip(lower=1e-12)) for c in controls}
-    errors = {c: e if len(e) else pd.Series([0.0]) for c, e in errors.items()}  # (every case lost: a bin at 1 deg)
     found = [e for e in errors.values() if len(e)] or [pd.Series([0.0])]  # (no case at rest: empty panels)
     low = min(e.min() for e in found)
     high = max(e.max() for e in found)
@@ -339,10 +338,16 @@ def _motor_section(results: pd.DataFrame, outdir: Path, kept: pd.DataFrame) -> l
     figure = plots.grid(1, len(controls), titles=controls, shared_y=True, spacing=(0.04, 0.1))
     for panel, control in enumerate(controls, start=1):
         colour = "#1f77b4" if control == "track" else "#7f7f7f"
-        plots.add(figure, panel, plots.histogram(errors[control], bins, colour, shown=lambda e: 10.0**e, unit="deg"))
+        if len(errors[control]):  # (else the panel says there is nothing to plot)
+            plots.add(
+                figure, panel, plots.histogram(errors[control], bins, colour, shown=lambda e: 10.0**e, unit="deg")
+            )
         plots.axis(figure, panel, "x").update(title={"text": "log10 error at rest [deg]"})
     plots.count_axis(figure, 1, shared=True)
-    parts.append(_Plot(plots.finish(figure, "end error at rest, by control mode", height=360, legend=False)))
+    empty = "no case with a finite error at rest"
+    parts.append(
+        _Plot(plots.finish(figure, "end error at rest, by control mode", height=360, legend=False, empty=empty))
+    )
     bandwidths = pd.to_numeric(motors["bandwidth_rad_s"], errors="coerce")
     if bandwidths.nunique() > 1:
         figure = plots.grid(1, 1)

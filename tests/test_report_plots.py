@@ -171,3 +171,28 @@ def test_histogram_bins_the_finite_values_and_hovers_in_display_units():
 
 def test_plotted_numbers_keep_seven_significant_digits():
     assert plots.values([1 / 3, 2e-12 / 3, 123456789.0]) == [0.3333333, 6.666667e-13, 123456800.0]
+
+
+def test_a_control_mode_with_no_finite_error_at_rest_gets_an_empty_panel(tmp_path):
+    """Every tracked case lost (an infinite error at rest): its histogram panel says there is
+    nothing to plot rather than showing a bin that no case is in."""
+    import pandas as pd
+
+    results = pd.DataFrame(
+        {
+            "rest_error_deg": [1e-5, 2e-5, float("inf"), float("inf")],
+            "error_at_T_deg": [0.1, 0.2, 0.3, 0.4],
+            "max_voltage_V": [1.0, 1.0, 1.0, 1.0],
+            "extra_time_s": [0.0, 0.0, 1.0, 1.0],
+            "control": ["open", "open", "track", "track"],
+            "bandwidth_rad_s": [20.0] * 4,
+            "trajectory": [""] * 4,
+        }
+    )
+    parts = report._motor_section(results, tmp_path, results.iloc[0:0])
+    by_control = next(p.figure for p in parts if isinstance(p, report._Plot))
+    assert [a["text"] for a in by_control["layout"]["annotations"]][:2] == ["open", "track"]
+    bars = [trace for trace in by_control["data"] if trace["type"] == "bar"]
+    assert [trace["xaxis"] for trace in bars] == ["x"] and sum(bars[0]["y"]) == 2
+    notes = [a["text"] for a in by_control["layout"]["annotations"] if a["xref"] == "x2 domain"]
+    assert notes == ["nothing to plot (no case with a finite error at rest)"]
