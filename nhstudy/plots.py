@@ -17,7 +17,6 @@ from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
 import numpy as np
-import pandas as pd
 import plotly.io
 from plotly.offline import get_plotlyjs
 from plotly.subplots import make_subplots
@@ -89,9 +88,19 @@ def grid(
     return {"data": [], "layout": layout}
 
 
+def nth(options: Sequence[str], index: int) -> str:
+    """The index-th of a cycle of styles (COLOURS, SYMBOLS, DASHES)."""
+    return options[index % len(options)]
+
+
+def _suffix(panel: int) -> str:
+    """Plotly's name ending for panel's axes: '' for panel 1 ('xaxis', 'x'), '2' for panel 2, ..."""
+    return "" if panel == 1 else str(panel)
+
+
 def axis(figure: Figure, panel: int, letter: str) -> dict[str, Any]:
     """The layout entry of panel's x or y axis (panel 1 is 'xaxis', panel 2 'xaxis2', ...)."""
-    key = f"{letter}axis" + ("" if panel == 1 else str(panel))
+    key = f"{letter}axis{_suffix(panel)}"
     entry: dict[str, Any] = figure["layout"].setdefault(key, {})
     return entry
 
@@ -101,7 +110,7 @@ def add(figure: Figure, panel: int, trace: dict[str, Any]) -> None:
     would draw an empty line as a path of NaNs and log an error)."""
     if not any(value is not None for value in trace.get("y", ())):
         return
-    suffix = "" if panel == 1 else str(panel)
+    suffix = _suffix(panel)
     figure["data"].append({**trace, "xaxis": "x" + suffix, "yaxis": "y" + suffix})
 
 
@@ -114,7 +123,7 @@ def log_axis(entry: dict[str, Any]) -> None:
 def count_axis(figure: Figure, panel: int, shared: bool = False) -> None:
     """Panel's y axis as a count of cases: from zero, and in whole steps where the counts are
     few (plotly would label 0.2, 0.4, ... cases). shared: the panels share this axis."""
-    suffix = "" if panel == 1 else str(panel)
+    suffix = _suffix(panel)
     shown = [t for t in figure["data"] if shared or t.get("yaxis") == "y" + suffix]
     counts = [c for trace in shown for c in trace["y"] if c is not None]
     entry = axis(figure, panel, "y")
@@ -269,8 +278,3 @@ def embed(figure: Figure, div_id: str) -> str:
         f'<div id="{div_id}" class="plotly-graph-div" style="height:{height}px; width:100%;"></div>'
         f'<script>nhstudyPlot("{div_id}", {specification});</script>'
     )
-
-
-def frame_values(frame: pd.DataFrame, column: str) -> list[float | None]:
-    """A column as plottable numbers (text and empty cells as null)."""
-    return values(pd.to_numeric(frame[column], errors="coerce"))

@@ -160,8 +160,8 @@ def _against_plot(results: pd.DataFrame, axis: str) -> Figure:
                     mode="lines+markers",
                     legendgroup=name,
                     showlegend=panel == 1,
-                    line={"color": plots.COLOURS[number % 9], "dash": plots.DASHES[number % 4]},
-                    marker={"symbol": plots.SYMBOLS[number % 7], "size": 7},
+                    line={"color": plots.nth(plots.COLOURS, number), "dash": plots.nth(plots.DASHES, number)},
+                    marker={"symbol": plots.nth(plots.SYMBOLS, number), "size": 7},
                 ),
             )
         plots.axis(figure, panel, "x").update(title={"text": AXES[axis]})
@@ -249,7 +249,7 @@ def _trajectory_plot(row: pd.Series, trajectory: pd.DataFrame) -> Figure:
         chained = trajectory[f"z{c}"] if f"z{c}" in trajectory else np.radians(trajectory[f"z{c}_deg"])
         plots.add(figure, 1, plots.line(time, chained, f"z{c}", legendgroup="z", legendgrouptitle={"text": "a)"}))
     for j in range(1, joints + 1):
-        colour = plots.COLOURS[(j - 1) % 9]
+        colour = plots.nth(plots.COLOURS, j - 1)
         plots.add(
             figure,
             2,
@@ -260,7 +260,7 @@ def _trajectory_plot(row: pd.Series, trajectory: pd.DataFrame) -> Figure:
                 # curves that lie on one another (equal joints) stay apart by their markers
                 mode="lines+markers",
                 line={"color": colour, "width": 2},
-                marker={"symbol": plots.SYMBOLS[(j - 1) % 7], "size": 6, "maxdisplayed": 12},
+                marker={"symbol": plots.nth(plots.SYMBOLS, j - 1), "size": 6, "maxdisplayed": 12},
                 legendgroup=f"theta{j}",
                 **({"legendgrouptitle": {"text": "b)"}} if j == 1 else {}),
             ),
@@ -354,8 +354,8 @@ def _motor_section(results: pd.DataFrame, outdir: Path, kept: pd.DataFrame) -> l
         for number, control in enumerate(controls):
             rows = motors[motors["control"] == control]
             median = rows.groupby(bandwidths[rows.index])["rest_error_deg"].median()
-            style = {"mode": "lines+markers", "marker": {"symbol": plots.SYMBOLS[number % 7], "size": 7}}
-            colour = plots.COLOURS[number % 9]
+            style = {"mode": "lines+markers", "marker": {"symbol": plots.nth(plots.SYMBOLS, number), "size": 7}}
+            colour = plots.nth(plots.COLOURS, number)
             plots.add(
                 figure, 1, plots.line(median.index, median, f"{control}, at rest", line={"color": colour}, **style)
             )
@@ -395,7 +395,7 @@ def _motor_section(results: pd.DataFrame, outdir: Path, kept: pd.DataFrame) -> l
                 if setup.mismatch:  # the simulated motor is off the tuned one: another loop
                     label += f", mismatch {setup.mismatch:+g}"
                 # one colour per setup, motor 2 dashed
-                stroke = {"color": plots.COLOURS[number % 9], "dash": "solid" if name == "motor 1" else "dash"}
+                stroke = {"color": plots.nth(plots.COLOURS, number), "dash": "solid" if name == "motor 1" else "dash"}
                 plots.add(
                     figure, 1, plots.line(analysis.omega, analysis.magnitude_db, label, line=stroke, legendgroup=label)
                 )
