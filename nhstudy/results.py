@@ -305,10 +305,12 @@ def _intact(data: bytes) -> bool:
     rows = io.BytesIO(data)
     rows.readline()  # the header
     for line in rows:  # one line at a time: no second copy of the file in memory
+        if b'"' in line:  # quoted fields (a failed case's message): the row scan's own check
+            if _parse(line) is None:
+                return False
+            continue
         body, _, check = line[:-1].rpartition(b",")
-        if len(check) != 8 or b"%08x" % zlib.crc32(body) != check:
-            return False
-        if (b'"' in line and _parse(line) is None) or (b'"' not in line and line.count(b",") != commas):
+        if len(check) != 8 or b"%08x" % zlib.crc32(body) != check or line.count(b",") != commas:
             return False
     return True
 
