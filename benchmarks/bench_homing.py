@@ -53,11 +53,11 @@ def run(n: int, pairs: int, args: argparse.Namespace, work: Path) -> str:
         start = np.concatenate([[0.0], np.radians(rng.uniform(args.low, args.high, n))])
         goal = np.concatenate([[0.0], np.radians(rng.uniform(args.low, args.high, n))])
         begin = time.perf_counter()
-        margin = lib.nh_plan_homing(K, states(*start), states(*goal), min_sin, 1e-13, space, route)
+        margin = lib.nh_plan_homing(lib.discs(K), states(*start), states(*goal), min_sin, 1e-13, space, route)
         times.append(time.perf_counter() - begin)
         if margin >= 0.0:
             q = states(*start)
-            lib.nh_homing_apply(K, route, 0, route.count, min_sin, 1e-13, q)
+            lib.nh_homing_apply(lib.discs(K), route, 0, route.count, min_sin, 1e-13, q)
             errors.append(float(np.max(np.abs(np.array(q[1:]) - goal[1:]))))
             planned += 1
             motions.append(route.count)
@@ -68,7 +68,9 @@ def run(n: int, pairs: int, args: argparse.Namespace, work: Path) -> str:
             lib.nh_pure_peak_speeds(route, timing, peak)
             peaks.append(tuple(peak))
             ends = states(*start), states(*goal)
-            error = lib.nh_pure_plant_error(K, route, timing, *ends, 1e-12, 2.0, 200_000, plant_min_sin, end, None)
+            error = lib.nh_pure_plant_error(
+                lib.discs(K), route, timing, *ends, 1e-12, 2.0, 200_000, plant_min_sin, end, None
+            )
             verified += 0.0 <= error <= 1e-8 and plant_min_sin.value >= min_sin
         if done % max(1, pairs // 10) == 0:
             print(f"  {n} joints: {done} of {pairs} pairs, {planned} planned", file=sys.stderr, flush=True)

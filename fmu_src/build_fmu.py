@@ -38,7 +38,7 @@ JOINTS = 4  # the paper's joint count, the default; the C code takes n from the 
 MIN_JOINTS, MAX_JOINTS = 2, 8  # chain.h's NH_CHAIN_MAX_JOINTS
 # The room variables.toml's `vr` leaves each template (the four-joint layout, stable API); a
 # template with more entries takes its block from `vr_wide` instead.
-TEMPLATE_ROOM = {"joints": 4, "chain": 5, "coefficients": 4}
+TEMPLATE_ROOM = {"joints": 4, "chain": 5, "coefficients": 4, "discs": 3}
 VERSION = "0.1.0"
 # The release's date, not the build's, so that identical sources give identical FMUs;
 # SOURCE_DATE_EPOCH (reproducible-builds.org) overrides it.
@@ -233,8 +233,8 @@ def load_spec(path: Path = SOURCE_DIR / "variables.toml", joints: int = JOINTS) 
         raise BuildError(f"joints = {joints} (expected {MIN_JOINTS} .. {MAX_JOINTS})")
     data = tomllib.loads(path.read_text())
     variables: list[Variable] = []
-    counts = {"joints": joints, "chain": joints + 1, "coefficients": joints}
-    keys = {"joints": "j", "chain": "c", "coefficients": "i"}
+    counts = {"joints": joints, "chain": joints + 1, "coefficients": joints, "discs": joints - 1}
+    keys = {"joints": "j", "chain": "c", "coefficients": "i", "discs": "d"}
     for entry in data["variable"]:
         entry = dict(entry)
         templates = [flag for flag in counts if entry.pop(flag, False)]
@@ -262,7 +262,10 @@ def load_spec(path: Path = SOURCE_DIR / "variables.toml", joints: int = JOINTS) 
             fields = dict(entry)
             if index is not None:
                 fields["name"] = fields["name"].replace(placeholder, str(index))
-                fields["description"] = fields["description"].replace(placeholder, str(index))
+                following = placeholder[:-1] + "+1}"  # {d+1}: the next index
+                fields["description"] = (
+                    fields["description"].replace(following, str(index + 1)).replace(placeholder, str(index))
+                )
                 if fields.get("derivative_of"):
                     fields["derivative_of"] = fields["derivative_of"].replace(placeholder, str(index))
                 fields["vr"] = base + offset

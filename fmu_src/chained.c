@@ -7,21 +7,21 @@
 #error "the chained form is built for 2 to NH_CHAIN_MAX_JOINTS joints"
 #endif
 
-/* The FMU's manipulator: NH_JOINTS joints, one friction ratio k for every disc. */
-static ChainModel manipulator(double k) {
+/* The FMU's manipulator: NH_JOINTS joints and their discs' ratios. */
+static ChainModel manipulator(const Discs *discs) {
     ChainModel model;
     model.n = NH_JOINTS;
-    for (int i = 0; i + 1 < NH_JOINTS; i++) model.k[i] = k;
+    for (int i = 0; i + 1 < NH_JOINTS; i++) model.k[i] = discs->k[i];
     return model;
 }
 
-void nh_to_chained(double k, const double q[NH_STATES], double z[NH_CHAIN]) {
-    ChainModel model = manipulator(k);
+void nh_to_chained(const Discs *discs, const double q[NH_STATES], double z[NH_CHAIN]) {
+    ChainModel model = manipulator(discs);
     nh_chain_coordinates(&model, q, z);
 }
 
-void nh_to_chained_transform(double k, const double q[NH_STATES], double z[NH_CHAIN], double *a, double *e) {
-    ChainModel model = manipulator(k);
+void nh_to_chained_transform(const Discs *discs, const double q[NH_STATES], double z[NH_CHAIN], double *a, double *e) {
+    ChainModel model = manipulator(discs);
     nh_chain_coordinates_transform(&model, q, z, a, e);
 }
 
@@ -36,8 +36,8 @@ double nh_margin_value(DomainMargin margin) {
     return fmin(margin.min_sin, margin.min_slack);
 }
 
-DomainMargin nh_from_chained(double k, const double z[NH_CHAIN], double q[NH_STATES]) {
-    ChainModel model = manipulator(k);
+DomainMargin nh_from_chained(const Discs *discs, const double z[NH_CHAIN], double q[NH_STATES]) {
+    ChainModel model = manipulator(discs);
     ChainPoint point;
     nh_chain_point(&model, z, false, &point);
     q[0] = z[0];
@@ -46,9 +46,9 @@ DomainMargin nh_from_chained(double k, const double z[NH_CHAIN], double q[NH_STA
     return nh_margin_from_worst(point.worst);
 }
 
-double nh_chained_motor_inputs(double k, const double z[NH_CHAIN], double v1, double v2,
+double nh_chained_motor_inputs(const Discs *discs, const double z[NH_CHAIN], double v1, double v2,
                                double *u1, double *u2) {
-    ChainModel model = manipulator(k);
+    ChainModel model = manipulator(discs);
     ChainPoint point;
     if (!nh_chain_point(&model, z, true, &point)) {
         *u1 = 0.0;
@@ -60,9 +60,9 @@ double nh_chained_motor_inputs(double k, const double z[NH_CHAIN], double v1, do
     return point.worst;
 }
 
-double nh_chained_scan_point(double k, const double z[NH_CHAIN], double v1, double v2,
+double nh_chained_scan_point(const Discs *discs, const double z[NH_CHAIN], double v1, double v2,
                              double *u2_squared) {
-    ChainModel model = manipulator(k);
+    ChainModel model = manipulator(discs);
     ChainPoint point;
     *u2_squared = 0.0;
     if (nh_chain_point(&model, z, true, &point)) {
@@ -72,15 +72,15 @@ double nh_chained_scan_point(double k, const double z[NH_CHAIN], double v1, doub
     return point.worst;
 }
 
-double nh_chained_worst_cos_squared(double k, const double z[NH_CHAIN]) {
-    ChainModel model = manipulator(k);
+double nh_chained_worst_cos_squared(const Discs *discs, const double z[NH_CHAIN]) {
+    ChainModel model = manipulator(discs);
     ChainPoint point;
     nh_chain_point(&model, z, false, &point);
     return point.worst;
 }
 
-double nh_chained_cosines(double k, const double z[NH_CHAIN], double cosine[NH_JOINTS - 1]) {
-    ChainModel model = manipulator(k);
+double nh_chained_cosines(const Discs *discs, const double z[NH_CHAIN], double cosine[NH_JOINTS - 1]) {
+    ChainModel model = manipulator(discs);
     ChainPoint point;
     nh_chain_point(&model, z, false, &point);
     for (int j = 0; j + 1 < NH_JOINTS; j++) cosine[j] = point.cosine[j];

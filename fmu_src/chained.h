@@ -1,4 +1,4 @@
-/* Chained form of the FMU's NH_JOINTS-joint manipulator (one k for every disc), by chain.c's
+/* Chained form of the FMU's NH_JOINTS-joint manipulator (one friction ratio per disc), by chain.c's
  * generic recursion: coordinates (for four joints the paper's Eq. 4), their inverse (Eq. 10)
  * and the input transform (Eq. 5 as corrected in docs/model.md). */
 #ifndef NH_CHAINED_H
@@ -7,11 +7,12 @@
 #include "kinematics.h"
 
 /* z1 = phi, z_{N+1} = th_N, z_j = L_f1 z_{j+1}; for four joints Eq. 4:
- * z2 = k^3 (c1 s2 s3 - c2^2 c3), z3 = -k^2 c2 s3, z4 = k c3, z5 = th4. */
-void nh_to_chained(double k, const double q[NH_STATES], double z[NH_CHAIN]);
+ * z2 = k^3 (c1 s2 s3 - c2^2 c3), z3 = -k^2 c2 s3, z4 = k c3, z5 = th4 with one k (with one per
+ * disc: z2 = k1 k2 k3 c1 s2 s3 - k2^2 k3 c2^2 c3, z3 = -k2 k3 c2 s3, z4 = k3 c3). */
+void nh_to_chained(const Discs *discs, const double q[NH_STATES], double z[NH_CHAIN]);
 
 /* The same, and the input transform at q (v2 = a u1 + e u2), from one set of sines and cosines. */
-void nh_to_chained_transform(double k, const double q[NH_STATES], double z[NH_CHAIN], double *a, double *e);
+void nh_to_chained_transform(const Discs *discs, const double q[NH_STATES], double z[NH_CHAIN], double *a, double *e);
 
 /* How far a point (or a path) of z is inside Eq. 10's domain. */
 typedef struct {
@@ -30,24 +31,24 @@ double nh_margin_value(DomainMargin margin);
 
 /* Eq. 10 on the branch th1..th_{N-1} in (0, pi). Arguments outside [-1, 1] are clamped so the
  * angles stay finite; the returned margin is then negative, which is how callers tell. */
-DomainMargin nh_from_chained(double k, const double z[NH_CHAIN], double q[NH_STATES]);
+DomainMargin nh_from_chained(const Discs *discs, const double z[NH_CHAIN], double q[NH_STATES]);
 
 /* The input transform, v1 = u1, v2 = a u1 + e u2 (for four joints the corrected Eq. 5:
  * a = k^4 c2 (c1^2 s3 + 3 c1 s2 c3 + c2^2 s3), e = -k^3 s1 s2 s3), solved for the motor speeds
  * at a point of z with no trigonometry.
  * Returns the worst squared cosine; the speeds are zero where it is >= 1. */
-double nh_chained_motor_inputs(double k, const double z[NH_CHAIN], double v1, double v2,
+double nh_chained_motor_inputs(const Discs *discs, const double z[NH_CHAIN], double v1, double v2,
                                double *u1, double *u2);
 
 /* The worst (largest) squared cosine of th1..th_{N-1} at a point of z: >= 1 outside the domain. */
-double nh_chained_worst_cos_squared(double k, const double z[NH_CHAIN]);
+double nh_chained_worst_cos_squared(const Discs *discs, const double z[NH_CHAIN]);
 
 /* The cosines of th1..th_{N-1} at a point of z, not clamped (see ChainPoint); returns the worst
  * squared cosine. */
-double nh_chained_cosines(double k, const double z[NH_CHAIN], double cosine[NH_JOINTS - 1]);
+double nh_chained_cosines(const Discs *discs, const double z[NH_CHAIN], double cosine[NH_JOINTS - 1]);
 
 /* For scanning a path: the worst squared cosine and u2^2 (zero outside), no square root. */
-double nh_chained_scan_point(double k, const double z[NH_CHAIN], double v1, double v2,
+double nh_chained_scan_point(const Discs *discs, const double z[NH_CHAIN], double v1, double v2,
                              double *u2_squared);
 
 #endif

@@ -29,11 +29,11 @@ static const double INVERSE[NH_FLOW_MAX_ORDER + 2] = {
 
 /* Level m of every series: cos and sin of theta_j to order m, theta_{j+1} to order m + 1.
  * theta1 = theta1(t0) + u2 t has one term in its sums. */
-static void next_level(Series *series, double k_u1, double u2, int m) {
+static void next_level(Series *series, const double *k_u1, double u2, int m) {
     double *c = series->c[1], *s = series->s[1];
     c[m] = -u2 * s[m - 1] * INVERSE[m];
     s[m] = u2 * c[m - 1] * INVERSE[m];
-    series->a[2][m + 1] = k_u1 * c[m] * INVERSE[m + 1];
+    series->a[2][m + 1] = k_u1[0] * c[m] * INVERSE[m + 1];
     for (int j = 2; j < NH_JOINTS; j++) {
         const double *a = series->a[j];
         c = series->c[j];
@@ -46,17 +46,18 @@ static void next_level(Series *series, double k_u1, double u2, int m) {
         }
         c[m] = -dc * INVERSE[m];
         s[m] = ds * INVERSE[m];
-        series->a[j + 1][m + 1] = k_u1 * c[m] * INVERSE[m + 1];
+        series->a[j + 1][m + 1] = k_u1[j - 1] * c[m] * INVERSE[m + 1];
     }
     series->order = m + 1;
 }
 
-static void first_levels(Series *series, double k_u1, const double q[NH_STATES]) {
+/* k_u1[i]: disc i+1's rate k_{i+1} u1. */
+static void first_levels(Series *series, const double *k_u1, const double q[NH_STATES]) {
     for (int j = 1; j < NH_JOINTS; j++) {
         series->c[j][0] = cos(q[j]);
         series->s[j][0] = sin(q[j]);
         series->a[j + 1][0] = q[j + 1];
-        series->a[j + 1][1] = k_u1 * series->c[j][0];
+        series->a[j + 1][1] = k_u1[j - 1] * series->c[j][0];
     }
     series->order = 1;
 }
@@ -93,9 +94,11 @@ static double evaluate(const double *a, int order, double h) {
     return value;
 }
 
-int nh_plant_flow(double k, double u1, double u2, double duration, double tolerance, double max_step,
+int nh_plant_flow(const Discs *discs, double u1, double u2, double duration, double tolerance, double max_step,
                   long max_steps, double q[NH_STATES]) {
     Series series;
+    double k_u1[NH_JOINTS - 1];
+    for (int i = 0; i + 1 < NH_JOINTS; i++) k_u1[i] = discs->k[i] * u1;
     double left = duration;
     for (long step = 0; left > 0.0; step++) {
         if (step >= max_steps) return -2;
@@ -104,10 +107,10 @@ int nh_plant_flow(double k, double u1, double u2, double duration, double tolera
         if (u1 != 0.0) {
             h_power[0] = 1.0;
             for (int m = 1; m <= NH_FLOW_MAX_ORDER; m++) h_power[m] = h_power[m - 1] * h;
-            first_levels(&series, k * u1, q);
+            first_levels(&series, k_u1, q);
             while (series.order < NH_FLOW_MAX_ORDER &&
                    (series.order < MIN_ORDER || !converged(&series, h_power, tolerance))) {
-                next_level(&series, k * u1, u2, series.order);
+                next_level(&series, k_u1, u2, series.order);
             }
             if (!converged(&series, h_power, tolerance)) h = shortened_step(&series, h, tolerance);
             if (!(h > 0.0)) return -1;

@@ -3,7 +3,7 @@
  * of the correction sequences is (u2 = 0).
  *
  * With u1, u2 constant, phi and theta1 are linear in t and every later joint is the integral of
- * k u1 cos(the joint before): the Taylor coefficients of theta_{j+1} follow from those of
+ * k_j u1 cos(theta_j), disc j's ratio: the Taylor coefficients of theta_{j+1} follow from those of
  * cos theta_j by one division, and those of cos and sin of a series by the recurrences
  * (cos x)' = -sin x x', (sin x)' = cos x x'. The solution is entire (no singularity at any
  * finite t), so the series converges for every step; the order grows until the terms left out
@@ -22,7 +22,7 @@
  * most max_step (> 0), each with a truncation error of at most tolerance * (1 + |q_i|) in every
  * component. Returns 0; -1 when a state is not finite (q is then left at the last finite step);
  * -2 when more than max_steps steps would be needed (q is left where they reached). */
-int nh_plant_flow(double k, double u1, double u2, double duration, double tolerance, double max_step,
+int nh_plant_flow(const Discs *discs, double u1, double u2, double duration, double tolerance, double max_step,
                   long max_steps, double q[NH_STATES]);
 
 #endif

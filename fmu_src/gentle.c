@@ -82,7 +82,7 @@ static void candidate(const PlanRequest *request, double amplitude, int points, 
     leg.T = half;
     leg.domain_points = points;
     route->count = 2;
-    route->k = request->k;
+    route->discs = request->discs;
     route->T = request->T;
     route->offset[1] = half;
     double z[NH_CHAIN], v1, v2;

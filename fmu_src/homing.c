@@ -10,8 +10,9 @@
 #define DEG 0.017453292519943295
 /* A wheel motion's path is sampled for the bounds every LONGEST_SAMPLE rad of phi at the
  * least, and more closely near a bound: where a joint can first reach it (none moves faster
- * than k per radian), but never closer than SHORTEST_SAMPLE / k, between whose samples a
- * joint can pass a bound by at most k^2 h^2 / 8 = 5e-5 rad (|theta''| <= k^2 per rad^2).
+ * than k per radian, the largest disc ratio), but never closer than SHORTEST_SAMPLE / k, between
+ * whose samples a joint can pass a bound by at most k^2 h^2 / 8 = 5e-5 rad (|theta''| <= k^2
+ * per rad^2).
  * ACCEPTED_ROOM covers that: a route with less is not taken. */
 #define LONGEST_SAMPLE 0.5
 #define SHORTEST_SAMPLE 0.02
@@ -58,7 +59,9 @@ static const double FIRST_WHEEL[] = {1.0, -1.0, 2.0, -2.0, 0.5, -0.5, 3.0, -3.0,
 #define PAIR_CHOICES (FIRST_JOINT1_COUNT * 8) /* the first 8 wheel amounts */
 
 typedef struct {
-    double k, low, high, tolerance;
+    Discs discs;
+    double fastest; /* the largest disc ratio: no joint moves faster per radian of phi */
+    double low, high, tolerance;
     double q[NH_STATES];
     double margin;    /* smallest distance to the bounds so far */
     double give_up;   /* a margin below this ends the walk (the try cannot win) */
@@ -110,7 +113,7 @@ static void turn_joint1(Walker *w, double amount) {
 }
 
 /* The wheel turns by `amount` with joint 1 held, sampled where the moving joints could first
- * reach a bound (none moves faster than k per radian of phi). */
+ * reach a bound (none moves faster than the largest ratio per radian of phi). */
 static void turn_wheel(Walker *w, double amount) {
     if (!walking(w) || amount == 0.0) return;
     if (!(fabs(amount) <= NH_HOMING_LONGEST_WHEEL)) { /* NaN too */
@@ -122,9 +125,9 @@ static void turn_wheel(Walker *w, double amount) {
     double moving = observe(w);
     while (left > 0.0 && walking(w)) {
         double room = fmax(moving, 0.0) - fmax(w->give_up, 0.0);
-        double h = fmin(left, fmin(LONGEST_SAMPLE, fmax(SHORTEST_SAMPLE, 0.5 * room) / w->k));
+        double h = fmin(left, fmin(LONGEST_SAMPLE, fmax(SHORTEST_SAMPLE, 0.5 * room) / w->fastest));
         if (w->budget) --*w->budget;
-        if (nh_plant_flow(w->k, direction, 0.0, h, w->tolerance, h, 4, w->q) != 0) {
+        if (nh_plant_flow(&w->discs, direction, 0.0, h, w->tolerance, h, 4, w->q) != 0) {
             w->margin = -INFINITY;
             return;
         }
@@ -158,15 +161,16 @@ static void move(Walker *w, const Choice *c, int j, double target, int parts) {
         double before = w->q[j];
         move(w, c, j - 1, RIGHT_ANGLE + delta, 1);
         int last = w->route->count;
-        double rate = w->k * cos(w->q[j - 1]);
+        double rate = w->discs.k[j - 2] * cos(w->q[j - 1]); /* disc j-1 turns joint j */
         turn_wheel(w, (goal - before) / rate);
         replay_reversed(w, first, last);
     }
 }
 
-static void start_walk(Walker *w, double k, const double q[NH_STATES], double low, double tolerance,
+static void start_walk(Walker *w, const Discs *discs, const double q[NH_STATES], double low, double tolerance,
                        PureRoute *route) {
-    w->k = k;
+    w->discs = *discs;
+    w->fastest = nh_discs_largest(discs);
     w->low = low;
     w->high = HALF_TURN - low;
     w->tolerance = tolerance;
@@ -278,7 +282,7 @@ static bool repeats_a_try(int a, int b) {
  * first motion, then after each pair of them (but not a pair whose first motion alone broke the
  * bounds, nor one that repeats a try: 1,440 of the 1,600 pairs are walked; on 150 six-joint
  * configurations that took 1.87 s to 1.6 s with the same routes). */
-static double search_home(double k, const double q[NH_STATES], double low, double tolerance, PureRoute *out,
+static double search_home(const Discs *discs, const double q[NH_STATES], double low, double tolerance, PureRoute *out,
                           PureRoute *scratch, double home[NH_STATES]) {
     Descent d = {.best = -INFINITY, .budget = SEARCH_BUDGET, .out = out, .home = {0.0}};
     bool kept[FIRST_CHOICES] = {false}; /* first motion i alone stayed within the bounds */
@@ -287,7 +291,7 @@ static double search_home(double k, const double q[NH_STATES], double low, doubl
         int a = (first - 1 - FIRST_CHOICES) % PAIR_CHOICES, b = (first - 1 - FIRST_CHOICES) / PAIR_CHOICES;
         if (first > FIRST_CHOICES && (!kept[a] || repeats_a_try(a, b))) continue;
         Walker w;
-        start_walk(&w, k, q, low, tolerance, scratch);
+        start_walk(&w, discs, q, low, tolerance, scratch);
         w.give_up = 0.0;
         w.budget = &d.budget;
         if (first > FIRST_CHOICES) { /* a pair: the lower digit first */
@@ -309,7 +313,7 @@ static double search_home(double k, const double q[NH_STATES], double low, doubl
 
 /* From home, the last joint to `target`: one move, over one delta size for all levels and a
  * sign for each (2^(N-1) sign sets; a walk is abandoned below the best so far). */
-static double search_last(double k, const double q[NH_STATES], double low, double tolerance, double target,
+static double search_last(const Discs *discs, const double q[NH_STATES], double low, double tolerance, double target,
                           PureRoute *out, PureRoute *scratch) {
     double best = -INFINITY;
     out->count = 0;
@@ -321,7 +325,7 @@ static double search_last(double k, const double q[NH_STATES], double low, doubl
                 c.delta[j] = ((signs >> (j - 2)) & 1u) ? -magnitude : magnitude;
             }
             Walker w;
-            start_walk(&w, k, q, low, tolerance, scratch);
+            start_walk(&w, discs, q, low, tolerance, scratch);
             w.give_up = fmax(best, 0.0);
             move(&w, &c, NH_JOINTS, target, 1);
             if (walking(&w) && w.margin > best && w.margin >= ACCEPTED_ROOM) {
@@ -336,10 +340,10 @@ static double search_last(double k, const double q[NH_STATES], double low, doubl
 
 static double lower_bound(double min_sin) { return asin(fmin(fmax(min_sin, 0.0), 1.0)); }
 
-double nh_homing_apply(double k, const PureRoute *route, int first, int last, double min_sin, double tolerance,
+double nh_homing_apply(const Discs *discs, const PureRoute *route, int first, int last, double min_sin, double tolerance,
                        double q[NH_STATES]) {
     Walker w;
-    start_walk(&w, k, q, lower_bound(min_sin), tolerance, NULL); /* replays, records nothing */
+    start_walk(&w, discs, q, lower_bound(min_sin), tolerance, NULL); /* replays, records nothing */
     first = first < 0 ? 0 : first;
     last = last > route->count ? route->count : last;
     for (int i = first; i < last && w.margin != -INFINITY; i++) turn(&w, route->kind[i], route->amount[i]);
@@ -353,9 +357,12 @@ double nh_homing_wheel_travel(const PureRoute *route) {
     return travel;
 }
 
-static bool plannable(double k, const double q_start[NH_STATES], const double q_goal[NH_STATES], double min_sin,
+static bool plannable(const Discs *discs, const double q_start[NH_STATES], const double q_goal[NH_STATES], double min_sin,
                       double tolerance) {
-    if (!(isfinite(k) && k >= NH_HOMING_MIN_K && tolerance > 0.0 && tolerance <= 1e-6)) return false;
+    for (int i = 0; i + 1 < NH_JOINTS; i++) {
+        if (!(isfinite(discs->k[i]) && discs->k[i] >= NH_HOMING_MIN_K)) return false;
+    }
+    if (!(tolerance > 0.0 && tolerance <= 1e-6)) return false;
     if (!(min_sin >= 0.0 && min_sin < 1.0)) return false;
     for (int i = 0; i < NH_STATES; i++) {
         if (!isfinite(q_start[i]) || !isfinite(q_goal[i])) return false;
@@ -406,11 +413,11 @@ static double turn_joint1_only(const double q_start[NH_STATES], const double q_g
     return room;
 }
 
-double nh_plan_homing(double k, const double q_start[NH_STATES], const double q_goal[NH_STATES], double min_sin,
+double nh_plan_homing(const Discs *discs, const double q_start[NH_STATES], const double q_goal[NH_STATES], double min_sin,
                       double tolerance, HomingWork *work, PureRoute *route) {
     route->count = 0;
     work->end_miss = INFINITY;
-    if (!plannable(k, q_start, q_goal, min_sin, tolerance)) return -INFINITY;
+    if (!plannable(discs, q_start, q_goal, min_sin, tolerance)) return -INFINITY;
     double low = lower_bound(min_sin);
     if (joint1_only(q_start, q_goal)) return turn_joint1_only(q_start, q_goal, low, work, route);
     /* Nothing depends on the last joint's own angle: plan its travel from 0. */
@@ -421,12 +428,12 @@ double nh_plan_homing(double k, const double q_start[NH_STATES], const double q_
     goal[NH_JOINTS] = q_goal[NH_JOINTS] - q_start[NH_JOINTS];
     PureRoute *scratch = &work->scratch;
     double home_start[NH_STATES], home_goal[NH_STATES], walk = fmax(tolerance, SEARCH_TOLERANCE);
-    double margin = search_home(k, start, low, walk, &work->start_home, scratch, home_start);
+    double margin = search_home(discs, start, low, walk, &work->start_home, scratch, home_start);
     if (margin < 0.0) return -INFINITY;
-    margin = fmin(margin, search_home(k, goal, low, walk, &work->goal_home, scratch, home_goal));
+    margin = fmin(margin, search_home(discs, goal, low, walk, &work->goal_home, scratch, home_goal));
     if (margin < 0.0) return -INFINITY;
     double last = home_goal[NH_JOINTS];
-    margin = fmin(margin, search_last(k, home_start, low, walk, last, &work->last, scratch));
+    margin = fmin(margin, search_last(discs, home_start, low, walk, last, &work->last, scratch));
     if (margin < 0.0) return -INFINITY;
     const PureRoute *a = &work->start_home, *m = &work->last, *b = &work->goal_home;
     if (a->count + m->count + b->count > NH_PURE_MAX_MOTIONS) return -INFINITY;
@@ -448,7 +455,7 @@ double nh_plan_homing(double k, const double q_start[NH_STATES], const double q_
      * is left: the whole route, replayed, must end on the goal. */
     double end[NH_STATES];
     memcpy(end, start, sizeof end);
-    double replayed = nh_homing_apply(k, route, 0, route->count, min_sin, tolerance, end);
+    double replayed = nh_homing_apply(discs, route, 0, route->count, min_sin, tolerance, end);
     double miss = 0.0;
     for (int j = 1; j <= NH_JOINTS; j++) miss = fmax(miss, fabs(end[j] - goal[j]));
     work->end_miss = miss;

@@ -3,7 +3,7 @@
  * A pure motion turns one motor only: joint 1 alone (phi held, nothing else moves), or the
  * friction wheel alone (joint 1 held; joints 2..n move along phi). With joints 1..j-2 at 90 deg
  * a wheel motion leaves joints 1..j-1 where they are and moves joint j at the constant rate
- * k cos(theta_{j-1}): so joint j can be set exactly by a wheel motion between a sequence that
+ * k_{j-1} cos(theta_{j-1}) (disc j-1's ratio): so joint j can be set exactly by a wheel motion between a sequence that
  * takes joint j-1 from 90 deg to 90 + delta and that sequence reversed (which undoes its effect
  * on joint j exactly). Applied from joint 1 up, this takes any configuration to home (joints
  * 1..n-1 at 90 deg); a route is start -> home, the last joint set at home, home -> goal (the
@@ -19,7 +19,7 @@
 #include "kinematics.h"
 
 #define NH_PURE_MAX_MOTIONS 4096 /* about 2,000 for eight joints; nine would not fit */
-#define NH_HOMING_MIN_K 1e-3        /* a wheel motion's length goes as 1 / k */
+#define NH_HOMING_MIN_K 1e-3        /* each disc's: a wheel motion's length goes as 1 / k */
 #define NH_HOMING_END_ERROR 1e-10   /* rad */
 /* No wheel motion is longer than this (rad): a far goal for the last joint, or a vanishing rate,
  * would otherwise turn the wheel for ever. */
@@ -45,11 +45,11 @@ typedef struct {
 /* A route of pure motions from q_start to q_goal (phi, theta1..thetaN) keeping joints 1..N-1
  * within [asin(min_sin), pi - asin(min_sin)]; the last joint turns freely. Returns the
  * route's smallest distance to those bounds (rad) along its sampled paths, -INFINITY where no
- * route was found (route is then empty) or the arguments cannot be planned: k not finite or
+ * route was found (route is then empty) or the arguments cannot be planned: a disc ratio not finite or
  * below NH_HOMING_MIN_K, tolerance not in (0, 1e-6], min_sin not in [0, 1), an angle not finite.
  * `tolerance`: the flows' accuracy. A route is returned only if its replay by the same flows
  * ends within NH_HOMING_END_ERROR of q_goal (phi aside). */
-double nh_plan_homing(double k, const double q_start[NH_STATES], const double q_goal[NH_STATES], double min_sin,
+double nh_plan_homing(const Discs *discs, const double q_start[NH_STATES], const double q_goal[NH_STATES], double min_sin,
                       double tolerance, HomingWork *work, PureRoute *route);
 
 /* How far the wheel turns along the route, its motions' amounts summed in size (rad). */
@@ -59,7 +59,7 @@ double nh_homing_wheel_travel(const PureRoute *route);
  * clamped to the route). Returns the smallest distance of joints 1..N-1 to the bounds on the
  * way, sampled closely enough near the bounds to miss a crossing by at most 5e-5 rad, or
  * -INFINITY where a flow failed. */
-double nh_homing_apply(double k, const PureRoute *route, int first, int last, double min_sin, double tolerance,
+double nh_homing_apply(const Discs *discs, const PureRoute *route, int first, int last, double min_sin, double tolerance,
                        double q[NH_STATES]);
 
 #endif

@@ -48,8 +48,16 @@ class HomingWork(ctypes.Structure):
     ]
 
 
+def _ratios(ratios: float | list[float] | tuple[float, ...], joints: int) -> list[float]:
+    """One ratio for every disc, or one each."""
+    if isinstance(ratios, int | float):
+        return [float(ratios)] * (joints - 1)
+    return [float(k) for k in ratios]
+
+
 def compile_homing(joints: int, work: Path, compiler: str = "cc") -> ctypes.CDLL:
-    """The library for `joints` joints, built in `work`, with every function's signature set."""
+    """The library for `joints` joints, built in `work`, with every function's signature set;
+    `lib.discs(k)` makes the disc ratios the functions take from one ratio or a list of n - 1."""
     (work / "variables.h").write_text(f"#define NH_JOINTS {joints}\n")
     target = work / f"homing{joints}.so"
     flags = ["-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-Werror", f"-I{work}", f"-I{SOURCE_DIR}"]
@@ -60,23 +68,25 @@ def compile_homing(joints: int, work: Path, compiler: str = "cc") -> ctypes.CDLL
     pair = ctypes.c_double * 2
     route, timing, real = ctypes.POINTER(PureRoute), ctypes.POINTER(PureTiming), ctypes.c_double
     out = ctypes.POINTER(ctypes.c_double)
+    discs = ctypes.c_double * (joints - 1)  # Discs: k_1 .. k_{n-1}
     signatures = {
         "nh_plan_homing": (
             ctypes.c_double,
-            [ctypes.c_double, states, states, ctypes.c_double, ctypes.c_double, ctypes.POINTER(HomingWork), route],
+            [discs, states, states, ctypes.c_double, ctypes.c_double, ctypes.POINTER(HomingWork), route],
         ),
         "nh_homing_apply": (
             ctypes.c_double,
-            [ctypes.c_double, route, ctypes.c_int, ctypes.c_int, ctypes.c_double, ctypes.c_double, states],
+            [discs, route, ctypes.c_int, ctypes.c_int, ctypes.c_double, ctypes.c_double, states],
         ),
         "nh_pure_time": (ctypes.c_double, [route, ctypes.c_double, pair, timing]),
         "nh_pure_peak_speeds": (None, [route, timing, pair]),
         "nh_pure_plant_error": (
             ctypes.c_double,
-            [real, route, timing, states, states, real, real, ctypes.c_long, out, states, ctypes.c_void_p],
+            [discs, route, timing, states, states, real, real, ctypes.c_long, out, states, ctypes.c_void_p],
         ),
     }
     lib.cursor_type = pure_cursor(joints)  # the one class the signature below accepts
+    lib.discs = lambda ratios: discs(*_ratios(ratios, joints))
     signatures["nh_pure_consistent"] = (ctypes.c_bool, [route, timing, ctypes.POINTER(lib.cursor_type)])
     for name, (result, arguments) in signatures.items():
         function = getattr(lib, name)

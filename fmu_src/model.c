@@ -138,6 +138,15 @@ static int pure_motion_from(const ModelData *m, double t) {
     return low;
 }
 
+/* The discs' ratios the parameters give: k{d} where set (nonzero), else k. */
+static Discs parameter_discs(const ModelData *m) {
+    Discs discs = nh_discs_uniform(m->real[VR_K]);
+    for (int i = 0; i + 1 < NH_JOINTS; i++) {
+        if (m->real[VR_K1 + i] != 0.0) discs.k[i] = m->real[VR_K1 + i];
+    }
+    return discs;
+}
+
 static void planned_speeds(const ModelData *m, double t, double *u1, double *u2) {
     *u1 = 0.0;
     *u2 = 0.0;
@@ -149,7 +158,7 @@ static void planned_speeds(const ModelData *m, double t, double *u1, double *u2)
     }
     double z[NH_CHAIN] = {0.0}, v1, v2;
     nh_route_evaluate_inputs(&m->plan, tau, z, &v1, &v2);
-    nh_chained_motor_inputs(m->plan.k, z, v1, v2, u1, u2);
+    nh_chained_motor_inputs(&m->plan.discs, z, v1, v2, u1, u2);
 }
 
 /* Motor speeds at time t: the plan's commands, or the external inputs. */
@@ -170,7 +179,8 @@ static void plant_derivative(void *context, double t, const double *q, double *d
     const ModelData *m = context;
     double u1, u2;
     motor_speeds(m, t, &u1, &u2);
-    nh_plant_derivative(m->real[VR_K], q, u1, u2, dq);
+    Discs discs = parameter_discs(m);
+    nh_plant_derivative(&discs, q, u1, u2, dq);
 }
 
 /* The plant on one segment of the route (planned and deviation modes): the segment's commands up
@@ -189,13 +199,14 @@ static void segment_plant_derivative(void *context, double t, const double *q, d
         nh_pure_speeds(&m->pure_plan.route, &m->pure_plan.timing, plant->segment, t - m->start_time, &u1, &u2);
     } else {
         nh_route_evaluate_segment_inputs(&m->plan, plant->segment, t - m->start_time, z, &v1, &v2);
-        nh_chained_motor_inputs(m->plan.k, z, v1, v2, &u1, &u2);
+        nh_chained_motor_inputs(&m->plan.discs, z, v1, v2, &u1, &u2);
     }
     if (m->integer[VR_INPUT_MODE] == INPUT_MODE_DEVIATION) {
         u1 += m->real[VR_U1_EXTERNAL];
         u2 += m->real[VR_U2_EXTERNAL];
     }
-    nh_plant_derivative(m->real[VR_K], q, u1, u2, dq);
+    Discs discs = parameter_discs(m);
+    nh_plant_derivative(&discs, q, u1, u2, dq);
 }
 
 /* The segment the plant integrates on from t (before the horizon), or -1 (after it: no
@@ -228,8 +239,8 @@ static void plan_outputs(ModelData *m) {
     double z[NH_CHAIN], q_plan[NH_STATES], v1, v2, u1 = 0.0, u2 = 0.0, tau = m->time - m->start_time;
     if (m->pure) {
         const PurePlan *pure = &m->pure_plan;
-        nh_pure_configuration(m->plan.k, &pure->route, &pure->timing, tau, &m->pure_cursor, q_plan);
-        nh_to_chained(m->plan.k, q_plan, z);
+        nh_pure_configuration(&m->plan.discs, &pure->route, &pure->timing, tau, &m->pure_cursor, q_plan);
+        nh_to_chained(&m->plan.discs, q_plan, z);
         planned_speeds(m, m->time, &u1, &u2);
         for (int j = 0; j < NH_JOINTS; j++) m->real[VR_THETA1_PLAN + j] = q_plan[j + 1];
         for (int c = 0; c < NH_CHAIN; c++) m->real[VR_Z1 + c] = z[c];
@@ -238,11 +249,12 @@ static void plan_outputs(ModelData *m) {
         return;
     }
     nh_route_evaluate(&m->plan, tau, z, &v1, &v2);
-    /* Before a plan exists its k is 0: map the (zero) path with the parameter instead. */
-    nh_from_chained(m->plan.count > 0 ? m->plan.k : m->real[VR_K], z, q_plan);
+    /* Before a plan exists its ratios are 0: map the (zero) path with the parameters instead. */
+    Discs discs = m->plan.count > 0 ? m->plan.discs : parameter_discs(m);
+    nh_from_chained(&discs, z, q_plan);
     /* planned_speeds at m->time, from the same evaluation of the route (its z1..z_N are the
      * coordinates the inputs need, to the bit). */
-    if (plan_commands(m, tau)) nh_chained_motor_inputs(m->plan.k, z, v1, v2, &u1, &u2);
+    if (plan_commands(m, tau)) nh_chained_motor_inputs(&m->plan.discs, z, v1, v2, &u1, &u2);
     for (int j = 0; j < NH_JOINTS; j++) m->real[VR_THETA1_PLAN + j] = q_plan[j + 1];
     for (int c = 0; c < NH_CHAIN; c++) m->real[VR_Z1 + c] = z[c];
     m->real[VR_U1_COMMAND] = u1;
@@ -251,7 +263,8 @@ static void plan_outputs(ModelData *m) {
 
 static void chained_outputs(ModelData *m) {
     double z_plant[NH_CHAIN];
-    nh_to_chained(m->real[VR_K], m->q, z_plant);
+    Discs discs = parameter_discs(m);
+    nh_to_chained(&discs, m->q, z_plant);
     for (int c = 0; c < NH_CHAIN; c++) m->real[VR_Z1_PLANT + c] = z_plant[c];
 }
 
@@ -266,7 +279,10 @@ static void compute(ModelData *m, unsigned groups) {
     groups &= m->stale_outputs;
     if (groups & NH_OUTPUTS_PLAN) plan_outputs(m);
     if (groups & NH_OUTPUTS_CHAINED) chained_outputs(m);
-    if (groups & NH_OUTPUTS_DET) m->real[VR_CONTROLLABILITY_DET] = nh_controllability_det(m->real[VR_K], m->q);
+    if (groups & NH_OUTPUTS_DET) {
+        Discs discs = parameter_discs(m);
+        m->real[VR_CONTROLLABILITY_DET] = nh_controllability_det(&discs, m->q);
+    }
     if (groups & NH_OUTPUTS_DERIVATIVES) derivative_outputs(m);
     m->stale_outputs &= ~groups;
 }
@@ -387,9 +403,10 @@ ModelStatus nh_model_initialize(ModelData *m, StepLog *log, HomingWork *work, do
                  m->real[VR_INTEGRATOR_MAX_STEP]);
         return NH_ERROR;
     }
-    double k = m->real[VR_K], q_goal[NH_STATES];
+    Discs discs = parameter_discs(m);
+    double q_goal[NH_STATES];
     PlanRequest request = {
-        .k = k,
+        .discs = discs,
         .T = m->real[VR_T],
         .tolerance = m->real[VR_NEWTON_TOLERANCE],
         .max_iterations = m->integer[VR_NEWTON_MAX_ITERATIONS],
@@ -410,8 +427,8 @@ ModelStatus nh_model_initialize(ModelData *m, StepLog *log, HomingWork *work, do
     memcpy(request.q_start, m->q, sizeof request.q_start);
     memcpy(request.q_goal, q_goal, sizeof request.q_goal);
     for (int i = 0; i < NH_COEFFICIENTS; i++) request.b_initial[i] = m->real[VR_B1_INITIAL + i];
-    nh_to_chained(k, m->q, request.z_start);
-    nh_to_chained(k, q_goal, request.z_goal);
+    nh_to_chained(&discs, m->q, request.z_start);
+    nh_to_chained(&discs, q_goal, request.z_goal);
     /* A start or goal inside the clearance cannot be joined by a path that keeps it: say so
      * instead of searching. */
     const char *crowded = NULL;
@@ -429,7 +446,7 @@ ModelStatus nh_model_initialize(ModelData *m, StepLog *log, HomingWork *work, do
     m->pure_plan.route.count = m->pure_plan.timing.count = 0;
     if (crowded) {
         memset(&m->plan, 0, sizeof m->plan);
-        m->plan.k = k;
+        m->plan.discs = discs;
         m->plan.T = request.T;
     } else {
         m->pure = nh_plan_any(&request, work, &m->plan, &m->pure_plan, log);
@@ -573,7 +590,8 @@ static void euler(ModelData *m, double from, double duration) {
  * (flow.h), exact to the tolerance in one step where the adaptive integrator takes two or three. */
 static ModelStatus flow(ModelData *m, double duration, char *message, size_t size) {
     double u1 = m->real[VR_U1_EXTERNAL], u2 = m->real[VR_U2_EXTERNAL];
-    int status = nh_plant_flow(m->real[VR_K], u1, u2, duration, m->stepper.tolerance, m->stepper.max_step,
+    Discs discs = parameter_discs(m);
+    int status = nh_plant_flow(&discs, u1, u2, duration, m->stepper.tolerance, m->stepper.max_step,
                                NH_MAX_STEP_ATTEMPTS, m->q);
     if (status == 0) return NH_OK;
     if (status == -2) {
@@ -735,7 +753,7 @@ ModelStatus nh_model_step(ModelData *m, StepLog *log, double h, char *message, s
         /* The plant under a homing route's commands is its motions' exact flows, as verified
          * (pure_plan.h): sampled at the step's end, whatever the communication grid. */
         const PurePlan *pure = &m->pure_plan;
-        if (!nh_pure_configuration(m->plan.k, &pure->route, &pure->timing, end - m->start_time, &m->pure_cursor,
+        if (!nh_pure_configuration(&m->plan.discs, &pure->route, &pure->timing, end - m->start_time, &m->pure_cursor,
                                    m->q)) {
             snprintf(message, size, "the plant's flow along the homing route failed before t = %.17g", end);
             return NH_ERROR;

@@ -185,7 +185,7 @@ static double scan_path(Plan *plan, int points, double give_up) {
             if (pass == 1 && i % SCAN_STRIDE == 0) continue; /* the first pass had it */
             double t = plan->T * (double)i / (double)(points - 1);
             nh_plan_evaluate_inputs(plan, t, z, &v1, &v2);
-            double here = nh_chained_scan_point(plan->k, z, v1, v2, &u2_squared);
+            double here = nh_chained_scan_point(&plan->discs, z, v1, v2, &u2_squared);
             if (here > worst) {
                 worst = here;
                 /* (an unbounded give_up never stops: a sample off the scale, worst = inf,
@@ -212,7 +212,7 @@ static bool within_domain(const PlanRequest *request, const Plan *plan) {
 /* Polynomials and residual for coefficients in plan->b (no scan of the path). */
 static void fill_path(const PlanRequest *request, Plan *plan) {
     double z_end[NH_CHAIN], F[NH_JOINTS];
-    plan->k = request->k;
+    plan->discs = request->discs;
     plan->T = request->T;
     plan->s = plan->b[0] * request->T;
     chain_polynomials(request->z_start, plan->b, plan->coefficients, plan->poly, NULL);
@@ -414,7 +414,7 @@ static double path_worst(const Plan *plan, int points, double give_up) {
             for (int c = 1; c < NH_CHAIN - 1; c++) {
                 z[c] = nh_poly_value(plan->poly[c], poly_length(plan->coefficients, c), t);
             }
-            double here = nh_chained_worst_cos_squared(plan->k, z);
+            double here = nh_chained_worst_cos_squared(&plan->discs, z);
             if (here > worst) {
                 worst = here;
                 if (worst > give_up) return worst;
@@ -506,7 +506,7 @@ static double member_speed(const Plan *plan, int points, double *max_u2) {
     double worst = 0.0, largest = 0.0, z[NH_CHAIN] = {0.0}, v1, v2, u2_squared;
     for (int i = 0; i < points; i++) {
         nh_plan_evaluate_inputs(plan, plan->T * (double)i / (double)(points - 1), z, &v1, &v2);
-        worst = fmax(worst, nh_chained_scan_point(plan->k, z, v1, v2, &u2_squared));
+        worst = fmax(worst, nh_chained_scan_point(&plan->discs, z, v1, v2, &u2_squared));
         largest = fmax(largest, u2_squared);
     }
     *max_u2 = sqrt(largest);
@@ -621,7 +621,7 @@ void nh_plan(const PlanRequest *request, Plan *plan) {
 static void single(const Plan *plan, Route *route) {
     memset(route, 0, sizeof *route);
     route->count = 1;
-    route->k = plan->k;
+    route->discs = plan->discs;
     route->T = plan->T;
     route->segment[0] = *plan;
     route->outcome = *plan;
@@ -716,7 +716,7 @@ static ViaTry plan_through_via(const PlanRequest *request, const double q_via[NH
     Route rest;
     *scp_leg = 0;
     first.T = second.T = 0.5 * request->T;
-    nh_to_chained(request->k, q_via, first.z_goal);
+    nh_to_chained(&request->discs, q_via, first.z_goal);
     ViaTry leg = plan_leg(&first, scp, family_fails_leg == 1, route);
     if (leg == VIA_NEEDS_SCP) *scp_leg = 1;
     if (leg != VIA_ROUTE) return leg;

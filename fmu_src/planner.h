@@ -19,7 +19,7 @@
 #define NH_POLY_LEN (NH_MAX_COEFFICIENTS + NH_CHAIN - 2)
 
 typedef struct {
-    double k;
+    Discs discs; /* friction ratio of each disc */
     double T;
     double z_start[NH_CHAIN];
     double z_goal[NH_CHAIN]; /* z1 of the goal is unused: the planner leaves phi free */
@@ -42,7 +42,7 @@ typedef struct {
 } PlanRequest;
 
 typedef struct {
-    double k;
+    Discs discs;
     double T;
     int coefficients;                 /* how many of b are used: v1 = b1, v2 = b2 + b3 t + ... */
     double b[NH_MAX_COEFFICIENTS];
@@ -78,7 +78,7 @@ void nh_plan(const PlanRequest *request, Plan *plan);
 
 typedef struct {
     int count;
-    double k;
+    Discs discs;
     double T;                        /* the whole horizon */
     double offset[NH_MAX_SEGMENTS];  /* when each segment starts */
     Plan segment[NH_MAX_SEGMENTS];   /* each in its own time, 0 .. segment[i].T */

@@ -65,23 +65,23 @@ void nh_pure_peak_speeds(const PureRoute *route, const PureTiming *timing, doubl
 }
 
 typedef struct {
-    double k;
+    Discs discs;
     const PureRoute *route;
     const PureTiming *timing;
     int motion;
     double min_sin;
 } Timed;
 
-void nh_pure_plant_derivative(double k, const PureRoute *route, const PureTiming *timing, int i, double t,
+void nh_pure_plant_derivative(const Discs *discs, const PureRoute *route, const PureTiming *timing, int i, double t,
                               const double q[NH_STATES], double dq[NH_STATES]) {
     double u1, u2;
     nh_pure_speeds(route, timing, i, t, &u1, &u2);
-    nh_plant_derivative(k, q, u1, u2, dq);
+    nh_plant_derivative(discs, q, u1, u2, dq);
 }
 
 static void timed_plant(void *context, double t, const double *q, double *dq) {
     const Timed *timed = context;
-    nh_pure_plant_derivative(timed->k, timed->route, timed->timing, timed->motion, t, q, dq);
+    nh_pure_plant_derivative(&timed->discs, timed->route, timed->timing, timed->motion, t, q, dq);
 }
 
 static void watch(void *context, double t, const double *q) {
@@ -90,13 +90,13 @@ static void watch(void *context, double t, const double *q) {
     for (int j = 1; j < NH_JOINTS; j++) timed->min_sin = fmin(timed->min_sin, sin(q[j]));
 }
 
-double nh_pure_plant_error(double k, const PureRoute *route, const PureTiming *timing, const double q_start[NH_STATES],
+double nh_pure_plant_error(const Discs *discs, const PureRoute *route, const PureTiming *timing, const double q_start[NH_STATES],
                            const double q_goal[NH_STATES], double tolerance, double max_step, long max_attempts,
                            double *min_sin, double q_end[NH_STATES], StepLog *log) {
     double q[NH_STATES];
     if (log) log->count = 0, log->overflowed = 0;
     memcpy(q, q_start, sizeof q);
-    Timed timed = {k, route, timing, 0, 1.0};
+    Timed timed = {*discs, route, timing, 0, 1.0};
     watch(&timed, 0.0, q);
     AdaptiveStepper stepper = {.tolerance = tolerance, .max_step = max_step};
     for (int i = 0; i < timing->count; i++) {
@@ -132,7 +132,7 @@ static double profile_share(const PureTiming *timing, int i, double t) {
 }
 
 /* One motor turned by `amount`: joint 1 alone, or the wheel along the plant's exact flow. */
-static bool turn(double k, unsigned char kind, double amount, double q[NH_STATES]) {
+static bool turn(const Discs *discs, unsigned char kind, double amount, double q[NH_STATES]) {
     if (kind == PURE_JOINT1) {
         q[1] += amount;
         return true;
@@ -140,7 +140,7 @@ static bool turn(double k, unsigned char kind, double amount, double q[NH_STATES
     double distance = fabs(amount);
     if (distance == 0.0) return true;
     long steps = (long)(distance / 0.25) + 16; /* steps of at most 0.5 rad, cut where needed */
-    return nh_plant_flow(k, amount > 0.0 ? 1.0 : -1.0, 0.0, distance, NH_PURE_FLOW_TOLERANCE, 0.5, steps, q) == 0;
+    return nh_plant_flow(discs, amount > 0.0 ? 1.0 : -1.0, 0.0, distance, NH_PURE_FLOW_TOLERANCE, 0.5, steps, q) == 0;
 }
 
 void nh_pure_cursor_start(PureCursor *cursor, const double q_start[NH_STATES]) {
@@ -149,7 +149,7 @@ void nh_pure_cursor_start(PureCursor *cursor, const double q_start[NH_STATES]) {
     memcpy(cursor->q, q_start, sizeof cursor->q);
 }
 
-bool nh_pure_configuration(double k, const PureRoute *route, const PureTiming *timing, double t, PureCursor *cursor,
+bool nh_pure_configuration(const Discs *discs, const PureRoute *route, const PureTiming *timing, double t, PureCursor *cursor,
                            double q[NH_STATES]) {
     int count = timing->count < route->count ? timing->count : route->count;
     int i = count > 0 ? nh_pure_motion_at(timing, t) : 0;
@@ -159,13 +159,13 @@ bool nh_pure_configuration(double k, const PureRoute *route, const PureTiming *t
     }
     bool ok = true;
     while (ok && cursor->motion < i) {
-        ok = turn(k, route->kind[cursor->motion], route->amount[cursor->motion], cursor->q);
+        ok = turn(discs, route->kind[cursor->motion], route->amount[cursor->motion], cursor->q);
         if (ok) cursor->motion++;
     }
     memcpy(q, cursor->q, sizeof cursor->q);
     if (!ok || i >= count) return ok;
     double share = profile_share(timing, i, t);
-    return share == 0.0 || turn(k, route->kind[i], route->amount[i] * share, q);
+    return share == 0.0 || turn(discs, route->kind[i], route->amount[i] * share, q);
 }
 
 bool nh_pure_consistent(const PureRoute *route, const PureTiming *timing, const PureCursor *cursor) {

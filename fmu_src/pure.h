@@ -44,12 +44,12 @@ void nh_pure_peak_speeds(const PureRoute *route, const PureTiming *timing, doubl
  * the integrator gives up or more than max_attempts step attempts would be needed. min_sin: the
  * smallest sine of joints 1..N-1 at the accepted steps. log (NULL: none) is emptied and gets the
  * accepted steps, for planned-mode stepping to replay (it integrates each motion the same way). */
-double nh_pure_plant_error(double k, const PureRoute *route, const PureTiming *timing, const double q_start[NH_STATES],
+double nh_pure_plant_error(const Discs *discs, const PureRoute *route, const PureTiming *timing, const double q_start[NH_STATES],
                            const double q_goal[NH_STATES], double tolerance, double max_step, long max_attempts,
                            double *min_sin, double q_end[NH_STATES], StepLog *log);
 
 /* The commands of motion i at time t (nh_pure_speeds) drive the plant: its derivative. */
-void nh_pure_plant_derivative(double k, const PureRoute *route, const PureTiming *timing, int i, double t,
+void nh_pure_plant_derivative(const Discs *discs, const PureRoute *route, const PureTiming *timing, int i, double t,
                               const double q[NH_STATES], double dq[NH_STATES]);
 
 /* Where a route says the arm is: the motions before time t applied by the exact flows, then the
@@ -66,7 +66,7 @@ void nh_pure_cursor_start(PureCursor *cursor, const double q_start[NH_STATES]);
 
 /* The planned configuration (phi, theta1..thetaN) at time t (clamped to the horizon). Returns
  * false (q left at the cursor's) where a flow failed, which a consistent route cannot do. */
-bool nh_pure_configuration(double k, const PureRoute *route, const PureTiming *timing, double t, PureCursor *cursor,
+bool nh_pure_configuration(const Discs *discs, const PureRoute *route, const PureTiming *timing, double t, PureCursor *cursor,
                            double q[NH_STATES]);
 
 /* Whether restored bytes can be a timed route with its cursor: counts within their arrays, the

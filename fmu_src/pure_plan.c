@@ -12,9 +12,9 @@ static DomainMargin margin_of(double min_sin, double room) {
 
 void nh_plan_pure(const PlanRequest *request, HomingWork *work, PurePlan *pure, Plan *outcome) {
     memset(outcome, 0, sizeof *outcome);
-    outcome->k = request->k;
+    outcome->discs = request->discs;
     outcome->T = request->T;
-    double room = nh_plan_homing(request->k, request->q_start, request->q_goal, request->min_sin,
+    double room = nh_plan_homing(&request->discs, request->q_start, request->q_goal, request->min_sin,
                                  NH_PURE_FLOW_TOLERANCE, work, &pure->route);
     double limits[2];
     for (int motor = 0; motor < 2; motor++) limits[motor] = request->u_limit[motor] > 0.0 ? request->u_limit[motor] : 1.0;
@@ -37,7 +37,7 @@ void nh_plan_pure(const PlanRequest *request, HomingWork *work, PurePlan *pure, 
     nh_pure_cursor_start(&plant, request->q_start);
     outcome->verified = true;
     outcome->end_error = -1.0;
-    if (nh_pure_configuration(request->k, &pure->route, &pure->timing, request->T, &plant, outcome->q_end)) {
+    if (nh_pure_configuration(&request->discs, &pure->route, &pure->timing, request->T, &plant, outcome->q_end)) {
         outcome->end_error = 0.0;
         for (int j = 1; j < NH_STATES; j++) {
             outcome->end_error = fmax(outcome->end_error, fabs(outcome->q_end[j] - request->q_goal[j]));
@@ -52,7 +52,7 @@ static bool usable(const Plan *plan) { return plan->converged && plan->feasible;
 /* The pure plan as the route's outcome, with no polynomial segment. */
 static void take_pure(const Plan *outcome, Route *route) {
     memset(route, 0, sizeof *route);
-    route->k = outcome->k;
+    route->discs = outcome->discs;
     route->T = outcome->T;
     route->outcome = *outcome;
 }
@@ -98,7 +98,7 @@ bool nh_plan_any(const PlanRequest *request, HomingWork *work, Route *route, Pur
             nh_plan_pure(request, work, pure, &outcome);
         } else {
             memset(&outcome, 0, sizeof outcome);
-            outcome.k = request->k;
+            outcome.discs = request->discs;
             outcome.T = request->T;
         }
         take_pure(&outcome, route);

@@ -104,15 +104,15 @@ static void node_state(const Chain *chain, int i, const double omega[UNKNOWNS], 
  * direction: differences of step 1e-6 are good to about 1e-10). */
 #define GRADIENT_STEP 1e-6
 
-static void cosine_gradient(double k, const double z[NH_CHAIN], double gradient[CONSTRAINED][CONSTRAINED]) {
+static void cosine_gradient(const Discs *discs, const double z[NH_CHAIN], double gradient[CONSTRAINED][CONSTRAINED]) {
     double shifted[NH_CHAIN], up[NH_JOINTS - 1], down[NH_JOINTS - 1];
     memcpy(shifted, z, sizeof shifted);
     for (int v = 0; v < CONSTRAINED; v++) {
         double h = GRADIENT_STEP * fmax(1.0, fabs(z[v + 1]));
         shifted[v + 1] = z[v + 1] + h;
-        nh_chained_cosines(k, shifted, up);
+        nh_chained_cosines(discs, shifted, up);
         shifted[v + 1] = z[v + 1] - h;
-        nh_chained_cosines(k, shifted, down);
+        nh_chained_cosines(discs, shifted, down);
         shifted[v + 1] = z[v + 1];
         for (int j = 0; j < CONSTRAINED; j++) gradient[j][v] = (up[j] - down[j]) / (2.0 * h);
     }
@@ -124,7 +124,7 @@ typedef struct {
 } Violations;
 
 /* Walk the samples; with H and g given, accumulate the Gauss-Newton normal equations. */
-static Violations scan(const Chain *chain, double k, double aim_cos, const double omega[UNKNOWNS],
+static Violations scan(const Chain *chain, const Discs *discs, double aim_cos, const double omega[UNKNOWNS],
                        double *H, double *g) {
     Violations total = {0.0, -INFINITY};
     double x[ENDS];
@@ -140,7 +140,7 @@ static Violations scan(const Chain *chain, double k, double aim_cos, const doubl
             }
             double cosine[NH_JOINTS - 1], gradient[CONSTRAINED][CONSTRAINED];
             bool have_gradient = false;
-            nh_chained_cosines(k, z, cosine);
+            nh_chained_cosines(discs, z, cosine);
             /* From the last joint to the first: a joint at or past |cos| = 1 leaves the earlier
              * cosines undefined, so they are not constrained at this sample. */
             for (int j = CONSTRAINED - 1; j >= 0; j--) {
@@ -157,7 +157,7 @@ static Violations scan(const Chain *chain, double k, double aim_cos, const doubl
                     continue;
                 }
                 total.merit += (violation + PUSH) * (violation + PUSH);
-                if (!have_gradient) cosine_gradient(k, z, gradient), have_gradient = true;
+                if (!have_gradient) cosine_gradient(discs, z, gradient), have_gradient = true;
                 double sign = cosine[j] < 0.0 ? -1.0 : 1.0; /* d|cos| = sign d cos */
                 /* The row d|cos| / d omega: through F and this interval's node map. */
                 double through[ENDS] = {0.0};
@@ -257,7 +257,7 @@ static bool least_norm(const Chain *chain, double omega[UNKNOWNS]) {
  * 40% of the scans. */
 #define FAR_OUTSIDE 1.5
 
-static bool steer(const Chain *chain, double k, double aim_cos, double omega[UNKNOWNS],
+static bool steer(const Chain *chain, const Discs *discs, double aim_cos, double omega[UNKNOWNS],
                   int *iterations) {
     if (!least_norm(chain, omega)) return false;
     double H[UNKNOWNS * UNKNOWNS], g[UNKNOWNS];
@@ -265,14 +265,14 @@ static bool steer(const Chain *chain, double k, double aim_cos, double omega[UNK
     for (int iteration = 0; iteration < MAX_ITERATIONS; iteration++) {
         memset(H, 0, sizeof H);
         memset(g, 0, sizeof g);
-        Violations v = scan(chain, k, aim_cos, omega, H, g);
+        Violations v = scan(chain, discs, aim_cos, omega, H, g);
         if (v.worst <= 0.0) return true;
         far_in_a_row = iteration > 0 && v.worst > FAR_OUTSIDE ? far_in_a_row + 1 : 0;
         if (far_in_a_row == 2) return false;
         (*iterations)++;
         if (!kkt_step(chain, H, g, omega, DAMPING + SMOOTHING)) return false;
     }
-    return scan(chain, k, aim_cos, omega, NULL, NULL).worst <= 0.0;
+    return scan(chain, discs, aim_cos, omega, NULL, NULL).worst <= 0.0;
 }
 
 typedef struct {
@@ -292,7 +292,7 @@ static void route_from(const PlanRequest *request, const Chain *chain, const dou
                        Route *route) {
     memset(route, 0, sizeof *route);
     route->count = SCP_INTERVALS;
-    route->k = request->k;
+    route->discs = request->discs;
     route->T = request->T;
     double T = request->T, segment_T = T / SCP_INTERVALS;
     PlanRequest piece = *request;
@@ -346,7 +346,7 @@ bool nh_plan_scp_ranks(const PlanRequest *request, int first, int excursions, Ro
         build_chain(request, S, &chain);
         bool solved = least_norm(&chain, omega);
         candidates[n].S = S;
-        candidates[n].merit = solved ? scan(&chain, request->k, aim_cos, omega, NULL, NULL).merit
+        candidates[n].merit = solved ? scan(&chain, &request->discs, aim_cos, omega, NULL, NULL).merit
                                      : INFINITY;
         /* v1 = S / T is motor 1's speed throughout: excursions beyond its limit come after all
          * those within it (still tried: a route over the limit can be slowed down in time). */
@@ -360,7 +360,7 @@ bool nh_plan_scp_ranks(const PlanRequest *request, int first, int excursions, Ro
     for (int n = first < 0 ? 0 : first; n < CANDIDATES && n < first + excursions; n++) {
         if (!isfinite(candidates[n].merit)) break;
         build_chain(request, candidates[n].S, &chain);
-        if (!steer(&chain, request->k, aim_cos, omega, &iterations)) continue;
+        if (!steer(&chain, &request->discs, aim_cos, omega, &iterations)) continue;
         route_from(request, &chain, omega, route);
         route->outcome.iterations = iterations;
         if (route->outcome.feasible) return true;

@@ -96,7 +96,7 @@ static bool turn_phi(const SteeringRequest *request, double q[NH_STATES], double
     double count = nearest ? ceil(fabs(turn) / CHECK_PIECE) : 1.0;
     int pieces = count >= 1.0 && count <= MAX_PIECES ? (int)count : (count >= 1.0 ? MAX_PIECES : 1);
     for (int i = 0; i < pieces; i++) {
-        if (nh_plant_flow(request->k, direction, 0.0, fabs(turn) / pieces, FLOW_TOLERANCE,
+        if (nh_plant_flow(&request->discs, direction, 0.0, fabs(turn) / pieces, FLOW_TOLERANCE,
                           nearest ? CHECK_PIECE : FREE_STEP, MAX_PIECES, q) != 0) {
             return false;
         }
@@ -266,11 +266,11 @@ double nh_profile_reference(double distance, double duration, double elapsed, do
     return distance * (rate + lag * curvature / duration) / duration;
 }
 
-bool nh_steering_rest(const Steering *steering, double k, const double q[NH_STATES], double rest[NH_STATES]) {
+bool nh_steering_rest(const Steering *steering, const Discs *discs, const double q[NH_STATES], double rest[NH_STATES]) {
     memcpy(rest, q, sizeof(double) * NH_STATES);
     if (steering->count < 1 || steering->leg < steering->count) return true;
     /* The loops' remaining travel: each motor's last target less where it is now. */
-    SteeringRequest flow = {.k = k};
+    SteeringRequest flow = {.discs = *discs};
     rest[1] = steering->hold[1];
     return turn_phi(&flow, rest, steering->hold[0] - q[0], NULL);
 }

@@ -37,7 +37,7 @@ typedef struct {
 } Steering;
 
 typedef struct {
-    double k;          /* friction ratio */
+    Discs discs;       /* friction ratio of each disc */
     double min_sin;    /* joints 1..N-1 keep sin(theta) >= this along the sequence */
     double speed[2];   /* the legs' profiles turn each motor at most this fast, rad/s (> 0) */
     double min_duration; /* no leg is shorter than this, s (>= 0): lagging motors follow smoothly */
@@ -65,7 +65,7 @@ bool nh_steering_update(Steering *steering, const SteeringControl *control, doub
 /* Where the arm comes to rest from the measured q once a finished sequence's motors have
  * settled: theta1 and phi at their last targets (their loops' remaining travel), joints 2..N
  * along phi's flow; q itself while a sequence runs or before one. False if the flow fails. */
-bool nh_steering_rest(const Steering *steering, double k, const double q[NH_STATES], double rest[NH_STATES]);
+bool nh_steering_rest(const Steering *steering, const Discs *discs, const double q[NH_STATES], double rest[NH_STATES]);
 
 /* The minimum-jerk profile 10 u^3 - 15 u^4 + 6 u^5 at u (0 before, 1 after), with its first and
  * second derivatives in u: every leg's, and a homing route's motions' (sequence.h). */

@@ -47,7 +47,7 @@ void nh_tracker_start_pure(Tracker *tracker, const PurePlan *pure, const PlanReq
     memset(tracker, 0, sizeof *tracker);
     tracker->pure = true;
     tracker->phase = NH_TRACK_MOVING; /* an empty route (start = goal) is done at its first update */
-    tracker->move.k = request->k;
+    tracker->move.discs = request->discs;
     tracker->move.T = pure->timing.T;
     tracker->request = *request;
     tracker->move_start = time;
@@ -113,7 +113,7 @@ static double loop_gain(const TrackingSettings *settings, double gain) {
  * it; false if none is usable. */
 static bool start_sequence(Tracker *tracker, const TrackingSettings *settings, double time,
                            const double q[NH_STATES]) {
-    SteeringRequest request = {.k = tracker->request.k, .min_sin = tracker->request.min_sin};
+    SteeringRequest request = {.discs = tracker->request.discs, .min_sin = tracker->request.min_sin};
     for (int i = 0; i < 2; i++) {
         double limit = settings->u_limit[i];
         request.speed[i] = limit > 0.0 ? STEERING_SHARE * limit : STEERING_SPEED;
@@ -142,7 +142,7 @@ static bool steer(Tracker *tracker, const TrackingSettings *settings, double tim
  * differences of the chained form), and phi's moves the reference by its slope in phi:
  * dz_{c+1}/dphi = z_c, and w = dz2/dphi. Zero for exact angles. */
 #define BOUND_STEP 1e-6
-static void quantisation_bounds(double k, const double q[NH_STATES], const double z[NH_CHAIN], double w,
+static void quantisation_bounds(const Discs *discs, const double q[NH_STATES], const double z[NH_CHAIN], double w,
                                 double resolution, double bound[NH_CHAIN]) {
     double half = 0.5 * resolution;
     for (int c = 0; c < NH_CHAIN; c++) bound[c] = 0.0;
@@ -151,9 +151,9 @@ static void quantisation_bounds(double k, const double q[NH_STATES], const doubl
     memcpy(shifted, q, sizeof shifted);
     for (int j = 1; j <= NH_JOINTS; j++) {
         shifted[j] = q[j] + BOUND_STEP;
-        nh_to_chained(k, shifted, up);
+        nh_to_chained(discs, shifted, up);
         shifted[j] = q[j] - BOUND_STEP;
-        nh_to_chained(k, shifted, down);
+        nh_to_chained(discs, shifted, down);
         shifted[j] = q[j];
         for (int c = 1; c < NH_CHAIN; c++) bound[c] += half * fabs(up[c] - down[c]) / (2.0 * BOUND_STEP);
     }
@@ -166,7 +166,7 @@ static double joint_speed(const Route *move, int i, bool at_end) {
     const Plan *segment = &move->segment[i];
     double z[NH_CHAIN], v1, v2, u1, u2;
     nh_plan_evaluate(segment, at_end ? segment->T : 0.0, z, &v1, &v2);
-    nh_chained_motor_inputs(move->k, z, v1, v2, &u1, &u2);
+    nh_chained_motor_inputs(&move->discs, z, v1, v2, &u1, &u2);
     return u2;
 }
 
@@ -276,17 +276,17 @@ static void turn_theta1(Tracker *tracker, const TrackingSettings *settings, doub
     double tau_ahead = fmax(0.0, fmin(segment->T, clock.path_time_ahead - start));
     double z[NH_CHAIN], z_ahead[NH_CHAIN], measured[NH_CHAIN], planned[NH_STATES], v1, v2, u1, u2_ahead;
     nh_plan_evaluate(segment, tau, z, &v1, &v2);
-    nh_from_chained(move->k, z, planned);
+    nh_from_chained(&move->discs, z, planned);
     nh_plan_evaluate(segment, tau_ahead, z_ahead, &v1, &v2);
-    nh_chained_motor_inputs(move->k, z_ahead, 0.0, v2, &u1, &u2_ahead); /* per unit rate */
-    nh_to_chained(move->k, q, measured);
+    nh_chained_motor_inputs(&move->discs, z_ahead, 0.0, v2, &u1, &u2_ahead); /* per unit rate */
+    nh_to_chained(&move->discs, q, measured);
     tracker->chained_error = 0.0;
     for (int c = 1; c < NH_CHAIN; c++) tracker->chained_error = fmax(tracker->chained_error, fabs(measured[c] - z[c]));
     double ends[2][NH_STATES];
     for (int i = 0; i < 2; i++) {
         double z_end[NH_CHAIN];
         nh_plan_evaluate(segment, i * segment->T, z_end, &v1, &v2);
-        nh_from_chained(move->k, z_end, ends[i]);
+        nh_from_chained(&move->discs, z_end, ends[i]);
     }
     double travel = fabs(ends[1][1] - ends[0][1]);
     tracker->path_time = start + tau;
@@ -311,7 +311,8 @@ static void follow(Tracker *tracker, const TrackingSettings *settings, double ti
             break;
         }
     }
-    double b1 = segment->b[0], k = move->k;
+    double b1 = segment->b[0];
+    const Discs *discs = &move->discs;
     if (!(fabs(b1) > MIN_WHEEL_SPEED)) {
         turn_theta1(tracker, settings, time, q, segment);
         return;
@@ -331,12 +332,12 @@ static void follow(Tracker *tracker, const TrackingSettings *settings, double ti
     double reach = EXTRAPOLATION * segment->T;
     double at = fmax(-reach, fmin(segment->T + reach, tau));
     double z[NH_CHAIN], error[NH_CHAIN], a_measured, e_measured;
-    nh_to_chained_transform(k, q, z, &a_measured, &e_measured);
+    nh_to_chained_transform(discs, q, z, &a_measured, &e_measured);
     int length = NH_POLY_LEN;
     tracker->chained_error = 0.0;
     double deadband[NH_CHAIN], z_at[NH_CHAIN], slope_at = nh_poly_slope(segment->poly[1], length, at);
     for (int c = 0; c < NH_CHAIN; c++) z_at[c] = nh_poly_value(segment->poly[c], length, at);
-    quantisation_bounds(k, q, z, slope_at / b1, settings->resolution, deadband);
+    quantisation_bounds(discs, q, z, slope_at / b1, settings->resolution, deadband);
     for (int c = 1; c < NH_CHAIN; c++) {
         error[c] = z[c] - z_at[c];
         tracker->chained_error = fmax(tracker->chained_error, fabs(error[c]));
@@ -363,11 +364,11 @@ static void follow(Tracker *tracker, const TrackingSettings *settings, double ti
     double hold_shift = 0.0;
     if (settings->hold > 0.0) {
         double ahead = rate * settings->hold, z_ref[NH_CHAIN], u_ff[3], u1_ff;
-        nh_chained_motor_inputs(k, z_at, b1, slope_at, &u1_ff, &u_ff[0]); /* the stretch starts at `at` */
+        nh_chained_motor_inputs(discs, z_at, b1, slope_at, &u1_ff, &u_ff[0]); /* the stretch starts at `at` */
         for (int i = 1; i < 3; i++) {
             double t_ref = fmax(-reach, fmin(segment->T + reach, at + 0.5 * i * ahead));
             for (int c = 0; c < NH_CHAIN; c++) z_ref[c] = nh_poly_value(segment->poly[c], length, t_ref);
-            nh_chained_motor_inputs(k, z_ref, b1, nh_poly_slope(segment->poly[1], length, t_ref), &u1_ff, &u_ff[i]);
+            nh_chained_motor_inputs(discs, z_ref, b1, nh_poly_slope(segment->poly[1], length, t_ref), &u1_ff, &u_ff[i]);
         }
         hold_shift = (u_ff[0] + 4.0 * u_ff[1] + u_ff[2]) / 6.0 - u_ff[0] +
                      settings->lag * (u_ff[2] - u_ff[0]) / settings->hold;
@@ -462,7 +463,7 @@ static void correct(Tracker *tracker, const TrackingSettings *settings, double t
     /* The sequence is over: the next one starts from where the arm comes to rest, while the
      * loops still settle (their remaining travel is known: each one's last target). */
     double rest[NH_STATES];
-    if (!nh_steering_rest(&tracker->steering, tracker->request.k, q, rest)) {
+    if (!nh_steering_rest(&tracker->steering, &tracker->request.discs, q, rest)) {
         finish(tracker, time);
     } else if (goal_error(&tracker->request, rest) <= tolerance(settings) ||
                tracker->corrections >= settings->max_corrections) {

@@ -21,8 +21,8 @@ static void commanded_plant(void *context, double t, const double *q, double *dq
     const Route *route = commanded->route;
     double z[NH_CHAIN] = {0.0}, v1, v2, u1, u2;
     nh_route_evaluate_segment_inputs(route, commanded->segment, t, z, &v1, &v2);
-    nh_chained_motor_inputs(route->k, z, v1, v2, &u1, &u2);
-    nh_plant_derivative(route->k, q, u1, u2, dq);
+    nh_chained_motor_inputs(&route->discs, z, v1, v2, &u1, &u2);
+    nh_plant_derivative(&route->discs, q, u1, u2, dq);
 }
 
 double nh_route_plant_error(const Route *route, const double q_start[NH_STATES],

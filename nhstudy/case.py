@@ -69,7 +69,7 @@ class Case:
     theta_start: tuple[float, ...]
     theta_goal: tuple[float, ...]
     # Defaults from the parameter table (nhstudy.parameters), which a test holds against the FMU.
-    k: float = default("k")
+    k: float = default("k")  # every disc's friction ratio, unless disc_ratios gives one each
     T: float = default("T")
     method: str = "newton"
     b_initial: tuple[float, ...] = ()  # Newton's start: n numbers (empty: 0.1 each)
@@ -83,6 +83,7 @@ class Case:
     u2_limit: float = default("u2_limit")
     joint_clearance: float = default("joint_clearance")  # feasible paths keep th1..th(n-1) in [c, pi - c]
     end_error_limit: float = default("end_error_limit")  # rad: the plant must end this close at every joint
+    disc_ratios: tuple[float, ...] = ()  # one friction ratio per disc, k_1 .. k_(n-1) (empty: k for each)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "theta_start", _angles("theta_start", self.theta_start))
@@ -94,11 +95,24 @@ class Case:
             raise UsageError(f"method = {self.method!r} (expected one of {', '.join(METHODS)})")
         if len(self.b_initial) != joints:
             raise UsageError(f"b_initial = {list(self.b_initial)} (expected {joints} numbers, one per joint)")
+        object.__setattr__(self, "disc_ratios", tuple(float(r) for r in self.disc_ratios))
+        if self.disc_ratios and (
+            len(self.disc_ratios) != joints - 1 or not all(r > 0 and math.isfinite(r) for r in self.disc_ratios)
+        ):
+            raise UsageError(
+                f"disc_ratios = {list(self.disc_ratios)} (expected {joints - 1} ratios > 0, one per disc of "
+                f"{joints} joints, or none: k for every disc)"
+            )
 
     @property
     def joints(self) -> int:
         """The manipulator's joint count n: the number of angles given."""
         return len(self.theta_start)
+
+    @property
+    def ratios(self) -> tuple[float, ...]:
+        """Each disc's friction ratio k_1 .. k_(n-1): disc i turns joint i + 1."""
+        return self.disc_ratios or (self.k,) * (self.joints - 1)
 
     @classmethod
     def from_degrees(cls, start_deg: Any, goal_deg: Any, **settings: Any) -> Case:
@@ -179,7 +193,8 @@ class CaseResult:
             "segments": self.plan.segments,
             "homing": self.plan.homing,
             "wheel_travel_rad": self.plan.wheel_travel,
-            "k": self.case.k,
+            "k": None if self.case.disc_ratios else self.case.k,
+            "disc_ratios": list(self.case.ratios),
             "T_s": self.case.T,
             # The inputs as the user gave them: degrees through radians and back, to 12 digits.
             "theta_start_deg": [round(math.degrees(a), 12) for a in self.case.theta_start],

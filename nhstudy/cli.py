@@ -119,6 +119,23 @@ def parse_numbers(ctx: click.Context, param: click.Parameter, value: str | None)
     return numbers
 
 
+def parse_ratios(ctx: click.Context, param: click.Parameter, value: str) -> tuple[float, ...]:
+    """'0.5844' -> one friction ratio for every disc; '0.5,0.6,0.55' -> one per disc (n - 1 of them,
+    checked with --start), each in the table's range for k."""
+    parameter = BY_OPTION["--k"]
+    try:
+        ratios = tuple(float(part) for part in str(value).split(","))
+    except ValueError:
+        raise click.BadParameter(
+            f"{value!r} is not a number or comma-separated numbers (one ratio for every disc, or one per disc)"
+        ) from None
+    for ratio in ratios:
+        refusal = parameter.refusal(ratio)
+        if refusal:
+            raise click.BadParameter(f"{ratio:g} (expected {refusal})")
+    return ratios
+
+
 def table_option(option: str) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
     """A `plan` option from the parameter table: its default, help and range (in display units),
     refused in one line naming the option, as the FMU would refuse the value."""
@@ -168,7 +185,16 @@ def main() -> None:
     metavar="DEG,...",
     help="Goal joint angles th1..thn in degrees, th1..th(n-1) in (0, 180); as many as --start.",
 )
-@table_option("--k")
+@click.option(
+    "--k",
+    "k",
+    default=f"{BY_OPTION['--k'].default_display:g}",
+    show_default=True,
+    callback=parse_ratios,
+    metavar="K[,...]",
+    help="Friction ratio r/R of every disc, or one per disc (n - 1 numbers: disc i turns joint i + 1). "
+    f"Expected: {BY_OPTION['--k'].expectation()}.",
+)
 @table_option("--T")
 @click.option(
     "--method",
@@ -213,7 +239,7 @@ def main() -> None:
 def plan(
     start: tuple[float, ...],
     goal: tuple[float, ...],
-    k: float,
+    k: tuple[float, ...],
     T: float,
     method: str,
     b0: tuple[float, ...] | None,
@@ -254,10 +280,18 @@ def plan(
         raise UsageError(f"--goal has {len(goal)} angles but --start has {len(start)} (expected one per joint in both)")
     if b0 is not None and len(b0) != len(start):
         raise UsageError(f"--b0 has {len(b0)} numbers (expected {len(start)}, one per joint)")
+    if len(k) not in (1, len(start) - 1):
+        per_disc = (
+            f", or {len(start) - 1}, one per disc of {len(start)} joints"
+            if len(start) > 2
+            else ": two joints have one disc"
+        )
+        raise UsageError(f"--k has {len(k)} ratios (expected 1 for every disc{per_disc})")
     case = Case.from_degrees(
         start,
         goal,
-        k=k,
+        k=k[0] if len(k) == 1 else BY_OPTION["--k"].default,
+        disc_ratios=k if len(k) > 1 else (),
         T=T,
         method=method,
         b_initial=b0 or (),
@@ -344,6 +378,11 @@ def format_plan(summary: dict[str, Any], status: str | None = None) -> str:
             else f"route       {summary['segments']} segments, phi travels s = {summary['s_rad']:.5f} rad; first b {b}"
         ),
         f"max |u|     u1 {summary['max_abs_u_rad_s'][0]:.5g} rad/s   u2 {summary['max_abs_u_rad_s'][1]:.5g} rad/s",
+        *(
+            []
+            if summary["k"] is not None
+            else ["discs       " + "   ".join(f"k{i + 1} {r:g}" for i, r in enumerate(summary["disc_ratios"]))]
+        ),
         "",
         "joint   start [deg]   goal [deg]   final [deg]   error [deg]",
     ]

@@ -119,6 +119,17 @@ AGAINST_JOINTS: list[tuple[str, str, Any, bool]] = [
 ]
 
 
+def ratio_text(row: pd.Series) -> str:
+    """The case's friction ratios: k = 0.5844 for every disc, else each disc's (k1 = ..., ...)."""
+    k = pd.to_numeric(pd.Series([row.get("k")]), errors="coerce").iloc[0]
+    if np.isfinite(k):
+        return f"k = {k:g}"
+    ratios = [
+        f"k{i} = {row[f'k{i}']:g}" for i in range(1, 8) if f"k{i}" in row and np.isfinite(float(row[f"k{i}"] or "nan"))
+    ]
+    return ", ".join(ratios) or "k unknown"
+
+
 def swept_axes(results: pd.DataFrame) -> list[str]:
     """The axes of the study with more than one value."""
     return [axis for axis in AXES if axis in results and pd.to_numeric(results[axis], errors="coerce").nunique() > 1]
@@ -287,7 +298,7 @@ def _trajectory_plot(row: pd.Series, trajectory: pd.DataFrame) -> Figure:
         right.update(range=[low - 0.1 * (high - low + 10), high + 0.1 * (high - low + 10)])
     return plots.finish(
         figure,
-        f"case {row['case_index']} ({row['case_id']}): {row['method']}, k = {row['k']:g}, "
+        f"case {row['case_index']} ({row['case_id']}): {row['method']}, {ratio_text(row)}, "
         f"T = {row['T_s']:g} s, {row['status']}",
         height=420,
     )
@@ -566,6 +577,7 @@ def build_plan_report(summary: dict[str, Any], trajectory: pd.DataFrame, text: s
             "case_id": "plan",
             "method": summary["method"],
             "k": summary["k"],
+            **{f"k{i + 1}": ratio for i, ratio in enumerate(summary["disc_ratios"])},
             "T_s": summary["T_s"],
             "status": status,
         }

@@ -180,6 +180,8 @@ class Manipulator:
             values[f"theta{j + 1}_start"] = float(case.theta_start[j])
             values[f"theta{j + 1}_goal"] = float(case.theta_goal[j])
             values[f"b{j + 1}_initial"] = float(case.b_initial[j])
+        for i, ratio in enumerate(case.disc_ratios):  # none: 0 each, which the FMU reads as k
+            values[f"k{i + 1}"] = ratio
         return values
 
     def run(

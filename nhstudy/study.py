@@ -34,7 +34,7 @@ from nhstudy.case import (
 from nhstudy.errors import UsageError
 from nhstudy.filters import FilterError, select
 from nhstudy.motors import MotorParameters, speed_limit
-from nhstudy.parameters import BY_STUDY_KEY, Parameter
+from nhstudy.parameters import BY_STUDY_KEY, Parameter, default
 
 SCHEMA: dict[str, set[str]] = {
     "": {"study", "sweep", "planner", "starts", "goals", "output", "motors"},
@@ -67,7 +67,8 @@ MAX_STUDY_BYTES = 10_000_000  # a study file is configuration, not data
 MAX_CONFIGURATIONS = 1_000_000  # starts or goals of one study, checked before any is generated
 CONTROLS = ("open", "replan", "track")  # the plan's commands; replanned at an interval; the FMU's tracking
 CASE_COLUMNS = [
-    "k",
+    "k",  # every disc's ratio; empty where each disc has its own
+    *[f"k{i}" for i in range(1, MAX_JOINTS)],  # each disc's ratio (disc i turns joint i + 1)
     "T_s",
     "method",
     "joints",
@@ -121,7 +122,7 @@ class Study:
     path: Path
     name: str
     description: str
-    k: list[float]
+    k: list[float | tuple[float, ...]]  # a ratio for every disc, or one ratio per disc
     T: list[float]
     limits: list[tuple[float, float]]  # (u1_limit, u2_limit) pairs, rad/s, 0: none
     methods: list[str]
@@ -172,10 +173,12 @@ class Study:
             u1_limit = u1_limit or speed_limit(motors.motor1)
             u2_limit = u2_limit or speed_limit(motors.motor2)
         planner = self.planner
+        ratio = self.k[k]
         case = Case.from_degrees(
             start,
             goal,
-            k=self.k[k],
+            k=ratio if isinstance(ratio, float) else default("k"),
+            disc_ratios=ratio if isinstance(ratio, tuple) else (),
             T=self.T[horizon],
             method=self.methods[method],
             b_initial=tuple(planner["b_initial"]),  # n numbers, or none (several n): the default
@@ -303,6 +306,35 @@ class _Checker:
             float(self.number(v, f"{key}[{i}]" if isinstance(value, list) else key, positive))
             for i, v in enumerate(values)
         ]
+
+    def ratios(self, table: dict[str, Any], joint_counts: list[int]) -> list[float | tuple[float, ...]]:
+        """sweep.k: each value a ratio for every disc, or a list of n - 1 ratios, one per disc."""
+        raw = table.get("k")
+        if not isinstance(raw, list) or not any(isinstance(value, list) for value in raw):
+            return list(self.swept(table, BY_STUDY_KEY["sweep.k"]))
+        parameter = BY_STUDY_KEY["sweep.k"]
+        values: list[float | tuple[float, ...]] = []
+        for i, value in enumerate(raw):
+            key = f"sweep.k[{i}]"
+            if not isinstance(value, list):
+                refusal = parameter.refusal(value)
+                if refusal:
+                    raise self.fail(key, value, refusal + ", or a list of one per disc")
+                values.append(float(value))
+                continue
+            if len(joint_counts) > 1 or len(value) != joint_counts[0] - 1:
+                expected = (
+                    f"{joint_counts[0] - 1} ratios, one per disc of {self.joint_count(joint_counts[0])}"
+                    if len(joint_counts) == 1
+                    else "a number: a list of one ratio per disc needs one joint count"
+                )
+                raise self.fail(key, value, expected)
+            for d, ratio in enumerate(value):
+                refusal = parameter.refusal(ratio)
+                if refusal:
+                    raise self.fail(f"{key}[{d}]", ratio, refusal)
+            values.append(tuple(float(ratio) for ratio in value))
+        return values
 
     def swept(self, table: dict[str, Any], parameter: Parameter) -> list[float]:
         """A sweep axis of a table parameter: its values, each checked against the table's range."""
@@ -536,7 +568,6 @@ def load_study(path: Path | str, max_cases: int | None = None, shown_as: str | N
             raise check.fail(key, value, "a string")
 
     sweep = check.keys(data.get("sweep", {}), "sweep", "sweep")
-    k_values = check.swept(sweep, BY_STUDY_KEY["sweep.k"])
     horizons = check.swept(sweep, BY_STUDY_KEY["sweep.T"])
     speed_limits = [check.swept(sweep, BY_STUDY_KEY[f"sweep.{limit}"]) for limit in ("u1_limit", "u2_limit")]
     limits = [(u1, u2) for u1, u2 in itertools.product(*speed_limits)]
@@ -561,6 +592,7 @@ def load_study(path: Path | str, max_cases: int | None = None, shown_as: str | N
             raise check.fail(study_key, value, refusal)
         planner[parameter.field] = int(value) if parameter.integer else parameter.to_si(float(value))
     joint_counts = check.joint_axis(sweep, data)
+    k_values = check.ratios(sweep, joint_counts)
     # The FMU refuses a horizon whose verification would need too many integrator steps: so do we.
     if too_long_to_verify(max(horizons), planner["integrator_max_step"]):
         raise check.fail(
@@ -583,7 +615,8 @@ def load_study(path: Path | str, max_cases: int | None = None, shown_as: str | N
     planner["b_initial"] = [float(check.number(b, f"planner.b_initial[{i}]")) for i, b in enumerate(b_initial)]
     pairing = sweep.get("pairing", "product")
     # Repeated values are one case each (a case id is its parameters), kept where they first appear.
-    k_values, horizons, methods = (list(dict.fromkeys(values)) for values in (k_values, horizons, methods))
+    k_values = list(dict.fromkeys(k_values))
+    horizons, methods = (list(dict.fromkeys(values)) for values in (horizons, methods))
     limits = list(dict.fromkeys(limits))
     if pairing not in ("product", "zip"):
         raise check.fail("sweep.pairing", pairing, '"product" (every start with every goal) or "zip" (i-th with i-th)')
@@ -706,6 +739,8 @@ def case_id(case: Case, motors: MotorSetup | None = None) -> str:
             case.u2_limit,
             case.joint_clearance,
             case.end_error_limit,
+            # (only where set: the ids of cases with one k stay as they were)
+            *([list(case.disc_ratios)] if case.disc_ratios else []),
         ]
     )
     return hashlib.sha1(payload.encode()).hexdigest()[:12]
@@ -758,7 +793,8 @@ def case_inputs(
     row: dict[str, Any] = {
         "case_index": index,
         "case_id": identifier,
-        "k": case.k,
+        "k": "" if case.disc_ratios else case.k,
+        **{f"k{i + 1}": ratio for i, ratio in enumerate(case.ratios)},
         "T_s": case.T,
         "method": case.method,
         "joints": case.joints,

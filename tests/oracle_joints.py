@@ -2,7 +2,7 @@
 
 Shares no code with the C model (nor with its generator, chain_form.py): the chained
 coordinates are SymPy's repeated Lie derivatives of theta_n along the u1 field, and a plan's
-v2(t) is its polynomial. The plant theta' = (u1, u2, k cos theta_i u1) is integrated by SciPy's
+v2(t) is its polynomial. The plant theta' = (u1, u2, k_i cos theta_i u1) is integrated by SciPy's
 DOP853 with u1 = b1 and u2 = (v2(t) - a u1) / e, a = L_f1 z2 and e = dz2/dtheta1 taken at the
 integrated state itself: then dz2/dt = v2(t) and dz_{c+1}/dt = z_c u1 hold along it, the very
 linear chain the plan's z(t) solves from the same start, so the oracle's plant follows the plan
@@ -12,6 +12,7 @@ with no inverse of the chained form at all. The FMU drives its plant through its
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from functools import cache
 
 import numpy as np
@@ -21,14 +22,15 @@ from scipy.integrate import solve_ivp
 
 @cache
 def chained_functions(n: int):
-    """(z2..z_{n+1}, a, e) of (k, theta1..thetan), lambdified from SymPy."""
+    """(z2..z_{n+1}, a, e) of (k_1..k_{n-1}, theta1..thetan), lambdified from SymPy: disc i's
+    ratio k_i turns joint i + 1."""
     import sympy as sp
 
     theta = sp.symbols(f"theta1:{n + 1}", real=True)
-    k = sp.symbols("k", positive=True)
+    k = sp.symbols(f"k1:{n}", positive=True)
 
     def lie(f):
-        return sum(sp.diff(f, theta[i + 1]) * k * sp.cos(theta[i]) for i in range(n - 1))
+        return sum(sp.diff(f, theta[i + 1]) * k[i] * sp.cos(theta[i]) for i in range(n - 1))
 
     zs = [theta[-1]]
     for _ in range(n - 1):
@@ -37,8 +39,13 @@ def chained_functions(n: int):
     return sp.lambdify([k, theta], [zs, a, e], "numpy")
 
 
-def chained(k: float, theta) -> np.ndarray:
-    return np.array(chained_functions(len(theta))(k, list(theta))[0], dtype=float)
+def ratios(k: float | Sequence[float], n: int) -> list[float]:
+    """Each disc's ratio: one k for every disc, or the n - 1 given."""
+    return [float(k)] * (n - 1) if isinstance(k, int | float) else [float(r) for r in k]
+
+
+def chained(k: float | Sequence[float], theta) -> np.ndarray:
+    return np.array(chained_functions(len(theta))(ratios(k, len(theta)), list(theta))[0], dtype=float)
 
 
 def plan_v2(b, t: float) -> float:
@@ -46,18 +53,21 @@ def plan_v2(b, t: float) -> float:
     return float(polynomial.polyval(t, np.array(b[1:], dtype=float)))
 
 
-def integrate_plant(k: float, b, theta_start, T: float, times) -> np.ndarray:
-    """phi, theta1..thetan of the plant under the plan's commands at `times` (phi starts at 0)."""
+def integrate_plant(k: float | Sequence[float], b, theta_start, T: float, times) -> np.ndarray:
+    """phi, theta1..thetan of the plant under the plan's commands at `times` (phi starts at 0);
+    k: one ratio for every disc, or one per disc."""
     n = len(theta_start)
     functions = chained_functions(n)
+    ks = ratios(k, n)
+    k_array = np.array(ks)
 
     def derivative(t, x):
         if t > T:
             return [0.0] * (n + 1)
-        _, a, e = functions(k, list(x[1:]))
+        _, a, e = functions(ks, list(x[1:]))
         u1 = b[0]
         u2 = (plan_v2(b, t) - a * u1) / e
-        return [u1, u2, *(k * np.cos(x[1:n]) * u1)]
+        return [u1, u2, *(k_array * np.cos(x[1:n]) * u1)]
 
     solution = solve_ivp(
         derivative, (0.0, T), [0.0, *theta_start], method="DOP853", rtol=1e-12, atol=1e-13, t_eval=times, max_step=0.05

@@ -21,11 +21,15 @@ def flow(request, tmp_path_factory):
     (work / "variables.h").write_text(f"#define NH_JOINTS {n}\n")
     lib = compile_library(["flow.c"], work, "flow")
     lib.nh_plant_flow.restype = ctypes.c_int
-    lib.nh_plant_flow.argtypes = [ctypes.c_double] * 6 + [ctypes.c_long, ctypes.POINTER(ctypes.c_double)]
+    lib.nh_plant_flow.argtypes = (
+        [ctypes.c_double * (n - 1)] + [ctypes.c_double] * 5 + [ctypes.c_long, ctypes.POINTER(ctypes.c_double)]
+    )
 
     def run(q, u1, u2, duration, tolerance=1e-12, max_step=1.0, max_steps=1000):
         state = (ctypes.c_double * (n + 1))(*q)
-        status = lib.nh_plant_flow(K, u1, u2, duration, tolerance, max_step, max_steps, state)
+        status = lib.nh_plant_flow(
+            (ctypes.c_double * (n - 1))(*[K] * (n - 1)), u1, u2, duration, tolerance, max_step, max_steps, state
+        )
         return status, np.array(state[:])
 
     return n, run

@@ -37,7 +37,9 @@ def homing(request, libraries):
     space, route = TYPES.HomingWork(), TYPES.PureRoute()
 
     def plan(q_start, q_goal):
-        margin = lib.nh_plan_homing(K, states(*q_start), states(*q_goal), math.sin(CLEARANCE), 1e-13, space, route)
+        margin = lib.nh_plan_homing(
+            lib.discs(K), states(*q_start), states(*q_goal), math.sin(CLEARANCE), 1e-13, space, route
+        )
         motions = [(int(route.kind[i]), float(route.amount[i])) for i in range(route.count)]
         return margin, motions
 
@@ -52,7 +54,7 @@ def homing(request, libraries):
         lib.nh_pure_peak_speeds(timed, timing, peak)
         min_sin, end = ctypes.c_double(), states()
         error = lib.nh_pure_plant_error(
-            K, timed, timing, states(*q_start), states(*q_goal), 1e-12, 2.0, 200_000, min_sin, end, None
+            lib.discs(K), timed, timing, states(*q_start), states(*q_goal), 1e-12, 2.0, 200_000, min_sin, end, None
         )
         return error, min_sin.value, shortest, tuple(peak)
 
@@ -174,7 +176,7 @@ def test_arguments_that_cannot_be_planned_are_refused(homing, libraries, k, tole
     states = ctypes.c_double * (n + 1)
     route = TYPES.PureRoute()
     margin = libraries(n).nh_plan_homing(
-        k, states(*start), states(*goal), min_sin, tolerance, TYPES.HomingWork(), route
+        libraries(n).discs(k), states(*start), states(*goal), min_sin, tolerance, TYPES.HomingWork(), route
     )
     assert margin == -math.inf
     assert route.count == 0

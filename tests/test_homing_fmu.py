@@ -9,6 +9,7 @@ same plant; the tracking controller runs such a route motion by motion."""
 from __future__ import annotations
 
 import ctypes
+import dataclasses
 import functools
 import math
 
@@ -43,7 +44,7 @@ def planned_route(lib, case: Case):
     states = ctypes.c_double * (n + 1)
     route, timing, work = TYPES.PureRoute(), TYPES.PureTiming(), TYPES.HomingWork()
     start, goal = states(0.0, *case.theta_start), states(0.0, *case.theta_goal)
-    margin = lib.nh_plan_homing(case.k, start, goal, math.sin(case.joint_clearance), 1e-13, work, route)
+    margin = lib.nh_plan_homing(lib.discs(case.ratios), start, goal, math.sin(case.joint_clearance), 1e-13, work, route)
     assert margin > 0.0
     lib.nh_pure_time(route, case.T, (ctypes.c_double * 2)(*LIMITS), timing)
     motions = [(int(route.kind[i]), float(route.amount[i])) for i in range(route.count)]
@@ -65,10 +66,11 @@ def scipy_plant(case: Case, motions, offsets, times) -> np.ndarray:
     """phi, theta1..thetan at `times` by SciPy, motion by motion (no step across a join)."""
     q = np.array([0.0, *case.theta_start])
     out = np.empty((len(times), len(q)))
+    ratios = np.array(case.ratios)
 
     def derivative(t, x):
         u1, u2 = commands(motions, offsets, min(max(t, offsets[i]), offsets[i + 1] - 1e-15))
-        return [u1, u2, *(case.k * np.cos(x[1:-1]) * u1)]
+        return [u1, u2, *(ratios * np.cos(x[1:-1]) * u1)]
 
     times = np.asarray(times)
     for i in range(len(motions)):
@@ -136,6 +138,24 @@ def test_a_wheel_motion_off_by_a_micro_radian_misses(five):
     wrong = scipy_plant(case, changed, offsets, times)
     fmu = np.column_stack([result.column(f"theta{j}") for j in range(1, 6)])
     assert np.max(np.abs(fmu - wrong[:, 1:])) > 1e-8
+
+
+def test_a_route_for_a_ratio_per_disc_agrees_with_scipy(tmp_path):
+    """homing.c moves joint j at disc j-1's rate: with one ratio per disc the FMU's route ends on
+    the goal, and SciPy's plant under its timed commands agrees; under the paper's single k the
+    same commands miss."""
+    ratios = (0.62, 0.48, 0.7, 0.52)
+    case = dataclasses.replace(seeded_case(5, seed=13), disc_ratios=ratios)
+    motions, offsets = planned_route(library(5, str(tmp_path)), case)
+    with Manipulator(joints=5) as manipulator:
+        result = manipulator.run(case, output_interval=0.1)
+    assert result.plan.homing and result.plan.feasible and result.plan.segments == len(motions)
+    times = result.column("time")
+    fmu = np.column_stack([result.column(name) for name in ["phi", *[f"theta{j}" for j in range(1, 6)]]])
+    assert np.max(np.abs(fmu - scipy_plant(case, motions, offsets, times))) < 1e-8
+    assert np.max(np.abs(fmu[-1, 1:] - np.array(case.theta_goal))) < 1e-8
+    single = dataclasses.replace(case, disc_ratios=())
+    assert np.max(np.abs(fmu - scipy_plant(single, motions, offsets, times))) > 1e-3
 
 
 def test_other_grids_and_the_deviation_mode_see_the_same_plant(five):

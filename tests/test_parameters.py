@@ -37,7 +37,8 @@ def test_table_matches_the_fmu(parameter):
 
 def test_every_case_setting_is_in_the_table_and_defaults_agree():
     case = Case((0.1,) * 4, (0.2,) * 4)
-    scalar = {f.name for f in dataclasses.fields(Case)} - {"theta_start", "theta_goal", "method", "b_initial"}
+    vectors = {"theta_start", "theta_goal", "b_initial", "disc_ratios"}
+    scalar = {f.name for f in dataclasses.fields(Case)} - vectors - {"method"}
     assert scalar == {p.field for p in PARAMETERS}
     for parameter in PARAMETERS:
         assert getattr(case, parameter.field) == parameter.default
@@ -66,6 +67,7 @@ def test_cli_defaults_come_from_the_table():
     options = {option.name: option for option in main.commands["plan"].params}
     for parameter in (p for p in PARAMETERS if p.option):
         option = options[parameter.option.lstrip("-").replace("-", "_")]
-        assert option.default == pytest.approx(parameter.default_display, rel=1e-15)
+        # (--k takes one ratio or one per disc, as text)
+        assert float(option.default) == pytest.approx(parameter.default_display, rel=1e-15)
         assert parameter.expectation() in option.help
     assert math.isclose(options["clearance"].default, 2.0)  # degrees at the CLI, rad in the table

@@ -22,11 +22,11 @@ int main(void) {
     for (int j = 1; j < NH_JOINTS; j++) q[j] = 1.2 + 0.05 * j;
     Plan plan;
     memset(&plan, 0, sizeof plan);
-    plan.k = 0.5844;
+    plan.discs = nh_discs_uniform(0.5844);
     plan.T = 1.0;
     plan.coefficients = NH_COEFFICIENTS;
     double z[NH_CHAIN];
-    nh_to_chained(plan.k, q, z);
+    nh_to_chained(&plan.discs, q, z);
     for (int c = 0; c < NH_CHAIN; c++) plan.poly[c][0] = z[c];
     plan.poly[1][1] = 1e300;
     plan.margin.min_sin = plan.margin.min_slack = 0.7;

@@ -464,7 +464,9 @@ def test_readme_lists_every_results_column():
     listed = []
     for line in table.splitlines()[2:]:
         for name in re.findall(r"`([^`]+)`", line.split("|")[1]):
-            if "{i" in name:  # b{i}_per_s{i-1}, i = 3..8
+            if "{d}" in name:  # k{d}, d = 1..7: the discs
+                listed += [name.format(d=d) for d in range(1, 8)]
+            elif "{i" in name:  # b{i}_per_s{i-1}, i = 3..8
                 listed += [name.replace("{i-1}", str(i - 1)).replace("{i}", str(i)) for i in range(3, 9)]
             elif "{" in name:
                 listed += [name.format(j=j, m=m) for j in range(1, 9) for m in (1, 2)]
@@ -482,6 +484,7 @@ DIMENSIONLESS = {
     "case_index",
     "case_id",
     "k",
+    *(f"k{d}" for d in range(1, 8)),
     "method",
     "joints",
     "control",
