@@ -414,9 +414,16 @@ def _run_local(
         pool.shutdown(wait=True)
     finally:
         if pending:  # interrupted: what is running now is lost anyway, and resumes later
+            # The pool's manager thread must be gone before the interpreter exits: left running it
+            # closes its wake-up pipe while the exit hook writes to it (CPython 3.11's
+            # ProcessPoolExecutor has no lock there), and the stopped run printed a traceback or
+            # hung at exit. With the workers killed it ends in milliseconds. (shutdown forgets it.)
+            manager = getattr(pool, "_executor_manager_thread", None)
             for process in list(getattr(pool, "_processes", {}).values()):
                 process.kill()
             pool.shutdown(wait=False, cancel_futures=True)
+            if manager is not None:
+                manager.join(timeout=10.0)
 
 
 def _dask_client(scheduler: str) -> Any:

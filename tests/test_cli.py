@@ -93,7 +93,10 @@ def test_plan_table_and_csv_in_degrees(tmp_path):
             ["--start", "5,5,5,5", "--goal", "15,15,15,15", "--tolerance", "nan"],
             "'--tolerance': nan (expected a finite",
         ),
-        (["--start", "5,5,5,5", "--goal", "15,15,15,15", "--k", "abc"], "'abc' is not a number or comma-separated numbers"),
+        (
+            ["--start", "5,5,5,5", "--goal", "15,15,15,15", "--k", "abc"],
+            "'abc' is not a number or comma-separated numbers",
+        ),
         (["--start", "5,5,5,5", "--goal", "15,15,15,15", "--method", "magic"], "'magic' is not one of"),
         (
             ["--start", "5,5,5,5", "--goal", "15,15,15,15", "--max-iterations", "0"],

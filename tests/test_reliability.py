@@ -310,3 +310,21 @@ def test_a_row_with_a_good_checksum_but_bad_fields_is_left_out(tmp_path, body):
     dropped: list[str] = []
     pd.testing.assert_frame_equal(load_results(out, on_dropped=dropped.append), whole)
     assert dropped == [f"{path}: left out 1 damaged or duplicate rows"]
+
+
+def test_a_stopped_run_leaves_no_pool_thread_behind(tmp_path):
+    """A stopped run kills its workers and returns; the pool's manager thread must be gone by
+    then. Left running, it closes its wake-up pipe while the interpreter's exit hook writes to it
+    (CPython 3.11's ProcessPoolExecutor): the run printed its stop line, then a traceback, or
+    hung at exit."""
+    import threading
+    from concurrent.futures import process as pool_module
+
+    from nhstudy.sweep import Interrupted
+
+    study = load_study(write_study(tmp_path, count=300))
+    stop = threading.Event()
+    with pytest.raises(Interrupted):
+        run_study(study, tmp_path / "out", jobs=2, chunk_size=8, on_progress=lambda count: stop.set(), stop=stop)
+    managers = [t for t in threading.enumerate() if isinstance(t, pool_module._ExecutorManagerThread)]
+    assert not any(t.is_alive() for t in managers)
