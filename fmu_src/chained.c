@@ -46,6 +46,19 @@ DomainMargin nh_from_chained(const Discs *discs, const double z[NH_CHAIN], doubl
     return nh_margin_from_worst(point.worst);
 }
 
+DomainMargin nh_from_chained_inputs(const Discs *discs, const double z[NH_CHAIN], double v1, double v2,
+                                    double q[NH_STATES], double *u1, double *u2) {
+    ChainModel model = manipulator(discs);
+    ChainPoint point;
+    bool inside = nh_chain_point(&model, z, true, &point);
+    q[0] = z[0];
+    for (int j = 1; j < NH_JOINTS; j++) q[j] = acos(fmax(-1.0, fmin(1.0, point.cosine[j - 1])));
+    q[NH_JOINTS] = z[NH_JOINTS];
+    *u1 = inside ? v1 : 0.0;
+    *u2 = inside ? (v2 - point.a * v1) / point.e : 0.0;
+    return nh_margin_from_worst(point.worst);
+}
+
 double nh_chained_motor_inputs(const Discs *discs, const double z[NH_CHAIN], double v1, double v2,
                                double *u1, double *u2) {
     ChainModel model = manipulator(discs);

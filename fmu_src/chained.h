@@ -33,6 +33,11 @@ double nh_margin_value(DomainMargin margin);
  * angles stay finite; the returned margin is then negative, which is how callers tell. */
 DomainMargin nh_from_chained(const Discs *discs, const double z[NH_CHAIN], double q[NH_STATES]);
 
+/* nh_from_chained and nh_chained_motor_inputs at one point from one solve (the same values to
+ * the bit): the plan's joints and its motor speeds at a sample. */
+DomainMargin nh_from_chained_inputs(const Discs *discs, const double z[NH_CHAIN], double v1, double v2,
+                                    double q[NH_STATES], double *u1, double *u2);
+
 /* The input transform, v1 = u1, v2 = a u1 + e u2 (for four joints the corrected Eq. 5:
  * a = k^4 c2 (c1^2 s3 + 3 c1 s2 c3 + c2^2 s3), e = -k^3 s1 s2 s3), solved for the motor speeds
  * at a point of z with no trigonometry.

@@ -251,10 +251,13 @@ static void plan_outputs(ModelData *m) {
     nh_route_evaluate(&m->plan, tau, z, &v1, &v2);
     /* Before a plan exists its ratios are 0: map the (zero) path with the parameters instead. */
     Discs discs = m->plan.count > 0 ? m->plan.discs : parameter_discs(m);
-    nh_from_chained(&discs, z, q_plan);
     /* planned_speeds at m->time, from the same evaluation of the route (its z1..z_N are the
-     * coordinates the inputs need, to the bit). */
-    if (plan_commands(m, tau)) nh_chained_motor_inputs(&m->plan.discs, z, v1, v2, &u1, &u2);
+     * coordinates the inputs need, to the bit), and from the same solve as the joints. */
+    if (plan_commands(m, tau)) {
+        nh_from_chained_inputs(&discs, z, v1, v2, q_plan, &u1, &u2);
+    } else {
+        nh_from_chained(&discs, z, q_plan);
+    }
     for (int j = 0; j < NH_JOINTS; j++) m->real[VR_THETA1_PLAN + j] = q_plan[j + 1];
     for (int c = 0; c < NH_CHAIN; c++) m->real[VR_Z1 + c] = z[c];
     m->real[VR_U1_COMMAND] = u1;
@@ -269,8 +272,18 @@ static void chained_outputs(ModelData *m) {
 }
 
 static void derivative_outputs(ModelData *m) {
-    double dq[NH_STATES];
-    nh_model_derivatives(m, dq);
+    double dq[NH_STATES], u1 = m->real[VR_U1_EXTERNAL], u2 = m->real[VR_U2_EXTERNAL];
+    if (follows_plan(m)) { /* the plan's speeds at m->time are its outputs u1/u2_command */
+        if (m->stale_outputs & NH_OUTPUTS_PLAN) {
+            plan_outputs(m);
+            m->stale_outputs &= ~(unsigned)NH_OUTPUTS_PLAN;
+        }
+        bool deviation = m->integer[VR_INPUT_MODE] == INPUT_MODE_DEVIATION;
+        u1 = m->real[VR_U1_COMMAND] + (deviation ? u1 : 0.0);
+        u2 = m->real[VR_U2_COMMAND] + (deviation ? u2 : 0.0);
+    }
+    Discs discs = parameter_discs(m);
+    nh_plant_derivative(&discs, m->q, u1, u2, dq);
     m->real[VR_DER_PHI] = dq[0];
     for (int j = 0; j < NH_JOINTS; j++) m->real[VR_DER_THETA1 + j] = dq[j + 1];
 }
