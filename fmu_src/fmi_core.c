@@ -283,6 +283,11 @@ static bool bad_access(CoreInstance *instance, const char *function, const unsig
                   nvalues, nvr);
         return true;
     }
+    if (reading && kind == KIND_REAL) { /* every sample: known Reals pass at a few instructions each */
+        size_t known = 0;
+        while (known < nvr && vr[known] < VR_COUNT && nh_variables[vr[known]].type == NH_REAL) known++;
+        if (known == nvr) return false; /* else the loop below says what is wrong (or passes time) */
+    }
     for (size_t i = 0; i < nvr; i++) {
         if (is_time(instance, vr[i]) && kind == KIND_REAL) {
             if (reading) continue;
