@@ -36,10 +36,23 @@
 /* The pieces a homing move is cut into, fewest first (the fewest motions), their deltas' signs
  * alternating where the choice says so: the wheel then turns back and forth, and the later
  * joints' drift largely cancels. Four pieces alone gave 2.7 times the motions (233 against 86
- * for five joints) and fewer seven-joint routes. Sixteen pieces, or two in the inner swings
- * too, planned 0 and 1 more of 100 six-joint pairs. */
-static const int PIECES[] = {1, 2, 4};
+ * for five joints) and fewer seven-joint routes. Eight and sixteen come last: alone they homed
+ * 10 more of 2,000 seeded six-joint configurations (34 failed instead of 44), and with the split
+ * swings below 25 more. */
+static const struct {
+    int pieces;
+    bool alternate;
+} PIECES[] = {{1, false}, {2, false}, {2, true}, {4, false}, {4, true}, {8, false}, {8, true}, {16, false}, {16, true}};
 #define PIECE_COUNT (int)(sizeof PIECES / sizeof PIECES[0])
+/* The pieces each swing of joint j-1 is cut into, alternating in sign, for levels j >= 3 (tried
+ * after the whole swings). What fails to home is a tangle further up: a joint near 0 or 180 deg
+ * drives the next one, near its bound too, at up to k per radian of the wheel, and a whole
+ * swing turns the wheel a radian or more one way. Split swings turn it back and forth: of 2,000
+ * seeded six-joint configurations 1 failed instead of 44 (34 with 8 and 16 pieces alone), of
+ * 200 seven-joint ones 6 instead of 25, at the same median time; eight joints gained nothing
+ * (11 of 60 failed), nor did splitting the swings within the swings too. */
+static const int SWING_PIECES[] = {1, 2, 4};
+#define SWING_PIECE_COUNT (int)(sizeof SWING_PIECES / sizeof SWING_PIECES[0])
 /* The sizes of the deltas for levels 3..N. Seven sizes from 15 to 80 deg planned no more pairs
  * than these three, only slower. */
 static const double SIZES[] = {45.0 * DEG, 20.0 * DEG, 70.0 * DEG};
@@ -73,6 +86,7 @@ typedef struct {
 typedef struct {
     double delta[NH_JOINTS + 1];   /* joint j-1's excursion from 90 deg, signed */
     bool alternate[NH_JOINTS + 1]; /* moving joint j in pieces: they alternate their deltas' signs */
+    int swing_pieces[NH_JOINTS + 1]; /* each swing of joint j-1 in this many pieces of alternating sign */
 } Choice;
 
 static bool walking(const Walker *w) { return w->margin >= w->give_up && (!w->budget || *w->budget > 0); }
@@ -145,10 +159,16 @@ static void replay_reversed(Walker *w, int first, int last) {
     for (int i = last - 1; i >= first && walking(w); i--) turn(w, w->route->kind[i], -w->route->amount[i]);
 }
 
+static void move_pieces(Walker *w, const Choice *c, int j, double target, int parts, bool alternate);
+
 /* Joint j to `target` in `parts` pieces, joints 1..j-1 at 90 deg before (j >= 3) and after
- * (j >= 2). Each piece: joint j-1 out to 90 + delta (its own move, one piece), the wheel, and
- * that swing reversed. */
+ * (j >= 2). Each piece: joint j-1 out to 90 + delta (its own move, in the choice's swing
+ * pieces), the wheel, and that swing reversed. */
 static void move(Walker *w, const Choice *c, int j, double target, int parts) {
+    move_pieces(w, c, j, target, parts, c->alternate[j]);
+}
+
+static void move_pieces(Walker *w, const Choice *c, int j, double target, int parts, bool alternate) {
     if (j == 1) {
         turn_joint1(w, target - w->q[1]);
         return;
@@ -156,10 +176,14 @@ static void move(Walker *w, const Choice *c, int j, double target, int parts) {
     double from = w->q[j];
     for (int p = 0; p < parts && walking(w); p++) {
         double goal = from + (target - from) * (p + 1) / parts;
-        double delta = (c->alternate[j] && p % 2 == 1) ? -c->delta[j] : c->delta[j];
+        double delta = (alternate && p % 2 == 1) ? -c->delta[j] : c->delta[j];
         int first = w->route->count;
         double before = w->q[j];
-        move(w, c, j - 1, RIGHT_ANGLE + delta, 1);
+        if (NH_JOINTS >= 3 && j >= 3 && c->swing_pieces[j] > 1) { /* joint j-1 swings back and forth */
+            move_pieces(w, c, j - 1, RIGHT_ANGLE + delta, c->swing_pieces[j], true);
+        } else {
+            move(w, c, j - 1, RIGHT_ANGLE + delta, 1);
+        }
         int last = w->route->count;
         double rate = w->discs.k[j - 2] * cos(w->q[j - 1]); /* disc j-1 turns joint j */
         turn_wheel(w, (goal - before) / rate);
@@ -198,7 +222,7 @@ static double swing_size(int j, int size, double low) {
 
 /* ---- homing: a depth-first search over the levels --------------------------------------------
  * Joint j is homed under each option of its own level (its driver's delta: size and sign; the
- * pieces), the earlier levels' choices kept, since joint j's moves reuse them in their inner
+ * pieces; the pieces of the driver's swings), the earlier levels' choices kept, since joint j's moves reuse them in their inner
  * swings. A branch ends where its margin falls below the best route's (or 0); the first route
  * with ENOUGH_MARGIN ends the search, and so does the budget. Searching level by level rather
  * than over whole choices (one size for all levels) planned 96.3% of 300 six-joint pairs instead
@@ -240,16 +264,17 @@ static void descend(Descent *d, Walker *w, Choice *c, int j) {
     }
     Mark before = mark(w);
     int sizes = j == 2 ? 1 : SIZE_COUNT;
-    for (int piece = 0; piece < PIECE_COUNT; piece++) {
-        for (int alternate = 0; alternate < (PIECES[piece] > 1 ? 2 : 1); alternate++) {
+    for (int swing = 0; swing < (j >= 3 ? SWING_PIECE_COUNT : 1); swing++) {
+        for (int piece = 0; piece < PIECE_COUNT; piece++) {
             for (int size = 0; size < sizes; size++) {
                 for (int sign = 0; sign < 2; sign++) {
                     if (d->budget <= 0 || d->best >= ENOUGH_MARGIN) return;
                     double magnitude = swing_size(j, size, w->low);
                     c->delta[j] = sign ? -magnitude : magnitude;
-                    c->alternate[j] = alternate;
+                    c->alternate[j] = PIECES[piece].alternate;
+                    c->swing_pieces[j] = SWING_PIECES[swing];
                     w->give_up = fmax(d->best, 0.0);
-                    move(w, c, j, RIGHT_ANGLE, PIECES[piece]);
+                    move(w, c, j, RIGHT_ANGLE, PIECES[piece].pieces);
                     if (walking(w)) descend(d, w, c, j + 1);
                     back_to(w, &before);
                 }
@@ -303,7 +328,7 @@ static double search_home(const Discs *discs, const double q[NH_STATES], double 
         }
         turn_joint1(&w, RIGHT_ANGLE - w.q[1]); /* joint 1 home: level 1 */
         if (!walking(&w)) continue;
-        Choice c = {{0.0}, {false}};
+        Choice c = {{0.0}, {false}, {0}};
         descend(&d, &w, &c, 2);
         if (d.budget <= 0 || d.best >= ENOUGH_MARGIN) break;
     }
@@ -319,7 +344,7 @@ static double search_last(const Discs *discs, const double q[NH_STATES], double 
     out->count = 0;
     for (int size = 0; size < SIZE_COUNT; size++) {
         for (unsigned signs = 0; signs < (1u << (NH_JOINTS - 1)); signs++) {
-            Choice c = {{0.0}, {false}};
+            Choice c = {{0.0}, {false}, {0}};
             for (int j = 2; j <= NH_JOINTS; j++) {
                 double magnitude = swing_size(j, size, low);
                 c.delta[j] = ((signs >> (j - 2)) & 1u) ? -magnitude : magnitude;

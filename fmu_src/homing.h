@@ -9,7 +9,7 @@
  * 1..n-1 at 90 deg); a route is start -> home, the last joint set at home, home -> goal (the
  * goal's homing reversed). Only the joints after the one being set drift, and the search is
  * over the choices that keep them inside the clearance: the sign and size of each level's
- * delta, the pieces a homing move is cut into, and a first wheel motion. docs/joints.md
+ * delta, the pieces a homing move and its swings are cut into, and a first wheel motion. docs/joints.md
  * explains it. FMI-free. */
 #ifndef NH_HOMING_H
 #define NH_HOMING_H
