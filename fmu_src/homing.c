@@ -269,6 +269,10 @@ static void descend(Descent *d, Walker *w, Choice *c, int j) {
             for (int size = 0; size < sizes; size++) {
                 for (int sign = 0; sign < 2; sign++) {
                     if (d->budget <= 0 || d->best >= ENOUGH_MARGIN) return;
+                    /* The finer cuts look for a route where the coarse ones found none, not for
+                     * more room: a search for room went on through three times the options (the
+                     * p99 plan time of five joints rose from 12 to 354 ms). */
+                    if ((swing > 0 || PIECES[piece].pieces > 4) && d->best >= ACCEPTED_ROOM) return;
                     double magnitude = swing_size(j, size, w->low);
                     c->delta[j] = sign ? -magnitude : magnitude;
                     c->alternate[j] = PIECES[piece].alternate;

@@ -18,7 +18,10 @@
 
 #include "kinematics.h"
 
-#define NH_PURE_MAX_MOTIONS 4096 /* about 2,000 for eight joints; nine would not fit */
+/* Eight joints' routes take about 2,000 motions, but a tangled configuration's search walks
+ * candidates of up to four times that: at 4,096, 11 of 60 seeded eight-joint configurations
+ * failed to home (some only on this limit), at 16,384 7 of 60; seven joints 6 and 3 of 200. */
+#define NH_PURE_MAX_MOTIONS 16384
 #define NH_HOMING_MIN_K 1e-3        /* each disc's: a wheel motion's length goes as 1 / k */
 #define NH_HOMING_END_ERROR 1e-10   /* rad */
 /* No wheel motion is longer than this (rad): a far goal for the last joint, or a vanishing rate,

@@ -12,7 +12,15 @@
 #define NH_MAX_STATE_STEPS (LONG_MAX / 2)
 
 void nh_model_reset(ModelData *m) {
-    memset(m, 0, sizeof *m);
+    /* All but the homing route's arrays (over 250 kB, most of the model): their counts alone
+     * make entries live, and clearing them cost a few percent of a case. */
+    char *bytes = (char *)m, *arrays = (char *)&m->pure_plan, *after = arrays + sizeof m->pure_plan;
+    memset(bytes, 0, (size_t)(arrays - bytes));
+    memset(after, 0, sizeof *m - (size_t)(after - bytes));
+    m->pure_plan.route.count = 0;
+    m->pure_plan.timing.count = 0;
+    m->pure_plan.timing.T = 0.0;
+    m->pure_plan.timing.offset[0] = 0.0;
     for (int vr = 0; vr < VR_COUNT; vr++) {
         const VariableInfo *info = &nh_variables[vr];
         if (info->type == NH_REAL) m->real[vr] = info->start;
