@@ -18,7 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from nhstudy.case import Case, PlanOutcome
+from nhstudy.case import MAX_SAMPLES, Case, PlanOutcome
+from nhstudy.errors import FMUError
 from nhstudy.motors import (
     DigitalLoop,
     DiscreteLoop,
@@ -274,7 +275,13 @@ def track(
     """
     settings = settings or TrackingSettings()
     plan = manipulator.start(case, input_mode="tracking", overrides=tracking_parameters(case, motors, settings))
-    steps = max(1, math.ceil((run_time(manipulator, plan, case.T, step) + settle) / step - 1e-9))
+    duration = run_time(manipulator, plan, case.T, step) + settle
+    steps = max(1, math.ceil(duration / step - 1e-9))
+    if steps > MAX_SAMPLES:  # (checked before anything is allocated for them)
+        raise FMUError(
+            f"the tracked run takes {duration:,.6g} s, {steps:,} steps of {step:g} s (expected at most "
+            f"{MAX_SAMPLES:,}: a longer motors.step, or a plan with fewer motions)"
+        )
     times = np.arange(steps + 1) * step
     horizon_index = int(np.argmin(np.abs(times - case.T)))
     if native and motors is not None:

@@ -168,15 +168,23 @@ def run_cases(chunk: list[PlannedCase], sample_interval: float) -> list[tuple[di
             out.append((case_row(planned, None, time.perf_counter() - started, str(error)), None))
             continue
         except Exception as error:  # an unexpected failure must not stop the sweep: record, renew, go on
-            _local.manipulator = None
+            _local.manipulators = None
             message = f"{type(error).__name__}: {error}"
             out.append((case_row(planned, None, time.perf_counter() - started, message), None))
             continue
         trajectory = trajectory_in_degrees(result.trajectory) if planned.keep_trajectory else None
         row = case_row(planned, result, time.perf_counter() - started)
         if planned.motors is not None and result.plan.feasible:
-            # the co-simulation runs the case as planned (at its stretched horizon, if any)
-            motor_trajectory = _motor_columns(dataclasses.replace(planned, case=result.case), row)
+            # the co-simulation runs the case as planned (at its stretched horizon, if any); where it
+            # cannot, the case is an error that keeps its plan's columns, and the sweep goes on
+            try:
+                motor_trajectory = _motor_columns(dataclasses.replace(planned, case=result.case), row)
+            except Exception as error:
+                if not isinstance(error, FMUError):
+                    _local.manipulators = None
+                detail = str(error) if isinstance(error, FMUError) else f"{type(error).__name__}: {error}"
+                row.update({"status": "error", "message": f"motor co-simulation: {detail}"})
+                motor_trajectory = None
             if trajectory is not None and motor_trajectory is not None:
                 # One time base: the plan's samples fall on co-simulation steps once both are rounded
                 # (0.1 and 10 x 0.01 differ in the last bit).

@@ -13,6 +13,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 from click.testing import CliRunner
@@ -328,3 +329,25 @@ def test_a_stopped_run_leaves_no_pool_thread_behind(tmp_path):
         run_study(study, tmp_path / "out", jobs=2, chunk_size=8, on_progress=lambda count: stop.set(), stop=stop)
     managers = [t for t in threading.enumerate() if isinstance(t, pool_module._ExecutorManagerThread)]
     assert not any(t.is_alive() for t in managers)
+
+
+def test_a_case_whose_motor_run_cannot_be_made_is_recorded_and_the_sweep_goes_on(tmp_path):
+    """A five-joint homing route takes about 3.5 T to track: at a fine motors.step its run needs
+    more steps than a run may allocate. That case is an error row keeping its plan's columns; the
+    same pair's polynomial plan (robust takes the family's segment here) is co-simulated as usual.
+    (It used to stop the whole run, exit 2.)"""
+    study = tmp_path / "motors.toml"
+    study.write_text(
+        "[sweep]\njoints = 5\nmethod = ['robust', 'homing']\n"
+        "[starts]\nrandom = { count = 1, seed = 3, low_deg = 40, high_deg = 140 }\n"
+        "[goals]\nrandom = { count = 1, seed = 4, low_deg = 40, high_deg = 140 }\n"
+        "[motors]\ncontrol = 'track'\nstep = 2.5e-5\nsettle = 1.0\n"
+    )
+    result = CliRunner().invoke(main, ["run", str(study), "-o", str(tmp_path / "out"), "--quiet"])
+    assert result.exit_code == 0, result.output
+    table = load_results(tmp_path / "out").set_index("method")
+    assert table.loc["robust", "status"] == "ok" and not table.loc["robust", "homing"]
+    assert np.isfinite(table.loc["robust", "rest_error_deg"])  # (settled for 1 s only)
+    assert table.loc["homing", "status"] == "error" and bool(table.loc["homing", "feasible"])
+    assert "motor co-simulation: the tracked run takes" in table.loc["homing", "message"]
+    assert "a longer motors.step" in table.loc["homing", "message"]
