@@ -111,6 +111,32 @@ def test_routes_reach_the_goal_inside_the_clearance(homing):
     assert planned >= {4: 8, 5: 8, 6: 5}[n]
 
 
+@pytest.mark.parametrize(
+    "tangled",
+    [
+        (20.4, 18.3, 43.8, 32.1, 167.4, 10.4),  # joint 4 at 32 deg drives joint 5, 10.6 deg from its bound
+        (61.6, 45.4, 162.7, 22.1, 19.3, 135.2),  # joint 4 at 22 deg drives joint 5, 17 deg from it
+    ],
+)
+def test_a_tangled_configuration_homes_by_split_swings(libraries, tangled):
+    """These six-joint starts failed to home with whole swings only (each swing of a driving joint
+    turned the wheel a radian one way and pushed joint 5 out); split into alternating pieces, the
+    route goes home and on to the goal, as SciPy replays it, inside the clearance."""
+    lib = libraries(6)
+    states = ctypes.c_double * 7
+    start = np.array([0.0, *np.radians(tangled)])
+    goal = np.array([0.0, *np.radians([80.0, 100.0, 70.0, 110.0, 95.0, 40.0])])
+    route = TYPES.PureRoute()
+    margin = lib.nh_plan_homing(
+        lib.discs(K), states(*start), states(*goal), math.sin(CLEARANCE), 1e-13, TYPES.HomingWork(), route
+    )
+    assert margin >= 1e-4
+    motions = [(int(route.kind[i]), float(route.amount[i])) for i in range(route.count)]
+    end, room = replay(start, motions)
+    assert np.max(np.abs(end[1:] - goal[1:])) < 1e-9
+    assert room > 0.0
+
+
 def test_a_perturbed_motion_misses(homing):
     n, plan, _ = homing
     start, goal, motions = next((s, g, m) for s, g in pairs(n, 8, seed=n) for margin, m in [plan(s, g)] if margin >= 0)
