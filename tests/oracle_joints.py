@@ -73,3 +73,24 @@ def integrate_plant(k: float | Sequence[float], b, theta_start, T: float, times)
         derivative, (0.0, T), [0.0, *theta_start], method="DOP853", rtol=1e-12, atol=1e-13, t_eval=times, max_step=0.05
     )
     return solution.y.T
+
+
+def integrate_held_speeds(k: float | Sequence[float], theta_start, speeds, step: float) -> np.ndarray:
+    """phi, theta1..thetan at 0, step, 2 step, ... of the plant under motor speeds (u1, u2) each
+    held over one step (phi starts at 0), as an importer drives input mode external."""
+    n = len(theta_start)
+    ks = np.array(ratios(k, n))
+    state = [0.0, *theta_start]
+    out = [list(state)]
+    for u1, u2 in speeds:
+        solution = solve_ivp(
+            lambda _t, x, u1=u1, u2=u2: [u1, u2, *(ks * np.cos(x[1:n]) * u1)],
+            (0.0, step),
+            state,
+            method="DOP853",
+            rtol=1e-12,
+            atol=1e-14,
+        )
+        state = list(solution.y[:, -1])
+        out.append(state)
+    return np.array(out)

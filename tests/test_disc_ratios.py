@@ -18,7 +18,7 @@ from nhstudy import Case, Manipulator
 from nhstudy.cli import main
 
 pytest.importorskip("sympy")
-from oracle_joints import integrate_plant  # (needs SymPy)
+from oracle_joints import integrate_held_speeds, integrate_plant  # (needs SymPy)
 
 RATIOS = {3: (0.45, 0.7), 4: (0.5, 0.65, 0.55), 5: (0.62, 0.48, 0.7, 0.52), 8: (0.5, 0.7, 0.45, 0.6, 0.55, 0.65, 0.4)}
 
@@ -60,8 +60,6 @@ def test_a_plan_with_a_ratio_per_disc_matches_the_scipy_oracle(n):
 
 @pytest.mark.parametrize("n", [4, 8])
 def test_the_plant_follows_external_speeds_with_a_ratio_per_disc(n):
-    from scipy.integrate import solve_ivp
-
     ratios = np.array(RATIOS[n])
     step, steps = 0.1, 50
     speeds = [(0.8 * math.sin(0.3 * i), 0.5 * math.cos(0.2 * i)) for i in range(steps)]
@@ -75,23 +73,9 @@ def test_the_plant_follows_external_speeds_with_a_ratio_per_disc(n):
             manipulator.step(i * step, step)
             fmu.append(manipulator.read(names))
 
-    def scipy_run(ks: np.ndarray) -> np.ndarray:
-        state, expected = [0.0, *start], [[0.0, *start]]
-        for u1, u2 in speeds:
-            solution = solve_ivp(
-                lambda t, x, u1=u1, u2=u2: [u1, u2, *(ks * np.cos(x[1:n]) * u1)],
-                (0.0, step),
-                state,
-                method="DOP853",
-                rtol=1e-12,
-                atol=1e-14,
-            )
-            state = list(solution.y[:, -1])
-            expected.append(state)
-        return np.array(expected)
-
-    assert np.max(np.abs(np.array(fmu) - scipy_run(ratios))) < 1e-8
-    assert np.max(np.abs(np.array(fmu) - scipy_run(ratios[::-1]))) > 1e-3  # the negative control
+    assert np.max(np.abs(np.array(fmu) - integrate_held_speeds(ratios, start, speeds, step))) < 1e-8
+    reversed_ratios = integrate_held_speeds(ratios[::-1], start, speeds, step)
+    assert np.max(np.abs(np.array(fmu) - reversed_ratios)) > 1e-3  # the negative control
 
 
 def test_equal_ratios_per_disc_are_the_single_k_to_the_bit():

@@ -17,7 +17,7 @@ from nhstudy import Case, Manipulator
 from nhstudy.cli import main
 
 pytest.importorskip("sympy")
-from oracle_joints import integrate_plant  # (needs SymPy)
+from oracle_joints import integrate_held_speeds, integrate_plant  # (needs SymPy)
 
 
 def planned_inside(manipulator: Manipulator, n: int, seed: int):
@@ -52,8 +52,6 @@ def test_each_fmu_plan_and_plant_match_the_scipy_oracle(n):
 def test_each_fmu_plant_follows_external_speeds_as_scipy_integrates_them(n):
     """Eq. 2 for n joints: the FMU's plant under motor speeds held over each step (input mode
     external) against SciPy's integration of theta' = (u1, u2, k cos theta_i u1)."""
-    from scipy.integrate import solve_ivp
-
     step, steps = 0.1, 60
     speeds = [(0.8 * math.sin(0.3 * i), 0.5 * math.cos(0.2 * i)) for i in range(steps)]
     start = tuple(math.radians(60 + 10 * j) for j in range(n))
@@ -65,20 +63,7 @@ def test_each_fmu_plant_follows_external_speeds_as_scipy_integrates_them(n):
             manipulator.set_inputs(u1, u2)
             manipulator.step(i * step, step)
             fmu.append(manipulator.read(names))
-    k = Case(start, start).k
-    state = [0.0, *start]
-    expected = [list(state)]
-    for u1, u2 in speeds:
-        solution = solve_ivp(
-            lambda t, x, u1=u1, u2=u2: [u1, u2, *(k * np.cos(x[1:n]) * u1)],
-            (0.0, step),
-            state,
-            method="DOP853",
-            rtol=1e-12,
-            atol=1e-14,
-        )
-        state = list(solution.y[:, -1])
-        expected.append(state)
+    expected = integrate_held_speeds(Case(start, start).k, start, speeds, step)
     assert np.max(np.abs(np.array(fmu) - np.array(expected))) < 1e-8
     assert np.ptp(np.array(fmu)[:, 1:], axis=0).min() > 1e-3  # every joint did move
 
