@@ -125,11 +125,13 @@ def test_the_fmu_refuses_a_negative_disc_ratio_by_name(manipulator):
         manipulator.start(Case.from_degrees((40, 50, 60, 70), (50, 60, 70, 80)), overrides={"k2": -0.1})
 
 
-def test_the_cli_takes_one_ratio_per_disc():
+def test_the_cli_takes_one_ratio_per_disc(tmp_path):
     runner = CliRunner()
     arguments = ["plan", "--start", "60,70,80,90", "--goal", "50,75,80,95"]
-    result = runner.invoke(main, [*arguments, "--k", "0.5,0.65,0.55"])
+    report = tmp_path / "plan.html"
+    result = runner.invoke(main, [*arguments, "--k", "0.5,0.65,0.55", "--report", str(report)])
     assert result.exit_code == 0, result.output
+    assert "k1 = 0.5, k2 = 0.65, k3 = 0.55" in report.read_text()  # the report names them
     assert "discs       k1 0.5   k2 0.65   k3 0.55" in result.output
     rows = [line.split() for line in result.output.splitlines() if line.strip()[:1].isdigit()]
     assert len(rows) == 4 and all(abs(float(row[4])) < 1e-6 for row in rows)
