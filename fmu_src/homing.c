@@ -36,22 +36,26 @@
 /* The pieces a homing move is cut into, fewest first (the fewest motions), their deltas' signs
  * alternating where the choice says so: the wheel then turns back and forth, and the later
  * joints' drift largely cancels. Four pieces alone gave 2.7 times the motions (233 against 86
- * for five joints) and fewer seven-joint routes. Eight and sixteen come last: alone they homed
- * 10 more of 2,000 seeded six-joint configurations (34 failed instead of 44), and with the split
- * swings below 25 more. */
+ * for five joints) and fewer seven-joint routes. Eight to 32 come last: eight and sixteen alone
+ * homed 10 more of 2,000 seeded six-joint configurations (34 failed instead of 44), and with the
+ * split swings below 25 more; 32 (with swings in 8) 11 more of 2,000 seven-joint ones (25
+ * failed instead of 36, at the same median time) and 3 more of 100 eight-joint ones. */
 static const struct {
     int pieces;
     bool alternate;
-} PIECES[] = {{1, false}, {2, false}, {2, true}, {4, false}, {4, true}, {8, false}, {8, true}, {16, false}, {16, true}};
+} PIECES[] = {{1, false}, {2, false}, {2, true},  {4, false},  {4, true},  {8, false},
+              {8, true},  {16, false}, {16, true}, {32, false}, {32, true}};
 #define PIECE_COUNT (int)(sizeof PIECES / sizeof PIECES[0])
 /* The pieces each swing of joint j-1 is cut into, alternating in sign, for levels j >= 3 (tried
  * after the whole swings). What fails to home is a tangle further up: a joint near 0 or 180 deg
  * drives the next one, near its bound too, at up to k per radian of the wheel, and a whole
  * swing turns the wheel a radian or more one way. Split swings turn it back and forth: of 2,000
  * seeded six-joint configurations 1 failed instead of 44 (34 with 8 and 16 pieces alone), of
- * 200 seven-joint ones 6 instead of 25, at the same median time; eight joints gained nothing
- * (11 of 60 failed), nor did splitting the swings within the swings too. */
-static const int SWING_PIECES[] = {1, 2, 4};
+ * 200 seven-joint ones 6 instead of 25, at the same median time (at 4,096 motions; eight joints
+ * gained nothing there, 11 of 60 failed); splitting the swings within the swings too homed 1
+ * more seven-joint configuration and no eight-joint one. What fails now is the same tangle
+ * higher up, or a route beyond NH_PURE_MAX_MOTIONS. */
+static const int SWING_PIECES[] = {1, 2, 4, 8};
 #define SWING_PIECE_COUNT (int)(sizeof SWING_PIECES / sizeof SWING_PIECES[0])
 /* The sizes of the deltas for levels 3..N. Seven sizes from 15 to 80 deg planned no more pairs
  * than these three, only slower. */
