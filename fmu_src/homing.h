@@ -18,10 +18,13 @@
 
 #include "kinematics.h"
 
-/* Eight joints' routes take about 2,000 motions, but a tangled configuration's search walks
- * candidates of up to four times that: at 4,096, 11 of 60 seeded eight-joint configurations
- * failed to home (some only on this limit), at 16,384 7 of 60; seven joints 6 and 3 of 200. */
-#define NH_PURE_MAX_MOTIONS 16384
+/* Eight joints' routes take about 2,000 motions, but a tangled configuration's route, split into
+ * many pieces, takes up to ten times that: at 4,096, 11 of 60 seeded eight-joint configurations
+ * failed to home (some only on this limit), at 16,384 7 of 60; seven joints 6 and 3 of 200. At
+ * 32,768, with the finest cuts, 10 of 1,000 seven-joint configurations fail instead of 18, and
+ * 10 of 100 eight-joint ones instead of 13. The price is memory: a route is 295 kB, a homing
+ * search's working space 1.2 MB, and a saved FMU state (the timed route in it) about 0.6 MB. */
+#define NH_PURE_MAX_MOTIONS 32768
 #define NH_HOMING_MIN_K 1e-3        /* each disc's: a wheel motion's length goes as 1 / k */
 #define NH_HOMING_END_ERROR 1e-10   /* rad */
 /* No wheel motion is longer than this (rad): a far goal for the last joint, or a vanishing rate,
@@ -39,7 +42,7 @@ typedef struct {
     double amount[NH_PURE_MAX_MOTIONS];      /* joint 1's or the wheel's travel (rad) */
 } PureRoute;
 
-/* The planner's working space (about 150 kB: an FMU instance owns one). */
+/* The planner's working space (about 1.2 MB: an FMU instance owns one). */
 typedef struct {
     PureRoute start_home, goal_home, last, scratch;
     double end_miss; /* the last route planned: its replay's largest joint miss at the goal (rad) */

@@ -12,7 +12,7 @@ from pathlib import Path
 
 SOURCE_DIR = Path(__file__).resolve().parent
 SOURCES = ["homing.c", "flow.c", "pure.c", "integrator.c", "kinematics.c"]
-MAX_MOTIONS = 16384  # NH_PURE_MAX_MOTIONS in homing.h
+MAX_MOTIONS = 32768  # NH_PURE_MAX_MOTIONS in homing.h
 JOINT1, WHEEL = 0, 1  # PureKind
 
 

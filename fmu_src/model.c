@@ -12,7 +12,7 @@
 #define NH_MAX_STATE_STEPS (LONG_MAX / 2)
 
 void nh_model_reset(ModelData *m) {
-    /* All but the homing route's arrays (over 250 kB, most of the model): their counts alone
+    /* All but the homing route's arrays (over 500 kB, most of the model): their counts alone
      * make entries live, and clearing them cost a few percent of a case. */
     char *bytes = (char *)m, *arrays = (char *)&m->pure_plan, *after = arrays + sizeof m->pure_plan;
     memset(bytes, 0, (size_t)(arrays - bytes));
