@@ -45,7 +45,12 @@ static const struct {
     bool alternate;
 } PIECES[] = {{1, false}, {2, false}, {2, true},  {4, false},  {4, true},  {8, false},
               {8, true},  {16, false}, {16, true}, {32, false}, {32, true}};
-#define PIECE_COUNT (int)(sizeof PIECES / sizeof PIECES[0])
+/* The finest cuts (moves in 32 pieces, swings in 8) for up to seven joints: bench_planners
+ * planned 98.05% of 2,000 seven-joint pairs with them, 95.85% without, but 73.5% of 200
+ * eight-joint pairs against 81.5%: there a tangled search spends its budget on them before the
+ * coarser cuts after another first motion find a route. */
+#define FINEST_CUTS (NH_JOINTS <= 7)
+#define PIECE_COUNT ((int)(sizeof PIECES / sizeof PIECES[0]) - (FINEST_CUTS ? 0 : 2))
 /* The pieces each swing of joint j-1 is cut into, alternating in sign, for levels j >= 3 (tried
  * after the whole swings). What fails to home is a tangle further up: a joint near 0 or 180 deg
  * drives the next one, near its bound too, at up to k per radian of the wheel, and a whole
@@ -56,7 +61,7 @@ static const struct {
  * more seven-joint configuration and no eight-joint one. What fails now is the same tangle
  * higher up, or a route beyond NH_PURE_MAX_MOTIONS. */
 static const int SWING_PIECES[] = {1, 2, 4, 8};
-#define SWING_PIECE_COUNT (int)(sizeof SWING_PIECES / sizeof SWING_PIECES[0])
+#define SWING_PIECE_COUNT ((int)(sizeof SWING_PIECES / sizeof SWING_PIECES[0]) - (FINEST_CUTS ? 0 : 1))
 /* The sizes of the deltas for levels 3..N. Seven sizes from 15 to 80 deg planned no more pairs
  * than these three, only slower. */
 static const double SIZES[] = {45.0 * DEG, 20.0 * DEG, 70.0 * DEG};
