@@ -42,11 +42,11 @@ TYPES = homing_library()
 def run(n: int, pairs: int, args: argparse.Namespace, work: Path) -> str:
     lib = TYPES.compile_homing(n, work)
     states = ctypes.c_double * (n + 1)
-    space, route = TYPES.HomingWork(), TYPES.PureRoute()
+    space, route = lib.types.HomingWork(), lib.types.PureRoute()
     min_sin = math.sin(math.radians(args.clearance))
     rng = np.random.default_rng(args.seed)
     times, motions, travel, errors = [], [], [], []
-    timing, limits = TYPES.PureTiming(), (ctypes.c_double * 2)(args.speed_limit, args.speed_limit)
+    timing, limits = lib.types.PureTiming(), (ctypes.c_double * 2)(args.speed_limit, args.speed_limit)
     peaks, shortest = [], []
     planned = verified = 0
     for done in range(1, pairs + 1):

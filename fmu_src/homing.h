@@ -24,7 +24,11 @@
  * 32,768, with the finest cuts, 10 of 1,000 seven-joint configurations fail instead of 18, and
  * 10 of 100 eight-joint ones instead of 13. The price is memory: a route is 295 kB, a homing
  * search's working space 1.2 MB, and a saved FMU state (the timed route in it) about 0.6 MB. */
+#if NH_JOINTS <= 6 /* (homing_library.py's max_motions says the same) */
+#define NH_PURE_MAX_MOTIONS 4096 /* six joints: 1 of 2,000 configurations fails to home either way */
+#else
 #define NH_PURE_MAX_MOTIONS 32768
+#endif
 #define NH_HOMING_MIN_K 1e-3        /* each disc's: a wheel motion's length goes as 1 / k */
 #define NH_HOMING_END_ERROR 1e-10   /* rad */
 /* No wheel motion is longer than this (rad): a far goal for the last joint, or a vanishing rate,
@@ -42,7 +46,8 @@ typedef struct {
     double amount[NH_PURE_MAX_MOTIONS];      /* joint 1's or the wheel's travel (rad) */
 } PureRoute;
 
-/* The planner's working space (about 1.2 MB: an FMU instance owns one). */
+/* The planner's working space (about 150 kB up to six joints, 1.2 MB for seven and eight: an
+ * FMU instance owns one). */
 typedef struct {
     PureRoute start_home, goal_home, last, scratch;
     double end_miss; /* the last route planned: its replay's largest joint miss at the goal (rad) */

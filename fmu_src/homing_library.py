@@ -7,25 +7,50 @@ library only, like build_fmu.py beside it. A variables.h defining NH_JOINTS is a
 from __future__ import annotations
 
 import ctypes
+import functools
 import subprocess
+import types as types_module
 from pathlib import Path
 
 SOURCE_DIR = Path(__file__).resolve().parent
 SOURCES = ["homing.c", "flow.c", "pure.c", "integrator.c", "kinematics.c"]
-MAX_MOTIONS = 32768  # NH_PURE_MAX_MOTIONS in homing.h
 JOINT1, WHEEL = 0, 1  # PureKind
 
 
-class PureRoute(ctypes.Structure):
-    _fields_ = [
-        ("count", ctypes.c_int),
-        ("kind", ctypes.c_ubyte * MAX_MOTIONS),
-        ("amount", ctypes.c_double * MAX_MOTIONS),
-    ]
+def max_motions(joints: int) -> int:
+    """NH_PURE_MAX_MOTIONS in homing.h for `joints` joints."""
+    return 4096 if joints <= 6 else 32768
 
 
-class PureTiming(ctypes.Structure):
-    _fields_ = [("count", ctypes.c_int), ("T", ctypes.c_double), ("offset", ctypes.c_double * (MAX_MOTIONS + 1))]
+@functools.cache
+def types(joints: int) -> types_module.SimpleNamespace:
+    """PureRoute, PureTiming, PureCursor and HomingWork as the C code for `joints` joints lays them
+    out (the route arrays' length depends on n), and their MAX_MOTIONS."""
+    motions = max_motions(joints)
+
+    class PureRoute(ctypes.Structure):
+        _fields_ = [
+            ("count", ctypes.c_int),
+            ("kind", ctypes.c_ubyte * motions),
+            ("amount", ctypes.c_double * motions),
+        ]
+
+    class PureTiming(ctypes.Structure):
+        _fields_ = [("count", ctypes.c_int), ("T", ctypes.c_double), ("offset", ctypes.c_double * (motions + 1))]
+
+    class HomingWork(ctypes.Structure):
+        _fields_ = [
+            *[(name, PureRoute) for name in ("start_home", "goal_home", "last", "scratch")],
+            ("end_miss", ctypes.c_double),
+        ]
+
+    return types_module.SimpleNamespace(
+        PureRoute=PureRoute,
+        PureTiming=PureTiming,
+        HomingWork=HomingWork,
+        PureCursor=pure_cursor(joints),
+        MAX_MOTIONS=motions,
+    )
 
 
 def pure_cursor(joints: int) -> type[ctypes.Structure]:
@@ -41,13 +66,6 @@ def pure_cursor(joints: int) -> type[ctypes.Structure]:
     return PureCursor
 
 
-class HomingWork(ctypes.Structure):
-    _fields_ = [
-        *[(name, PureRoute) for name in ("start_home", "goal_home", "last", "scratch")],
-        ("end_miss", ctypes.c_double),
-    ]
-
-
 def _ratios(ratios: float | list[float] | tuple[float, ...], joints: int) -> list[float]:
     """One ratio for every disc, or one each."""
     if isinstance(ratios, int | float):
@@ -57,7 +75,8 @@ def _ratios(ratios: float | list[float] | tuple[float, ...], joints: int) -> lis
 
 def compile_homing(joints: int, work: Path, compiler: str = "cc") -> ctypes.CDLL:
     """The library for `joints` joints, built in `work`, with every function's signature set;
-    `lib.discs(k)` makes the disc ratios the functions take from one ratio or a list of n - 1."""
+    `lib.discs(k)` makes the disc ratios the functions take from one ratio or a list of n - 1, and
+    `lib.types` holds the structures they take."""
     (work / "variables.h").write_text(f"#define NH_JOINTS {joints}\n")
     target = work / f"homing{joints}.so"
     flags = ["-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-Werror", f"-I{work}", f"-I{SOURCE_DIR}"]
@@ -66,13 +85,14 @@ def compile_homing(joints: int, work: Path, compiler: str = "cc") -> ctypes.CDLL
     lib = ctypes.CDLL(str(target))
     states = ctypes.c_double * (joints + 1)
     pair = ctypes.c_double * 2
-    route, timing, real = ctypes.POINTER(PureRoute), ctypes.POINTER(PureTiming), ctypes.c_double
+    laid = types(joints)
+    route, timing, real = ctypes.POINTER(laid.PureRoute), ctypes.POINTER(laid.PureTiming), ctypes.c_double
     out = ctypes.POINTER(ctypes.c_double)
     discs = ctypes.c_double * (joints - 1)  # Discs: k_1 .. k_{n-1}
     signatures = {
         "nh_plan_homing": (
             ctypes.c_double,
-            [discs, states, states, ctypes.c_double, ctypes.c_double, ctypes.POINTER(HomingWork), route],
+            [discs, states, states, ctypes.c_double, ctypes.c_double, ctypes.POINTER(laid.HomingWork), route],
         ),
         "nh_homing_apply": (
             ctypes.c_double,
@@ -85,7 +105,8 @@ def compile_homing(joints: int, work: Path, compiler: str = "cc") -> ctypes.CDLL
             [discs, route, timing, states, states, real, real, ctypes.c_long, out, states, ctypes.c_void_p],
         ),
     }
-    lib.cursor_type = pure_cursor(joints)  # the one class the signature below accepts
+    lib.types = laid  # the structures as this library lays them out
+    lib.cursor_type = laid.PureCursor  # the one class the signature below accepts
     lib.discs = lambda ratios: discs(*_ratios(ratios, joints))
     signatures["nh_pure_consistent"] = (ctypes.c_bool, [route, timing, ctypes.POINTER(lib.cursor_type)])
     for name, (result, arguments) in signatures.items():

@@ -34,7 +34,7 @@ def homing(request, libraries):
     n = request.param
     lib = libraries(n)
     states = ctypes.c_double * (n + 1)
-    space, route = TYPES.HomingWork(), TYPES.PureRoute()
+    space, route = lib.types.HomingWork(), lib.types.PureRoute()
 
     def plan(q_start, q_goal):
         margin = lib.nh_plan_homing(
@@ -45,11 +45,11 @@ def homing(request, libraries):
 
     def on_plant(q_start, q_goal, motions, T, limits):
         """(the plant's end error, its smallest sine, the shortest T, the peak speeds at T)."""
-        timed = TYPES.PureRoute()
+        timed = lib.types.PureRoute()
         timed.count = len(motions)
         for i, (kind, amount) in enumerate(motions):
             timed.kind[i], timed.amount[i] = kind, amount
-        timing, peak = TYPES.PureTiming(), (ctypes.c_double * 2)()
+        timing, peak = lib.types.PureTiming(), (ctypes.c_double * 2)()
         shortest = lib.nh_pure_time(timed, T, (ctypes.c_double * 2)(*limits), timing)
         lib.nh_pure_peak_speeds(timed, timing, peak)
         min_sin, end = ctypes.c_double(), states()
@@ -126,9 +126,9 @@ def test_a_tangled_configuration_homes_by_split_swings(libraries, tangled):
     states = ctypes.c_double * 7
     start = np.array([0.0, *np.radians(tangled)])
     goal = np.array([0.0, *np.radians([80.0, 100.0, 70.0, 110.0, 95.0, 40.0])])
-    route = TYPES.PureRoute()
+    route = lib.types.PureRoute()
     margin = lib.nh_plan_homing(
-        lib.discs(K), states(*start), states(*goal), math.sin(CLEARANCE), 1e-13, TYPES.HomingWork(), route
+        lib.discs(K), states(*start), states(*goal), math.sin(CLEARANCE), 1e-13, lib.types.HomingWork(), route
     )
     assert margin >= 1e-4
     motions = [(int(route.kind[i]), float(route.amount[i])) for i in range(route.count)]
@@ -200,9 +200,10 @@ def test_arguments_that_cannot_be_planned_are_refused(homing, libraries, k, tole
     if start_change:
         start[start_change[0]] = start_change[1]
     states = ctypes.c_double * (n + 1)
-    route = TYPES.PureRoute()
-    margin = libraries(n).nh_plan_homing(
-        libraries(n).discs(k), states(*start), states(*goal), min_sin, tolerance, TYPES.HomingWork(), route
+    lib = libraries(n)
+    route = lib.types.PureRoute()
+    margin = lib.nh_plan_homing(
+        lib.discs(k), states(*start), states(*goal), min_sin, tolerance, lib.types.HomingWork(), route
     )
     assert margin == -math.inf
     assert route.count == 0

@@ -42,7 +42,7 @@ def planned_route(lib, case: Case):
     """The motions and their offsets in time, as homing.c and pure.c make them for the case."""
     n = case.joints
     states = ctypes.c_double * (n + 1)
-    route, timing, work = TYPES.PureRoute(), TYPES.PureTiming(), TYPES.HomingWork()
+    route, timing, work = lib.types.PureRoute(), lib.types.PureTiming(), lib.types.HomingWork()
     start, goal = states(0.0, *case.theta_start), states(0.0, *case.theta_goal)
     margin = lib.nh_plan_homing(lib.discs(case.ratios), start, goal, math.sin(case.joint_clearance), 1e-13, work, route)
     assert margin > 0.0
@@ -252,7 +252,7 @@ def test_a_homing_route_that_turns_theta1_alone_is_one_motion():
 
 
 def timed(lib, motions, T: float = 20.0):
-    route, timing = TYPES.PureRoute(), TYPES.PureTiming()
+    route, timing = lib.types.PureRoute(), lib.types.PureTiming()
     route.count = len(motions)
     for i, (kind, amount) in enumerate(motions):
         route.kind[i], route.amount[i] = kind, amount
@@ -267,7 +267,7 @@ def test_a_restored_route_is_checked_for_its_whole_wheel_travel(tmp_path):
     cursor = lib.cursor_type()
     planned = [(TYPES.WHEEL, 3.0 * (-1) ** i) for i in range(100)]
     assert lib.nh_pure_consistent(*timed(lib, planned), cursor)
-    crafted = [(TYPES.WHEEL, 1e4 * (-1) ** i) for i in range(TYPES.MAX_MOTIONS)]
+    crafted = [(TYPES.WHEEL, 1e4 * (-1) ** i) for i in range(lib.types.MAX_MOTIONS)]
     assert not lib.nh_pure_consistent(*timed(lib, crafted), cursor)
     assert not lib.nh_pure_consistent(
         *timed(lib, [(TYPES.WHEEL, 1.0e4), (TYPES.WHEEL, -1.0e4), (TYPES.WHEEL, 1.0)]), cursor
