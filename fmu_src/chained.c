@@ -36,13 +36,24 @@ double nh_margin_value(DomainMargin margin) {
     return fmin(margin.min_sin, margin.min_slack);
 }
 
+/* The joints of a solved point of z (Eq. 10's branch, arguments clamped). */
+static void point_joints(const ChainPoint *point, const double z[NH_CHAIN], double q[NH_STATES]) {
+    q[0] = z[0];
+    for (int j = 1; j < NH_JOINTS; j++) q[j] = acos(fmax(-1.0, fmin(1.0, point->cosine[j - 1])));
+    q[NH_JOINTS] = z[NH_JOINTS];
+}
+
+/* The motor speeds at a solved point (zero outside the domain). */
+static void point_inputs(const ChainPoint *point, bool inside, double v1, double v2, double *u1, double *u2) {
+    *u1 = inside ? v1 : 0.0;
+    *u2 = inside ? (v2 - point->a * v1) / point->e : 0.0; /* e = dz2/dtheta1 != 0 inside the domain */
+}
+
 DomainMargin nh_from_chained(const Discs *discs, const double z[NH_CHAIN], double q[NH_STATES]) {
     ChainModel model = manipulator(discs);
     ChainPoint point;
     nh_chain_point(&model, z, false, &point);
-    q[0] = z[0];
-    for (int j = 1; j < NH_JOINTS; j++) q[j] = acos(fmax(-1.0, fmin(1.0, point.cosine[j - 1])));
-    q[NH_JOINTS] = z[NH_JOINTS];
+    point_joints(&point, z, q);
     return nh_margin_from_worst(point.worst);
 }
 
@@ -51,11 +62,8 @@ DomainMargin nh_from_chained_inputs(const Discs *discs, const double z[NH_CHAIN]
     ChainModel model = manipulator(discs);
     ChainPoint point;
     bool inside = nh_chain_point(&model, z, true, &point);
-    q[0] = z[0];
-    for (int j = 1; j < NH_JOINTS; j++) q[j] = acos(fmax(-1.0, fmin(1.0, point.cosine[j - 1])));
-    q[NH_JOINTS] = z[NH_JOINTS];
-    *u1 = inside ? v1 : 0.0;
-    *u2 = inside ? (v2 - point.a * v1) / point.e : 0.0;
+    point_joints(&point, z, q);
+    point_inputs(&point, inside, v1, v2, u1, u2);
     return nh_margin_from_worst(point.worst);
 }
 
@@ -63,13 +71,7 @@ double nh_chained_motor_inputs(const Discs *discs, const double z[NH_CHAIN], dou
                                double *u1, double *u2) {
     ChainModel model = manipulator(discs);
     ChainPoint point;
-    if (!nh_chain_point(&model, z, true, &point)) {
-        *u1 = 0.0;
-        *u2 = 0.0;
-        return point.worst;
-    }
-    *u1 = v1;
-    *u2 = (v2 - point.a * v1) / point.e; /* e = dz2/dtheta1 != 0 inside the domain */
+    point_inputs(&point, nh_chain_point(&model, z, true, &point), v1, v2, u1, u2);
     return point.worst;
 }
 

@@ -124,10 +124,8 @@ def ratio_text(row: pd.Series) -> str:
     k = pd.to_numeric(pd.Series([row.get("k")]), errors="coerce").iloc[0]
     if np.isfinite(k):
         return f"k = {k:g}"
-    ratios = [
-        f"k{i} = {row[f'k{i}']:g}" for i in range(1, 8) if f"k{i}" in row and np.isfinite(float(row[f"k{i}"] or "nan"))
-    ]
-    return ", ".join(ratios) or "k unknown"
+    discs = pd.to_numeric(row.filter(regex=r"^k\d$"), errors="coerce").dropna()
+    return ", ".join(f"{name} = {ratio:g}" for name, ratio in discs.items()) or "k unknown"
 
 
 def swept_axes(results: pd.DataFrame) -> list[str]:
