@@ -6,12 +6,18 @@
 
 typedef bool (*PointFunction)(const double *k, const double *z, bool transform, ChainPoint *point);
 
+typedef void (*ScanFunction)(const double *k, const double *z, int stride, double v1, const double *v2,
+                             double *worst, double *u2_squared);
+
 typedef void (*ConfigurationFunction)(const double *k, const double *cosine, const double *sine,
                                       double *z, double *a, double *e);
 
 static const PointFunction POINT[NH_CHAIN_MAX_JOINTS + 1] = {
     NULL, NULL, nh_chain2_point, nh_chain3_point, nh_chain4_point,
     nh_chain5_point, nh_chain6_point, nh_chain7_point, nh_chain8_point};
+static const ScanFunction SCAN[NH_CHAIN_MAX_JOINTS + 1] = {
+    NULL, NULL, nh_chain2_scan, nh_chain3_scan, nh_chain4_scan,
+    nh_chain5_scan, nh_chain6_scan, nh_chain7_scan, nh_chain8_scan};
 static const ConfigurationFunction CONFIGURATION[NH_CHAIN_MAX_JOINTS + 1] = {
     NULL, NULL, nh_chain2_configuration, nh_chain3_configuration, nh_chain4_configuration,
     nh_chain5_configuration, nh_chain6_configuration, nh_chain7_configuration,
@@ -51,6 +57,15 @@ bool nh_chain_point(const ChainModel *model, const double *z, bool transform, Ch
     point->worst = NH_CHAIN_UNDEFINED;
     if (!valid_joints(model)) return false;
     return POINT[model->n](model->k, z, transform, point);
+}
+
+void nh_chain_scan(const ChainModel *model, const double *z, int stride, double v1, const double *v2, double *worst,
+                   double *u2_squared) {
+    if (!valid_joints(model)) {
+        for (int p = 0; p < NH_CHAIN_SCAN_WIDTH; p++) worst[p] = NH_CHAIN_UNDEFINED, u2_squared[p] = 0.0;
+        return;
+    }
+    SCAN[model->n](model->k, z, stride, v1, v2, worst, u2_squared);
 }
 
 double nh_chain_inverse(const ChainModel *model, const double *z, double *q) {

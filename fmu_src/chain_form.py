@@ -158,13 +158,21 @@ def chain_steps(em: Emitter, n: int, solve) -> tuple[list[Value], list[Value], V
     return [cosine[j][0] for j in range(n - 1)], [sine[j][0] for j in range(n - 1)], a, e
 
 
-def point_body(n: int, z: str, out: str) -> tuple[list[str], list[str]]:
-    """The statements of the point solve: (base, transform).
+@dataclass
+class PointSolve:
+    """The point solve run on symbols: its emitter and the values the C functions write."""
 
-    z and out are formats for the C text of input coordinate c and of output `name` of joint j
-    (j empty for a scalar). base sets every cosine, every sine but theta1's and `worst`; transform (only inside
-    the domain) sets theta1's sine, a and e.
-    """
+    em: Emitter
+    cosines: list[Value]  # unclamped, of theta1..theta_{n-1}
+    sines: list[Value]
+    worst: Value  # the largest squared cosine
+    undefined: Value  # nonzero where a cosine is undefined
+    a: Value
+    e: Value
+
+
+def point_solve(n: int, z: str) -> PointSolve:
+    """The point solve from the coordinates z (a format for the C text of coordinate c)."""
     em = Emitter()
     worst: list[Value] = [0.0]
     undefined: list[Value] = [0.0]
@@ -185,21 +193,73 @@ def point_body(n: int, z: str, out: str) -> tuple[list[str], list[str]]:
 
     _, sines, a, e = chain_steps(em, n, solve)
     cosines = [raws[j] for j in range(n - 1)]  # unclamped: the recursion went on clamped
+    return PointSolve(em, cosines, sines, worst[0], undefined[0], a, e)
+
+
+def point_body(n: int, z: str, out: str) -> tuple[list[str], list[str]]:
+    """The statements of the point solve: (base, transform).
+
+    z and out are formats for the C text of input coordinate c and of output `name` of joint j
+    (j empty for a scalar). base sets every cosine, every sine but theta1's and `worst`; transform (only inside
+    the domain) sets theta1's sine, a and e.
+    """
+    solved = point_solve(n, z)
+    em, cosines, sines = solved.em, solved.cosines, solved.sines
     done: set[str] = set()
-    base = em.emit([*cosines, *sines[1:], worst[0], undefined[0]], done)
+    base = em.emit([*cosines, *sines[1:], solved.worst, solved.undefined], done)
     base += [f"    {out.format(name='cosine', j=j)} = {c_text(c)};" for j, c in enumerate(cosines)]
     base += [f"    {out.format(name='sine', j=j)} = {c_text(s)};" for j, s in enumerate(sines) if j > 0]
     base.append(
-        f"    {out.format(name='worst', j='')} = {c_text(undefined[0])} != 0.0 ? NH_CHAIN_UNDEFINED"
-        f" : {c_text(worst[0])};"
+        f"    {out.format(name='worst', j='')} = {c_text(solved.undefined)} != 0.0 ? NH_CHAIN_UNDEFINED"
+        f" : {c_text(solved.worst)};"
     )
-    transform = em.emit([sines[0], a, e], done)
+    transform = em.emit([sines[0], solved.a, solved.e], done)
     transform += [
         f"    {out.format(name='sine', j=0)} = {c_text(sines[0])};",
-        f"    {out.format(name='a', j='')} = {c_text(a)};",
-        f"    {out.format(name='e', j='')} = {c_text(e)};",
+        f"    {out.format(name='a', j='')} = {c_text(solved.a)};",
+        f"    {out.format(name='e', j='')} = {c_text(solved.e)};",
     ]
     return base, transform
+
+
+SCAN_WIDTH = 4  # chain.h's NH_CHAIN_SCAN_WIDTH
+
+
+def scan_function(n: int) -> str:
+    """nh_chain<n>_scan: the worst squared cosine and the squared u2 of SCAN_WIDTH points at once.
+
+    The scalar solve is a chain of dependent divisions and square roots, so one point at a time
+    waits on their latency. Here each statement is written once per point, the points
+    interleaved, and the processor overlaps their chains. Each point's arithmetic is the scalar
+    solve's, operation for operation, so the results are the same to the bit. The transform is
+    computed for every point and used only inside the domain.
+    """
+    solved = point_solve(n, "Z[{c}]")
+    em = solved.em
+    inside_value = f"{c_text(solved.undefined)} != 0.0 ? NH_CHAIN_UNDEFINED : {c_text(solved.worst)}"
+    statements = em.emit([solved.worst, solved.undefined, solved.a, solved.e], set())
+    lines = [
+        f"static void nh_chain{n}_scan(const double *k, const double *z, int stride, double v1, const double *v2,",
+        "                            double *worst, double *u2_squared) {",
+    ]
+    lanes = range(SCAN_WIDTH)
+    lines += [f"    const double *z_{p} = z + {p} * stride;" for p in lanes]
+
+    def lane(text: str, p: int) -> str:
+        return _NAME.sub(lambda m: f"{m.group(0)}_{p}", text).replace("Z[", f"z_{p}[")
+
+    for statement in statements:
+        lines += [lane(statement, p) for p in lanes]
+    for p in lanes:
+        here = lane(inside_value, p)
+        u2 = lane(f"(v2[{p}] - {c_text(solved.a)} * v1) / {c_text(solved.e)}", p)
+        lines += [
+            f"    worst[{p}] = {here};",
+            f"    const double u2_{p} = {u2};",
+            f"    u2_squared[{p}] = worst[{p}] < 1.0 ? u2_{p} * u2_{p} : 0.0;",
+        ]
+    lines.append("}")
+    return "\n".join(lines)
 
 
 def point_function(n: int) -> str:
@@ -257,7 +317,7 @@ def render_source() -> str:
         "",
     ]
     for n in range(MIN_JOINTS, MAX_JOINTS + 1):
-        parts += [point_function(n), "", configuration_function(n), ""]
+        parts += [point_function(n), "", scan_function(n), "", configuration_function(n), ""]
     parts.append("#endif")
     return "\n".join(parts) + "\n"
 

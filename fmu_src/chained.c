@@ -3,6 +3,10 @@
 #include "chain.h"
 #include "chained.h"
 
+#if NH_SCAN_WIDTH != NH_CHAIN_SCAN_WIDTH
+#error "chained.h's scan width must be the generated scan's"
+#endif
+
 #if NH_JOINTS < 2 || NH_JOINTS > NH_CHAIN_MAX_JOINTS
 #error "the chained form is built for 2 to NH_CHAIN_MAX_JOINTS joints"
 #endif
@@ -75,23 +79,11 @@ double nh_chained_motor_inputs(const Discs *discs, const double z[NH_CHAIN], dou
     return point.worst;
 }
 
-double nh_chained_scan_point(const Discs *discs, const double z[NH_CHAIN], double v1, double v2,
-                             double *u2_squared) {
+void nh_chained_scan_points(const Discs *discs, const double z[NH_SCAN_WIDTH][NH_CHAIN], double v1,
+                            const double v2[NH_SCAN_WIDTH], double worst[NH_SCAN_WIDTH],
+                            double u2_squared[NH_SCAN_WIDTH]) {
     ChainModel model = manipulator(discs);
-    ChainPoint point;
-    *u2_squared = 0.0;
-    if (nh_chain_point(&model, z, true, &point)) {
-        double u2 = (v2 - point.a * v1) / point.e;
-        *u2_squared = u2 * u2;
-    }
-    return point.worst;
-}
-
-double nh_chained_worst_cos_squared(const Discs *discs, const double z[NH_CHAIN]) {
-    ChainModel model = manipulator(discs);
-    ChainPoint point;
-    nh_chain_point(&model, z, false, &point);
-    return point.worst;
+    nh_chain_scan(&model, z[0], NH_CHAIN, v1, v2, worst, u2_squared);
 }
 
 double nh_chained_cosines(const Discs *discs, const double z[NH_CHAIN], double cosine[NH_JOINTS - 1]) {

@@ -45,15 +45,15 @@ DomainMargin nh_from_chained_inputs(const Discs *discs, const double z[NH_CHAIN]
 double nh_chained_motor_inputs(const Discs *discs, const double z[NH_CHAIN], double v1, double v2,
                                double *u1, double *u2);
 
-/* The worst (largest) squared cosine of th1..th_{N-1} at a point of z: >= 1 outside the domain. */
-double nh_chained_worst_cos_squared(const Discs *discs, const double z[NH_CHAIN]);
-
 /* The cosines of th1..th_{N-1} at a point of z, not clamped (see ChainPoint); returns the worst
  * squared cosine. */
 double nh_chained_cosines(const Discs *discs, const double z[NH_CHAIN], double cosine[NH_JOINTS - 1]);
 
-/* For scanning a path: the worst squared cosine and u2^2 (zero outside), no square root. */
-double nh_chained_scan_point(const Discs *discs, const double z[NH_CHAIN], double v1, double v2,
-                             double *u2_squared);
+/* For scanning a path, NH_SCAN_WIDTH points at once (their independent solves overlap): each
+ * one's worst squared cosine and u2^2 (zero outside), no square root. Point p is z[p], v2[p]. */
+#define NH_SCAN_WIDTH 4
+void nh_chained_scan_points(const Discs *discs, const double z[NH_SCAN_WIDTH][NH_CHAIN], double v1,
+                            const double v2[NH_SCAN_WIDTH], double worst[NH_SCAN_WIDTH],
+                            double u2_squared[NH_SCAN_WIDTH]);
 
 #endif

@@ -168,34 +168,57 @@ void nh_plan_evaluate_inputs(const Plan *plan, double t, double z[NH_CHAIN], dou
     evaluate(plan, t, 1, NH_CHAIN - 2, z, v1, v2);
 }
 
-/* One pass along the sampled path: the worst domain margin and the largest motor speeds.
- * Both are monotone in squares, so the loop tracks squares and takes roots once. Every
- * SCAN_STRIDE-th sample comes first, since a bad stretch shows in a few samples: with a finite
- * give_up the scan stops as soon as the worst squared cosine reaches it (a candidate that can
- * no longer win), returns that and leaves the plan's margin unset. A scan that finishes gives
- * the same result in any order. Returns the worst squared cosine. */
+/* Sample `position` of a scan's order: every SCAN_STRIDE-th sample first, since a bad stretch
+ * shows in a few samples, then the rest in order. */
 #define SCAN_STRIDE 8
 
-static double scan_path(Plan *plan, int points, double give_up) {
-    if (points < 2) points = 2;
-    double z[NH_CHAIN] = {0.0}, v1, v2, u2_squared, worst = 0.0, largest_u2_squared = 0.0;
-    bool inside_somewhere = false;
-    for (int pass = 0; pass < 2; pass++) {
-        for (int i = pass; i < points; i += pass == 0 ? SCAN_STRIDE : 1) {
-            if (pass == 1 && i % SCAN_STRIDE == 0) continue; /* the first pass had it */
-            double t = plan->T * (double)i / (double)(points - 1);
-            nh_plan_evaluate_inputs(plan, t, z, &v1, &v2);
-            double here = nh_chained_scan_point(&plan->discs, z, v1, v2, &u2_squared);
-            if (here > worst) {
-                worst = here;
+static int scan_sample(int position, int points) {
+    int coarse = (points - 1) / SCAN_STRIDE + 1;
+    if (position < coarse) return position * SCAN_STRIDE;
+    int rest = position - coarse;
+    return rest / (SCAN_STRIDE - 1) * SCAN_STRIDE + rest % (SCAN_STRIDE - 1) + 1;
+}
+
+/* The samples of a plan's path in the scan's order, NH_SCAN_WIDTH at a time: the worst squared
+ * cosine and the largest squared u2 (and whether any sample is inside the domain). Both are
+ * monotone in squares, so no root is taken. With a finite give_up the scan stops at the first
+ * sample whose squared cosine reaches it (a candidate that can no longer win) and returns that;
+ * a scan that finishes gives the same result in any order. */
+static double scan_samples(const Plan *plan, int points, double give_up, double *largest_u2_squared,
+                           bool *inside_somewhere) {
+    double z[NH_SCAN_WIDTH][NH_CHAIN] = {{0.0}}, v1 = 0.0, v2[NH_SCAN_WIDTH], here[NH_SCAN_WIDTH];
+    double u2_squared[NH_SCAN_WIDTH], worst = 0.0;
+    *largest_u2_squared = 0.0;
+    *inside_somewhere = false;
+    for (int position = 0; position < points; position += NH_SCAN_WIDTH) {
+        int lanes = points - position < NH_SCAN_WIDTH ? points - position : NH_SCAN_WIDTH;
+        for (int p = 0; p < NH_SCAN_WIDTH; p++) { /* the last lanes repeat the last sample */
+            int i = scan_sample(position + (p < lanes ? p : lanes - 1), points);
+            nh_plan_evaluate_inputs(plan, plan->T * (double)i / (double)(points - 1), z[p], &v1, &v2[p]);
+        }
+        nh_chained_scan_points(&plan->discs, z, v1, v2, here, u2_squared);
+        for (int p = 0; p < lanes; p++) {
+            if (here[p] > worst) {
+                worst = here[p];
                 /* (an unbounded give_up never stops: a sample off the scale, worst = inf,
                  * must still leave the margin it makes) */
                 if (give_up < INFINITY && worst >= give_up) return worst;
             }
-            if (here < 1.0) inside_somewhere = true;
-            if (u2_squared > largest_u2_squared) largest_u2_squared = u2_squared;
+            if (here[p] < 1.0) *inside_somewhere = true;
+            if (u2_squared[p] > *largest_u2_squared) *largest_u2_squared = u2_squared[p];
         }
     }
+    return worst;
+}
+
+/* One pass along the sampled path: the worst domain margin and the largest motor speeds, set in
+ * the plan unless the scan gives up (see scan_samples). Returns the worst squared cosine. */
+static double scan_path(Plan *plan, int points, double give_up) {
+    if (points < 2) points = 2;
+    double largest_u2_squared;
+    bool inside_somewhere;
+    double worst = scan_samples(plan, points, give_up, &largest_u2_squared, &inside_somewhere);
+    if (give_up < INFINITY && worst >= give_up) return worst;
     plan->margin = nh_margin_from_worst(worst);
     plan->max_abs_u[0] = inside_somewhere ? fabs(plan->b[0]) : 0.0; /* u1 = v1 = b1 throughout */
     plan->max_abs_u[1] = sqrt(largest_u2_squared);
@@ -405,23 +428,11 @@ static void plan_exact(const PlanRequest *request, Plan *plan) {
  * the margin falls as it grows). A coarse pass comes first, since a bad stretch shows in a few
  * samples, and the scan stops with a value above give_up once the plan is known to be worse. */
 static double path_worst(const Plan *plan, int points, double give_up) {
-    const int stride = 8;
-    double worst = 0.0, z[NH_CHAIN] = {0.0};
-    for (int pass = 0; pass < 2; pass++) {
-        for (int i = pass; i < points; i += pass == 0 ? stride : 1) {
-            if (pass == 1 && i % stride == 0) continue;
-            double t = plan->T * (double)i / (double)(points - 1);
-            for (int c = 1; c < NH_CHAIN - 1; c++) {
-                z[c] = nh_poly_value(plan->poly[c], poly_length(plan->coefficients, c), t);
-            }
-            double here = nh_chained_worst_cos_squared(&plan->discs, z);
-            if (here > worst) {
-                worst = here;
-                if (worst > give_up) return worst;
-            }
-        }
-    }
-    return worst;
+    double largest_u2_squared;
+    bool inside_somewhere;
+    /* scan_samples stops at worst >= its give_up: the next double above give_up stops it
+     * exactly where worst > give_up does */
+    return scan_samples(plan, points, nextafter(give_up, INFINITY), &largest_u2_squared, &inside_somewhere);
 }
 
 /* For a given b1 the family's end conditions are affine in b2..b(N+1) (chain_polynomials):
@@ -503,12 +514,9 @@ static double family_cost(void *context, double s) {
 
 /* The largest squared cosine and the largest u2 over `points` samples of a member. */
 static double member_speed(const Plan *plan, int points, double *max_u2) {
-    double worst = 0.0, largest = 0.0, z[NH_CHAIN] = {0.0}, v1, v2, u2_squared;
-    for (int i = 0; i < points; i++) {
-        nh_plan_evaluate_inputs(plan, plan->T * (double)i / (double)(points - 1), z, &v1, &v2);
-        worst = fmax(worst, nh_chained_scan_point(&plan->discs, z, v1, v2, &u2_squared));
-        largest = fmax(largest, u2_squared);
-    }
+    double largest;
+    bool inside;
+    double worst = scan_samples(plan, points, INFINITY, &largest, &inside);
     *max_u2 = sqrt(largest);
     return worst;
 }
