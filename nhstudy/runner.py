@@ -11,6 +11,7 @@ import ctypes
 import math
 import shutil
 import tempfile
+import time
 from collections.abc import Iterable
 from dataclasses import dataclass
 from functools import cache
@@ -64,11 +65,15 @@ class Manipulator:
             v.name for v in variables if v.causality == "output" and v.type == "Real" and v.variability == "continuous"
         ]
         self.messages: list[str] = []
+        # While run_summaries runs a batch, the native loop writes the case it is at here, and
+        # the logger files each message under that case.
+        self._batch_case = ctypes.c_int(-1)
+        self._batch_messages: list[list[str]] = []
 
         def log(_env: Any, _name: Any, status: int, _category: Any, message: bytes) -> None:
-            self.messages.append(
-                f"{_STATUS[status] if 0 <= status < 6 else status}: {message.decode('utf-8', 'replace')}"
-            )
+            text = f"{_STATUS[status] if 0 <= status < 6 else status}: {message.decode('utf-8', 'replace')}"
+            at = self._batch_case.value
+            (self._batch_messages[at] if 0 <= at < len(self._batch_messages) else self.messages).append(text)
 
         self._callbacks = fmi2CallbackFunctions()
         self._callbacks.logger = fmi2CallbackLoggerTYPE(log)
@@ -101,6 +106,9 @@ class Manipulator:
         self._loop_functions = tuple(
             ctypes.cast(self._fmi[name], ctypes.c_void_p) for name in ("fmi2DoStep", "fmi2GetReal", "fmi2SetReal")
         )
+        self._case_functions = _CaseFunctions(
+            *[ctypes.cast(self._fmi[name], ctypes.c_void_p).value for name in _BATCH_CALLS]
+        )
 
     # -- FMI calls with errors turned into exceptions that carry the FMU's message -------------
 
@@ -117,22 +125,19 @@ class Manipulator:
 
     def _set(self, values: dict[str, float | int]) -> None:
         """One fmi2SetReal and one fmi2SetInteger for all values: per-call overhead dominates."""
+        layout = self._layout_of(values)
+        reals, integers = _checked_values(layout, values)
+        if layout.reals:
+            self._call("fmi2SetReal", layout.real_vrs, len(layout.reals), (fmi2Real * len(reals))(*reals))
+        if layout.integers:
+            self._call("fmi2SetInteger", layout.integer_vrs, len(integers), (ctypes.c_int * len(integers))(*integers))
+
+    def _layout_of(self, values: dict[str, float | int]) -> _Layout:
         keys = tuple(values)
         layout = self._layouts.get(keys)
         if layout is None:
             layout = self._layouts[keys] = self._layout(keys)
-        for name in layout.integers:  # ctypes would wrap them silently (2**32 + 2 became 2)
-            value = values[name]
-            if not (isinstance(value, (int, np.integer)) and not isinstance(value, bool) and -(2**31) <= value < 2**31):
-                raise FMUError(f"{name} = {value} (expected a 32-bit integer)")
-        if layout.reals:
-            given = [values[name] for name in layout.reals]
-            checked = [v if type(v) is float else _real(n, v) for n, v in zip(layout.reals, given, strict=True)]
-            reals = (fmi2Real * len(layout.reals))(*checked)  # (plain floats need no check: the usual case)
-            self._call("fmi2SetReal", layout.real_vrs, len(layout.reals), reals)
-        if layout.integers:
-            integers = (ctypes.c_int * len(layout.integers))(*[int(values[name]) for name in layout.integers])
-            self._call("fmi2SetInteger", layout.integer_vrs, len(layout.integers), integers)
+        return layout
 
     def _layout(self, keys: tuple[str, ...]) -> _Layout:
         """Which of these variables are Reals and which Integers (enumerations included), with
@@ -143,6 +148,7 @@ class Manipulator:
         reals = tuple(name for name in keys if self._kinds[name] == "real")
         integers = tuple(name for name in keys if self._kinds[name] == "integer")
         return _Layout(
+            names=keys,
             reals=reals,
             integers=integers,
             real_vrs=(fmi2ValueReference * len(reals))(*[self.vr[name] for name in reals]),
@@ -353,30 +359,154 @@ class Manipulator:
             self._check(self._get_real(component, vrs, width, address), "fmi2GetReal")
 
     def _read_plan(self, method: str) -> PlanOutcome:
-        n = self.joints
         reals_buffer, integers_buffer, booleans_buffer = self._plan_reads
-        reals = self._read(reals_buffer)
-        iterations, roots, segments = self._read(integers_buffer)
-        converged, feasible, homing = self._read(booleans_buffer)
+        return self._plan_outcome(
+            method, self._read(reals_buffer), self._read(integers_buffer), self._read(booleans_buffer)
+        )
+
+    def _plan_outcome(self, method: str, reals: Any, integers: Any, booleans: Any) -> PlanOutcome:
+        """The plan from the values of _plan_reads' variables, in their order."""
+        n = self.joints
+        iterations, roots, segments = integers
+        converged, feasible, homing = booleans
         rest = reals[n:]
         return PlanOutcome(
             method=method,
             converged=bool(converged),
             feasible=bool(feasible),
             iterations=int(iterations),
-            residual=rest[1],
-            b=tuple(reals[:n]),
-            s=rest[0],
+            residual=float(rest[1]),
+            b=tuple(float(b) for b in reals[:n]),
+            s=float(rest[0]),
             root_count=int(roots),
-            domain_margin=rest[2],
-            max_abs_u=(rest[3], rest[4]),
-            horizon_min=rest[5],
-            end_error=rest[6],
-            min_sin=rest[7],
+            domain_margin=float(rest[2]),
+            max_abs_u=(float(rest[3]), float(rest[4])),
+            horizon_min=float(rest[5]),
+            end_error=float(rest[6]),
+            min_sin=float(rest[7]),
             segments=int(segments),
             homing=bool(homing),
-            wheel_travel=rest[8],
+            wheel_travel=float(rest[8]),
         )
+
+    def run_summaries(self, cases: list[Case]) -> list[tuple[CaseResult | FMUError, float]]:
+        """Each case as run(case, output_interval=case.T) would give it, or the FMUError it would
+        raise, with the wall time of its FMI calls (s): one native loop over the batch makes the
+        same calls in the same order, without Python between them.
+
+        Parameters
+        ----------
+        cases : list of Case
+            Cases of this FMU's joint count (those that set the same parameters, e.g. all with
+            one k or all with a ratio per disc, go in one batch).
+
+        Returns
+        -------
+        list of (CaseResult or FMUError, float)
+            In the order of `cases`.
+        """
+        if not cases:
+            return []
+        for case in cases:
+            if case.joints != self.joints:
+                raise FMUError(f"the case has {case.joints} joints but this FMU was built for {self.joints}")
+            if not (case.T > 0 and math.isfinite(case.T)):  # run() refuses it before any call
+                raise FMUError(f"output_interval = {case.T} (expected a number > 0)")
+        given = [self.parameters_for(case, "planned", self.path) for case in cases]
+        results: list[tuple[CaseResult | FMUError, float]] = []
+        first = 0
+        for last in range(1, len(cases) + 1):  # runs of cases that set the same parameters
+            if last == len(cases) or tuple(given[last]) != tuple(given[first]):
+                results += self._run_batch(cases[first:last], given[first:last])
+                first = last
+        return results
+
+    def _run_batch(
+        self, cases: list[Case], given: list[dict[str, float | int]]
+    ) -> list[tuple[CaseResult | FMUError, float]]:
+        count = len(cases)
+        layout = self._layout_of(given[0])
+        reals, integers = [], []
+        for values in given:
+            case_reals, case_integers = _checked_values(layout, values)
+            reals += case_reals
+            integers += case_integers
+        real_values = np.array(reals, dtype=float)
+        integer_values = np.array(integers, dtype=np.intc)
+        stops = np.array([case.T for case in cases], dtype=float)
+        (_, plan_real_vr, plan_reals, _), (_, plan_integer_vr, plan_integers, _), plan_booleans_read = self._plan_reads
+        _, plan_boolean_vr, plan_booleans, _ = plan_booleans_read
+        plan_real_values = np.zeros((count, plan_reals))
+        plan_integer_values = np.zeros((count, plan_integers), dtype=np.intc)
+        plan_boolean_values = np.zeros((count, plan_booleans), dtype=np.intc)
+        width = len(self.output_names)
+        samples = np.zeros((count, 2, width + 1))
+        statuses = np.zeros(count, dtype=np.intc)
+        failed_call = np.zeros(count, dtype=np.intc)
+        seconds = np.zeros(count)
+        batch = _CaseBatch(
+            count,
+            _address(layout.real_vrs),
+            len(layout.reals),
+            real_values.ctypes.data,
+            _address(layout.integer_vrs),
+            len(layout.integers),
+            integer_values.ctypes.data,
+            stops.ctypes.data,
+            _address(plan_real_vr),
+            plan_reals,
+            plan_real_values.ctypes.data,
+            _address(plan_integer_vr),
+            plan_integers,
+            plan_integer_values.ctypes.data,
+            _address(plan_boolean_vr),
+            plan_booleans,
+            plan_boolean_values.ctypes.data,
+            _address(self._output_vrs),
+            width,
+            samples.ctypes.data,
+            statuses.ctypes.data,
+            failed_call.ctypes.data,
+            seconds.ctypes.data,
+            ctypes.addressof(self._batch_case),
+        )
+        self._batch_messages = [[] for _ in range(count)]
+        try:
+            ran = _case_batch()(
+                ctypes.byref(self._case_functions), self._fmu.component, int(not self._fresh), ctypes.byref(batch)
+            )
+        finally:
+            self._batch_case.value = -1
+        self._fresh = False
+        columns = ["time", *self.output_names]
+        results: list[tuple[CaseResult | FMUError, float]] = []
+        for i, case in enumerate(cases):
+            messages = self._batch_messages[i]
+            if i >= ran:  # after a fatal status nothing runs: the cases go one at a time
+                started = time.perf_counter()
+                try:
+                    outcome: CaseResult | FMUError = self.run(case, output_interval=case.T)
+                except FMUError as error:
+                    outcome = error
+                results.append((outcome, time.perf_counter() - started))
+                continue
+            if statuses[i] >= FMI2_ERROR:
+                errors = [m for m in messages if m.startswith(("Error", "Fatal"))]
+                call = _BATCH_CALLS[failed_call[i]]
+                message = errors[-1].split(": ", 1)[1] if errors else f"{call} returned {_STATUS[statuses[i]]}"
+                results.append((FMUError(message), float(seconds[i])))
+                continue
+            plan = self._plan_outcome(
+                case.method,
+                plan_real_values[i].tolist(),
+                plan_integer_values[i].tolist(),
+                plan_boolean_values[i].tolist(),
+            )
+            result = CaseResult(case=case, plan=plan, columns=columns, samples=samples[i], messages=messages)
+            results.append((result, float(seconds[i])))
+        self.messages = list(self._batch_messages[-1])  # as after run(): the last case's (a copy: run clears it)
+        self._batch_messages = []
+        return results
 
     def close(self) -> None:
         if self._fmu is not None:
@@ -435,6 +565,22 @@ def _real(name: str, value: Any) -> float:
     raise FMUError(f"{name} = {value!r} (expected a number)")
 
 
+def _checked_values(layout: _Layout, values: dict[str, float | int]) -> tuple[list[float], list[int]]:
+    """The layout's Real and Integer values, checked: ctypes would wrap an integer out of range
+    silently (2**32 + 2 became 2) and turn a bool into a number."""
+    for name in layout.integers:
+        value = values[name]
+        if not (isinstance(value, (int, np.integer)) and not isinstance(value, bool) and -(2**31) <= value < 2**31):
+            raise FMUError(f"{name} = {value} (expected a 32-bit integer)")
+    given = [values[name] for name in layout.reals]  # plain floats need no check: the usual case
+    reals = [v if type(v) is float else _real(n, v) for n, v in zip(layout.reals, given, strict=True)]
+    return reals, [int(values[name]) for name in layout.integers]
+
+
+def _address(array: Any) -> int:
+    return ctypes.addressof(array)
+
+
 def _bind(dll: Any, name: str, argtypes: list[Any]) -> Any:
     function = dll[name]  # a function object of our own: fmpy's keep their argument types
     function.argtypes = [fmi2Component, *argtypes]
@@ -461,6 +607,7 @@ class ClosedLoopRun:
 class _Layout:
     """A set of variables to set in one go: the Reals and the Integers, with value references."""
 
+    names: tuple[str, ...]  # all of them, in the order they were given
     reals: tuple[str, ...]
     integers: tuple[str, ...]
     real_vrs: Any
@@ -529,6 +676,65 @@ class MotorModel(ctypes.Structure):
                 model.end[index] = float(value)
             model.composed_bound = float(composed.bound)
         return model
+
+
+# nhstudy/native/case_batch.c's CaseFunctions, in its order (and its CALL_ numbers).
+_BATCH_CALLS = (
+    "fmi2Reset",
+    "fmi2SetReal",
+    "fmi2SetInteger",
+    "fmi2SetupExperiment",
+    "fmi2EnterInitializationMode",
+    "fmi2ExitInitializationMode",
+    "fmi2GetReal",
+    "fmi2GetInteger",
+    "fmi2GetBoolean",
+    "fmi2DoStep",
+    "fmi2Terminate",
+)
+
+
+class _CaseFunctions(ctypes.Structure):
+    _fields_: ClassVar = [(name, ctypes.c_void_p) for name in _BATCH_CALLS]
+
+
+class _CaseBatch(ctypes.Structure):
+    """nhstudy/native/case_batch.c's CaseBatch: addresses of the batch's tables."""
+
+    _fields_: ClassVar = [
+        ("count", ctypes.c_size_t),
+        ("real_vr", ctypes.c_void_p),
+        ("reals", ctypes.c_size_t),
+        ("real_values", ctypes.c_void_p),
+        ("integer_vr", ctypes.c_void_p),
+        ("integers", ctypes.c_size_t),
+        ("integer_values", ctypes.c_void_p),
+        ("stop_times", ctypes.c_void_p),
+        ("plan_real_vr", ctypes.c_void_p),
+        ("plan_reals", ctypes.c_size_t),
+        ("plan_real_values", ctypes.c_void_p),
+        ("plan_integer_vr", ctypes.c_void_p),
+        ("plan_integers", ctypes.c_size_t),
+        ("plan_integer_values", ctypes.c_void_p),
+        ("plan_boolean_vr", ctypes.c_void_p),
+        ("plan_booleans", ctypes.c_size_t),
+        ("plan_boolean_values", ctypes.c_void_p),
+        ("output_vr", ctypes.c_void_p),
+        ("outputs", ctypes.c_size_t),
+        ("samples", ctypes.c_void_p),
+        ("statuses", ctypes.c_void_p),
+        ("failed_call", ctypes.c_void_p),
+        ("seconds", ctypes.c_void_p),
+        ("cursor", ctypes.c_void_p),
+    ]
+
+
+@cache
+def _case_batch() -> Any:
+    function = _library().nh_run_case_batch
+    function.argtypes = [ctypes.POINTER(_CaseFunctions), ctypes.c_void_p, ctypes.c_int, ctypes.POINTER(_CaseBatch)]
+    function.restype = ctypes.c_size_t
+    return function
 
 
 @cache

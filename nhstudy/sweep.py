@@ -152,48 +152,81 @@ def run_chunk(chunk: list[PlannedCase], sample_interval: float) -> ChunkResult:
 
 def run_cases(chunk: list[PlannedCase], sample_interval: float) -> list[tuple[dict[str, Any], pd.DataFrame | None]]:
     """Each case's row and, where the study keeps it, its trajectory."""
-    out: list[tuple[dict[str, Any], pd.DataFrame | None]] = []
-    for planned in chunk:
+    ready = _run_summaries(chunk)
+    return [_run_case(planned, sample_interval, ready.get(position)) for position, planned in enumerate(chunk)]
+
+
+Ready = tuple[CaseResult | FMUError, float]  # a case's first run, done in a batch, and its seconds
+
+
+def _run_summaries(chunk: list[PlannedCase]) -> dict[int, Ready]:
+    """The first run of every case whose trajectory is not kept (a summary-only run over its
+    horizon), by position in the chunk: each joint count's cases in one native batch. A batch
+    that fails unexpectedly leaves its cases to run one by one."""
+    by_joints: dict[int, list[int]] = {}
+    for position, planned in enumerate(chunk):
+        if not planned.keep_trajectory:
+            by_joints.setdefault(planned.case.joints, []).append(position)
+    ready: dict[int, Ready] = {}
+    for joints, positions in by_joints.items():
         started = time.perf_counter()
         try:
+            outcomes = _manipulator(joints).run_summaries([chunk[position].case for position in positions])
+        except Exception:  # e.g. a case the batch refuses as a whole: each then runs, and fails, alone
+            _local.manipulators = None
+            continue
+        # each case's share of the batch's Python work, beside its own FMI calls
+        python_share = (time.perf_counter() - started - sum(seconds for _, seconds in outcomes)) / len(positions)
+        for position, (outcome, seconds) in zip(positions, outcomes, strict=True):
+            ready[position] = (outcome, seconds + python_share)
+    return ready
+
+
+def _run_case(planned: PlannedCase, sample_interval: float, ready: Ready | None) -> tuple[dict[str, Any], Any]:
+    """One case's row and trajectory; `ready`: its first run, done already."""
+    started = time.perf_counter()
+    before = ready[1] if ready else 0.0  # seconds spent on it in the batch
+    try:
+        if ready is None:
             interval = sample_interval if planned.keep_trajectory else planned.case.T
             result = _manipulator(planned.case.joints).run(planned.case, output_interval=interval)
-            if planned.stretch and result.plan.feasible and result.plan.horizon_min > planned.case.T:
-                # Over the speed limits at T: the same path fits them at horizon_min (speeds scale
-                # as 1/T), and planning there may find one that fits outright.
-                stretched = dataclasses.replace(planned.case, T=result.plan.horizon_min * (1.0 + 1e-9))
-                interval = sample_interval if planned.keep_trajectory else stretched.T
-                result = _manipulator(stretched.joints).run(stretched, output_interval=interval)
-        except FMUError as error:
-            out.append((case_row(planned, None, time.perf_counter() - started, str(error)), None))
-            continue
-        except Exception as error:  # an unexpected failure must not stop the sweep: record, renew, go on
-            _local.manipulators = None
-            message = f"{type(error).__name__}: {error}"
-            out.append((case_row(planned, None, time.perf_counter() - started, message), None))
-            continue
-        trajectory = trajectory_in_degrees(result.trajectory) if planned.keep_trajectory else None
-        row = case_row(planned, result, time.perf_counter() - started)
-        if planned.motors is not None and result.plan.feasible:
-            # the co-simulation runs the case as planned (at its stretched horizon, if any); where it
-            # cannot, the case is an error that keeps its plan's columns, and the sweep goes on
-            try:
-                motor_trajectory = _motor_columns(dataclasses.replace(planned, case=result.case), row)
-            except Exception as error:
-                if not isinstance(error, FMUError):
-                    _local.manipulators = None
-                detail = str(error) if isinstance(error, FMUError) else f"{type(error).__name__}: {error}"
-                row.update({"status": "error", "message": f"motor co-simulation: {detail}"})
-                motor_trajectory = None
-            if trajectory is not None and motor_trajectory is not None:
-                # One time base: the plan's samples fall on co-simulation steps once both are rounded
-                # (0.1 and 10 x 0.01 differ in the last bit).
-                trajectory = trajectory.assign(time_s=np.round(trajectory["time_s"], 9)).merge(
-                    motor_trajectory, on="time_s", how="outer"
-                )
-            row["elapsed_s"] = time.perf_counter() - started
-        out.append((row, trajectory))
-    return out
+        elif isinstance(ready[0], FMUError):
+            raise ready[0]
+        else:
+            result = ready[0]
+        if planned.stretch and result.plan.feasible and result.plan.horizon_min > planned.case.T:
+            # Over the speed limits at T: the same path fits them at horizon_min (speeds scale
+            # as 1/T), and planning there may find one that fits outright.
+            stretched = dataclasses.replace(planned.case, T=result.plan.horizon_min * (1.0 + 1e-9))
+            interval = sample_interval if planned.keep_trajectory else stretched.T
+            result = _manipulator(stretched.joints).run(stretched, output_interval=interval)
+    except FMUError as error:
+        return case_row(planned, None, before + time.perf_counter() - started, str(error)), None
+    except Exception as error:  # an unexpected failure must not stop the sweep: record, renew, go on
+        _local.manipulators = None
+        message = f"{type(error).__name__}: {error}"
+        return case_row(planned, None, before + time.perf_counter() - started, message), None
+    trajectory = trajectory_in_degrees(result.trajectory) if planned.keep_trajectory else None
+    row = case_row(planned, result, before + time.perf_counter() - started)
+    if planned.motors is not None and result.plan.feasible:
+        # the co-simulation runs the case as planned (at its stretched horizon, if any); where it
+        # cannot, the case is an error that keeps its plan's columns, and the sweep goes on
+        try:
+            motor_trajectory = _motor_columns(dataclasses.replace(planned, case=result.case), row)
+        except Exception as error:
+            if not isinstance(error, FMUError):
+                _local.manipulators = None
+            detail = str(error) if isinstance(error, FMUError) else f"{type(error).__name__}: {error}"
+            row.update({"status": "error", "message": f"motor co-simulation: {detail}"})
+            motor_trajectory = None
+        if trajectory is not None and motor_trajectory is not None:
+            # One time base: the plan's samples fall on co-simulation steps once both are rounded
+            # (0.1 and 10 x 0.01 differ in the last bit).
+            trajectory = trajectory.assign(time_s=np.round(trajectory["time_s"], 9)).merge(
+                motor_trajectory, on="time_s", how="outer"
+            )
+        row["elapsed_s"] = before + time.perf_counter() - started
+    return row, trajectory
 
 
 @lru_cache(maxsize=256)

@@ -215,7 +215,7 @@ def test_failing_case_is_recorded_and_the_sweep_goes_on(tmp_path, monkeypatch):
     from nhstudy.errors import FMUError
     from nhstudy.runner import Manipulator
 
-    real_run = Manipulator.run
+    real_run, real_batch = Manipulator.run, Manipulator.run_summaries
 
     def run(self, case, *args, **kwargs):
         if case.T == 30.0:
@@ -224,7 +224,15 @@ def test_failing_case_is_recorded_and_the_sweep_goes_on(tmp_path, monkeypatch):
             raise ZeroDivisionError("made up")
         return real_run(self, case, *args, **kwargs)
 
+    def run_summaries(self, cases):  # the same faults in a batch: an FMU error, an unexpected failure
+        if any(case.T == 40.0 for case in cases):
+            raise ZeroDivisionError("made up")  # (its cases then run one by one, and fail so again)
+        outcomes = real_batch(self, cases)
+        failed = FMUError("fmi2DoStep: the integrator could not advance past t = 3 (made up)")
+        return [(failed, 0.0) if case.T == 30.0 else outcome for case, outcome in zip(cases, outcomes, strict=True)]
+
     monkeypatch.setattr(Manipulator, "run", run)
+    monkeypatch.setattr(Manipulator, "run_summaries", run_summaries)
     path = tmp_path / "failing.toml"
     path.write_text("""
 [sweep]
