@@ -20,7 +20,7 @@ from array import array
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import numpy as np
 import pandas as pd
@@ -99,6 +99,7 @@ _ID_FIELD = DATA_COLUMNS.index("case_id")
 _INDEX_FIELD = DATA_COLUMNS.index("case_index")
 _STATUS_FIELD = DATA_COLUMNS.index("status")
 _MESSAGE_FIELD = DATA_COLUMNS.index("message")
+_EMPTY_ROW = dict.fromkeys(DATA_COLUMNS, "")
 
 
 # -- rows ---------------------------------------------------------------------------------------------
@@ -114,12 +115,18 @@ class _Lines:
         self.lines.append(text)
 
 
+def empty_row() -> dict[str, Any]:
+    """A row with every column, empty, in the journal's order: filled in place, it formats fast."""
+    return dict(_EMPTY_ROW)
+
+
 def format_rows(rows: Iterable[dict[str, Any]]) -> str:
     """Journal lines for these rows (RESULT_COLUMNS; missing values empty), each with its checksum."""
     target = _Lines()
     writer = csv.writer(target, lineterminator="")
     for row in rows:
-        values = [row.get(column, "") for column in DATA_COLUMNS]
+        # (a row made by empty_row has the columns in order already: no lookup per column)
+        values = list(row.values()) if list(row) == DATA_COLUMNS else [row.get(column, "") for column in DATA_COLUMNS]
         message = values[_MESSAGE_FIELD]
         if isinstance(message, str) and ("\n" in message or "\r" in message):
             # One row, one line: a message never breaks the journal's line structure.
@@ -241,22 +248,53 @@ def sort_journal(path: Path) -> dict[str, int]:
         handle.readline()
         offset = handle.tell()
         for line in handle:
-            fields = _parse(line)
+            fields = _leading_fields(line)
             if fields is not None:
                 indices.append(int(fields[_INDEX_FIELD]))
                 offsets.append(offset)
                 lengths.append(len(line))
                 counts[fields[_STATUS_FIELD]] = counts.get(fields[_STATUS_FIELD], 0) + 1
             offset += len(line)
-    order: Iterable[int] = np.argsort(np.frombuffer(indices, dtype=np.int64), kind="stable") if indices else []
+    order = np.argsort(np.frombuffer(indices, dtype=np.int64), kind="stable") if indices else np.array([], int)
     temporary = path.with_suffix(".csv.tmp")
     with open(path, "rb") as source, open(temporary, "wb") as out:
         out.write(HEADER.encode())
-        for row in order:
-            source.seek(offsets[row])
-            out.write(source.read(lengths[row]))
+        # Rows that follow each other in the file and in case order (a chunk's) are copied together.
+        start = end = -1
+        for row in memoryview(order):  # (no list of the rows' numbers: 36 bytes a row)
+            if offsets[row] != end:
+                _copy(source, out, start, end)
+                start = offsets[row]
+            end = offsets[row] + lengths[row]
+        _copy(source, out, start, end)
     os.replace(temporary, path)
     return counts
+
+
+def _copy(source: BinaryIO, out: BinaryIO, start: int, end: int, block: int = 1 << 20) -> None:
+    """Bytes start..end of source to out, a block at a time: a journal written in order is one
+    such stretch, and must not be read into memory whole."""
+    source.seek(max(start, 0))
+    while start < end:
+        piece = source.read(min(block, end - start))
+        if not piece:
+            break
+        out.write(piece)
+        start += len(piece)
+
+
+def _leading_fields(line: bytes) -> list[str] | None:
+    """A good journal line's fields up to its status (more, for a line with quotes), or None if the
+    line is damaged: _parse's verdict, without the csv module for a row with no quoted field."""
+    if b'"' in line or not line.endswith(b"\n"):
+        return _parse(line)
+    body, _, check = line[:-1].rpartition(b",")
+    if len(check) != 8 or b"%08x" % zlib.crc32(body) != check or line.count(b",") != len(DATA_COLUMNS):
+        return None
+    try:
+        return body.decode("utf-8").split(",", _STATUS_FIELD + 1)
+    except UnicodeDecodeError:
+        return None
 
 
 def load_results(

@@ -27,12 +27,12 @@ from nhstudy.errors import FMUError, UsageError
 from nhstudy.parameters import in_users_words
 from nhstudy.results import (
     COEFFICIENT_COLUMNS,
-    DATA_COLUMNS,
     MANIFEST,
     RESULT_COLUMNS,
     RESULTS,
     TIMING_COLUMNS,
     RunLock,
+    empty_row,
     format_rows,
     load_results,
     read_manifest,
@@ -76,10 +76,13 @@ class RunSummary:
 
 def case_row(planned: PlannedCase, result: CaseResult | None, elapsed: float, message: str = "") -> dict[str, Any]:
     """The results.csv row of a case: its inputs, the plan's outcome, the plant's final errors."""
-    row = case_inputs(planned.index, planned.case_id, planned.case, planned.start_deg, planned.goal_deg, planned.motors)
+    row = empty_row()
+    row.update(
+        case_inputs(planned.index, planned.case_id, planned.case, planned.start_deg, planned.goal_deg, planned.motors)
+    )
     if result is None:
         row.update({"status": "error", "message": message, "elapsed_s": elapsed})
-        return {column: row.get(column, "") for column in DATA_COLUMNS}
+        return row
     plan = result.plan
     status = "ok" if plan.feasible else ("infeasible" if plan.converged else "not_converged")
     errors = [math.degrees(e) for e in result.error]

@@ -11,6 +11,7 @@ import signal
 import subprocess
 import sys
 import time
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -351,3 +352,28 @@ def test_a_case_whose_motor_run_cannot_be_made_is_recorded_and_the_sweep_goes_on
     assert table.loc["homing", "status"] == "error" and bool(table.loc["homing", "feasible"])
     assert "motor co-simulation: the tracked run takes" in table.loc["homing", "message"]
     assert "a longer motors.step" in table.loc["homing", "message"]
+
+
+def test_sorting_the_journal_keeps_good_rows_in_case_order_and_counts_them(tmp_path):
+    """sort_journal reads a row without quotes by splitting it, one with quotes with the csv
+    module: both must judge rows as _parse does. Out-of-order chunks, a quoted message with commas,
+    a garbled row, a row with a field too many and a row cut short."""
+    from nhstudy.results import HEADER, sort_journal
+
+    def row(index, status, message=""):
+        return format_rows([{"case_index": index, "case_id": f"{index:012x}", "status": status, "message": message}])
+
+    good = {i: row(i, "ok") for i in range(6)}
+    good[3] = row(3, "error", 'fmi2DoStep: "t = 3", off by 1e-3, 2 rad')
+    garbled = row(7, "ok").replace(",ok,", ",infeasible,", 1)  # its checksum no longer matches
+    extra = row(8, "ok")
+    body = extra[: extra.rindex(",")]
+    body = body.replace(",ok,", ",ok,,", 1)
+    extra = f"{body},{zlib.crc32(body.encode()):08x}\n"  # a good checksum, one field too many
+    cut = row(9, "ok")[:40]
+    journal = tmp_path / "results.csv"
+    journal.write_text(HEADER + good[4] + good[5] + garbled + good[0] + good[1] + extra + good[2] + good[3] + cut)
+    counts = sort_journal(journal)
+    assert counts == {"ok": 5, "error": 1}
+    assert journal.read_text() == HEADER + "".join(good[i] for i in range(6))
+    assert '"' in good[3]  # the negative control: the quoted row took the csv module's path
