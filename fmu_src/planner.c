@@ -179,6 +179,26 @@ static int scan_sample(int position, int points) {
     return rest / (SCAN_STRIDE - 1) * SCAN_STRIDE + rest % (SCAN_STRIDE - 1) + 1;
 }
 
+/* z2..z_{N-1} and v2 at NH_SCAN_WIDTH times in [0, T]: nh_plan_evaluate_inputs at each time, to
+ * the bit (the same Horner steps per lane), with the lanes' chains of multiply-adds interleaved. */
+static void evaluate_inputs_lanes(const Plan *plan, const double t[NH_SCAN_WIDTH], double z[NH_SCAN_WIDTH][NH_CHAIN],
+                                  double v2[NH_SCAN_WIDTH]) {
+    double value[NH_SCAN_WIDTH];
+    for (int c = 1; c <= NH_CHAIN - 2; c++) {
+        const double *poly = plan->poly[c];
+        for (int lane = 0; lane < NH_SCAN_WIDTH; lane++) value[lane] = 0.0;
+        for (int p = poly_length(plan->coefficients, c) - 1; p >= 0; p--) {
+            for (int lane = 0; lane < NH_SCAN_WIDTH; lane++) value[lane] = value[lane] * t[lane] + poly[p];
+        }
+        for (int lane = 0; lane < NH_SCAN_WIDTH; lane++) z[lane][c] = value[lane];
+    }
+    for (int lane = 0; lane < NH_SCAN_WIDTH; lane++) value[lane] = 0.0; /* v2 = dz2/dt */
+    for (int p = plan->coefficients - 1; p >= 1; p--) {
+        for (int lane = 0; lane < NH_SCAN_WIDTH; lane++) value[lane] = value[lane] * t[lane] + p * plan->poly[1][p];
+    }
+    for (int lane = 0; lane < NH_SCAN_WIDTH; lane++) v2[lane] = value[lane];
+}
+
 /* The samples of a plan's path in the scan's order, NH_SCAN_WIDTH at a time: the worst squared
  * cosine and the largest squared u2 (and whether any sample is inside the domain). Both are
  * monotone in squares, so no root is taken. With a finite give_up the scan stops at the first
@@ -186,7 +206,7 @@ static int scan_sample(int position, int points) {
  * a scan that finishes gives the same result in any order. */
 static double scan_samples(const Plan *plan, int points, double give_up, double *largest_u2_squared,
                            bool *inside_somewhere) {
-    double z[NH_SCAN_WIDTH][NH_CHAIN] = {{0.0}}, v1 = 0.0, v2[NH_SCAN_WIDTH], here[NH_SCAN_WIDTH];
+    double z[NH_SCAN_WIDTH][NH_CHAIN] = {{0.0}}, t[NH_SCAN_WIDTH], v2[NH_SCAN_WIDTH], here[NH_SCAN_WIDTH];
     double u2_squared[NH_SCAN_WIDTH], worst = 0.0;
     *largest_u2_squared = 0.0;
     *inside_somewhere = false;
@@ -194,9 +214,10 @@ static double scan_samples(const Plan *plan, int points, double give_up, double 
         int lanes = points - position < NH_SCAN_WIDTH ? points - position : NH_SCAN_WIDTH;
         for (int p = 0; p < NH_SCAN_WIDTH; p++) { /* the last lanes repeat the last sample */
             int i = scan_sample(position + (p < lanes ? p : lanes - 1), points);
-            nh_plan_evaluate_inputs(plan, plan->T * (double)i / (double)(points - 1), z[p], &v1, &v2[p]);
+            t[p] = plan->T * (double)i / (double)(points - 1); /* in [0, T]: v1 = b1 */
         }
-        nh_chained_scan_points(&plan->discs, z, v1, v2, here, u2_squared);
+        evaluate_inputs_lanes(plan, t, z, v2);
+        nh_chained_scan_points(&plan->discs, z, plan->b[0], v2, here, u2_squared);
         for (int p = 0; p < lanes; p++) {
             if (here[p] > worst) {
                 worst = here[p];

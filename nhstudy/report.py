@@ -194,9 +194,10 @@ def _against_plot(results: pd.DataFrame, axis: str) -> Figure:
 
 def feasibility_map(results: pd.DataFrame) -> pd.DataFrame:
     """Feasible share of the cases at each (k, T)."""
-    return results.assign(feasible_case=(results["status"] == "ok").astype(float)).pivot_table(
-        index="k", columns="T_s", values="feasible_case", aggfunc="mean"
-    )
+    # (grouped as a series: adding a column to results.csv's frame of a hundred unconsolidated
+    # columns copied them all and warned the user that it is "highly fragmented")
+    feasible = (results["status"] == "ok").astype(float)
+    return feasible.groupby([results["k"], results["T_s"]]).mean().unstack()
 
 
 def _feasibility_plot(grid: pd.DataFrame) -> Figure:
