@@ -620,11 +620,14 @@ def build_plan_report(summary: dict[str, Any], trajectory: pd.DataFrame, text: s
     return _assemble(parts)
 
 
-def write_report(outdir: Path | str, on_message: Callable[[str], None] | None = None) -> Path:
+def write_report(
+    outdir: Path | str, on_message: Callable[[str], None] | None = None, journal_checked: bool = False
+) -> Path:
     """Build OUTDIR/report.html from OUTDIR/results.csv (no case is rerun). on_message hears one
-    line if damaged or duplicate rows were left out."""
+    line if damaged or duplicate rows were left out. journal_checked: the run has just sorted
+    the journal, which verified every row."""
     outdir = Path(outdir)
-    results = load_results(outdir, on_dropped=on_message)
+    results = load_results(outdir, on_dropped=on_message, checked=journal_checked)
     manifest = read_manifest(outdir / MANIFEST) if (outdir / MANIFEST).is_file() else {}
     study_text = (outdir / "study.toml").read_text(errors="replace") if (outdir / "study.toml").is_file() else ""
     if results.empty:

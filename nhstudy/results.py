@@ -261,7 +261,7 @@ def sort_journal(path: Path) -> dict[str, int]:
         out.write(HEADER.encode())
         # Rows that follow each other in the file and in case order (a chunk's) are copied together.
         start = end = -1
-        for row in memoryview(order):  # (no list of the rows' numbers: 36 bytes a row)
+        for row in order.data:  # (a memoryview: no list of the rows' numbers, 36 bytes a row)
             if offsets[row] != end:
                 _copy(source, out, start, end)
                 start = offsets[row]
@@ -298,17 +298,21 @@ def _leading_fields(line: bytes) -> list[str] | None:
 
 
 def load_results(
-    outdir: Path | str, on_dropped: Callable[[str], None] | None = None, columns: list[str] | None = None
+    outdir: Path | str,
+    on_dropped: Callable[[str], None] | None = None,
+    columns: list[str] | None = None,
+    checked: bool = False,
 ) -> pd.DataFrame:
     """results.csv of a run: text columns as strings ("" when empty), empty numbers as NaN. Damaged
     and duplicate rows are left out (on_dropped hears one line saying how many). columns: only
-    these (and the text columns)."""
+    these (and the text columns). checked: every row was verified just now (sort_journal writes
+    only good rows), so the checksums are not read again."""
     path = Path(outdir) / RESULTS
     if not path.is_file():
         raise UsageError(f"{outdir}: no {RESULTS} here (expected the output directory of 'nhstudy run')")
     wanted = None if columns is None else [*columns, *(c for c in TEXT_COLUMNS if c not in columns)]
     data = path.read_bytes()
-    frame = _read_frame(io.BytesIO(data), wanted) if _intact(data) else None
+    frame = _read_frame(io.BytesIO(data), wanted) if checked or _intact(data) else None
     if frame is None or frame["case_id"].duplicated().any():
         # Damage or duplicates (rare, and small): the row-by-row scan says which rows go.
         kept: list[bytes] = [HEADER.encode()]

@@ -102,7 +102,6 @@ class Manipulator:
         )
         self._do_step, self._get_real = self._fmi["fmi2DoStep"], self._fmi["fmi2GetReal"]
         self._output_vrs = (fmi2ValueReference * len(self.output_names))(*[self.vr[name] for name in self.output_names])
-        self._loop = _native_loop()
         self._loop_functions = tuple(
             ctypes.cast(self._fmi[name], ctypes.c_void_p) for name in ("fmi2DoStep", "fmi2GetReal", "fmi2SetReal")
         )
@@ -195,7 +194,8 @@ class Manipulator:
     ) -> CaseResult:
         """Plan and simulate one case: the plant integrated by the FMU from 0 to stop_time (default T).
 
-        native=False steps from Python instead of the native loop (same calls, same results).
+        native=False makes the FMI calls from Python instead of the native loop (the same calls,
+        the same results).
         """
         stop = case.T if stop_time is None else stop_time
         if not (output_interval > 0 and math.isfinite(output_interval)):
@@ -211,11 +211,19 @@ class Manipulator:
                 f"output_interval = {output_interval:g} s gives {steps:,} samples over {stop:g} s "
                 f"(expected at most {MAX_SAMPLES:,})"
             )
+        times = np.minimum(np.arange(steps + 1) * output_interval, stop)
+        if native:  # the whole case in the native loop: the same calls, no Python between them
+            if case.joints != self.joints:
+                raise FMUError(f"the case has {case.joints} joints but this FMU was built for {self.joints}")
+            given = [self.parameters_for(case, "planned", self.path)]
+            ((outcome, _),) = self._run_batch([case], given, times[np.newaxis, :], np.array([stop]))
+            if isinstance(outcome, FMUError):
+                raise outcome
+            return outcome
         plan = self.start(case, stop_time=stop)
-
         samples = np.empty((steps + 1, len(self.output_names) + 1))
-        samples[:, 0] = np.minimum(np.arange(steps + 1) * output_interval, stop)
-        (self._step_native if native else self._step_python)(samples)
+        samples[:, 0] = times
+        self._step_python(samples)
         self._call("fmi2Terminate")
         return CaseResult(
             case=case, plan=plan, columns=["time", *self.output_names], samples=samples, messages=list(self.messages)
@@ -326,27 +334,8 @@ class Manipulator:
     def free_state(self, state: Any) -> None:
         self._fmu.freeFMUstate(state)
 
-    def _step_native(self, samples: np.ndarray) -> None:
-        """Step through samples[:, 0], filling the other columns, in the native loop."""
-        completed = ctypes.c_size_t(0)
-        points, stride = samples.shape
-        times = np.ascontiguousarray(samples[:, 0])
-        status = self._loop(
-            *self._loop_functions[:2],
-            self._fmu.component,
-            times.ctypes.data,
-            points,
-            self._output_vrs,
-            stride - 1,
-            samples.ctypes.data,
-            stride,
-            1,
-            ctypes.byref(completed),
-        )
-        self._check(status, "fmi2DoStep")
-
     def _step_python(self, samples: np.ndarray) -> None:
-        """The same loop as _step_native, one ctypes call per FMI call."""
+        """Step through samples[:, 0], filling the other columns: one ctypes call per FMI call."""
         times = samples[:, 0].tolist()
         width = samples.shape[1] - 1
         component, vrs = self._fmu.component, self._output_vrs
@@ -364,29 +353,30 @@ class Manipulator:
             method, self._read(reals_buffer), self._read(integers_buffer), self._read(booleans_buffer)
         )
 
-    def _plan_outcome(self, method: str, reals: Any, integers: Any, booleans: Any) -> PlanOutcome:
-        """The plan from the values of _plan_reads' variables, in their order."""
+    def _plan_outcome(self, method: str, reals: list[float], integers: list[int], booleans: list[int]) -> PlanOutcome:
+        """The plan from the values of _plan_reads' variables, in their order (Python floats and ints,
+        as ctypes arrays and tolist give them)."""
         n = self.joints
         iterations, roots, segments = integers
         converged, feasible, homing = booleans
-        rest = reals[n:]
+        s, residual, margin, u1_max, u2_max, horizon_min, end_error, min_sin, wheel_travel = reals[n:]
         return PlanOutcome(
             method=method,
             converged=bool(converged),
             feasible=bool(feasible),
-            iterations=int(iterations),
-            residual=float(rest[1]),
-            b=tuple(float(b) for b in reals[:n]),
-            s=float(rest[0]),
-            root_count=int(roots),
-            domain_margin=float(rest[2]),
-            max_abs_u=(float(rest[3]), float(rest[4])),
-            horizon_min=float(rest[5]),
-            end_error=float(rest[6]),
-            min_sin=float(rest[7]),
-            segments=int(segments),
+            iterations=iterations,
+            residual=residual,
+            b=tuple(reals[:n]),
+            s=s,
+            root_count=roots,
+            domain_margin=margin,
+            max_abs_u=(u1_max, u2_max),
+            horizon_min=horizon_min,
+            end_error=end_error,
+            min_sin=min_sin,
+            segments=segments,
             homing=bool(homing),
-            wheel_travel=float(rest[8]),
+            wheel_travel=wheel_travel,
         )
 
     def run_summaries(self, cases: list[Case]) -> list[tuple[CaseResult | FMUError, float]]:
@@ -417,14 +407,18 @@ class Manipulator:
         first = 0
         for last in range(1, len(cases) + 1):  # runs of cases that set the same parameters
             if last == len(cases) or tuple(given[last]) != tuple(given[first]):
-                results += self._run_batch(cases[first:last], given[first:last])
+                stops = np.array([case.T for case in cases[first:last]], dtype=float)
+                times = np.column_stack([np.zeros_like(stops), stops])  # one step over the horizon
+                results += self._run_batch(cases[first:last], given[first:last], times, stops)
                 first = last
         return results
 
     def _run_batch(
-        self, cases: list[Case], given: list[dict[str, float | int]]
+        self, cases: list[Case], given: list[dict[str, float | int]], times: np.ndarray, stops: np.ndarray
     ) -> list[tuple[CaseResult | FMUError, float]]:
-        count = len(cases)
+        """The cases through the native loop: case i with parameters given[i], stop time stops[i] and
+        communication points times[i] (from 0)."""
+        count, points = times.shape
         layout = self._layout_of(given[0])
         reals, integers = [], []
         for values in given:
@@ -433,14 +427,15 @@ class Manipulator:
             integers += case_integers
         real_values = np.array(reals, dtype=float)
         integer_values = np.array(integers, dtype=np.intc)
-        stops = np.array([case.T for case in cases], dtype=float)
+        times = np.ascontiguousarray(times, dtype=float)
+        stops = np.ascontiguousarray(stops, dtype=float)
         (_, plan_real_vr, plan_reals, _), (_, plan_integer_vr, plan_integers, _), plan_booleans_read = self._plan_reads
         _, plan_boolean_vr, plan_booleans, _ = plan_booleans_read
         plan_real_values = np.zeros((count, plan_reals))
         plan_integer_values = np.zeros((count, plan_integers), dtype=np.intc)
         plan_boolean_values = np.zeros((count, plan_booleans), dtype=np.intc)
         width = len(self.output_names)
-        samples = np.zeros((count, 2, width + 1))
+        samples = np.zeros((count, points, width + 1))
         statuses = np.zeros(count, dtype=np.intc)
         failed_call = np.zeros(count, dtype=np.intc)
         seconds = np.zeros(count)
@@ -453,6 +448,8 @@ class Manipulator:
             len(layout.integers),
             integer_values.ctypes.data,
             stops.ctypes.data,
+            times.ctypes.data,
+            points,
             _address(plan_real_vr),
             plan_reals,
             plan_real_values.ctypes.data,
@@ -710,6 +707,8 @@ class _CaseBatch(ctypes.Structure):
         ("integers", ctypes.c_size_t),
         ("integer_values", ctypes.c_void_p),
         ("stop_times", ctypes.c_void_p),
+        ("times", ctypes.c_void_p),
+        ("points", ctypes.c_size_t),
         ("plan_real_vr", ctypes.c_void_p),
         ("plan_reals", ctypes.c_size_t),
         ("plan_real_values", ctypes.c_void_p),
@@ -769,27 +768,6 @@ def _closed_loop() -> Any:
     ]
     function.restype = ctypes.c_int
     return function
-
-
-@cache
-def _native_loop() -> Any:
-    library = _library()
-    loop = library.nh_cosim_loop
-    loop.argtypes = [
-        ctypes.c_void_p,
-        ctypes.c_void_p,
-        ctypes.c_void_p,
-        ctypes.c_void_p,
-        ctypes.c_size_t,
-        ctypes.c_void_p,
-        ctypes.c_size_t,
-        ctypes.c_void_p,
-        ctypes.c_size_t,
-        ctypes.c_size_t,
-        ctypes.POINTER(ctypes.c_size_t),
-    ]
-    loop.restype = ctypes.c_int
-    return loop
 
 
 def plan_case(case: Case, output_interval: float = 0.1) -> CaseResult:

@@ -611,7 +611,7 @@ def _run_locked(
                     on_progress(outcome.count)
         counts = _finish(outdir)
         if report:
-            write_report(outdir)
+            write_report(outdir, journal_checked=True)  # _finish's sort verified every row
     except OSError as error:  # a full disk, a folder made read-only underneath
         where = f" ({error.filename})" if error.filename else ""
         raise UsageError(

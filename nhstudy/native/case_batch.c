@@ -1,7 +1,8 @@
-/* A batch of summary-only cases through one FMI 2 co-simulation instance, natively.
+/* A batch of cases through one FMI 2 co-simulation instance, natively.
  *
- * A summary-only case is a dozen FMI calls: reset, set the parameters, initialize (the FMU
- * plans and verifies), read the plan, one step over the horizon and the outputs at both ends.
+ * A case is a dozen FMI calls and more: reset, set the parameters, initialize (the FMU plans and
+ * verifies), read the plan, then step through its communication points reading the outputs at
+ * each (a summary-only case: one step over the horizon).
  * From Python each call costs about a microsecond of ctypes and list handling, and the lists
  * and arrays around them as much again: together more than a quarter of a case. This makes
  * the same calls, in the same order, through the loaded FMU's function pointers, for every
@@ -70,7 +71,9 @@ typedef struct {
     const ValueReference *integer_vr;
     size_t integers;
     const int *integer_values;   /* count x integers */
-    const double *stop_times;    /* count: each case's horizon, its one step */
+    const double *stop_times;    /* count: each case's stop time (fmi2SetupExperiment) */
+    const double *times;         /* count x points: each case's communication points, from 0 */
+    size_t points;
     const ValueReference *plan_real_vr; /* read after initialization */
     size_t plan_reals;
     double *plan_real_values; /* count x plan_reals */
@@ -80,9 +83,9 @@ typedef struct {
     const ValueReference *plan_boolean_vr;
     size_t plan_booleans;
     int *plan_boolean_values;
-    const ValueReference *output_vr; /* read at time 0 and after the step */
+    const ValueReference *output_vr; /* read at every communication point */
     size_t outputs;
-    double *samples;   /* count x 2 x (1 + outputs): each row the time, then the outputs */
+    double *samples;   /* count x points x (1 + outputs): each row the time, then the outputs */
     int *statuses;     /* count: the worst status of the case's calls */
     int *failed_call;  /* count: the call that returned an error (CALL_NONE if none) */
     double *seconds;   /* count: the case's calls, wall time */
@@ -98,7 +101,8 @@ static double now(void) {
 /* One case's calls; returns its worst status (an error: failed_call says which). */
 static int run_case(const CaseFunctions *f, void *c, const CaseBatch *b, size_t i, int reset, int *failed_call) {
     int worst = 0, status = 0;
-    double *first = b->samples + i * 2 * (1 + b->outputs), *last = first + 1 + b->outputs;
+    const double *times = b->times + i * b->points;
+    double *row = b->samples + i * b->points * (1 + b->outputs);
 #define CALL(which, expression)                         \
     do {                                                \
         status = (expression);                          \
@@ -122,11 +126,11 @@ static int run_case(const CaseFunctions *f, void *c, const CaseBatch *b, size_t 
          f->get_integer(c, b->plan_integer_vr, b->plan_integers, b->plan_integer_values + i * b->plan_integers));
     CALL(CALL_GET_BOOLEAN,
          f->get_boolean(c, b->plan_boolean_vr, b->plan_booleans, b->plan_boolean_values + i * b->plan_booleans));
-    first[0] = 0.0;
-    CALL(CALL_GET_REAL, f->get_real(c, b->output_vr, b->outputs, first + 1));
-    CALL(CALL_DO_STEP, f->do_step(c, 0.0, b->stop_times[i], 1));
-    last[0] = b->stop_times[i];
-    CALL(CALL_GET_REAL, f->get_real(c, b->output_vr, b->outputs, last + 1));
+    for (size_t j = 0; j < b->points; j++, row += 1 + b->outputs) {
+        if (j > 0) CALL(CALL_DO_STEP, f->do_step(c, times[j - 1], times[j] - times[j - 1], 1));
+        row[0] = times[j];
+        CALL(CALL_GET_REAL, f->get_real(c, b->output_vr, b->outputs, row + 1));
+    }
     CALL(CALL_TERMINATE, f->terminate(c));
 #undef CALL
     return worst;
