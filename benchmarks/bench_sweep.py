@@ -61,7 +61,7 @@ def sweep(grid: int, jobs: int, work: Path) -> tuple[int, float, float, int, flo
     seconds = time.perf_counter() - started
     sweep_peak = peak_rss_mb()[0]
     started = time.perf_counter()
-    write_report(work / f"out-{grid}")
+    write_report(work / f"out-{grid}", journal_checked=True)  # as run_study's own report: after its sort
     report_seconds = time.perf_counter() - started
     feasible = int((load_results(work / f"out-{grid}")["status"] == "ok").sum())
     return study.case_count, seconds, report_seconds, feasible, sweep_peak

@@ -9,9 +9,7 @@ dicts rather than `plotly.graph_objects` (which validates every property as it i
 
 from __future__ import annotations
 
-import functools
 import itertools
-import json
 import math
 from collections.abc import Callable, Iterable, Sequence
 from typing import Any
@@ -19,7 +17,6 @@ from typing import Any
 import numpy as np
 import plotly.io
 from plotly.offline import get_plotlyjs
-from plotly.subplots import make_subplots
 
 Figure = dict[str, Any]
 
@@ -52,24 +49,49 @@ def values(column: Iterable[Any]) -> list[float | None]:
     return out
 
 
-@functools.lru_cache(maxsize=32)
-def _grid_layout(
+def grid_layout(
     rows: int, cols: int, titles: int, shared_x: bool, shared_y: bool, spacing: tuple[float, float]
-) -> str:
-    """Plotly's own subplot geometry (axis domains, anchors, title positions) for a grid, as
-    JSON: make_subplots costs about 20 ms, a copy of what it computed microseconds."""
-    figure = make_subplots(
-        rows=rows,
-        cols=cols,
-        shared_xaxes=shared_x,
-        shared_yaxes=shared_y,
-        horizontal_spacing=spacing[0],
-        vertical_spacing=spacing[1],
-        subplot_titles=[f"title {i}" for i in range(titles)] or None,
-    )
-    layout = figure.to_dict()["layout"]
-    layout.pop("template", None)  # plotly.js's plain defaults: white panels, grey grid
-    return json.dumps(layout)
+) -> dict[str, Any]:
+    """The layout of a grid of panels as plotly's make_subplots lays it out (a test holds the two
+    together): panel p's axes xaxis<p>, yaxis<p> over equal shares of the page, `spacing` (of
+    the page's width, height) between them, row 1 on top; shared x axes follow the bottom row's,
+    shared y axes the first column's, without their own tick labels; the first `titles` panels
+    have a title above them. (make_subplots itself validates every property it sets: 45 ms for
+    the first grid of a process, a third of a 10,000-case report.)"""
+    across, down = spacing
+    width = (1.0 - across * (cols - 1)) / cols
+    height = (1.0 - down * (rows - 1)) / rows
+    layout: dict[str, Any] = {}
+    annotations = []
+    for row in range(rows):
+        for col in range(cols):
+            panel = row * cols + col + 1
+            suffix = _suffix(panel)
+            left, top = col * (width + across), 1.0 - row * (height + down)
+            x_axis: dict[str, Any] = {"anchor": "y" + suffix, "domain": [max(left, 0.0), min(left + width, 1.0)]}
+            y_axis: dict[str, Any] = {"anchor": "x" + suffix, "domain": [max(top - height, 0.0), min(top, 1.0)]}
+            if shared_x and row < rows - 1:
+                x_axis.update(matches="x" + _suffix((rows - 1) * cols + col + 1), showticklabels=False)
+            if shared_y and col > 0:
+                y_axis.update(matches="y" + _suffix(row * cols + 1), showticklabels=False)
+            layout["xaxis" + suffix], layout["yaxis" + suffix] = x_axis, y_axis
+            if panel <= titles:
+                annotations.append(
+                    {
+                        "font": {"size": 16},
+                        "showarrow": False,
+                        "text": f"title {panel - 1}",
+                        "x": (x_axis["domain"][0] + x_axis["domain"][1]) / 2,
+                        "xanchor": "center",
+                        "xref": "paper",
+                        "y": y_axis["domain"][1],
+                        "yanchor": "bottom",
+                        "yref": "paper",
+                    }
+                )
+    if annotations:
+        layout["annotations"] = annotations
+    return layout
 
 
 def grid(
@@ -81,7 +103,7 @@ def grid(
     spacing: tuple[float, float] = (0.08, 0.16),
 ) -> Figure:
     """An empty figure of rows x cols panels, numbered 1.. row by row; titles above the panels."""
-    layout = json.loads(_grid_layout(rows, cols, len(titles), shared_x, shared_y, spacing))
+    layout = grid_layout(rows, cols, len(titles), shared_x, shared_y, spacing)
     for annotation, title in zip(layout.get("annotations", []), titles, strict=True):
         annotation["text"] = title
         annotation["font"] = {"size": 12}

@@ -196,3 +196,51 @@ def test_a_control_mode_with_no_finite_error_at_rest_gets_an_empty_panel(tmp_pat
     assert [trace["xaxis"] for trace in bars] == ["x"] and sum(bars[0]["y"]) == 2
     notes = [a["text"] for a in by_control["layout"]["annotations"] if a["xref"] == "x2 domain"]
     assert notes == ["nothing to plot (no case with a finite error at rest)"]
+
+
+@pytest.mark.parametrize(
+    ("rows", "cols", "titles", "shared_x", "shared_y", "spacing"),
+    [
+        (1, 1, 0, False, False, (0.08, 0.16)),
+        (2, 3, 0, False, False, (0.11, 0.2)),
+        (1, 2, 2, False, False, (0.1, 0.1)),
+        (1, 3, 3, False, True, (0.04, 0.1)),
+        (2, 1, 0, True, False, (0.1, 0.06)),
+        (3, 2, 5, True, True, (0.07, 0.09)),
+    ],
+)
+def test_the_grid_geometry_is_make_subplots(rows, cols, titles, shared_x, shared_y, spacing):
+    """plots.grid_layout computes the panels' geometry that plotly's make_subplots computes (and
+    validates, slowly): the same axes, anchors, domains, shared axes and titles."""
+    from plotly.subplots import make_subplots
+
+    expected = make_subplots(
+        rows=rows,
+        cols=cols,
+        shared_xaxes=shared_x,
+        shared_yaxes=shared_y,
+        horizontal_spacing=spacing[0],
+        vertical_spacing=spacing[1],
+        subplot_titles=[f"title {i}" for i in range(titles)] or None,
+    ).to_dict()["layout"]
+    expected.pop("template", None)
+    ours = plots.grid_layout(rows, cols, titles, shared_x, shared_y, spacing)
+
+    def close(a, b):
+        if isinstance(a, dict):
+            assert isinstance(b, dict) and a.keys() == b.keys(), (a, b)
+            for key in a:
+                close(a[key], b[key])
+        elif isinstance(a, list):
+            assert isinstance(b, list) and len(a) == len(b)
+            for x, y in zip(a, b, strict=True):
+                close(x, y)
+        elif isinstance(a, float):
+            assert b == pytest.approx(a, abs=1e-12)
+        else:
+            assert a == b
+
+    close(expected, ours)
+    # the negative control: another row is another geometry
+    with pytest.raises(AssertionError):
+        close(expected, plots.grid_layout(rows + 1, cols, titles, shared_x, shared_y, spacing))
