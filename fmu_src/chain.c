@@ -6,8 +6,8 @@
 
 typedef bool (*PointFunction)(const double *k, const double *z, bool transform, ChainPoint *point);
 
-typedef void (*ScanFunction)(const double *k, const double *z, int stride, double v1, const double *v2,
-                             double *worst, double *u2_squared);
+typedef void (*ScanFunction)(const double *k, const double *z, int stride, const double *v1, const double *v2,
+                             double *worst, double *u2);
 
 typedef void (*ConfigurationFunction)(const double *k, const double *cosine, const double *sine,
                                       double *z, double *a, double *e);
@@ -59,13 +59,13 @@ bool nh_chain_point(const ChainModel *model, const double *z, bool transform, Ch
     return POINT[model->n](model->k, z, transform, point);
 }
 
-void nh_chain_scan(const ChainModel *model, const double *z, int stride, double v1, const double *v2, double *worst,
-                   double *u2_squared) {
+void nh_chain_scan(const ChainModel *model, const double *z, int stride, const double *v1, const double *v2,
+                   double *worst, double *u2) {
     if (!valid_joints(model)) {
-        for (int p = 0; p < NH_CHAIN_SCAN_WIDTH; p++) worst[p] = NH_CHAIN_UNDEFINED, u2_squared[p] = 0.0;
+        for (int p = 0; p < NH_CHAIN_SCAN_WIDTH; p++) worst[p] = NH_CHAIN_UNDEFINED, u2[p] = 0.0;
         return;
     }
-    SCAN[model->n](model->k, z, stride, v1, v2, worst, u2_squared);
+    SCAN[model->n](model->k, z, stride, v1, v2, worst, u2);
 }
 
 double nh_chain_inverse(const ChainModel *model, const double *z, double *q) {

@@ -62,11 +62,11 @@ bool nh_chain_point(const ChainModel *model, const double *z, bool transform, Ch
 /* The points a scan solves at once (chain_form.py's SCAN_WIDTH). */
 #define NH_CHAIN_SCAN_WIDTH 4
 
-/* For NH_CHAIN_SCAN_WIDTH points of z, point p's z2..z_n at z[p * stride + 1 ..], and their v2:
- * each point's worst squared cosine (as nh_chain_point's) and, inside the domain, its
- * u2 = (v2 - a v1) / e squared (0 outside), the same to the bit as one point at a time. */
-void nh_chain_scan(const ChainModel *model, const double *z, int stride, double v1, const double *v2, double *worst,
-                   double *u2_squared);
+/* For NH_CHAIN_SCAN_WIDTH points of z, point p's z2..z_n at z[p * stride + 1 ..], with its
+ * v1[p], v2[p]: each point's worst squared cosine (as nh_chain_point's) and, inside the domain,
+ * its u2 = (v2 - a v1) / e (0 outside), the same to the bit as one point at a time. */
+void nh_chain_scan(const ChainModel *model, const double *z, int stride, const double *v1, const double *v2,
+                   double *worst, double *u2);
 
 /* The joints of z (phi = z1, theta_n = z_{n+1}), on the branch theta1..theta_{n-1} in (0, pi).
  * Returns the least slack 1 - |cos| over the n-1 acos; negative where z is outside the domain

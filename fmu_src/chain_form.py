@@ -226,7 +226,7 @@ SCAN_WIDTH = 4  # chain.h's NH_CHAIN_SCAN_WIDTH
 
 
 def scan_function(n: int) -> str:
-    """nh_chain<n>_scan: the worst squared cosine and the squared u2 of SCAN_WIDTH points at once.
+    """nh_chain<n>_scan: the worst squared cosine and u2 (0 outside) of SCAN_WIDTH points at once.
 
     The scalar solve is a chain of dependent divisions and square roots, so one point at a time
     waits on their latency. Here each statement is written once per point, the points
@@ -239,8 +239,8 @@ def scan_function(n: int) -> str:
     inside_value = f"{c_text(solved.undefined)} != 0.0 ? NH_CHAIN_UNDEFINED : {c_text(solved.worst)}"
     statements = em.emit([solved.worst, solved.undefined, solved.a, solved.e], set())
     lines = [
-        f"static void nh_chain{n}_scan(const double *k, const double *z, int stride, double v1, const double *v2,",
-        "                            double *worst, double *u2_squared) {",
+        f"static void nh_chain{n}_scan(const double *k, const double *z, int stride, const double *v1,",
+        "                            const double *v2, double *worst, double *u2) {",
     ]
     lanes = range(SCAN_WIDTH)
     lines += [f"    const double *z_{p} = z + {p} * stride;" for p in lanes]
@@ -252,11 +252,10 @@ def scan_function(n: int) -> str:
         lines += [lane(statement, p) for p in lanes]
     for p in lanes:
         here = lane(inside_value, p)
-        u2 = lane(f"(v2[{p}] - {c_text(solved.a)} * v1) / {c_text(solved.e)}", p)
+        speed = lane(f"(v2[{p}] - {c_text(solved.a)} * v1[{p}]) / {c_text(solved.e)}", p)
         lines += [
             f"    worst[{p}] = {here};",
-            f"    const double u2_{p} = {u2};",
-            f"    u2_squared[{p}] = worst[{p}] < 1.0 ? u2_{p} * u2_{p} : 0.0;",
+            f"    u2[{p}] = worst[{p}] < 1.0 ? {speed} : 0.0;",
         ]
     lines.append("}")
     return "\n".join(lines)

@@ -79,11 +79,12 @@ double nh_chained_motor_inputs(const Discs *discs, const double z[NH_CHAIN], dou
     return point.worst;
 }
 
-void nh_chained_scan_points(const Discs *discs, const double z[NH_SCAN_WIDTH][NH_CHAIN], double v1,
-                            const double v2[NH_SCAN_WIDTH], double worst[NH_SCAN_WIDTH],
-                            double u2_squared[NH_SCAN_WIDTH]) {
+void nh_chained_motor_inputs_lanes(const Discs *discs, const double z[NH_SCAN_WIDTH][NH_CHAIN],
+                                   const double v1[NH_SCAN_WIDTH], const double v2[NH_SCAN_WIDTH],
+                                   double worst[NH_SCAN_WIDTH], double u1[NH_SCAN_WIDTH], double u2[NH_SCAN_WIDTH]) {
     ChainModel model = manipulator(discs);
-    nh_chain_scan(&model, z[0], NH_CHAIN, v1, v2, worst, u2_squared);
+    nh_chain_scan(&model, z[0], NH_CHAIN, v1, v2, worst, u2);
+    for (int p = 0; p < NH_SCAN_WIDTH; p++) u1[p] = worst[p] < 1.0 ? v1[p] : 0.0; /* as point_inputs */
 }
 
 double nh_chained_cosines(const Discs *discs, const double z[NH_CHAIN], double cosine[NH_JOINTS - 1]) {

@@ -49,11 +49,12 @@ double nh_chained_motor_inputs(const Discs *discs, const double z[NH_CHAIN], dou
  * squared cosine. */
 double nh_chained_cosines(const Discs *discs, const double z[NH_CHAIN], double cosine[NH_JOINTS - 1]);
 
-/* For scanning a path, NH_SCAN_WIDTH points at once (their independent solves overlap): each
- * one's worst squared cosine and u2^2 (zero outside), no square root. Point p is z[p], v2[p]. */
+/* nh_chained_motor_inputs for NH_SCAN_WIDTH points at once (their independent solves overlap),
+ * to the bit: point p is z[p], v1[p], v2[p]; its worst squared cosine, and its motor speeds
+ * (zero where it is >= 1). */
 #define NH_SCAN_WIDTH 4
-void nh_chained_scan_points(const Discs *discs, const double z[NH_SCAN_WIDTH][NH_CHAIN], double v1,
-                            const double v2[NH_SCAN_WIDTH], double worst[NH_SCAN_WIDTH],
-                            double u2_squared[NH_SCAN_WIDTH]);
+void nh_chained_motor_inputs_lanes(const Discs *discs, const double z[NH_SCAN_WIDTH][NH_CHAIN],
+                                   const double v1[NH_SCAN_WIDTH], const double v2[NH_SCAN_WIDTH],
+                                   double worst[NH_SCAN_WIDTH], double u1[NH_SCAN_WIDTH], double u2[NH_SCAN_WIDTH]);
 
 #endif

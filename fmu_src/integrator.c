@@ -179,15 +179,19 @@ static void stage_state(int s, int n, double h, const double *x, Stages k, doubl
 
 /* One attempted step from (t, x) with derivative k[0] there; writes the candidate state and the
  * stages k[1..12], and returns the scaled error norm (<= 1: accept). */
-static double attempt(DerivativeFunction f, void *context, int n, double t, double h,
+static double attempt(DerivativeFunction f, StageTimes stage_times, void *context, int n, double t, double h,
                       const double *x, Stages k, double tolerance, double *x_new) {
     double stage[NH_MAX_STATES] = {0.0}; /* entries past n are never read; zeroed for the compiler */
+    double times[STAGES];
+    for (int s = 1; s < STAGES; s++) times[s - 1] = t + C[s] * h;
+    times[STAGES - 1] = t + h;
+    if (stage_times) stage_times(context, times, STAGES);
     for (int s = 1; s < STAGES; s++) {
         stage_state(s, n, h, x, k, stage);
-        f(context, t + C[s] * h, stage, k[s]);
+        f(context, times[s - 1], stage, k[s]);
     }
     stage_state(STAGES, n, h, x, k, x_new); /* row STAGES of A holds the weights of order 8 */
-    f(context, t + h, x_new, k[STAGES]);
+    f(context, times[STAGES - 1], x_new, k[STAGES]);
     double fifth = 0.0, third = 0.0;
     for (int i = 0; i < n; i++) {
         double e5 = E5[0] * k[0][i] + E5[5] * k[5][i] + E5[6] * k[6][i] + E5[7] * k[7][i] + E5[8] * k[8][i] +
@@ -220,16 +224,16 @@ static int reaches(double t, double h, double end) {
 /* Attempts from (t, x) until one is accepted (its stages in k, its state in x_new): step is the
  * step taken, last whether it lands on end, h the controller's next proposal. Returns 0, or -1
  * when the step size collapses or *attempts reaches limit. */
-static int accepted_step(AdaptiveStepper *stepper, DerivativeFunction f, void *context, int n, double t,
-                         double end, const double *x, Stages k, double *x_new, double *h, double *step,
-                         int *last, long *attempts, long limit) {
+static int accepted_step(AdaptiveStepper *stepper, DerivativeFunction f, StageTimes stage_times, void *context,
+                         int n, double t, double end, const double *x, Stages k, double *x_new, double *h,
+                         double *step, int *last, long *attempts, long limit) {
     for (;;) {
         if (++*attempts > limit) return -1;
         *h = fmin(*h, stepper->max_step);
         *last = reaches(t, *h, end);
         *step = *last ? end - t : *h;
         if (!(*step > 0.0)) return -1; /* a step that does not advance (a restored max_step of 0, NaN) */
-        double error = attempt(f, context, n, t, *step, x, k, stepper->tolerance, x_new);
+        double error = attempt(f, stage_times, context, n, t, *step, x, k, stepper->tolerance, x_new);
         double factor = step_factor(error);
         if (error <= 1.0) {
             stepper->steps++;
@@ -315,6 +319,12 @@ static void log_step(StepLog *log, int n, const StepFacts *facts, const double *
 
 int nh_dopri_advance_logged(AdaptiveStepper *stepper, DerivativeFunction f, StepObserver observer,
                             void *context, int n, double t, double duration, double *x, StepLog *log) {
+    return nh_dopri_advance_staged(stepper, f, NULL, observer, context, n, t, duration, x, log);
+}
+
+int nh_dopri_advance_staged(AdaptiveStepper *stepper, DerivativeFunction f, StageTimes stage_times,
+                            StepObserver observer, void *context, int n, double t, double duration, double *x,
+                            StepLog *log) {
     stepper->reached = t;
     if (duration <= 0.0) return 0;
     Stages k;
@@ -333,7 +343,8 @@ int nh_dopri_advance_logged(AdaptiveStepper *stepper, DerivativeFunction f, Step
         double step;
         int last;
         long rejected = stepper->rejected;
-        if (accepted_step(stepper, f, context, n, t, end, x, k, x_new, &h, &step, &last, &attempts, limit) != 0) {
+        if (accepted_step(stepper, f, stage_times, context, n, t, end, x, k, x_new, &h, &step, &last, &attempts,
+                          limit) != 0) {
             return -1;
         }
         StepFacts facts = {t, step, end, proposal_in, h, first, last, stepper->rejected - rejected};
@@ -428,7 +439,7 @@ int nh_dopri_step(AdaptiveStepper *stepper, DerivativeFunction f, void *context,
     double step;
     int last;
     long attempts = 0;
-    if (accepted_step(stepper, f, context, n, t, end, x, k, x_new, &h, &step, &last, &attempts,
+    if (accepted_step(stepper, f, NULL, context, n, t, end, x, k, x_new, &h, &step, &last, &attempts,
                       attempt_limit(stepper)) != 0) {
         return -1;
     }

@@ -64,6 +64,16 @@ typedef struct {
 int nh_dopri_advance_logged(AdaptiveStepper *stepper, DerivativeFunction f, StepObserver observer,
                             void *context, int n, double t, double duration, double *x, StepLog *log);
 
+/* Told, before each step attempt, the times at which the attempt evaluates f, in that order
+ * (count of them: the stages t + c_s h, then t + h): a derivative whose inputs depend on time
+ * alone can compute them for all the stages at once. */
+typedef void (*StageTimes)(void *context, const double *times, int count);
+
+/* nh_dopri_advance_logged with stage_times (NULL: none) told before each attempt. */
+int nh_dopri_advance_staged(AdaptiveStepper *stepper, DerivativeFunction f, StageTimes stage_times,
+                            StepObserver observer, void *context, int n, double t, double duration, double *x,
+                            StepLog *log);
+
 /* One accepted step with what it takes to interpolate inside it (DOP853's continuous extension,
  * order 7): plain data, part of a saved FMU state. */
 typedef struct {

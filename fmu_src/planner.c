@@ -206,18 +206,19 @@ static void evaluate_inputs_lanes(const Plan *plan, const double t[NH_SCAN_WIDTH
  * a scan that finishes gives the same result in any order. */
 static double scan_samples(const Plan *plan, int points, double give_up, double *largest_u2_squared,
                            bool *inside_somewhere) {
-    double z[NH_SCAN_WIDTH][NH_CHAIN] = {{0.0}}, t[NH_SCAN_WIDTH], v2[NH_SCAN_WIDTH], here[NH_SCAN_WIDTH];
-    double u2_squared[NH_SCAN_WIDTH], worst = 0.0;
+    double z[NH_SCAN_WIDTH][NH_CHAIN] = {{0.0}}, t[NH_SCAN_WIDTH], v1[NH_SCAN_WIDTH], v2[NH_SCAN_WIDTH];
+    double here[NH_SCAN_WIDTH], u1[NH_SCAN_WIDTH], u2[NH_SCAN_WIDTH], worst = 0.0;
+    for (int p = 0; p < NH_SCAN_WIDTH; p++) v1[p] = plan->b[0]; /* u1 = v1 = b1 inside [0, T] */
     *largest_u2_squared = 0.0;
     *inside_somewhere = false;
     for (int position = 0; position < points; position += NH_SCAN_WIDTH) {
         int lanes = points - position < NH_SCAN_WIDTH ? points - position : NH_SCAN_WIDTH;
         for (int p = 0; p < NH_SCAN_WIDTH; p++) { /* the last lanes repeat the last sample */
             int i = scan_sample(position + (p < lanes ? p : lanes - 1), points);
-            t[p] = plan->T * (double)i / (double)(points - 1); /* in [0, T]: v1 = b1 */
+            t[p] = plan->T * (double)i / (double)(points - 1);
         }
         evaluate_inputs_lanes(plan, t, z, v2);
-        nh_chained_scan_points(&plan->discs, z, plan->b[0], v2, here, u2_squared);
+        nh_chained_motor_inputs_lanes(&plan->discs, z, v1, v2, here, u1, u2);
         for (int p = 0; p < lanes; p++) {
             if (here[p] > worst) {
                 worst = here[p];
@@ -226,7 +227,7 @@ static double scan_samples(const Plan *plan, int points, double give_up, double 
                 if (give_up < INFINITY && worst >= give_up) return worst;
             }
             if (here[p] < 1.0) *inside_somewhere = true;
-            if (u2_squared[p] > *largest_u2_squared) *largest_u2_squared = u2_squared[p];
+            if (u2[p] * u2[p] > *largest_u2_squared) *largest_u2_squared = u2[p] * u2[p];
         }
     }
     return worst;

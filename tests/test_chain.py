@@ -172,29 +172,22 @@ SCAN_WIDTH = 4  # chain.h's NH_CHAIN_SCAN_WIDTH
 
 
 def c_scan(chain, ks, rows, v1, v2):
-    """nh_chain_scan on SCAN_WIDTH points of z (rows of n + 1 coordinates)."""
+    """nh_chain_scan on SCAN_WIDTH points of z (rows of n + 1 coordinates), each with its v1, v2."""
     stride = len(rows[0])
     z = array([value for row in rows for value in row])
-    worst, u2_squared = array([0.0] * SCAN_WIDTH), array([0.0] * SCAN_WIDTH)
+    worst, u2 = array([0.0] * SCAN_WIDTH), array([0.0] * SCAN_WIDTH)
     pointer = ctypes.POINTER(ctypes.c_double)
-    chain.nh_chain_scan.argtypes = [
-        ctypes.POINTER(ChainModel),
-        pointer,
-        ctypes.c_int,
-        ctypes.c_double,
-        pointer,
-        pointer,
-        pointer,
-    ]
-    chain.nh_chain_scan(ctypes.byref(model(ks)), z, stride, v1, array(v2), worst, u2_squared)
-    return list(worst), list(u2_squared)
+    chain.nh_chain_scan.argtypes = [ctypes.POINTER(ChainModel), pointer, ctypes.c_int, *[pointer] * 4]
+    chain.nh_chain_scan(ctypes.byref(model(ks)), z, stride, array(v1), array(v2), worst, u2)
+    return list(worst), list(u2)
 
 
 @pytest.mark.parametrize("n", [2, 3, 4, 5, 8])
 def test_the_scan_of_four_points_at_once_is_each_points_solve_to_the_bit(chain, n):
-    """The scans solve four points interleaved (their chains of divisions overlap): each lane must
-    give its own point's worst squared cosine and squared u2, bit for bit, whether the point is
-    inside the domain, outside it or where a cosine is undefined (u2 then counts as 0)."""
+    """The scans and the verification solve four points interleaved (their chains of divisions
+    overlap): each lane must give its own point's worst squared cosine and u2, bit for bit,
+    whether the point is inside the domain, outside it or where a cosine is undefined (u2 is
+    then 0)."""
     rng = np.random.default_rng(40 + n)
     ks = list(rng.uniform(0.3, 0.9, n - 1))
     kinds = set()
@@ -209,17 +202,16 @@ def test_the_scan_of_four_points_at_once_is_each_points_solve_to_the_bit(chain, 
             elif roll < 0.35:  # theta_{n-1} at 0: the earlier cosines undefined
                 z[n - 1] = ks[-1]
             rows.append(list(z))
-        v1 = rng.uniform(-1, 1)
-        worst, u2_squared = c_scan(chain, ks, rows, v1, v2)
+        v1 = list(rng.uniform(-1, 1, SCAN_WIDTH))
+        worst, u2 = c_scan(chain, ks, rows, v1, v2)
         for p, row in enumerate(rows):
             inside, point = c_point(chain, ks, row)
             kinds.add("inside" if inside else ("undefined" if point.worst == 4.0 else "outside"))
             assert worst[p] == point.worst
-            u2 = (v2[p] - point.a * v1) / point.e if inside else 0.0
-            assert u2_squared[p] == u2 * u2  # (not u2 ** 2: pow may round otherwise)
+            assert u2[p] == ((v2[p] - point.a * v1[p]) / point.e if inside else 0.0)
     assert kinds == {"inside", "outside", "undefined"} or n == 2  # (two joints: nothing to undefine)
     # the negative control: the lanes are not interchangeable
     rows = [list(c_coordinates(chain, ks, [0.0, *rng.uniform(0.5, 2.5, n)])) for _ in range(SCAN_WIDTH)]
-    worst, _ = c_scan(chain, ks, rows, 0.5, [0.1] * SCAN_WIDTH)
+    worst, _ = c_scan(chain, ks, rows, [0.5] * SCAN_WIDTH, [0.1] * SCAN_WIDTH)
     assert len(set(worst)) == SCAN_WIDTH
     assert worst[::-1] != [c_point(chain, ks, row)[1].worst for row in rows]
