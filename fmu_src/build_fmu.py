@@ -91,6 +91,12 @@ C_HEADERS = [  # plus GENERATED
 ]
 GENERATED = ["variables.h", "variables.c", "chain_form.h"]  # chain_form.h by chain_form.py
 WARNINGS = ["-Wall", "-Wextra", "-Werror"]
+# -O3 vectorizes the interleaved four-point solves of the scans and the verification (sqrt and
+# division in pairs); the model never reads errno, so sqrt need not set it, which would keep it a
+# library call. Neither changes a result: IEEE arithmetic per operation, no reassociation (1,600
+# plans and trajectories of three to seven joints compared identical to -O2's). Robust on 2,000
+# four-joint pairs: median -3%, p99 -17%, worst -22%.
+OPTIMIZATION = ["-O3", "-fno-math-errno"]
 UNITS = {  # name -> (base-unit exponents, display unit or None)
     "rad": ({"rad": 1}, ("deg", 180.0 / math.pi)),
     "rad/s": ({"rad": 1, "s": -1}, ("deg/s", 180.0 / math.pi)),
@@ -707,7 +713,7 @@ def build_fmu(
         command = [
             *compiler,
             "-std=c99",
-            "-O2",
+            *OPTIMIZATION,
             "-fPIC",
             "-shared",
             "-fvisibility=hidden",
