@@ -271,6 +271,18 @@ def sort_journal(path: Path) -> dict[str, int]:
     return counts
 
 
+def order_blocks(path: Path, blocks: list[tuple[int, int, int]]) -> None:
+    """Put a journal's rows in case order when they are blocks of consecutive cases, each in order
+    (a run's chunks): (first case, byte offset, byte length) each, copied in the order of their
+    first case, atomically. The same file sort_journal writes, without reading a row."""
+    temporary = path.with_suffix(".csv.tmp")
+    with open(path, "rb") as source, open(temporary, "wb") as out:
+        out.write(HEADER.encode())
+        for _, offset, length in sorted(blocks):
+            _copy(source, out, offset, offset + length)
+    os.replace(temporary, path)
+
+
 def _copy(source: BinaryIO, out: BinaryIO, start: int, end: int, block: int = 1 << 20) -> None:
     """Bytes start..end of source to out, a block at a time: a journal written in order is one
     such stretch, and must not be read into memory whole."""

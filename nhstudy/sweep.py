@@ -35,6 +35,7 @@ from nhstudy.results import (
     empty_row,
     format_rows,
     load_results,
+    order_blocks,
     read_manifest,
     scan_journal,
     sort_journal,
@@ -144,13 +145,24 @@ class ChunkResult:
     count: int
     csv_text: str  # journal lines, with their checksums
     trajectories: dict[str, pd.DataFrame]  # relative path -> trajectory in degrees
+    first_index: int = -1  # the chunk's first case (its rows are in case order)
+    counts: dict[str, int] = dataclasses.field(default_factory=dict)  # rows by status
 
 
 def run_chunk(chunk: list[PlannedCase], sample_interval: float) -> ChunkResult:
     """Run cases on this worker's FMU instance; a failing case becomes an error row, the rest go on."""
     outcomes = run_cases(chunk, sample_interval)
     trajectories = {row["trajectory"]: trajectory for row, trajectory in outcomes if trajectory is not None}
-    return ChunkResult(count=len(outcomes), csv_text=format_rows(row for row, _ in outcomes), trajectories=trajectories)
+    counts: dict[str, int] = {}
+    for row, _ in outcomes:
+        counts[row["status"]] = counts.get(row["status"], 0) + 1
+    return ChunkResult(
+        count=len(outcomes),
+        csv_text=format_rows(row for row, _ in outcomes),
+        trajectories=trajectories,
+        first_index=chunk[0].index if chunk else -1,
+        counts=counts,
+    )
 
 
 def run_cases(chunk: list[PlannedCase], sample_interval: float) -> list[tuple[dict[str, Any], pd.DataFrame | None]]:
@@ -369,15 +381,35 @@ def _prepare_outdir(study: Study, outdir: Path, resume: bool, overwrite: bool = 
     )
 
 
-def _finish(outdir: Path) -> dict[str, int]:
+def _finish(outdir: Path, written: Written | None = None) -> dict[str, int]:
     """Put the journal's rows in case order, atomically, and mark the run complete; the counts of
-    each status (the rows are streamed, never all in memory)."""
-    counts = sort_journal(outdir / RESULTS)
+    each status (the rows are streamed, never all in memory). written: the chunks this run wrote,
+    when they are the whole journal (no earlier run's rows): they are put in order as blocks."""
+    if written is None:
+        counts = sort_journal(outdir / RESULTS)
+    else:
+        order_blocks(outdir / RESULTS, written.blocks)
+        counts = written.counts
     manifest_path = outdir / MANIFEST
     manifest = read_manifest(manifest_path)
     manifest["complete"] = True
     write_manifest(manifest_path, manifest)
     return counts
+
+
+@dataclass
+class Written:
+    """The chunks a run appended to its journal: (first case, byte offset, byte length) each, and
+    their rows' statuses counted."""
+
+    blocks: list[tuple[int, int, int]] = dataclasses.field(default_factory=list)
+    counts: dict[str, int] = dataclasses.field(default_factory=dict)
+
+    def add(self, outcome: ChunkResult, offset: int, length: int) -> None:
+        if outcome.count:
+            self.blocks.append((outcome.first_index, offset, length))
+        for status, count in outcome.counts.items():
+            self.counts[status] = self.counts.get(status, 0) + count
 
 
 # -- executing chunks ---------------------------------------------------------------------------------
@@ -596,20 +628,27 @@ def _run_locked(
         if client is not None
         else _run_local(study, chunks, study.sample_interval, running, stop)
     )
+    # A journal of this run's chunks alone is put in order chunk by chunk: each is a stretch of
+    # consecutive cases, in order (a resumed run's rows go through the row by row sort).
+    written = Written() if not done else None
     try:
         (outdir / "trajectories").mkdir(exist_ok=True)
         start_journal(results)
-        with open(results, "a", newline="") as handle:
+        with open(results, "ab") as handle:
             for outcome in source:
                 for relative, trajectory in outcome.trajectories.items():
                     path = outdir / relative  # the trajectory first: a row promises its file exists
                     trajectory.to_csv(path.with_suffix(".tmp"), index=False)
                     os.replace(path.with_suffix(".tmp"), path)
-                handle.write(outcome.csv_text)
+                text = outcome.csv_text.encode()
+                offset = handle.tell()
+                handle.write(text)
                 handle.flush()
+                if written is not None:
+                    written.add(outcome, offset, len(text))
                 if on_progress:
                     on_progress(outcome.count)
-        counts = _finish(outdir)
+        counts = _finish(outdir, written)
         if report:
             write_report(outdir, journal_checked=True)  # _finish's sort verified every row
     except OSError as error:  # a full disk, a folder made read-only underneath

@@ -377,3 +377,39 @@ def test_sorting_the_journal_keeps_good_rows_in_case_order_and_counts_them(tmp_p
     assert counts == {"ok": 5, "error": 1}
     assert journal.read_text() == HEADER + "".join(good[i] for i in range(6))
     assert '"' in good[3]  # the negative control: the quoted row took the csv module's path
+
+
+def test_a_fresh_runs_chunks_are_put_in_order_as_blocks_to_the_byte_of_the_row_sort(tmp_path):
+    """order_blocks (a run's own chunks, each a stretch of consecutive cases) must write the file
+    sort_journal writes. Chunks of three, four and one rows, appended out of order."""
+    from nhstudy.results import HEADER, order_blocks, sort_journal
+
+    def row(index, status="ok"):
+        return format_rows([{"case_index": index, "case_id": f"{index:012x}", "status": status}])
+
+    chunks = [list(range(3, 7)), [7], list(range(0, 3)), list(range(8, 11))]
+    body, blocks, offset = "", [], len(HEADER)
+    for chunk in chunks:
+        text = "".join(row(i, "error" if i == 5 else "ok") for i in chunk)
+        blocks.append((chunk[0], offset, len(text.encode())))
+        body += text
+        offset += len(text.encode())
+    ordered, by_rows = tmp_path / "blocks.csv", tmp_path / "rows.csv"
+    for path in (ordered, by_rows):
+        path.write_text(HEADER + body)
+    assert ordered.read_text() != HEADER + "".join(row(i, "error" if i == 5 else "ok") for i in range(11))
+    order_blocks(ordered, blocks)
+    counts = sort_journal(by_rows)
+    assert ordered.read_bytes() == by_rows.read_bytes()
+    assert counts == {"ok": 10, "error": 1}
+
+
+def test_a_parallel_run_leaves_its_journal_as_the_row_sort_would(tmp_path):
+    from nhstudy.results import sort_journal
+
+    out = tmp_path / "out"
+    summary = run_study(load_study(write_study(tmp_path, count=8)), out, jobs=2, chunk_size=3, report=False)
+    before = (out / RESULTS).read_bytes()
+    assert sort_journal(out / RESULTS) == summary.counts
+    assert (out / RESULTS).read_bytes() == before
+    assert summary.counts and sum(summary.counts.values()) == summary.total == 64
