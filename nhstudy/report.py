@@ -58,7 +58,8 @@ def group_summary(results: pd.DataFrame, by: str) -> pd.DataFrame:
     summary = pd.DataFrame(
         {
             "cases": grouped.size(),
-            "feasible_share": grouped["status"].apply(lambda s: float((s == "ok").mean())),
+            # (a mean of booleans per group, not a Python function applied to each group)
+            "feasible_share": (results["status"] == "ok").astype(float).groupby(results[by]).mean(),
         }
     )
     by_feasible = feasible.groupby(by)
