@@ -199,6 +199,13 @@ static void evaluate_inputs_lanes(const Plan *plan, const double t[NH_SCAN_WIDTH
     for (int lane = 0; lane < NH_SCAN_WIDTH; lane++) v2[lane] = value[lane];
 }
 
+/* Sample i of `points` over [0, T]; the last is T itself. (T (points - 1) / (points - 1) can
+ * round an ulp past T, where the commands are zero: the scans then missed the end's speed, and
+ * a plan fastest at its end reported too low a largest u2 and too short a horizon_min.) */
+static double sample_time(const Plan *plan, int i, int points) {
+    return i == points - 1 ? plan->T : plan->T * (double)i / (double)(points - 1);
+}
+
 /* The samples of a plan's path in the scan's order, NH_SCAN_WIDTH at a time: the worst squared
  * cosine and the largest squared u2 (and whether any sample is inside the domain). Both are
  * monotone in squares, so no root is taken. With a finite give_up the scan stops at the first
@@ -208,14 +215,14 @@ static double scan_samples(const Plan *plan, int points, double give_up, double 
                            bool *inside_somewhere) {
     double z[NH_SCAN_WIDTH][NH_CHAIN] = {{0.0}}, t[NH_SCAN_WIDTH], v1[NH_SCAN_WIDTH], v2[NH_SCAN_WIDTH];
     double here[NH_SCAN_WIDTH], u1[NH_SCAN_WIDTH], u2[NH_SCAN_WIDTH], worst = 0.0;
-    for (int p = 0; p < NH_SCAN_WIDTH; p++) v1[p] = plan->b[0]; /* u1 = v1 = b1 inside [0, T] */
+    for (int p = 0; p < NH_SCAN_WIDTH; p++) v1[p] = plan->b[0]; /* u1 = v1 = b1 over [0, T] */
     *largest_u2_squared = 0.0;
     *inside_somewhere = false;
     for (int position = 0; position < points; position += NH_SCAN_WIDTH) {
         int lanes = points - position < NH_SCAN_WIDTH ? points - position : NH_SCAN_WIDTH;
         for (int p = 0; p < NH_SCAN_WIDTH; p++) { /* the last lanes repeat the last sample */
             int i = scan_sample(position + (p < lanes ? p : lanes - 1), points);
-            t[p] = plan->T * (double)i / (double)(points - 1);
+            t[p] = sample_time(plan, i, points);
         }
         evaluate_inputs_lanes(plan, t, z, v2);
         nh_chained_motor_inputs_lanes(&plan->discs, z, v1, v2, here, u1, u2);

@@ -419,6 +419,7 @@ class Manipulator:
         """The cases through the native loop: case i with parameters given[i], stop time stops[i] and
         communication points times[i] (from 0)."""
         count, points = times.shape
+        self.messages = []  # (a case refused before any call leaves none of the last case's)
         layout = self._layout_of(given[0])
         reals, integers = [], []
         for values in given:
@@ -467,18 +468,21 @@ class Manipulator:
             seconds.ctypes.data,
             ctypes.addressof(self._batch_case),
         )
-        self._batch_messages = [[] for _ in range(count)]
+        # (a local: a case re-run after a fatal status goes through run(), which has a batch of its own)
+        batch_messages: list[list[str]] = [[] for _ in range(count)]
+        self._batch_messages = batch_messages
         try:
             ran = _case_batch()(
                 ctypes.byref(self._case_functions), self._fmu.component, int(not self._fresh), ctypes.byref(batch)
             )
         finally:
             self._batch_case.value = -1
+            self._batch_messages = []
         self._fresh = False
         columns = ["time", *self.output_names]
         results: list[tuple[CaseResult | FMUError, float]] = []
         for i, case in enumerate(cases):
-            messages = self._batch_messages[i]
+            messages = batch_messages[i]
             if i >= ran:  # after a fatal status nothing runs: the cases go one at a time
                 started = time.perf_counter()
                 try:
@@ -501,8 +505,8 @@ class Manipulator:
             )
             result = CaseResult(case=case, plan=plan, columns=columns, samples=samples[i], messages=messages)
             results.append((result, float(seconds[i])))
-        self.messages = list(self._batch_messages[-1])  # as after run(): the last case's (a copy: run clears it)
-        self._batch_messages = []
+        if ran == count:  # as after run(): the last case's (a copy: run clears it); else run() set them
+            self.messages = list(batch_messages[-1])
         return results
 
     def close(self) -> None:

@@ -650,7 +650,8 @@ def _run_locked(
                     on_progress(outcome.count)
         counts = _finish(outdir, written)
         if report:
-            write_report(outdir, journal_checked=True)  # _finish's sort verified every row
+            # every row is good: sorted row by row, each was checked; in blocks, this process wrote them
+            write_report(outdir, journal_checked=True)
     except OSError as error:  # a full disk, a folder made read-only underneath
         where = f" ({error.filename})" if error.filename else ""
         raise UsageError(

@@ -141,3 +141,24 @@ def test_a_sweep_gives_the_same_rows_batched_or_one_case_at_a_time(tmp_path, mon
     assert "ok" in statuses and len(statuses) >= 2
     assert (batched["T_used_s"].dropna() > batched.loc[batched["T_used_s"].notna(), "T_s"] * (1 + 1e-12)).any()
     assert (load_results(tmp_path / "batched")["elapsed_s"] > 0).all()
+
+
+def test_after_a_fatal_status_the_rest_of_the_batch_runs_one_case_at_a_time(manipulator, monkeypatch):
+    """The native loop ends a batch at a fatal status; its later cases then go through run(),
+    each as it would alone. Here the loop is made to stop after the first case."""
+    from nhstudy import runner
+
+    real = runner._case_batch()
+
+    def stops_after_one(functions, component, reset_first, batch):
+        batch._obj.count = 1
+        return real(functions, component, reset_first, batch)
+
+    monkeypatch.setattr(runner, "_case_batch", lambda: stops_after_one)
+    cases = [experiment(1), experiment(2), experiment(1, method="exact")]
+    alone = [manipulator.run(case, output_interval=case.T) for case in cases]
+    with Manipulator() as batched:
+        outcomes = batched.run_summaries(cases)
+    for (outcome, seconds), expected in zip(outcomes, alone, strict=True):
+        assert seconds > 0.0 and dataclasses.asdict(outcome.plan) == dataclasses.asdict(expected.plan)
+        assert np.array_equal(outcome.samples, expected.samples)

@@ -34,3 +34,23 @@ def test_oracle_can_tell_a_wrong_plant(manipulator):
     times = result.column("time")
     oracle = integrate_plant(case.k * (1 + 1e-6), result.plan.b, np.array(case.theta_start), case.T, times)
     assert np.max(np.abs(result.column("theta4") - oracle[:, 4])) > 1e-8
+
+
+def test_the_largest_motor_speed_counts_the_paths_end_when_the_last_sample_rounds_past_t(manipulator):
+    """The scans sample t_i = T i / (N - 1); for this T, T (N - 1) / (N - 1) is an ulp above T,
+    where the commands are zero. Experiment 2's path is fastest at its end: the largest u2 must be
+    the oracle's over the samples with the last at T itself (the scans once left it out)."""
+    from oracle import commands
+
+    T = 28.24942988199905
+    points = 1001
+    assert T * (points - 1) / (points - 1) > T  # the setting: the naive last sample is past T
+    case = experiment(2, T=T, tolerance=1e-12)
+    plan = manipulator.start(case)
+    assert plan.converged and plan.feasible
+    times = [T * i / (points - 1) for i in range(points - 1)] + [T]
+    speeds = [abs(commands(case.k, plan.b, case.theta_start, t)[1]) for t in times]
+    assert plan.max_abs_u[1] == pytest.approx(max(speeds), rel=1e-9)
+    assert max(speeds) == speeds[-1]
+    # the negative control: without the end the largest speed is another number
+    assert plan.max_abs_u[1] != pytest.approx(max(speeds[:-1]), rel=1e-4)
