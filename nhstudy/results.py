@@ -256,18 +256,18 @@ def sort_journal(path: Path) -> dict[str, int]:
                 counts[fields[_STATUS_FIELD]] = counts.get(fields[_STATUS_FIELD], 0) + 1
             offset += len(line)
     order = np.argsort(np.frombuffer(indices, dtype=np.int64), kind="stable") if indices else np.array([], int)
-    temporary = path.with_suffix(".csv.tmp")
-    with open(path, "rb") as source, open(temporary, "wb") as out:
-        out.write(HEADER.encode())
-        # Rows that follow each other in the file and in case order (a chunk's) are copied together.
+
+    def stretches() -> Iterator[tuple[int, int]]:
+        """Rows that follow each other in the file and in case order (a chunk's), as one stretch."""
         start = end = -1
         for row in order.data:  # (a memoryview: no list of the rows' numbers, 36 bytes a row)
             if offsets[row] != end:
-                _copy(source, out, start, end)
+                yield start, end
                 start = offsets[row]
             end = offsets[row] + lengths[row]
-        _copy(source, out, start, end)
-    os.replace(temporary, path)
+        yield start, end
+
+    _rewrite(path, stretches())
     return counts
 
 
@@ -275,11 +275,16 @@ def order_blocks(path: Path, blocks: list[tuple[int, int, int]]) -> None:
     """Put a journal's rows in case order when they are blocks of consecutive cases, each in order
     (a run's chunks): (first case, byte offset, byte length) each, copied in the order of their
     first case, atomically. The same file sort_journal writes, without reading a row."""
+    _rewrite(path, ((offset, offset + length) for _, offset, length in sorted(blocks)))
+
+
+def _rewrite(path: Path, stretches: Iterable[tuple[int, int]]) -> None:
+    """The journal anew, atomically: its header, then these byte stretches (start, end) of it."""
     temporary = path.with_suffix(".csv.tmp")
     with open(path, "rb") as source, open(temporary, "wb") as out:
         out.write(HEADER.encode())
-        for _, offset, length in sorted(blocks):
-            _copy(source, out, offset, offset + length)
+        for start, end in stretches:
+            _copy(source, out, start, end)
     os.replace(temporary, path)
 
 

@@ -117,6 +117,10 @@ class Manipulator:
             self._fresh = False
             raise FMUError(errors[-1].split(": ", 1)[1] if errors else f"{call} returned {_STATUS[status]}")
 
+    def _check_joints(self, case: Case) -> None:
+        if case.joints != self.joints:
+            raise FMUError(f"the case has {case.joints} joints but this FMU was built for {self.joints}")
+
     def _call(self, name: str, *args: Any) -> int:
         status = self._fmi[name](self._fmu.component, *args)
         self._check(status, name)
@@ -147,7 +151,6 @@ class Manipulator:
         reals = tuple(name for name in keys if self._kinds[name] == "real")
         integers = tuple(name for name in keys if self._kinds[name] == "integer")
         return _Layout(
-            names=keys,
             reals=reals,
             integers=integers,
             real_vrs=(fmi2ValueReference * len(reals))(*[self.vr[name] for name in reals]),
@@ -213,8 +216,7 @@ class Manipulator:
             )
         times = np.minimum(np.arange(steps + 1) * output_interval, stop)
         if native:  # the whole case in the native loop: the same calls, no Python between them
-            if case.joints != self.joints:
-                raise FMUError(f"the case has {case.joints} joints but this FMU was built for {self.joints}")
+            self._check_joints(case)
             given = [self.parameters_for(case, "planned", self.path)]
             ((outcome, _),) = self._run_batch([case], given, times[np.newaxis, :], np.array([stop]))
             if isinstance(outcome, FMUError):
@@ -243,8 +245,7 @@ class Manipulator:
         overrides: further FMU parameters by name (floats for Reals, ints for Integers), e.g. the
         tracking controller's.
         """
-        if case.joints != self.joints:
-            raise FMUError(f"the case has {case.joints} joints but this FMU was built for {self.joints}")
+        self._check_joints(case)
         self.messages.clear()
         if not self._fresh:
             self._call("fmi2Reset")
@@ -398,8 +399,7 @@ class Manipulator:
         if not cases:
             return []
         for case in cases:
-            if case.joints != self.joints:
-                raise FMUError(f"the case has {case.joints} joints but this FMU was built for {self.joints}")
+            self._check_joints(case)
             if not (case.T > 0 and math.isfinite(case.T)):  # run() refuses it before any call
                 raise FMUError(f"output_interval = {case.T} (expected a number > 0)")
         given = [self.parameters_for(case, "planned", self.path) for case in cases]
@@ -410,6 +410,13 @@ class Manipulator:
                 stops = np.array([case.T for case in cases[first:last]], dtype=float)
                 times = np.column_stack([np.zeros_like(stops), stops])  # one step over the horizon
                 results += self._run_batch(cases[first:last], given[first:last], times, stops)
+                for case in cases[len(results) : last]:  # after a fatal status: one at a time
+                    started = time.perf_counter()
+                    try:
+                        outcome: CaseResult | FMUError = self.run(case, output_interval=case.T)
+                    except FMUError as error:
+                        outcome = error
+                    results.append((outcome, time.perf_counter() - started))
                 first = last
         return results
 
@@ -417,7 +424,8 @@ class Manipulator:
         self, cases: list[Case], given: list[dict[str, float | int]], times: np.ndarray, stops: np.ndarray
     ) -> list[tuple[CaseResult | FMUError, float]]:
         """The cases through the native loop: case i with parameters given[i], stop time stops[i] and
-        communication points times[i] (from 0)."""
+        communication points times[i] (from 0). After a fatal status the loop ends: the cases it ran,
+        in order (the rest are the caller's)."""
         count, points = times.shape
         self.messages = []  # (a case refused before any call leaves none of the last case's)
         layout = self._layout_of(given[0])
@@ -442,25 +450,25 @@ class Manipulator:
         seconds = np.zeros(count)
         batch = _CaseBatch(
             count,
-            _address(layout.real_vrs),
+            ctypes.addressof(layout.real_vrs),
             len(layout.reals),
             real_values.ctypes.data,
-            _address(layout.integer_vrs),
+            ctypes.addressof(layout.integer_vrs),
             len(layout.integers),
             integer_values.ctypes.data,
             stops.ctypes.data,
             times.ctypes.data,
             points,
-            _address(plan_real_vr),
+            ctypes.addressof(plan_real_vr),
             plan_reals,
             plan_real_values.ctypes.data,
-            _address(plan_integer_vr),
+            ctypes.addressof(plan_integer_vr),
             plan_integers,
             plan_integer_values.ctypes.data,
-            _address(plan_boolean_vr),
+            ctypes.addressof(plan_boolean_vr),
             plan_booleans,
             plan_boolean_values.ctypes.data,
-            _address(self._output_vrs),
+            ctypes.addressof(self._output_vrs),
             width,
             samples.ctypes.data,
             statuses.ctypes.data,
@@ -468,7 +476,6 @@ class Manipulator:
             seconds.ctypes.data,
             ctypes.addressof(self._batch_case),
         )
-        # (a local: a case re-run after a fatal status goes through run(), which has a batch of its own)
         batch_messages: list[list[str]] = [[] for _ in range(count)]
         self._batch_messages = batch_messages
         try:
@@ -481,16 +488,8 @@ class Manipulator:
         self._fresh = False
         columns = ["time", *self.output_names]
         results: list[tuple[CaseResult | FMUError, float]] = []
-        for i, case in enumerate(cases):
+        for i, case in enumerate(cases[:ran]):
             messages = batch_messages[i]
-            if i >= ran:  # after a fatal status nothing runs: the cases go one at a time
-                started = time.perf_counter()
-                try:
-                    outcome: CaseResult | FMUError = self.run(case, output_interval=case.T)
-                except FMUError as error:
-                    outcome = error
-                results.append((outcome, time.perf_counter() - started))
-                continue
             if statuses[i] >= FMI2_ERROR:
                 errors = [m for m in messages if m.startswith(("Error", "Fatal"))]
                 call = _BATCH_CALLS[failed_call[i]]
@@ -505,8 +504,8 @@ class Manipulator:
             )
             result = CaseResult(case=case, plan=plan, columns=columns, samples=samples[i], messages=messages)
             results.append((result, float(seconds[i])))
-        if ran == count:  # as after run(): the last case's (a copy: run clears it); else run() set them
-            self.messages = list(batch_messages[-1])
+        if ran:  # as after run(): the last case's (a copy: run clears it)
+            self.messages = list(batch_messages[ran - 1])
         return results
 
     def close(self) -> None:
@@ -578,10 +577,6 @@ def _checked_values(layout: _Layout, values: dict[str, float | int]) -> tuple[li
     return reals, [int(values[name]) for name in layout.integers]
 
 
-def _address(array: Any) -> int:
-    return ctypes.addressof(array)
-
-
 def _bind(dll: Any, name: str, argtypes: list[Any]) -> Any:
     function = dll[name]  # a function object of our own: fmpy's keep their argument types
     function.argtypes = [fmi2Component, *argtypes]
@@ -608,7 +603,6 @@ class ClosedLoopRun:
 class _Layout:
     """A set of variables to set in one go: the Reals and the Integers, with value references."""
 
-    names: tuple[str, ...]  # all of them, in the order they were given
     reals: tuple[str, ...]
     integers: tuple[str, ...]
     real_vrs: Any
